@@ -1,0 +1,162 @@
+"""The one configuration object: every parameter the paper names, defined once.
+
+World frame W: the original simulator's frame, so the peer preset files need no translation.
+The table top is the plane z = 0; the UR5e base frame B sits at the origin of W.
+The workspace is the 0.448 m square x in [-0.724, -0.276], y in [-0.224, 0.224], seen as a
+224 x 224 heightmap of 2 mm cells with column from x and row from y.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field, fields, is_dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """The square of table the heightmap covers (metres, world frame W)."""
+
+    x_min_m: float = -0.724
+    y_min_m: float = -0.224
+    size_m: float = 0.448
+    resolution_m: float = 0.002
+    table_top_z_m: float = 0.0
+
+    @property
+    def cells(self) -> int:
+        return int(round(self.size_m / self.resolution_m))
+
+    @property
+    def x_max_m(self) -> float:
+        return self.x_min_m + self.size_m
+
+    @property
+    def y_max_m(self) -> float:
+        return self.y_min_m + self.size_m
+
+    @property
+    def center_xy_m(self) -> np.ndarray:
+        half = self.size_m / 2
+        return np.array([self.x_min_m + half, self.y_min_m + half])
+
+    def contains_xy(self, x: float, y: float, margin_m: float = 0.0) -> bool:
+        return (self.x_min_m - margin_m <= x <= self.x_max_m + margin_m
+                and self.y_min_m - margin_m <= y <= self.y_max_m + margin_m)
+
+    def pixel_of_xy(self, x: float, y: float) -> tuple[int, int]:
+        """(row, col) of the cell holding world point (x, y)."""
+        col = int(np.floor((x - self.x_min_m) / self.resolution_m))
+        row = int(np.floor((y - self.y_min_m) / self.resolution_m))
+        return row, col
+
+    def xy_of_pixel(self, row: float, col: float) -> np.ndarray:
+        """World (x, y) of a cell's centre: the inverse of pixel_of_xy."""
+        return np.array([self.x_min_m + (col + 0.5) * self.resolution_m,
+                         self.y_min_m + (row + 0.5) * self.resolution_m])
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """Top-down RGB-D camera: 0.5 m above the workspace centre, looking straight down."""
+
+    height_above_table_m: float = 0.5
+    width_px: int = 400
+    height_px: int = 400
+    fov_y_rad: float = float(np.deg2rad(60.0))
+    near_m: float = 0.05
+    far_m: float = 1.5
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """MultibodyPlant and settling parameters."""
+
+    time_step_s: float = 0.002
+    contact_model: str = "hydroelastic_with_fallback"
+    discrete_contact_approximation: str = "lagged"
+    settle_window_s: float = 0.1
+    settle_translation_tol_m: float = 0.001
+    settle_rotation_tol_rad: float = 0.02
+    settle_time_cap_s: float = 3.0
+    pool_per_shape: int = 6  # grown (by a rebuild) when a scene needs more of a shape
+    object_hydroelastic_modulus_pa: float = 1.0e7
+    object_dissipation_s_per_m: float = 5.0
+    friction: float = 0.6
+    block_density_kg_m3: float = 600.0
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Random-clutter protocol of the paper (method_notes.md)."""
+
+    drop_height_m: float = 0.1
+    drop_inset_m: float = 0.1
+    random_shapes: tuple[str, ...] = ("arch", "tile", "slab", "cube", "long_block", "cylinder")
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    min_class_pixels: int = 10
+    fill_holes: bool = True
+
+
+@dataclass(frozen=True)
+class Config:
+    workspace: Workspace = field(default_factory=Workspace)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        return _to_plain(self)
+
+    def replace(self, **sections: Any) -> "Config":
+        return dataclasses.replace(self, **sections)
+
+
+def _to_plain(obj: Any) -> Any:
+    if is_dataclass(obj):
+        return {f.name: _to_plain(getattr(obj, f.name)) for f in fields(obj)}
+    if isinstance(obj, tuple):
+        return list(obj)
+    return obj
+
+
+def _from_plain(cls: type, data: dict[str, Any], where: str) -> Any:
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected a mapping, got {type(data).__name__}")
+    known = {f.name: f for f in fields(cls)}
+    unknown = set(data) - set(known)
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {sorted(unknown)}; expected some of {sorted(known)}")
+    kwargs = {}
+    defaults = cls()
+    for name, value in data.items():
+        current = getattr(defaults, name)
+        if is_dataclass(current):
+            kwargs[name] = _from_plain(type(current), value, f"{where}.{name}")
+        elif isinstance(current, tuple):
+            kwargs[name] = tuple(value)
+        else:
+            kwargs[name] = type(current)(value)
+    return cls(**kwargs)
+
+
+def load_config(path: str | Path | None) -> Config:
+    """Defaults, overridden by the sections of a YAML file if one is given."""
+    if path is None:
+        return Config()
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: configuration file not found")
+    data = yaml.safe_load(path.read_text()) or {}
+    return _from_plain(Config, data, str(path))
+
+
+DEFAULT_CONFIG = Config()

@@ -1,0 +1,295 @@
+"""Scene descriptions: which blocks, of what colour, where. Pure data, no simulation.
+
+Three sources, all giving a `SceneSpec`:
+- `random_scene`: the paper's random-clutter protocol (method_notes.md).
+- `load_preset`: the peer preset files, in the grasping-invisible format
+  (`label mesh x y z a b c`) or the visual-pushing-grasping format (`mesh r g b x y z a b c`),
+  recognised from their lines, with the peer frame correction.
+- `load_case`: the project's own YAML scene files (format in README.md, "Scene files"); the
+  built-in adversarial cases live in `ge_drake/cases/`.
+
+Every error is a `SceneError` whose text names the file and line (or the case name).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+from .blocks import LABEL_COLORS, SHAPE_BY_PEER_MESH, SHAPES, TARGET_COLORS
+from .config import DEFAULT_CONFIG, SceneConfig, Workspace
+
+CASES_DIR = Path(__file__).resolve().parent / "cases"
+PARKED_BELOW_Z_M = -0.05  # vpg preset lines below this are parked objects, not scene objects
+
+
+class SceneError(ValueError):
+    """A scene input is malformed; the message starts with the file:line or the name."""
+
+    def __init__(self, where: str, message: str):
+        super().__init__(f"{where}: {message}")
+        self.where = where
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """One block. X_WO is the pose of the shape frame O (bounding-box centre) in W."""
+
+    shape: str
+    label: str  # "block" (grey), a target colour name, or "custom"
+    rgb: tuple[int, int, int]  # 0-255
+    p_WO: tuple[float, float, float]
+    rpy_WO: tuple[float, float, float]  # roll, pitch, yaw (rad) of R_WO
+    source: str = ""  # where it came from, e.g. "coordination-04.txt:3"
+
+    @property
+    def X_WO(self) -> RigidTransform:
+        return RigidTransform(RollPitchYaw(*self.rpy_WO), np.asarray(self.p_WO))
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    kind: str  # "random", "preset" or "case"
+    name: str
+    objects: tuple[ObjectSpec, ...]
+    target_index: int  # index into objects
+    seed: int | None = None
+    description: str = ""
+    notes: tuple[str, ...] = field(default_factory=tuple)
+    drop: bool = False  # True: objects are dropped in waves, their z a drop height
+
+    @property
+    def target(self) -> ObjectSpec:
+        return self.objects[self.target_index]
+
+
+def resting_z_m(shape_name: str, R_WO: RotationMatrix, table_z_m: float = 0.0) -> float:
+    """Height of O above which the shape, turned by R_WO, just touches the table."""
+    p_WV = R_WO.matrix() @ SHAPES[shape_name].vertices_O().T
+    return table_z_m - float(p_WV[2].min())
+
+
+def bounding_radius_m(shape_name: str) -> float:
+    return float(np.linalg.norm(SHAPES[shape_name].vertices_O(), axis=1).max())
+
+
+# ------------------------------------------------------------------ random clutter
+def random_scene(n_objects: int, seed: int, *, target: str | None = None,
+                 workspace: Workspace = DEFAULT_CONFIG.workspace,
+                 scene: SceneConfig = DEFAULT_CONFIG.scene) -> SceneSpec:
+    """The paper's random clutter: the seven target colours first, grey blocks after, each a
+    shape drawn from the random set, uniform in the workspace inset by `drop_inset_m`, uniform
+    random Euler angles, dropped from `drop_height_m`. The station drops them in waves of blocks
+    that cannot touch in the air, each wave over the blocks already down (`SceneSpec.drop`)."""
+    if n_objects < 1:
+        raise SceneError("--objects", f"need at least 1 object, got {n_objects}")
+    colours = list(TARGET_COLORS)
+    if target is not None and target not in TARGET_COLORS:
+        raise SceneError("--target", f"unknown colour {target!r}; expected one of {colours}")
+    rng = np.random.default_rng(seed)
+    labels = colours[:n_objects] + ["block"] * max(0, n_objects - len(colours))
+    if target is not None and target not in labels:
+        labels[0] = target  # fewer objects than colours: make sure the asked-for one is there
+    objects = []
+    lo = np.array([workspace.x_min_m, workspace.y_min_m]) + scene.drop_inset_m
+    hi = np.array([workspace.x_max_m, workspace.y_max_m]) - scene.drop_inset_m
+    for i, label in enumerate(labels):
+        shape = scene.random_shapes[int(rng.integers(len(scene.random_shapes)))]
+        xy = rng.uniform(lo, hi)
+        rpy = rng.uniform(-np.pi, np.pi, size=3)
+        # z is the drop height; the station raises it over blocks already dropped.
+        z = workspace.table_top_z_m + scene.drop_height_m + bounding_radius_m(shape)
+        objects.append(ObjectSpec(shape, label, LABEL_COLORS[label], (float(xy[0]), float(xy[1]), float(z)),
+                                  tuple(float(a) for a in rpy), source=f"random[{i}]"))
+    target_label = target if target is not None else colours[int(rng.integers(min(n_objects, len(colours))))]
+    target_index = next(i for i, o in enumerate(objects) if o.label == target_label)
+    return SceneSpec("random", f"random-{n_objects}-seed{seed}", tuple(objects), target_index,
+                     seed=seed, drop=True)
+
+
+# ------------------------------------------------------------------ peer presets
+def _peer_pose(shape: str, numbers: list[float]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The peer files' pose (x y z, intrinsic X-Y-Z Euler a b c) as the pose of our frame O,
+    with the frame correction world = p + R * Ry(+90 deg) * (v - c) for the pre-rotated meshes."""
+    x, y, z, a, b, c = numbers
+    R = (RotationMatrix.MakeXRotation(a) @ RotationMatrix.MakeYRotation(b)
+         @ RotationMatrix.MakeZRotation(c))
+    if SHAPES[shape].peer_prerotate_y90:
+        R = R @ RotationMatrix.MakeYRotation(np.pi / 2)
+    rpy = RollPitchYaw(R).vector()
+    return (x, y, z), tuple(float(v) for v in rpy)
+
+
+def _parse_floats(tokens: list[str], where: str, what: str) -> list[float]:
+    try:
+        return [float(t) for t in tokens]
+    except ValueError:
+        raise SceneError(where, f"expected {len(tokens)} numbers ({what}), got {' '.join(tokens)!r}") from None
+
+
+def _shape_of_mesh(token: str, where: str) -> str:
+    name = Path(token).name
+    if name not in SHAPE_BY_PEER_MESH:
+        raise SceneError(where, f"unknown mesh {token!r}; expected one of {sorted(SHAPE_BY_PEER_MESH)}")
+    return SHAPE_BY_PEER_MESH[name]
+
+
+def _check_in_workspace(p: tuple[float, ...], where: str, workspace: Workspace) -> None:
+    if not workspace.contains_xy(p[0], p[1]):
+        raise SceneError(where, f"object at x={p[0]:.4f}, y={p[1]:.4f} is outside the workspace "
+                                f"x in [{workspace.x_min_m}, {workspace.x_max_m}], "
+                                f"y in [{workspace.y_min_m}, {workspace.y_max_m}]")
+    if p[2] > 0.5:
+        raise SceneError(where, f"object at z={p[2]:.4f} m is above the camera's working range (z <= 0.5)")
+
+
+def _preset_format(lines: list[tuple[int, list[str]]], path: Path) -> str:
+    counts = {len(tokens) for _, tokens in lines}
+    if counts == {8}:
+        return "grasping-invisible"
+    if counts == {10}:
+        return "visual-pushing-grasping"
+    for number, tokens in lines:
+        if len(tokens) not in (8, 10):
+            raise SceneError(f"{path}:{number}", f"expected 8 fields (label mesh x y z a b c) or 10 "
+                                                 f"(mesh r g b x y z a b c), got {len(tokens)}")
+    number = next(n for n, t in lines if len(t) != len(lines[0][1]))
+    raise SceneError(f"{path}:{number}", "lines mix the 8-field and the 10-field preset formats")
+
+
+def load_preset(path: str | Path, *, target: str | None = None, target_index: int | None = None,
+                workspace: Workspace = DEFAULT_CONFIG.workspace) -> SceneSpec:
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError(str(path), "preset file not found")
+    lines = [(n, line.split()) for n, line in enumerate(path.read_text().splitlines(), start=1)
+             if line.strip() and not line.lstrip().startswith("#")]
+    if not lines:
+        raise SceneError(str(path), "preset file has no object lines")
+    fmt = _preset_format(lines, path)
+    objects: list[ObjectSpec] = []
+    line_of_object: list[int] = []
+    skipped: list[str] = []
+    for k, (number, tokens) in enumerate(lines):
+        where = f"{path}:{number}"
+        if fmt == "grasping-invisible":
+            label, mesh, numbers = tokens[0], tokens[1], tokens[2:]
+            if label not in LABEL_COLORS:
+                raise SceneError(where, f"unknown label {label!r}; expected one of {sorted(LABEL_COLORS)}")
+            rgb = LABEL_COLORS[label]
+        else:
+            mesh, rgb_tokens, numbers = tokens[0], tokens[1:4], tokens[4:]
+            rgb01 = _parse_floats(rgb_tokens, where, "r g b in 0-1")
+            if not all(0.0 <= c <= 1.0 for c in rgb01):
+                raise SceneError(where, f"colour {rgb01} is outside 0-1")
+            rgb = tuple(int(round(255 * c)) for c in rgb01)
+            label = "custom"
+        shape = _shape_of_mesh(mesh, where)
+        values = _parse_floats(numbers, where, "x y z a b c")
+        if fmt == "visual-pushing-grasping" and values[2] < PARKED_BELOW_Z_M:
+            skipped.append(f"{where}: parked object (z={values[2]:.3f}) skipped")
+            if target_index == k:
+                raise SceneError(where, f"--target-index {k} names a parked object")
+            continue
+        p_WO, rpy = _peer_pose(shape, values)
+        _check_in_workspace(p_WO, where, workspace)
+        objects.append(ObjectSpec(shape, label, rgb, p_WO, rpy, source=where))
+        line_of_object.append(k)
+    index = _preset_target(objects, line_of_object, fmt, path, target, target_index)
+    return SceneSpec("preset", path.name, tuple(objects), index, description=fmt, notes=tuple(skipped))
+
+
+def _preset_target(objects, line_of_object, fmt, path, target, target_index) -> int:
+    if target_index is not None:
+        if target_index not in line_of_object:
+            raise SceneError("--target-index", f"{target_index} is not an object line of {path} "
+                                               f"(0-based over its {len(line_of_object)} object lines)")
+        return line_of_object.index(target_index)
+    coloured = [i for i, o in enumerate(objects) if o.label in TARGET_COLORS]
+    if target is not None:
+        matches = [i for i in coloured if objects[i].label == target]
+        if len(matches) != 1:
+            raise SceneError("--target", f"{path} has {len(matches)} objects labelled {target!r}")
+        return matches[0]
+    if fmt == "visual-pushing-grasping":
+        return 0  # its colours are not the target colours; line 0 unless --target-index says
+    if len(coloured) != 1:
+        raise SceneError(str(path), f"expected exactly one coloured target object, found {len(coloured)}; "
+                                    "name one with --target")
+    return coloured[0]
+
+
+# ------------------------------------------------------------------ YAML cases
+def case_names() -> list[str]:
+    return sorted(p.stem for p in CASES_DIR.glob("*.yaml"))
+
+
+def load_case(name_or_path: str | Path, *, workspace: Workspace = DEFAULT_CONFIG.workspace) -> SceneSpec:
+    """A scene file in the project's YAML format: a built-in case name or a path."""
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = CASES_DIR / f"{name_or_path}.yaml"
+        if not path.is_file():
+            raise SceneError(str(name_or_path), f"unknown case; expected one of {case_names()}")
+    if not path.is_file():
+        raise SceneError(str(path), "scene file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        line = f":{mark.line + 1}" if mark is not None else ""
+        raise SceneError(f"{path}{line}", f"not valid YAML ({getattr(error, 'problem', error)})") from None
+    if not isinstance(data, dict) or not isinstance(data.get("objects"), list) or not data["objects"]:
+        raise SceneError(str(path), "expected a mapping with a non-empty 'objects' list")
+    objects = []
+    targets = []
+    for i, entry in enumerate(data["objects"]):
+        where = f"{path}: objects[{i}]"
+        objects.append(_case_object(entry, where, workspace))
+        if isinstance(entry, dict) and entry.get("target", False):
+            targets.append(i)
+    if len(targets) != 1:
+        raise SceneError(str(path), f"expected exactly one object with 'target: true', found {len(targets)}")
+    return SceneSpec("case", str(data.get("name", path.stem)), tuple(objects), targets[0],
+                     description=str(data.get("description", "")).strip())
+
+
+_CASE_KEYS = {"shape", "color", "xy", "xyz", "rpy_deg", "target"}
+
+
+def _case_object(entry: Any, where: str, workspace: Workspace) -> ObjectSpec:
+    if not isinstance(entry, dict):
+        raise SceneError(where, "expected a mapping with shape, color and xy or xyz")
+    unknown = set(entry) - _CASE_KEYS
+    if unknown:
+        raise SceneError(where, f"unknown key(s) {sorted(unknown)}; expected some of {sorted(_CASE_KEYS)}")
+    shape = entry.get("shape")
+    if shape not in SHAPES:
+        raise SceneError(where, f"unknown shape {shape!r}; expected one of {sorted(SHAPES)}")
+    colour = entry.get("color", "block")
+    if colour not in LABEL_COLORS:
+        raise SceneError(where, f"unknown color {colour!r}; expected one of {sorted(LABEL_COLORS)}")
+    rpy_deg = entry.get("rpy_deg", [0.0, 0.0, 0.0])
+    if not (isinstance(rpy_deg, list) and len(rpy_deg) == 3):
+        raise SceneError(where, f"rpy_deg must be a list of 3 numbers (degrees), got {rpy_deg!r}")
+    rpy = tuple(float(np.deg2rad(float(v))) for v in rpy_deg)
+    if "xyz" in entry:
+        p = entry["xyz"]
+        if not (isinstance(p, list) and len(p) == 3):
+            raise SceneError(where, f"xyz must be a list of 3 numbers (metres), got {p!r}")
+        p_WO = tuple(float(v) for v in p)
+    elif "xy" in entry:
+        p = entry["xy"]
+        if not (isinstance(p, list) and len(p) == 2):
+            raise SceneError(where, f"xy must be a list of 2 numbers (metres), got {p!r}")
+        z = resting_z_m(shape, RollPitchYaw(*rpy).ToRotationMatrix(), workspace.table_top_z_m)
+        p_WO = (float(p[0]), float(p[1]), z)
+    else:
+        raise SceneError(where, "needs a position: xy (resting on the table) or xyz")
+    _check_in_workspace(p_WO, where, workspace)
+    return ObjectSpec(shape, colour, LABEL_COLORS[colour], p_WO, rpy, source=where)
