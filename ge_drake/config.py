@@ -102,7 +102,6 @@ class SceneConfig:
 @dataclass(frozen=True)
 class PerceptionConfig:
     min_class_pixels: int = 10
-    fill_holes: bool = True
 
 
 @dataclass(frozen=True)

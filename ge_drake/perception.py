@@ -2,7 +2,9 @@
 
 The depth image is back-projected to world points through the camera's pinhole model, and each
 2 mm cell of the workspace keeps its highest point (its colour and label come from that point).
-Using raw depth as height instead would be off by about 2 cm at the image edge.
+Using raw depth as height instead would be off by about 2 cm at the image edge. Cells no ray
+reaches (the table in a tall block's perspective shadow) are empty: height 0, colour black,
+label -1, as in the reference implementation.
 
 Two target masks: from the label image (exact, the simulator's ground truth) and from an OpenCV
 HSV colour segmenter (the path a real camera would take).
@@ -50,7 +52,6 @@ def back_project(depth_m: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray]:
 def make_heightmaps(rgb: np.ndarray, depth_m: np.ndarray, label: np.ndarray, camera,
                     workspace: Workspace, perception: PerceptionConfig | None = None) -> Heightmaps:
     """rgb (h, w, 3|4) uint8, depth_m (h, w) float32 z-depth, label (h, w) int render labels."""
-    perception = perception or PerceptionConfig()
     n = workspace.cells
     p_W, flat = back_project(depth_m, camera)
     col = np.floor((p_W[:, 0] - workspace.x_min_m) / workspace.resolution_m).astype(np.int64)
@@ -71,37 +72,7 @@ def make_heightmaps(rgb: np.ndarray, depth_m: np.ndarray, label: np.ndarray, cam
     color_hm[cell] = rgb.reshape(-1, rgb.shape[-1])[pixel, :3]
     label_hm = np.full(n * n, NO_LABEL, np.int32)
     label_hm[cell] = label.reshape(-1)[pixel]
-    seen = np.zeros(n * n, bool)
-    seen[cell] = True
-    depth_hm, color_hm, label_hm = (depth_hm.reshape(n, n), color_hm.reshape(n, n, 3),
-                                    label_hm.reshape(n, n))
-    if perception.fill_holes and not seen.all():
-        depth_hm, color_hm, label_hm = _fill_holes(seen.reshape(n, n), depth_hm, color_hm, label_hm)
-    return Heightmaps(color_hm, depth_hm, label_hm)
-
-
-def _fill_holes(seen, depth_hm, color_hm, label_hm):
-    """Cells no camera ray reached (shadowed by a tall neighbour) take their highest 3 x 3
-    neighbour, so that a hole never reads as free table beside a tall block."""
-    dilated = cv2.dilate(depth_hm, np.ones((3, 3), np.uint8))
-    holes = ~seen
-    depth_hm = depth_hm.copy()
-    depth_hm[holes] = dilated[holes]
-    # Colour and label of the neighbour that gave the height.
-    padded_d = np.pad(np.where(seen, depth_hm, -1.0), 1, constant_values=-1.0)
-    padded_c = np.pad(color_hm, ((1, 1), (1, 1), (0, 0)))
-    padded_l = np.pad(label_hm, 1, constant_values=NO_LABEL)
-    rows, cols = np.nonzero(holes)
-    best = np.full(len(rows), -np.inf)
-    color_hm, label_hm = color_hm.copy(), label_hm.copy()
-    for dr in (0, 1, 2):
-        for dc in (0, 1, 2):
-            cand = padded_d[rows + dr, cols + dc]
-            better = cand > best
-            best[better] = cand[better]
-            color_hm[rows[better], cols[better]] = padded_c[rows[better] + dr, cols[better] + dc]
-            label_hm[rows[better], cols[better]] = padded_l[rows[better] + dr, cols[better] + dc]
-    return depth_hm, color_hm, label_hm
+    return Heightmaps(color_hm.reshape(n, n, 3), depth_hm.reshape(n, n), label_hm.reshape(n, n))
 
 
 def keep_if_large(mask: np.ndarray, perception: PerceptionConfig | None = None) -> np.ndarray:
@@ -124,8 +95,8 @@ HSV_WINDOWS: dict[str, list[tuple[tuple[int, int, int], tuple[int, int, int]]]] 
     "yellow": [((25, 150, 60), (35, 255, 255))],
     "green": [((50, 150, 60), (70, 255, 255))],
     "blue": [((110, 150, 60), (130, 255, 255))],
-    "indigo": [((133, 150, 15), (152, 255, 90))],
-    "violet": [((133, 150, 91), (152, 255, 255))],
+    "indigo": [((133, 100, 8), (152, 255, 58))],
+    "violet": [((133, 100, 59), (152, 255, 255))],
 }
 
 

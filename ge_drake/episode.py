@@ -1,0 +1,171 @@
+"""One episode: build the scene in the station, settle it, observe, act, record.
+
+`StationCache` keeps one station per process (rebuilding only when a scene needs a bigger block
+pool); `observe` turns the camera images into the typed `Observation` the generators read.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
+
+from .blocks import TARGET_COLORS
+from .config import Config
+from .io import atomic_save_npz, atomic_write_json
+from .perception import Heightmaps, iou, label_mask, make_heightmaps, segment_colour
+from .scene import SceneSpec
+from .station import (PoolTooSmall, Station, build_station, load_scene, penetrations, pool_capacity,
+                      render, render_label_of, settle, shape_counts)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the policy sees. color_heightmap (224, 224, 3) uint8 RGB; depth_heightmap_m
+    (224, 224) float32 metres above the table; target_mask (224, 224) bool, from the label image;
+    target_mask_segmented (224, 224) bool from the colour segmenter (None for a non-target
+    colour); label_heightmap (224, 224) int32 render labels (ground truth, for labelling)."""
+
+    color_heightmap: np.ndarray
+    depth_heightmap_m: np.ndarray
+    target_mask: np.ndarray
+    target_mask_segmented: np.ndarray | None
+    label_heightmap: np.ndarray
+
+    @property
+    def segmentation_iou(self) -> float | None:
+        if self.target_mask_segmented is None:
+            return None
+        return iou(self.target_mask, self.target_mask_segmented)
+
+
+class StationCache:
+    """One station per process, reused; rebuilt (rarely) when a scene outgrows its block pool."""
+
+    def __init__(self, config: Config, *, meshcat=None) -> None:
+        self.config = config
+        self.meshcat = meshcat
+        self.station: Station | None = None
+        self.rebuilds = 0
+
+    def for_scene(self, spec: SceneSpec) -> Station:
+        needed = shape_counts(spec)
+        if self.station is not None:
+            capacity = pool_capacity(self.station)
+            if all(n <= capacity[s] for s, n in needed.items()):
+                return self.station
+            needed = {s: max(n, capacity[s]) for s, n in {**capacity, **needed}.items()}
+            self.rebuilds += 1
+        self.station = build_station(self.config, meshcat=self.meshcat, capacity=needed)
+        return self.station
+
+
+def observe(station: Station, spec: SceneSpec, target_index: int | None = None) -> Observation:
+    target_index = spec.target_index if target_index is None else target_index
+    images = render(station)
+    hm: Heightmaps = make_heightmaps(images.rgb, images.depth_m, images.label, station.camera_model,
+                                     station.config.workspace, station.config.perception)
+    target = spec.objects[target_index]
+    mask = label_mask(hm, render_label_of(station, target_index), station.config.perception)
+    segmented = (segment_colour(hm.color_heightmap, target.label, station.config.perception)
+                 if target.label in TARGET_COLORS else None)
+    return Observation(hm.color_heightmap, hm.depth_heightmap_m, mask, segmented, hm.label_heightmap)
+
+
+def pose_record(X: RigidTransform) -> dict[str, Any]:
+    q = X.rotation().ToQuaternion()
+    return {"xyz": [float(v) for v in X.translation()],
+            "rpy": [float(v) for v in RollPitchYaw(X.rotation()).vector()],
+            "quaternion_wxyz": [q.w(), q.x(), q.y(), q.z()]}
+
+
+def scene_record(spec: SceneSpec, settled_poses: list[RigidTransform] | None) -> dict[str, Any]:
+    objects = []
+    for k, obj in enumerate(spec.objects):
+        entry = {"index": k, "shape": obj.shape, "label": obj.label, "rgb": list(obj.rgb),
+                 "source": obj.source, "pose_initial": pose_record(obj.X_WO)}
+        if settled_poses is not None:
+            entry["pose_settled"] = pose_record(settled_poses[k])
+        objects.append(entry)
+    target = spec.target
+    return {"kind": spec.kind, "name": spec.name, "seed": spec.seed, "description": spec.description,
+            "notes": list(spec.notes), "objects": objects,
+            "target": {"index": spec.target_index, "label": target.label, "shape": target.shape}}
+
+
+def save_step(out_dir: Path, step: int, obs: Observation) -> Path:
+    arrays = {"color_heightmap": obs.color_heightmap, "depth_heightmap": obs.depth_heightmap_m,
+              "target_mask": obs.target_mask, "label_heightmap": obs.label_heightmap}
+    if obs.target_mask_segmented is not None:
+        arrays["target_mask_segmented"] = obs.target_mask_segmented
+    path = out_dir / f"step_{step:02d}.npz"
+    atomic_save_npz(path, **arrays)
+    return path
+
+
+@dataclass
+class EpisodeRecord:
+    """Everything episode.json holds; written again after every action, atomically."""
+
+    scene: dict[str, Any]
+    config: dict[str, Any]
+    settle: dict[str, Any]
+    penetrations: list[dict[str, Any]]
+    actions: list[dict[str, Any]]
+    result: dict[str, Any]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"format": "ge_drake.episode/1", "scene": self.scene, "settle": self.settle,
+                "penetrations_at_start": self.penetrations, "actions": self.actions,
+                "result": self.result, "config": self.config}
+
+
+def prepare_scene(station: Station, spec: SceneSpec) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """Loads and settles the scene; returns the settle record and the start penetrations."""
+    load_scene(station, spec)
+    start = [{"object": p.object_index, "source": spec.objects[p.object_index].source,
+              "other": p.other, "depth_m": p.depth_m} for p in penetrations(station)]
+    report = settle(station)
+    record = {"settled": report.settled, "sim_time_s": report.sim_time_s,
+              "wall_time_s": report.wall_time_s, "still_moving": list(report.moving),
+              "below_table": list(report.below_table),
+              "outside_workspace": list(report.outside_workspace)}
+    return record, start
+
+
+def run_episode(cache: StationCache, spec: SceneSpec, *, max_motions: int, out_dir: Path | None,
+                policy=None, executor=None) -> EpisodeRecord:
+    """Settles the scene, then up to `max_motions` actions chosen by `policy` and carried out by
+    `executor`; writes step_KK.npz before every action and episode.json after each."""
+    wall_start = time.perf_counter()
+    station = cache.for_scene(spec)
+    settle_record, start_penetrations = prepare_scene(station, spec)
+    record = EpisodeRecord(scene_record(spec, station.object_poses()), cache.config.to_dict(),
+                           settle_record, start_penetrations, [], {})
+    success = False
+    for step in range(max_motions + 1):
+        obs = observe(station, spec)
+        if out_dir is not None:
+            save_step(out_dir, step, obs)
+        if step == max_motions or policy is None or success:
+            break
+        decision = policy(obs, station, spec, record)
+        outcome = executor(station, spec, decision)
+        record.actions.append(outcome.to_json())
+        success = bool(outcome.lifted_target)
+        record.result = {"success": success, "motions": len(record.actions)}
+        if out_dir is not None:
+            atomic_write_json(out_dir / "episode.json", record.to_json())
+        if outcome.stop_episode:
+            break
+    record.result = {"success": success, "motions": len(record.actions),
+                     "wall_time_s": time.perf_counter() - wall_start,
+                     "target_pixels": int(obs.target_mask.sum()),
+                     "segmentation_iou": obs.segmentation_iou}
+    if out_dir is not None:
+        atomic_write_json(out_dir / "episode.json", record.to_json())
+    return record

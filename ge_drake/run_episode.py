@@ -1,0 +1,114 @@
+"""python -m ge_drake.run_episode: build a scene, settle it, run an episode, record it.
+
+Exit codes: 0 done, 2 bad input (a one-line error naming the file and line, or the name).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .blocks import TARGET_COLORS
+from .config import load_config
+from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, random_scene
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m ge_drake.run_episode",
+        description="Run one GE-Grasp episode in the Drake station (UR5e + RG2 over toy-block "
+                    "clutter) and optionally record it.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    scene = parser.add_argument_group("scene")
+    scene.add_argument("--scene", nargs="+", default=["random"], metavar="KIND [ARG]",
+                       help="'random'; 'preset FILE' (grasping-invisible or visual-pushing-grasping "
+                            "format, recognised from its lines); 'case NAME' (built-in: "
+                            f"{', '.join(case_names())}) or 'case FILE.yaml'")
+    scene.add_argument("--objects", type=int, default=10, help="objects in a random scene")
+    scene.add_argument("--seed", type=int, default=0, help="random-scene seed")
+    scene.add_argument("--target", choices=sorted(TARGET_COLORS), default=None,
+                       help="target colour (default: drawn from the seed for random scenes, the "
+                            "file's one coloured object for presets)")
+    scene.add_argument("--target-index", type=int, default=None,
+                       help="target by 0-based object-line index (visual-pushing-grasping presets)")
+    run = parser.add_argument_group("run")
+    run.add_argument("--max-motions", type=int, default=5, help="action budget; 0 only settles and observes")
+    run.add_argument("--out", type=Path, default=None, help="write step_KK.npz and episode.json here")
+    run.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
+    run.add_argument("--meshcat", action="store_true", help="show the station in Meshcat (localhost)")
+    run.add_argument("--html", type=Path, default=None, help="save a Meshcat recording a browser can open offline")
+    return parser
+
+
+def scene_from_args(args: argparse.Namespace, config) -> SceneSpec:
+    kind, rest = args.scene[0], args.scene[1:]
+    if kind == "random":
+        if rest:
+            raise SceneError("--scene", "'random' takes no argument; use --objects and --seed")
+        return random_scene(args.objects, args.seed, target=args.target,
+                            workspace=config.workspace, scene=config.scene)
+    if kind == "preset":
+        if len(rest) != 1:
+            raise SceneError("--scene", "expected 'preset FILE'")
+        return load_preset(rest[0], target=args.target, target_index=args.target_index,
+                           workspace=config.workspace)
+    if kind == "case":
+        if len(rest) != 1:
+            raise SceneError("--scene", f"expected 'case NAME' with NAME one of {case_names()}")
+        return load_case(rest[0], workspace=config.workspace)
+    raise SceneError("--scene", f"unknown scene kind {kind!r}; expected random, preset or case")
+
+
+def summary_line(spec: SceneSpec, record) -> str:
+    result = record.result
+    settle = record.settle
+    actions = ", ".join(f"{a['primitive']}:{a['outcome']}" for a in record.actions) or "none"
+    return (f"{spec.name}: target {spec.target.label} {spec.target.shape}; "
+            f"{'SUCCESS' if result['success'] else 'no success'} after {result['motions']} motion(s) "
+            f"[{actions}]; settled={settle['settled']} in {settle['sim_time_s']:.2f} s sim; "
+            f"wall {result['wall_time_s']:.1f} s")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.max_motions < 0:
+        parser.error("--max-motions must be >= 0")
+    try:
+        config = load_config(args.config)
+        spec = scene_from_args(args, config)
+    except (SceneError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    # Imported late: pydrake takes a second to load, and --help or a bad file should not wait.
+    from .episode import StationCache, run_episode
+    meshcat = None
+    if args.meshcat or args.html:
+        from pydrake.geometry import Meshcat
+        meshcat = Meshcat()
+        print(f"meshcat: {meshcat.web_url()}")
+    cache = StationCache(config, meshcat=meshcat)
+    policy = executor = None
+    if args.max_motions > 0:
+        from .policy import baseline_policy
+        from .execution import execute
+        policy, executor = baseline_policy, execute
+    if meshcat is not None:
+        cache.for_scene(spec).visualizer.StartRecording()
+    record = run_episode(cache, spec, max_motions=args.max_motions, out_dir=args.out,
+                         policy=policy, executor=executor)
+    if meshcat is not None:
+        visualizer = cache.station.visualizer
+        visualizer.StopRecording()
+        visualizer.PublishRecording()
+        if args.html:
+            args.html.parent.mkdir(parents=True, exist_ok=True)
+            args.html.write_text(meshcat.StaticHtml())
+            print(f"recording: {args.html}")
+    print(summary_line(spec, record))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,82 @@
+"""Heightmaps from the rendered camera: geometry within a cell, masks that agree."""
+
+import numpy as np
+import pytest
+
+from ge_drake.blocks import LABEL_COLORS, TARGET_COLORS
+from ge_drake.episode import observe, prepare_scene
+from ge_drake.perception import iou
+from ge_drake.scene import ObjectSpec, SceneSpec, load_preset, resting_z_m
+from pydrake.math import RotationMatrix
+
+WS_X0, WS_Y0, RES = -0.724, -0.224, 0.002
+
+
+def scene_of(*objects: ObjectSpec, target: int = 0) -> SceneSpec:
+    return SceneSpec("case", "test", tuple(objects), target)
+
+
+def cube(x: float, y: float, label: str = "red", yaw: float = 0.0) -> ObjectSpec:
+    return ObjectSpec("cube", label, LABEL_COLORS[label], (x, y, 0.025), (0.0, 0.0, yaw))
+
+
+def test_empty_table_reads_zero_and_the_arm_is_out_of_view(cache):
+    spec = scene_of(cube(-0.70, 0.20))  # a scene needs a target; keep it in a corner
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    far = obs.depth_heightmap_m[:150, :150]
+    assert np.abs(far).max() < 1e-3
+
+
+def test_single_cube_footprint_within_one_cell_and_height_within_2mm(cache):
+    x, y = -0.4731, 0.0437
+    spec = scene_of(cube(x, y))
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    rows, cols = np.nonzero(obs.depth_heightmap_m > 0.01)
+    # The cells the true 5 cm footprint touches, first and last, against those the map filled.
+    first_col, last_col = np.floor([(x - 0.025 - WS_X0) / RES, (x + 0.025 - WS_X0) / RES - 1e-9])
+    first_row, last_row = np.floor([(y - 0.025 - WS_Y0) / RES, (y + 0.025 - WS_Y0) / RES - 1e-9])
+    assert abs(cols.min() - first_col) <= 1 and abs(cols.max() - last_col) <= 1
+    assert abs(rows.min() - first_row) <= 1 and abs(rows.max() - last_row) <= 1
+    top = obs.depth_heightmap_m[rows, cols]
+    assert abs(np.median(top) - 0.05) < 0.002 and abs(top.max() - 0.05) < 0.002
+    assert obs.target_mask.sum() == pytest.approx(25 * 25, rel=0.1)
+
+
+def test_coordination_04_shows_its_grid_of_cubes_at_the_file_positions(cache, peer_cases):
+    path = peer_cases / "gi_coordination" / "coordination-04.txt"
+    spec = load_preset(path)
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    for k, line in enumerate(path.read_text().split("\n")[:9]):
+        label, mesh, x, y = line.split()[:4]
+        row, col = int((float(y) + 0.224) / 0.002), int((float(x) + 0.724) / 0.002)
+        assert mesh == "4.obj"
+        assert obs.depth_heightmap_m[row, col] == pytest.approx(0.05, abs=0.003), line
+        assert obs.label_heightmap[row, col] == int(station.active[k].body.index())
+    assert obs.target_mask[int((-0.0549 + 0.224) / 0.002), int((-0.5141 + 0.724) / 0.002)]
+
+
+def test_colour_segmenter_agrees_with_the_label_mask_for_every_colour(cache):
+    colours = list(TARGET_COLORS)
+    shapes = ["cube", "arch", "cylinder", "slab", "prism", "tile", "half_cylinder"]
+    objects = []
+    for i, (colour, shape) in enumerate(zip(colours, shapes)):
+        R = RotationMatrix.MakeYRotation(np.pi / 2) if shape == "tile" else RotationMatrix()
+        x, y = -0.62 + 0.08 * (i % 4), -0.08 + 0.16 * (i // 4)
+        from pydrake.math import RollPitchYaw
+        objects.append(ObjectSpec(shape, colour, LABEL_COLORS[colour],
+                                  (x, y, resting_z_m(shape, R) + 0.002), tuple(RollPitchYaw(R).vector())))
+    objects.append(ObjectSpec("cube", "block", LABEL_COLORS["block"], (-0.35, 0.15, 0.026), (0, 0, 0.3)))
+    for target in range(len(colours)):
+        spec = scene_of(*objects, target=target)
+        station = cache.for_scene(spec)
+        if target == 0:
+            prepare_scene(station, spec)
+        obs = observe(station, spec)
+        assert obs.target_mask.sum() > 100, colours[target]
+        assert iou(obs.target_mask, obs.target_mask_segmented) > 0.9, colours[target]

@@ -1,0 +1,45 @@
+"""Settling: every block shape comes to rest at its height; random drops stay on the table."""
+
+import numpy as np
+import pytest
+from pydrake.math import RollPitchYaw, RotationMatrix
+
+from ge_drake.blocks import LABEL_COLORS, SHAPES
+from ge_drake.episode import prepare_scene
+from ge_drake.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
+
+# Each shape on the face it rests on (the tile's frame stands it on edge).
+RESTING = {name: RotationMatrix() for name in SHAPES}
+RESTING["tile"] = RotationMatrix.MakeYRotation(np.pi / 2)
+
+
+def test_every_shape_settles_at_its_expected_height(cache):
+    objects = []
+    for i, name in enumerate(SHAPES):
+        R = RESTING[name]
+        x, y = -0.62 + 0.12 * (i % 4), -0.1 + 0.2 * (i // 4)
+        objects.append(ObjectSpec(name, "red" if i == 0 else "block", LABEL_COLORS["block"],
+                                  (x, y, resting_z_m(name, R) + 0.01), tuple(RollPitchYaw(R).vector())))
+    spec = SceneSpec("case", "shapes", tuple(objects), 0)
+    station = cache.for_scene(spec)
+    settle_record, _ = prepare_scene(station, spec)
+    assert settle_record["settled"]
+    for obj, X in zip(objects, station.object_poses()):
+        expected = resting_z_m(obj.shape, RESTING[obj.shape])
+        assert X.translation()[2] == pytest.approx(expected, abs=0.002), obj.shape
+        tilt = np.arccos(np.clip(X.rotation().col(2) @ RESTING[obj.shape].col(2), -1, 1))
+        assert tilt < np.deg2rad(3), obj.shape
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_random_20_object_drop_settles_on_the_table(cache, seed):
+    spec = random_scene(20, seed)
+    station = cache.for_scene(spec)
+    settle_record, _ = prepare_scene(station, spec)
+    ws = station.config.workspace
+    for k, X in enumerate(station.object_poses()):
+        p = X.translation()
+        assert p[2] > ws.table_top_z_m - 0.002, f"object {k} below the table: {p}"
+        assert ws.contains_xy(p[0], p[1], margin_m=0.05), f"object {k} flew off: {p}"
+    assert not settle_record["below_table"]
