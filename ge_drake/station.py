@@ -29,10 +29,10 @@ from pydrake.multibody.inverse_kinematics import (DifferentialInverseKinematicsI
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (AddMultibodyPlant, CoulombFriction, MultibodyPlant,
                                      MultibodyPlantConfig)
-from pydrake.multibody.tree import SpatialInertia, FixedOffsetFrame, ModelInstanceIndex, PdControllerGains
+from pydrake.multibody.tree import SpatialInertia, FixedOffsetFrame, JointActuatorIndex, ModelInstanceIndex, PdControllerGains
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
-from pydrake.systems.primitives import StateInterpolatorWithDiscreteDerivative
+from pydrake.systems.primitives import LogVectorOutput, StateInterpolatorWithDiscreteDerivative
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 from pydrake.trajectories import PiecewisePose
 
@@ -117,6 +117,7 @@ class Station:
     pool: dict[str, list[PooledObject]]
     simulator: Simulator
     rolling: RollingResistance
+    arm_logger: object
     meshcat: Meshcat | None = None
     visualizer: MeshcatVisualizer | None = None
     active: list[PooledObject] = field(default_factory=list)
@@ -213,8 +214,11 @@ def _camera(builder: DiagramBuilder, scene_graph, config: Config) -> tuple[RgbdS
 
 
 def _set_gains(plant: MultibodyPlant, model: ModelInstanceIndex, kp: float, kd: float) -> None:
-    for index in plant.GetJointActuatorIndices(model):
-        plant.get_joint_actuator(index).set_controller_gains(PdControllerGains(p=kp, d=kd))
+    # GetJointActuatorIndices(model) is empty before Finalize(): walk all actuators instead.
+    for i in range(plant.num_actuators()):
+        actuator = plant.get_mutable_joint_actuator(JointActuatorIndex(i))
+        if actuator.model_instance() == model:
+            actuator.set_controller_gains(PdControllerGains(p=kp, d=kd))
 
 
 def _diff_ik(builder: DiagramBuilder, control_plant: MultibodyPlant, tool) -> DifferentialInverseKinematicsIntegrator:
@@ -277,6 +281,9 @@ def build_station(config: Config = DEFAULT_CONFIG, *, meshcat: Meshcat | None = 
     builder.Connect(rolling.get_output_port(), plant.get_applied_spatial_force_input_port())
     camera, camera_model = _camera(builder, scene_graph, config)
     builder.ExportOutput(plant.get_state_output_port(arm), "ur5e.state")
+    # The executed joint trajectory, at the e-Series servo rate (500 Hz).
+    arm_logger = LogVectorOutput(plant.get_state_output_port(arm), builder, 0.002)
+    arm_logger.set_name("ur5e_logger")
     builder.ExportOutput(camera.color_image_output_port(), "camera.rgb_image")
     builder.ExportOutput(camera.depth_image_32F_output_port(), "camera.depth_image")
     builder.ExportOutput(camera.label_image_output_port(), "camera.label_image")
@@ -295,7 +302,7 @@ def build_station(config: Config = DEFAULT_CONFIG, *, meshcat: Meshcat | None = 
             for name, entries in raw_pool.items()}
     station = Station(config, diagram, plant, scene_graph, camera, camera_model, arm, gripper,
                       pose_source, gripper_controller, diff_ik, interpolator, control_plant,
-                      control_tool, pool, simulator, rolling, meshcat, visualizer)
+                      control_tool, pool, simulator, rolling, arm_logger, meshcat, visualizer)
     _park_all(station)
     hold_arm(station, Q_HOME)
     simulator.Initialize()
@@ -510,20 +517,23 @@ def penetrations(station: Station, min_depth_m: float = 1e-3) -> list[Penetratio
     return found
 
 
-def settle(station: Station) -> SettleReport:
-    """Simulates until no object moves more than the tolerances over one window, or the cap."""
+def settle(station: Station, time_cap_s: float | None = None) -> SettleReport:
+    """Simulates until no object in the scene moves more than the tolerances over one window,
+    or the time cap (default the configuration's). Indices are scene indices."""
     sim = station.config.sim
+    cap = sim.settle_time_cap_s if time_cap_s is None else time_cap_s
     ws = station.config.workspace
     start_wall = time.perf_counter()
     station.set_arm_lock(True)
     start = station.context.get_time()
+    in_scene = [k for k, o in enumerate(station.active) if o.in_scene]
     previous = station.object_poses()
-    moving: list[int] = list(range(len(previous)))
-    while station.context.get_time() - start < sim.settle_time_cap_s - 1e-9:
+    moving: list[int] = in_scene
+    while station.context.get_time() - start < cap - 1e-9:
         station.simulator.AdvanceTo(station.context.get_time() + sim.settle_window_s)
         current = station.object_poses()
         moving = [k for k, (a, b) in enumerate(zip(previous, current))
-                  if np.linalg.norm(a.translation() - b.translation()) > sim.settle_translation_tol_m
+                  if k in in_scene and np.linalg.norm(a.translation() - b.translation()) > sim.settle_translation_tol_m
                   or a.rotation().InvertAndCompose(b.rotation()).ToAngleAxis().angle()
                   > sim.settle_rotation_tol_rad]
         previous = current
@@ -531,11 +541,16 @@ def settle(station: Station) -> SettleReport:
             break
     station.set_arm_lock(False)
     poses = station.object_poses()
-    below = tuple(k for k, X in enumerate(poses) if X.translation()[2] < ws.table_top_z_m - 0.01)
+    below = tuple(k for k, X in enumerate(poses)
+                  if k in in_scene and X.translation()[2] < ws.table_top_z_m - 0.01)
     outside = tuple(k for k, X in enumerate(poses)
-                    if not ws.contains_xy(X.translation()[0], X.translation()[1]))
+                    if k in in_scene and not ws.contains_xy(X.translation()[0], X.translation()[1]))
     return SettleReport(not moving, station.context.get_time() - start,
                         time.perf_counter() - start_wall, tuple(moving), below, outside)
+
+
+def settle_quick(station: Station, time_cap_s: float) -> SettleReport:
+    return settle(station, time_cap_s)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,257 @@
+"""Carrying out a primitive with the UR5e in the station, and judging what it did.
+
+The arm moves kinematically through free space (home -> the first key pose, solved by IK on
+the control plant) and is simulated, tracking the key poses through differential IK, for the
+whole contact phase (descent, close, lift or push). Objects far from the gripper's path are
+locked for the duration of the action (`ExecutionConfig.lock_far_objects`).
+
+Faults are outcomes: an IK failure, a simulator fault, an object knocked out of the workspace
+each end the action as failed with a reason.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+from pydrake.math import RigidTransform
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.solvers import Solve
+from pydrake.trajectories import PiecewisePose
+
+from .control import GripperSchedule
+from .episode import pose_record
+from .gripper import RG2
+from .primitives import PrimitiveConfig, PrimitivePlan, plan_grasp, plan_push
+from .station import Q_HOME, Station, hold_arm, park, settle_quick
+
+# Seeds for the pregrasp IK: elbow up, wrist down, over the workspace (UR's joint convention).
+IK_SEEDS = (np.array([0.0, -1.9, 1.9, -1.57, -1.57, 0.0]),
+            np.array([0.0, -1.3, 1.6, -1.9, -1.57, 0.0]),
+            np.array([0.5, -1.6, 1.8, -1.8, -1.57, 0.0]),
+            np.array([-0.5, -1.6, 1.8, -1.8, -1.57, 0.0]))
+GRASPED_MIN_PAD_M = 0.003  # a pad stopped this far from the centre line: something is held
+LIFTED_MIN_RISE_M = 0.05
+
+
+@dataclass(frozen=True)
+class ExecutionConfig:
+    primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
+    lock_far_objects: bool = True
+    lock_clearance_m: float = 0.12  # objects whose centre lies farther from the path stay locked
+    settle_after_action_cap_s: float = 1.0
+
+
+@dataclass(frozen=True)
+class Decision:
+    primitive: str  # "grasp" or "push"
+    pixel: tuple[int, int]
+    angle_rad: float
+    score: float | None = None
+    source: str = "baseline"
+
+
+@dataclass
+class ActionOutcome:
+    primitive: str
+    pixel: tuple[int, int]
+    angle_rad: float
+    outcome: str  # "success" / "failed" for grasps, "done" / "failed" for pushes
+    reason: str
+    lifted_object: int | None = None
+    lifted_target: bool = False
+    stop_episode: bool = False
+    sim_time_s: float = 0.0
+    wall_time_s: float = 0.0
+    key_poses: list[dict[str, Any]] = field(default_factory=list)
+    gripper_events: list[dict[str, Any]] = field(default_factory=list)
+    joint_trajectory: np.ndarray | None = None  # (N, 7): t (s from action start), six joint angles
+    finger_pad_m: float | None = None
+    locked_objects: int = 0
+
+    def to_json(self) -> dict[str, Any]:
+        return {"primitive": self.primitive, "pixel": list(self.pixel), "angle_rad": self.angle_rad,
+                "outcome": self.outcome, "reason": self.reason, "lifted_object": self.lifted_object,
+                "lifted_target": self.lifted_target, "sim_time_s": self.sim_time_s,
+                "wall_time_s": self.wall_time_s, "key_poses": self.key_poses,
+                "gripper_events": self.gripper_events, "finger_pad_m": self.finger_pad_m,
+                "locked_objects": self.locked_objects,
+                "joint_samples": 0 if self.joint_trajectory is None else len(self.joint_trajectory)}
+
+
+def solve_ik(station: Station, X_WT: RigidTransform, q_near: np.ndarray | None = None) -> np.ndarray | None:
+    """Joint angles placing T at X_WT exactly, nearest the seeds; None if unreachable."""
+    plant = station.control_plant
+    best = None
+    seeds = ([q_near] if q_near is not None else []) + list(IK_SEEDS)
+    for seed in seeds:
+        ik = InverseKinematics(plant)
+        ik.AddPositionConstraint(station.control_tool, np.zeros(3), plant.world_frame(),
+                                 X_WT.translation() - 1e-5, X_WT.translation() + 1e-5)
+        ik.AddOrientationConstraint(station.control_tool, RigidTransform().rotation(),
+                                    plant.world_frame(), X_WT.rotation(), 1e-4)
+        prog = ik.get_mutable_prog()
+        q = ik.q()
+        prog.AddQuadraticErrorCost(np.eye(6), IK_SEEDS[0], q)
+        prog.SetInitialGuess(q, seed)
+        result = Solve(prog)
+        if result.is_success():
+            solution = result.GetSolution(q)
+            cost = float(np.sum((solution - IK_SEEDS[0]) ** 2))
+            if best is None or cost < best[0]:
+                best = (cost, solution)
+            if q_near is not None:
+                break
+    return None if best is None else best[1]
+
+
+def _pose_trajectory(plan: PrimitivePlan, t0: float) -> PiecewisePose:
+    times = [t0 + k.t for k in plan.key_poses]
+    return PiecewisePose.MakeLinear(times, [k.X_WT for k in plan.key_poses])
+
+
+def _gripper_schedule(plan: PrimitivePlan, t0: float) -> GripperSchedule:
+    openings = {"open": RG2.max_opening_m, "close": 0.0}
+    return GripperSchedule(tuple(t0 + e.t for e in plan.gripper_events),
+                           tuple(openings[e.command] for e in plan.gripper_events))
+
+
+def _lock_far_objects(station: Station, plan: PrimitivePlan, clearance_m: float):
+    """Locks the blocks far from the gripper's path, and filters the contacts among them and
+    with the table (they cannot move: computing those contact surfaces every step is wasted);
+    the gripper and the free blocks still collide with them. Returns (count, filter id)."""
+    path = np.array([k.X_WT.translation()[:2] for k in plan.key_poses])
+    context = station.plant_context
+    locked = []
+    for obj in station.active:
+        if not obj.in_scene:
+            continue
+        p = station.plant.EvalBodyPoseInWorld(context, obj.body).translation()[:2]
+        if _distance_to_polyline(p, path) > clearance_m:
+            obj.body.Lock(context)
+            locked.append(obj.body)
+    if not locked:
+        return 0, None
+    bodies = locked + [station.plant.GetBodyByName("table")]
+    geometries = GeometrySet(sum((station.plant.GetCollisionGeometriesForBody(b) for b in bodies), []))
+    manager = station.scene_graph.collision_filter_manager(
+        station.scene_graph.GetMyMutableContextFromRoot(station.context))
+    filter_id = manager.ApplyTransient(CollisionFilterDeclaration().ExcludeWithin(geometries))
+    return len(locked), filter_id
+
+
+def _unlock_scene(station: Station, filter_id=None) -> None:
+    for obj in station.active:
+        if obj.in_scene:
+            obj.body.Unlock(station.plant_context)
+    if filter_id is not None:
+        station.scene_graph.collision_filter_manager(
+            station.scene_graph.GetMyMutableContextFromRoot(station.context)).RemoveDeclaration(filter_id)
+
+
+def _distance_to_polyline(p: np.ndarray, path: np.ndarray) -> float:
+    best = np.inf
+    for a, b in zip(path[:-1], path[1:]):
+        ab = b - a
+        s = 0.0 if not ab.any() else float(np.clip((p - a) @ ab / (ab @ ab), 0.0, 1.0))
+        best = min(best, float(np.linalg.norm(p - (a + s * ab))))
+    return best
+
+
+def make_plan(decision: Decision, depth_heightmap_m: np.ndarray, station: Station,
+              cfg: ExecutionConfig) -> PrimitivePlan:
+    planner = plan_grasp if decision.primitive == "grasp" else plan_push
+    return planner(decision.pixel, decision.angle_rad, depth_heightmap_m, station.config.workspace,
+                   cfg.primitives)
+
+
+def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
+                 cfg: ExecutionConfig = ExecutionConfig()) -> ActionOutcome:
+    wall_start = time.perf_counter()
+    outcome = ActionOutcome(plan.primitive, plan.pixel, plan.angle_rad, "failed", "")
+    outcome.key_poses = [{"name": k.name, "t": k.t, "X_WT": pose_record(k.X_WT)} for k in plan.key_poses]
+    outcome.gripper_events = [{"t": e.t, "command": e.command} for e in plan.gripper_events]
+    q_start = solve_ik(station, plan.key_poses[0].X_WT)
+    if q_start is None:
+        outcome.reason = "ik_failed: first key pose unreachable"
+        outcome.wall_time_s = time.perf_counter() - wall_start
+        return outcome
+    heights_before = [station.plant.EvalBodyPoseInWorld(station.plant_context, o.body).translation()[2]
+                      for o in station.active]
+    hold_arm(station, q_start, opening_m=plan.initial_opening_m)
+    context = station.context
+    t0 = context.get_time()
+    station.pose_source.set_trajectory(station.pose_source.GetMyMutableContextFromRoot(context),
+                                       _pose_trajectory(plan, t0))
+    station.gripper_controller.set_schedule(
+        station.gripper_controller.GetMyMutableContextFromRoot(context),
+        _gripper_schedule(plan, t0), plan.initial_opening_m)
+    filter_id = None
+    if cfg.lock_far_objects:
+        outcome.locked_objects, filter_id = _lock_far_objects(station, plan, cfg.lock_clearance_m)
+    log = station.arm_logger.FindMutableLog(context)
+    log.Clear()
+    try:
+        station.simulator.AdvanceTo(t0 + plan.duration_s)
+        state = station.plant.GetPositions(station.plant_context)
+        if not np.all(np.isfinite(state)):
+            raise RuntimeError("non-finite state")
+    except RuntimeError as error:
+        outcome.reason = f"simulator_fault: {str(error).splitlines()[0][:200]}"
+        _unlock_scene(station, filter_id)
+        _reset_after_fault(station)
+        outcome.wall_time_s = time.perf_counter() - wall_start
+        outcome.stop_episode = True
+        return outcome
+    _unlock_scene(station, filter_id)
+    outcome.sim_time_s = context.get_time() - t0
+    times = log.sample_times() - t0
+    outcome.joint_trajectory = np.column_stack([times, log.data()[:6].T])
+    outcome.finger_pad_m = float(np.mean(station.finger_q()))
+    _judge(station, plan, outcome, heights_before, target_index)
+    hold_arm(station, Q_HOME, opening_m=RG2.max_opening_m)
+    report = settle_quick(station, cfg.settle_after_action_cap_s)
+    if report.outside_workspace and outcome.reason == "":
+        outcome.reason = f"object_left_workspace: {list(report.outside_workspace)}"
+    outcome.wall_time_s = time.perf_counter() - wall_start
+    return outcome
+
+
+def _judge(station: Station, plan: PrimitivePlan, outcome: ActionOutcome, heights_before,
+           target_index: int) -> None:
+    if plan.primitive == "push":
+        outcome.outcome, outcome.reason = "done", ""
+        return
+    held = outcome.finger_pad_m is not None and outcome.finger_pad_m > GRASPED_MIN_PAD_M
+    risen = [k for k, (obj, z0) in enumerate(zip(station.active, heights_before))
+             if obj.in_scene and station.plant.EvalBodyPoseInWorld(
+                 station.plant_context, obj.body).translation()[2] - z0 > LIFTED_MIN_RISE_M]
+    if held and risen:
+        lifted = max(risen, key=lambda k: station.plant.EvalBodyPoseInWorld(
+            station.plant_context, station.active[k].body).translation()[2])
+        outcome.outcome, outcome.reason = "success", ""
+        outcome.lifted_object = lifted
+        outcome.lifted_target = lifted == target_index
+        for k in risen:  # a lifted object leaves the workspace (dropped in the bin)
+            park(station, station.active[k])
+    elif held:
+        outcome.reason = "gripper_closed_on_something_but_nothing_rose"
+    else:
+        outcome.reason = "fingers_closed_fully"
+
+
+def _reset_after_fault(station: Station) -> None:
+    hold_arm(station, Q_HOME, opening_m=RG2.max_opening_m)
+
+
+def execute(station: Station, spec, decision: Decision, depth_heightmap_m: np.ndarray | None = None,
+            cfg: ExecutionConfig = ExecutionConfig()) -> ActionOutcome:
+    """Plans the decision's primitive on the current depth heightmap and carries it out."""
+    if depth_heightmap_m is None:
+        from .episode import observe
+        depth_heightmap_m = observe(station, spec).depth_heightmap_m
+    plan = make_plan(decision, depth_heightmap_m, station, cfg)
+    return execute_plan(station, plan, spec.target_index, cfg)

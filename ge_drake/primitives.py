@@ -1,0 +1,129 @@
+"""Push and grasp primitives as the key poses of the grasp point T, and the one mapping between a
+heightmap candidate (pixel, angle) and a world pose.
+
+Frames: T is the RG2's grasp point (gripper.RG2.p_GT below the flange); top-down, z_T points
+down (-z_W) and x_T, the jaw axis, lies in the table plane at `angle_rad` from +x_W.
+Pixels are (row, col) with row along y_W and col along x_W (config.Workspace).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+
+from .config import Workspace
+from .gripper import RG2, RG2Geometry
+
+
+@dataclass(frozen=True)
+class PrimitiveConfig:
+    approach_height_m: float = 0.15  # pregrasp above the grasp, and the lift
+    grasp_depth_below_surface_m: float = 0.04
+    grasp_min_height_m: float = 0.02  # T never below this above the table
+    push_length_m: float = 0.10
+    push_fingertip_above_surface_m: float = 0.01  # fingertips this far above the start cell
+    descend_speed_m_s: float = 0.3
+    push_speed_m_s: float = 0.15
+    lift_speed_m_s: float = 0.4
+    settle_after_close_s: float = 0.15
+
+
+@dataclass(frozen=True)
+class KeyPose:
+    name: str  # pregrasp, grasp, lift, push_start, push_end, ...
+    X_WT: RigidTransform
+    t: float  # seconds from the action's start
+
+
+@dataclass(frozen=True)
+class GripperEvent:
+    t: float
+    command: str  # "open" or "close"
+
+
+@dataclass(frozen=True)
+class PrimitivePlan:
+    primitive: str  # "grasp" or "push"
+    pixel: tuple[int, int]
+    angle_rad: float
+    key_poses: tuple[KeyPose, ...]
+    gripper_events: tuple[GripperEvent, ...]
+    initial_opening_m: float
+    duration_s: float
+
+
+def R_WT_top_down(angle_rad: float) -> RotationMatrix:
+    """Tool pointing down, jaw axis at angle_rad in the table plane."""
+    x = np.array([np.cos(angle_rad), np.sin(angle_rad), 0.0])
+    z = np.array([0.0, 0.0, -1.0])
+    y = np.cross(z, x)
+    return RotationMatrix(np.column_stack([x, y, z]))
+
+
+def pixel_to_world_xy(pixel: tuple[int, int], workspace: Workspace) -> np.ndarray:
+    return workspace.xy_of_pixel(*pixel)
+
+
+def surface_height_m(depth_heightmap_m: np.ndarray, pixel: tuple[int, int]) -> float:
+    row, col = pixel
+    return float(depth_heightmap_m[row, col])
+
+
+def grasp_tool_height_m(surface_m: float, cfg: PrimitiveConfig, workspace: Workspace) -> float:
+    """T's height for a grasp: 4 cm below the surface at the centre, at least 2 cm above the table."""
+    return workspace.table_top_z_m + max(surface_m - cfg.grasp_depth_below_surface_m, cfg.grasp_min_height_m)
+
+
+def plan_grasp(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.ndarray,
+               workspace: Workspace, cfg: PrimitiveConfig = PrimitiveConfig(),
+               rg2: RG2Geometry = RG2) -> PrimitivePlan:
+    """Approach 15 cm above, open, descend, close, lift back 15 cm."""
+    xy = pixel_to_world_xy(pixel, workspace)
+    z = grasp_tool_height_m(surface_height_m(depth_heightmap_m, pixel), cfg, workspace)
+    R = R_WT_top_down(angle_rad)
+    up = cfg.approach_height_m
+    t_down = up / cfg.descend_speed_m_s
+    t_close = t_down
+    t_closed = t_close + rg2.max_opening_m / rg2.finger_speed_m_s + cfg.settle_after_close_s
+    t_lift = t_closed + up / cfg.lift_speed_m_s
+    poses = (KeyPose("pregrasp", RigidTransform(R, [xy[0], xy[1], z + up]), 0.0),
+             KeyPose("grasp", RigidTransform(R, [xy[0], xy[1], z]), t_down),
+             KeyPose("grasp_closed", RigidTransform(R, [xy[0], xy[1], z]), t_closed),
+             KeyPose("lift", RigidTransform(R, [xy[0], xy[1], z + up]), t_lift))
+    return PrimitivePlan("grasp", tuple(pixel), float(angle_rad), poses,
+                         (GripperEvent(0.0, "open"), GripperEvent(t_close, "close")),
+                         rg2.max_opening_m, t_lift + 0.1)
+
+
+def push_end_xy(start_xy: np.ndarray, angle_rad: float, length_m: float, workspace: Workspace) -> np.ndarray:
+    end = start_xy + length_m * np.array([np.cos(angle_rad), np.sin(angle_rad)])
+    return np.clip(end, [workspace.x_min_m, workspace.y_min_m], [workspace.x_max_m, workspace.y_max_m])
+
+
+def push_tool_height_m(surface_m: float, cfg: PrimitiveConfig, rg2: RG2Geometry,
+                       workspace: Workspace) -> float:
+    return (workspace.table_top_z_m + surface_m + cfg.push_fingertip_above_surface_m
+            + rg2.tool_above_fingertip_m)
+
+
+def plan_push(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.ndarray,
+              workspace: Workspace, cfg: PrimitiveConfig = PrimitiveConfig(),
+              rg2: RG2Geometry = RG2) -> PrimitivePlan:
+    """Closed gripper: descend at the start, straight 0.1 m at constant height (end clamped to
+    the workspace), lift. The jaw axis lies across the push, so both fingers push side by side."""
+    start = pixel_to_world_xy(pixel, workspace)
+    end = push_end_xy(start, angle_rad, cfg.push_length_m, workspace)
+    z = push_tool_height_m(surface_height_m(depth_heightmap_m, pixel), cfg, rg2, workspace)
+    R = R_WT_top_down(angle_rad + np.pi / 2)
+    up = cfg.approach_height_m
+    t_down = up / cfg.descend_speed_m_s
+    t_end = t_down + float(np.linalg.norm(end - start)) / cfg.push_speed_m_s
+    t_lift = t_end + up / cfg.lift_speed_m_s
+    poses = (KeyPose("push_pre", RigidTransform(R, [start[0], start[1], z + up]), 0.0),
+             KeyPose("push_start", RigidTransform(R, [start[0], start[1], z]), t_down),
+             KeyPose("push_end", RigidTransform(R, [end[0], end[1], z]), t_end),
+             KeyPose("push_lift", RigidTransform(R, [end[0], end[1], z + up]), t_lift))
+    return PrimitivePlan("push", tuple(pixel), float(angle_rad), poses,
+                         (GripperEvent(0.0, "close"),), 0.0, t_lift + 0.1)
