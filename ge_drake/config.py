@@ -76,7 +76,7 @@ class CameraConfig:
 class SimConfig:
     """MultibodyPlant and settling parameters."""
 
-    time_step_s: float = 0.002
+    time_step_s: float = 0.004  # lagged hydroelastic held every clutter grasp tried at 4 ms
     contact_model: str = "hydroelastic_with_fallback"
     discrete_contact_approximation: str = "lagged"
     settle_window_s: float = 0.1

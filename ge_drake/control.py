@@ -146,3 +146,37 @@ class RollingResistance(LeafSystem):
             force.F_Bq_W = SpatialForce(-c * np.array([w[0], w[1], 0.0]), np.zeros(3))
             forces.append(force)
         output.set_value(forces)
+
+
+class ArmCommandSelector(LeafSystem):
+    """Chooses the arm's joint-position command: differential IK's (tracking the key poses),
+    or a joint-space trajectory (free-space moves, when those are simulated too).
+
+    Input `diff_ik_q` (6); output `q_desired` (6); the mode and the joint trajectory live in
+    Context parameters."""
+
+    DIFF_IK, JOINT_TRAJECTORY = 0, 1
+
+    def __init__(self, num_joints: int) -> None:
+        super().__init__()
+        from pydrake.trajectories import PiecewisePolynomial
+        self._input = self.DeclareVectorInputPort("diff_ik_q", num_joints)
+        self._mode = self.DeclareAbstractParameter(AbstractValue.Make(self.DIFF_IK))
+        self._trajectory = self.DeclareAbstractParameter(AbstractValue.Make(
+            PiecewisePolynomial(np.zeros((num_joints, 1)))))
+        self.DeclareVectorOutputPort("q_desired", num_joints, self._calc)
+
+    def use_diff_ik(self, context: Context) -> None:
+        context.get_mutable_abstract_parameter(self._mode).set_value(self.DIFF_IK)
+
+    def use_joint_trajectory(self, context: Context, trajectory) -> None:
+        context.get_mutable_abstract_parameter(self._trajectory).set_value(trajectory)
+        context.get_mutable_abstract_parameter(self._mode).set_value(self.JOINT_TRAJECTORY)
+
+    def _calc(self, context: Context, output) -> None:
+        if context.get_abstract_parameter(self._mode).get_value() == self.DIFF_IK:
+            output.SetFromVector(self._input.Eval(context))
+            return
+        trajectory = context.get_abstract_parameter(self._trajectory).get_value()
+        t = np.clip(context.get_time(), trajectory.start_time(), trajectory.end_time())
+        output.SetFromVector(trajectory.value(t)[:, 0])

@@ -26,7 +26,7 @@ from .control import GripperSchedule
 from .episode import pose_record
 from .gripper import RG2
 from .primitives import PrimitiveConfig, PrimitivePlan, plan_grasp, plan_push
-from .station import Q_HOME, Station, hold_arm, park, settle_quick
+from .station import Q_HOME, Station, hold_arm, move_arm_simulated, park, settle_quick
 
 # Seeds for the pregrasp IK: elbow up, wrist down, over the workspace (UR's joint convention).
 IK_SEEDS = (np.array([0.0, -1.9, 1.9, -1.57, -1.57, 0.0]),
@@ -39,10 +39,17 @@ LIFTED_MIN_RISE_M = 0.05
 
 @dataclass(frozen=True)
 class ExecutionConfig:
+    """How faithfully an action is simulated. The default is the fast setting; `FULL_FIDELITY`
+    simulates every object free and the arm's free-space moves too (use it with a 1 ms step)."""
+
     primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
     lock_far_objects: bool = True
-    lock_clearance_m: float = 0.12  # objects whose centre lies farther from the path stay locked
-    settle_after_action_cap_s: float = 1.0
+    lock_clearance_m: float = 0.10  # objects whose centre lies farther from the path stay locked
+    simulate_free_space: bool = False  # False: the arm jumps home <-> first key pose
+    settle_after_action_cap_s: float = 0.5
+
+
+FULL_FIDELITY = ExecutionConfig(lock_far_objects=False, simulate_free_space=True)
 
 
 @dataclass(frozen=True)
@@ -71,6 +78,8 @@ class ActionOutcome:
     joint_trajectory: np.ndarray | None = None  # (N, 7): t (s from action start), six joint angles
     finger_pad_m: float | None = None
     locked_objects: int = 0
+    contact_phase_wall_s: float = 0.0  # IK, free-space moves and the simulated contact phase
+    settle_wall_s: float = 0.0  # letting the scene come to rest after the action
 
     def to_json(self) -> dict[str, Any]:
         return {"primitive": self.primitive, "pixel": list(self.pixel), "angle_rad": self.angle_rad,
@@ -79,6 +88,7 @@ class ActionOutcome:
                 "wall_time_s": self.wall_time_s, "key_poses": self.key_poses,
                 "gripper_events": self.gripper_events, "finger_pad_m": self.finger_pad_m,
                 "locked_objects": self.locked_objects,
+                "contact_phase_wall_s": self.contact_phase_wall_s, "settle_wall_s": self.settle_wall_s,
                 "joint_samples": 0 if self.joint_trajectory is None else len(self.joint_trajectory)}
 
 
@@ -179,9 +189,15 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
         outcome.reason = "ik_failed: first key pose unreachable"
         outcome.wall_time_s = time.perf_counter() - wall_start
         return outcome
-    heights_before = [station.plant.EvalBodyPoseInWorld(station.plant_context, o.body).translation()[2]
-                      for o in station.active]
-    hold_arm(station, q_start, opening_m=plan.initial_opening_m)
+    poses_before = station.object_poses()
+    heights_before = [X.translation()[2] for X in poses_before]
+    ws = station.config.workspace
+    outside_before = {k for k, X in enumerate(poses_before)
+                      if not ws.contains_xy(X.translation()[0], X.translation()[1])}
+    if cfg.simulate_free_space:
+        move_arm_simulated(station, q_start, plan.initial_opening_m)
+    else:
+        hold_arm(station, q_start, opening_m=plan.initial_opening_m)
     context = station.context
     t0 = context.get_time()
     station.pose_source.set_trajectory(station.pose_source.GetMyMutableContextFromRoot(context),
@@ -206,16 +222,23 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
         outcome.wall_time_s = time.perf_counter() - wall_start
         outcome.stop_episode = True
         return outcome
-    _unlock_scene(station, filter_id)
     outcome.sim_time_s = context.get_time() - t0
     times = log.sample_times() - t0
     outcome.joint_trajectory = np.column_stack([times, log.data()[:6].T])
     outcome.finger_pad_m = float(np.mean(station.finger_q()))
     _judge(station, plan, outcome, heights_before, target_index)
-    hold_arm(station, Q_HOME, opening_m=RG2.max_opening_m)
+    if cfg.simulate_free_space:
+        move_arm_simulated(station, Q_HOME, RG2.max_opening_m)
+    else:
+        hold_arm(station, Q_HOME, opening_m=RG2.max_opening_m)
+    outcome.contact_phase_wall_s = time.perf_counter() - wall_start
+    # Far blocks stay locked while the near ones come to rest: nothing touched them.
     report = settle_quick(station, cfg.settle_after_action_cap_s)
-    if report.outside_workspace and outcome.reason == "":
-        outcome.reason = f"object_left_workspace: {list(report.outside_workspace)}"
+    _unlock_scene(station, filter_id)
+    outcome.settle_wall_s = report.wall_time_s
+    left = sorted(set(report.outside_workspace) - outside_before)
+    if left and outcome.reason == "":
+        outcome.reason = f"object_left_workspace: {left}"
     outcome.wall_time_s = time.perf_counter() - wall_start
     return outcome
 

@@ -41,7 +41,7 @@ class RG2Geometry:
     finger_mass_kg: float = 0.05
     body_mass_kg: float = 0.65
     tool_above_fingertip_m: float = 0.010  # grasp point T sits this far above the fingertips
-    finger_speed_m_s: float = 0.22  # rate of change of the opening: the 110 mm stroke in 0.5 s
+    finger_speed_m_s: float = 0.275  # rate of change of the opening: the 110 mm stroke in 0.4 s
 
     # --- derived lengths (metres, frame G) ---
     @property

@@ -24,10 +24,10 @@ class PrimitiveConfig:
     grasp_min_height_m: float = 0.02  # T never below this above the table
     push_length_m: float = 0.10
     push_fingertip_above_surface_m: float = 0.01  # fingertips this far above the start cell
-    descend_speed_m_s: float = 0.3
-    push_speed_m_s: float = 0.15
-    lift_speed_m_s: float = 0.4
-    settle_after_close_s: float = 0.15
+    descend_speed_m_s: float = 0.5
+    push_speed_m_s: float = 0.2
+    lift_speed_m_s: float = 0.5
+    settle_after_close_s: float = 0.1
 
 
 @dataclass(frozen=True)

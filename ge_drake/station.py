@@ -34,11 +34,12 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, StateInterpolatorWithDiscreteDerivative
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
-from pydrake.trajectories import PiecewisePose
+from pydrake.trajectories import PiecewisePolynomial, PiecewisePose
 
 from .blocks import SHAPES
 from .config import DEFAULT_CONFIG, Config
-from .control import GripperSchedule, PoseTrajectorySource, RG2Controller, RollingResistance
+from .control import (ArmCommandSelector, GripperSchedule, PoseTrajectorySource, RG2Controller,
+                      RollingResistance)
 from .gripper import RG2
 from .models import RG2_SDF, UR5E_URDF, block_sdf_path
 
@@ -118,6 +119,7 @@ class Station:
     simulator: Simulator
     rolling: RollingResistance
     arm_logger: object
+    selector: ArmCommandSelector
     meshcat: Meshcat | None = None
     visualizer: MeshcatVisualizer | None = None
     active: list[PooledObject] = field(default_factory=list)
@@ -266,8 +268,11 @@ def build_station(config: Config = DEFAULT_CONFIG, *, meshcat: Meshcat | None = 
     diff_ik = _diff_ik(builder, control_plant, control_tool)
     interpolator = builder.AddSystem(StateInterpolatorWithDiscreteDerivative(
         len(ARM_JOINTS), DIFF_IK_TIME_STEP_S, suppress_initial_transient=True))
+    selector = builder.AddSystem(ArmCommandSelector(len(ARM_JOINTS)))
+    selector.set_name("arm_command_selector")
     builder.Connect(pose_source.get_output_port(), diff_ik.GetInputPort("X_AE_desired"))
-    builder.Connect(diff_ik.get_output_port(), interpolator.get_input_port())
+    builder.Connect(diff_ik.get_output_port(), selector.get_input_port())
+    builder.Connect(selector.get_output_port(), interpolator.get_input_port())
     builder.Connect(interpolator.get_output_port(), plant.get_desired_state_input_port(arm))
     gripper_controller = builder.AddSystem(RG2Controller(RG2))
     gripper_controller.set_name("rg2_controller")
@@ -302,7 +307,8 @@ def build_station(config: Config = DEFAULT_CONFIG, *, meshcat: Meshcat | None = 
             for name, entries in raw_pool.items()}
     station = Station(config, diagram, plant, scene_graph, camera, camera_model, arm, gripper,
                       pose_source, gripper_controller, diff_ik, interpolator, control_plant,
-                      control_tool, pool, simulator, rolling, arm_logger, meshcat, visualizer)
+                      control_tool, pool, simulator, rolling, arm_logger, selector, meshcat,
+                      visualizer)
     _park_all(station)
     hold_arm(station, Q_HOME)
     simulator.Initialize()
@@ -334,26 +340,50 @@ def tool_pose(station: Station, q_arm: np.ndarray) -> RigidTransform:
     return station.control_tool.CalcPoseInWorld(context)
 
 
-def hold_arm(station: Station, q_arm: np.ndarray, opening_m: float | None = None) -> None:
-    """Puts the arm at q (zero velocity) and makes every controller hold it there."""
+def hold_arm(station: Station, q_arm: np.ndarray, opening_m: float | None = None, *,
+             teleport: bool = True) -> None:
+    """Makes every controller hold the arm at q; with `teleport`, first puts it there (zero
+    velocity): a kinematic move through free space."""
     context = station.context
     plant_context = station.plant_context
-    station.plant.SetPositions(plant_context, station.arm, q_arm)
-    station.plant.SetVelocities(plant_context, station.arm, np.zeros(len(q_arm)))
+    if teleport:
+        station.plant.SetPositions(plant_context, station.arm, q_arm)
+        station.plant.SetVelocities(plant_context, station.arm, np.zeros(len(q_arm)))
     X_WT = tool_pose(station, q_arm)
     t = context.get_time()
     station.pose_source.set_trajectory(
         station.pose_source.GetMyMutableContextFromRoot(context),
         PiecewisePose.MakeLinear([t, t + 1.0], [X_WT, X_WT]))
     station.diff_ik.SetPositions(station.diff_ik.GetMyMutableContextFromRoot(context), q_arm)
+    station.selector.use_diff_ik(station.selector.GetMyMutableContextFromRoot(context))
     station.interpolator.set_initial_position(
         station.interpolator.GetMyMutableContextFromRoot(context), q_arm)
     if opening_m is not None:
-        station.plant.SetPositions(plant_context, station.gripper, np.full(2, opening_m / 2))
-        station.plant.SetVelocities(plant_context, station.gripper, np.zeros(2))
+        if teleport:
+            station.plant.SetPositions(plant_context, station.gripper, np.full(2, opening_m / 2))
+            station.plant.SetVelocities(plant_context, station.gripper, np.zeros(2))
+        opening_now = opening_m if teleport else float(2 * np.mean(station.finger_q()))
         station.gripper_controller.set_schedule(
             station.gripper_controller.GetMyMutableContextFromRoot(context),
-            GripperSchedule((t,), (opening_m,)), opening_m)
+            GripperSchedule((t,), (opening_m,)), opening_now)
+
+
+FREE_SPACE_JOINT_SPEED_RAD_S = 0.5 * np.pi
+
+
+def move_arm_simulated(station: Station, q_goal: np.ndarray, opening_m: float) -> None:
+    """Simulates a joint-space move (cubic, at rest at both ends, at most half the UR5e's joint
+    speed) to q_goal while the gripper goes to opening_m; then holds q_goal."""
+    q_now = station.arm_q()
+    duration = max(1.0, float(np.abs(q_goal - q_now).max()) / FREE_SPACE_JOINT_SPEED_RAD_S * 1.5)
+    t = station.context.get_time()
+    trajectory = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        [t, t + duration], np.column_stack([q_now, q_goal]), np.zeros(6), np.zeros(6))
+    hold_arm(station, q_now, opening_m, teleport=False)
+    station.selector.use_joint_trajectory(station.selector.GetMyMutableContextFromRoot(station.context),
+                                          trajectory)
+    station.simulator.AdvanceTo(t + duration + 0.1)
+    hold_arm(station, q_goal, teleport=False)
 
 
 # -------------------------------------------------------------------- scenes in the station

@@ -1,0 +1,128 @@
+"""Primitives carried out by the simulated UR5e: grasps lift, pushes push, diff IK reaches."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.multibody.inverse_kinematics import (DifferentialInverseKinematicsIntegrator,
+                                                  DifferentialInverseKinematicsParameters)
+
+from pydrake.systems.analysis import Simulator
+
+from ge_drake.blocks import LABEL_COLORS, SHAPES
+from ge_drake.episode import observe, prepare_scene
+from ge_drake.execution import Decision, execute, solve_ik
+from ge_drake.policy import baseline_policy
+from ge_drake.primitives import plan_grasp
+from ge_drake.scene import ObjectSpec, SceneSpec, resting_z_m
+from ge_drake.station import DIFF_IK_TIME_STEP_S, Q_HOME
+
+RESTING = {name: RotationMatrix() for name in SHAPES}
+RESTING["tile"] = RotationMatrix.MakeYRotation(np.pi / 2)
+
+
+def lone_block(shape: str, x: float, y: float, yaw: float) -> SceneSpec:
+    R = RotationMatrix.MakeZRotation(yaw) @ RESTING[shape]
+    obj = ObjectSpec(shape, "red", LABEL_COLORS["red"], (x, y, resting_z_m(shape, R) + 0.001),
+                     tuple(RollPitchYaw(R).vector()))
+    return SceneSpec("case", f"lone-{shape}", (obj,), 0)
+
+
+@pytest.mark.slow
+def test_isolated_blocks_of_every_shape_are_lifted_by_a_centre_grasp(cache):
+    rng = np.random.default_rng(11)
+    results = []
+    for shape in SHAPES:
+        for _ in range(3):
+            x, y = rng.uniform(-0.62, -0.38), rng.uniform(-0.12, 0.12)
+            spec = lone_block(shape, x, y, rng.uniform(-np.pi, np.pi))
+            station = cache.for_scene(spec)
+            prepare_scene(station, spec)
+            obs = observe(station, spec)
+            outcome = execute(station, spec, baseline_policy(obs), obs.depth_heightmap_m)
+            results.append((shape, outcome.lifted_target, outcome.reason))
+    rate = np.mean([lifted for _, lifted, _ in results])
+    assert rate >= 0.95, [r for r in results if not r[1]]
+
+
+def test_grasp_over_empty_table_is_reported_failed(cache):
+    spec = lone_block("cube", -0.68, 0.18, 0.0)
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    outcome = execute(station, spec, Decision("grasp", (112, 112), 0.0), obs.depth_heightmap_m)
+    assert outcome.outcome == "failed" and not outcome.lifted_target
+    assert outcome.reason == "fingers_closed_fully"
+    assert outcome.joint_trajectory.shape[1] == 7 and len(outcome.joint_trajectory) > 100
+
+
+def test_push_moves_a_lone_cube_by_push_length_less_the_gap(cache):
+    x0, y0 = -0.50, 0.02
+    spec = lone_block("cube", x0, y0, 0.0)
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    ws = station.config.workspace
+    start_x = x0 - 0.025 - 0.03 - 0.012  # fingers' front face 3 cm before the cube's face
+    row, col = ws.pixel_of_xy(start_x, y0)
+    start_xy = ws.xy_of_pixel(row, col)
+    gap = (x0 - 0.025) - (start_xy[0] + 0.012)
+    before = station.object_poses()[0].translation()
+    outcome = execute(station, spec, Decision("push", (row, col), 0.0), obs.depth_heightmap_m)
+    after = station.object_poses()[0].translation()
+    assert outcome.outcome == "done", outcome.reason
+    moved = after - before
+    assert moved[0] == pytest.approx(0.10 - gap, abs=0.01)
+    assert abs(moved[1]) < 0.01
+
+
+def test_diff_ik_reaches_every_top_down_grasp_pose_over_the_workspace(cache):
+    station = cache.station or cache.for_scene(lone_block("cube", -0.5, 0.0, 0.0))
+    plant, tool = station.control_plant, station.control_tool
+    params = DifferentialInverseKinematicsParameters(6, 6)
+    params.set_joint_position_limits((plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()))
+    params.set_joint_velocity_limits((-plant.GetVelocityUpperLimits(), plant.GetVelocityUpperLimits()))
+    params.set_nominal_joint_position(Q_HOME)
+    integrator = DifferentialInverseKinematicsIntegrator(plant, plant.world_frame(), tool,
+                                                         DIFF_IK_TIME_STEP_S, params)
+    simulator = Simulator(integrator)
+    context = simulator.get_mutable_context()
+    ws = station.config.workspace
+    flat = np.zeros((ws.cells, ws.cells), np.float32)
+    worst = 0.0
+    for row in np.linspace(2, ws.cells - 3, 4).astype(int):
+        for col in np.linspace(2, ws.cells - 3, 4).astype(int):
+            for angle in np.arange(16) * np.pi / 16:
+                plan = plan_grasp((row, col), angle, flat, ws)
+                q_pre = solve_ik(station, plan.key_poses[0].X_WT)
+                assert q_pre is not None, (row, col, angle)
+                X_grasp = plan.key_poses[1].X_WT
+                context.SetTime(0.0)
+                integrator.SetPositions(context, q_pre)
+                integrator.get_input_port(0).FixValue(context, X_grasp)
+                simulator.Initialize()
+                simulator.AdvanceTo(0.6)  # the descent takes 0.3 s
+                X = integrator.ForwardKinematics(context)
+                worst = max(worst, float(np.linalg.norm(X.translation() - X_grasp.translation())))
+    assert worst < 1e-3
+
+
+@pytest.mark.slow
+def test_run_episode_with_no_arguments_completes_and_writes_its_files(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "ge_drake.run_episode", "--out", str(tmp_path)],
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    assert "random-10-seed0" in result.stdout and "motion" in result.stdout
+    record = json.loads((tmp_path / "episode.json").read_text())
+    assert record["result"]["motions"] == len(record["actions"]) >= 1
+    for action in record["actions"]:
+        assert {"primitive", "pixel", "angle_rad", "outcome", "reason", "sim_time_s",
+                "wall_time_s", "key_poses"} <= set(action)
+    for k in range(record["result"]["motions"]):
+        step = np.load(tmp_path / f"step_{k:02d}.npz")
+        assert step["color_heightmap"].shape == (224, 224, 3)
+        assert step["depth_heightmap"].dtype == np.float32
+        assert step["target_mask"].dtype == bool
