@@ -1,0 +1,72 @@
+"""Execution speed: wall seconds per grasp and per push, and the real-time factor, in clutter.
+
+    python benchmarks/bench_execution.py --objects 20 --scenes 10 --out benchmarks/results/execution-20.json
+
+Per seeded random scene: two grasps (a random visible block at its mask centre, across its
+narrow axis) and two pushes (towards the target), alternating, with the default (fast)
+settings. Resumes an interrupted run from its JSON file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from ge_drake.benchmark import load_rows, push_towards_target, random_object_grasp, save_rows, summary
+from ge_drake.config import Config
+from ge_drake.episode import StationCache, observe, prepare_scene
+from ge_drake.execution import execute
+from ge_drake.scene import random_scene
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--objects", type=int, default=20)
+    parser.add_argument("--scenes", type=int, default=10)
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    rows = load_rows(args.out)
+    done = {r["seed"] for r in rows}
+    cache = StationCache(Config())
+    for seed in tqdm(range(args.scenes), desc=f"{args.objects} objects"):
+        if seed in done:
+            continue
+        rng = np.random.default_rng(1000 + seed)
+        spec = random_scene(args.objects, seed)
+        station = cache.for_scene(spec)
+        prepare_scene(station, spec)
+        scene_rows = []
+        for k, kind in enumerate(["grasp", "push", "grasp", "push"]):
+            obs = observe(station, spec)
+            decision = (random_object_grasp(obs, rng) if kind == "grasp"
+                        else push_towards_target(obs, rng, station.config.workspace))
+            if decision is None:
+                continue
+            outcome = execute(station, spec, decision, obs.depth_heightmap_m)
+            scene_rows.append({"seed": seed, "k": k, "primitive": kind, "outcome": outcome.outcome,
+                               "reason": outcome.reason, "wall_s": outcome.wall_time_s,
+                               "sim_s": outcome.sim_time_s, "locked": outcome.locked_objects,
+                               "contact_phase_wall_s": outcome.contact_phase_wall_s,
+                               "settle_wall_s": outcome.settle_wall_s})
+        rows += scene_rows or [{"seed": seed, "k": -1, "primitive": "none"}]
+        save_rows(args.out, rows, objects=args.objects)
+    actions = [r for r in rows if r["primitive"] in ("grasp", "push")]
+    result = {
+        "objects": args.objects,
+        "wall_s_per_action": summary(r["wall_s"] for r in actions),
+        "wall_s_per_grasp": summary(r["wall_s"] for r in actions if r["primitive"] == "grasp"),
+        "wall_s_per_push": summary(r["wall_s"] for r in actions if r["primitive"] == "push"),
+        "real_time_factor": float(sum(r["sim_s"] for r in actions) / sum(r["wall_s"] for r in actions)),
+        "grasp_success": sum(r["outcome"] == "success" for r in actions if r["primitive"] == "grasp"),
+        "grasps": sum(r["primitive"] == "grasp" for r in actions),
+    }
+    save_rows(args.out, rows, objects=args.objects, summary=result)
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,109 @@
+"""Fidelity of the fast settings: the same grasps and pushes, from the same settled state, run
+with the fast settings (4 ms step, far blocks locked, free-space moves kinematic) and with full
+fidelity (every block free, the arm simulated throughout) at 1 ms; pushes also at 0.5 ms, whose
+difference from 1 ms is the noise floor of a chaotic push.
+
+    python benchmarks/bench_fidelity.py --trials 48 --shard 0/2 --out benchmarks/results/fidelity-0.json
+
+Trial k: random scene (10 or 15 objects, seed k) settled in the fast station; a grasp (even k)
+of a random visible block at its mask centre across its narrow axis, or a push (odd k) towards
+the target. Resumable; run two shards in parallel to use both cores, then --merge.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from ge_drake.benchmark import (load_rows, push_towards_target, random_object_grasp, save_rows,
+                                spec_at_poses, summary, wilson_interval)
+from ge_drake.config import Config, SimConfig
+from ge_drake.episode import StationCache, observe, prepare_scene
+from ge_drake.execution import FULL_FIDELITY, ExecutionConfig, execute_plan, make_plan
+from ge_drake.scene import random_scene
+from ge_drake.station import load_scene
+
+
+def run_trial(k: int, caches: dict[str, StationCache]) -> dict | None:
+    rng = np.random.default_rng(5000 + k)
+    spec = random_scene(10 if k % 4 < 2 else 15, k)
+    fast = caches["fast"].for_scene(spec)
+    prepare_scene(fast, spec)
+    start = spec_at_poses(spec, fast.object_poses())
+    obs = observe(fast, spec)
+    primitive = "grasp" if k % 2 == 0 else "push"
+    decision = (random_object_grasp(obs, rng) if primitive == "grasp"
+                else push_towards_target(obs, rng, fast.config.workspace))
+    if decision is None:
+        return None
+    row = {"trial": k, "objects": len(spec.objects), "primitive": primitive,
+           "pixel": list(decision.pixel), "angle_rad": decision.angle_rad}
+    settings = [("fast", ExecutionConfig()), ("full_1ms", FULL_FIDELITY)]
+    if primitive == "push":
+        settings.append(("full_0.5ms", FULL_FIDELITY))
+    for name, exec_cfg in settings:
+        station = caches[name].for_scene(start)
+        load_scene(station, start)
+        plan = make_plan(decision, obs.depth_heightmap_m, station, exec_cfg)
+        outcome = execute_plan(station, plan, spec.target_index, exec_cfg)
+        row[name] = {"lifted_object": outcome.lifted_object, "outcome": outcome.outcome,
+                     "reason": outcome.reason, "wall_s": outcome.wall_time_s,
+                     "target_xy": [float(v) for v in station.object_poses()[spec.target_index].translation()[:2]]}
+    return row
+
+
+def report(rows: list[dict]) -> dict:
+    grasps = [r for r in rows if r["primitive"] == "grasp"]
+    pushes = [r for r in rows if r["primitive"] == "push"]
+    agree = sum(r["fast"]["lifted_object"] == r["full_1ms"]["lifted_object"] for r in grasps)
+    lo, hi = wilson_interval(agree, len(grasps))
+    def dist(r, a, b):
+        return float(np.linalg.norm(np.subtract(r[a]["target_xy"], r[b]["target_xy"])))
+    return {
+        "grasps": len(grasps), "grasp_agreement": agree / max(1, len(grasps)),
+        "grasp_agreement_wilson95": [lo, hi],
+        "pushes": len(pushes),
+        "push_target_diff_fast_vs_1ms_m": summary(dist(r, "fast", "full_1ms") for r in pushes),
+        "push_target_diff_0.5ms_vs_1ms_m": summary(dist(r, "full_0.5ms", "full_1ms") for r in pushes),
+        "wall_s_fast": summary(r["fast"]["wall_s"] for r in rows),
+        "wall_s_full_1ms": summary(r["full_1ms"]["wall_s"] for r in rows),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--trials", type=int, default=48)
+    parser.add_argument("--shard", default="0/1", help="i/n: run trials k with k % n == i")
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--merge", type=Path, nargs="*", help="shard files to merge into --out")
+    args = parser.parse_args()
+    if args.merge:
+        rows = sorted(sum((load_rows(p) for p in args.merge), []), key=lambda r: r["trial"])
+        save_rows(args.out, rows, summary=report(rows))
+        print(json.dumps(report(rows), indent=2))
+        return
+    i, n = (int(v) for v in args.shard.split("/"))
+    rows = load_rows(args.out)
+    done = {r["trial"] for r in rows} | set(json.loads(args.out.read_text()).get("skipped", [])
+                                           if args.out.exists() else [])
+    skipped = sorted(set(json.loads(args.out.read_text()).get("skipped", [])) if args.out.exists() else set())
+    caches = {"fast": StationCache(Config()),
+              "full_1ms": StationCache(Config(sim=SimConfig(time_step_s=0.001))),
+              "full_0.5ms": StationCache(Config(sim=SimConfig(time_step_s=0.0005)))}
+    for k in tqdm([k for k in range(args.trials) if k % n == i and k not in done], desc=f"shard {i}/{n}"):
+        row = run_trial(k, caches)
+        if row is None:
+            skipped.append(k)
+        else:
+            rows.append(row)
+        save_rows(args.out, rows, skipped=skipped)
+    save_rows(args.out, rows, skipped=skipped, summary=report(rows))
+    print(json.dumps(report(rows), indent=2))
+
+
+if __name__ == "__main__":
+    main()
