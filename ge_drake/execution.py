@@ -78,6 +78,7 @@ class ActionOutcome:
     joint_trajectory: np.ndarray | None = None  # (N, 7): t (s from action start), six joint angles
     finger_pad_m: float | None = None
     locked_objects: int = 0
+    struck_on_descent: bool | None = None  # grasps: a finger touched a block before closing
     contact_phase_wall_s: float = 0.0  # IK, free-space moves and the simulated contact phase
     settle_wall_s: float = 0.0  # letting the scene come to rest after the action
 
@@ -87,7 +88,7 @@ class ActionOutcome:
                 "lifted_target": self.lifted_target, "sim_time_s": self.sim_time_s,
                 "wall_time_s": self.wall_time_s, "key_poses": self.key_poses,
                 "gripper_events": self.gripper_events, "finger_pad_m": self.finger_pad_m,
-                "locked_objects": self.locked_objects,
+                "locked_objects": self.locked_objects, "struck_on_descent": self.struck_on_descent,
                 "contact_phase_wall_s": self.contact_phase_wall_s, "settle_wall_s": self.settle_wall_s,
                 "joint_samples": 0 if self.joint_trajectory is None else len(self.joint_trajectory)}
 
@@ -211,6 +212,8 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
     log = station.arm_logger.FindMutableLog(context)
     log.Clear()
     try:
+        if plan.primitive == "grasp":
+            outcome.struck_on_descent = _descend_watching_fingers(station, plan, t0)
         station.simulator.AdvanceTo(t0 + plan.duration_s)
         state = station.plant.GetPositions(station.plant_context)
         if not np.all(np.isfinite(state)):
@@ -241,6 +244,38 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
         outcome.reason = f"object_left_workspace: {left}"
     outcome.wall_time_s = time.perf_counter() - wall_start
     return outcome
+
+
+DESCENT_WATCH_PERIOD_S = 0.01
+
+
+def _descend_watching_fingers(station: Station, plan: PrimitivePlan, t0: float) -> bool:
+    """Simulates the descent (up to the close command), checking every 10 ms whether a finger
+    pad touches a block: a strike, which the exact check is meant to prevent."""
+    t_close = t0 + next(e.t for e in plan.gripper_events if e.command == "close")
+    finger_bodies = {int(station.plant.GetBodyByName(name, station.gripper).index())
+                     for name in ("finger_left", "finger_right")}
+    block_bodies = {int(o.body.index()) for o in station.active if o.in_scene}
+    inspector = station.scene_graph.model_inspector()
+    def body_of(geometry_id) -> int:
+        return int(station.plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id)).index())
+    struck = False
+    t = station.context.get_time()
+    while t < t_close - 1e-9:
+        t = min(t + DESCENT_WATCH_PERIOD_S, t_close)
+        station.simulator.AdvanceTo(t)
+        results = station.plant.get_contact_results_output_port().Eval(station.plant_context)
+        pairs = [(info.bodyA_index(), info.bodyB_index())
+                 for info in (results.point_pair_contact_info(i)
+                              for i in range(results.num_point_pair_contacts()))]
+        pairs += [(body_of(info.contact_surface().id_M()), body_of(info.contact_surface().id_N()))
+                  for info in (results.hydroelastic_contact_info(i)
+                               for i in range(results.num_hydroelastic_contacts()))]
+        for a, b in pairs:
+            a, b = int(a), int(b)
+            if (a in finger_bodies and b in block_bodies) or (b in finger_bodies and a in block_bodies):
+                struck = True
+    return struck
 
 
 def _judge(station: Station, plan: PrimitivePlan, outcome: ActionOutcome, heights_before,

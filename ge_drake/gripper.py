@@ -111,10 +111,11 @@ class RG2Geometry:
         return 2 * self.finger_thickness_m, self.finger_width_m
 
     def push_mask_size_px(self, push_length_m: float, resolution_m: float) -> tuple[int, int]:
-        """(length along the push, width across it) swept by the closed fingers."""
-        along, across = self.closed_footprint_m()
-        length = push_length_m + max(along, across)
-        return int(round(length / resolution_m)), int(round(max(along, across) / resolution_m))
+        """(length along the push, width across it) swept by the closed fingers, which push side
+        by side: the jaw axis lies across the push (primitives.plan_push)."""
+        jaw_extent, finger_width = self.closed_footprint_m()
+        length = push_length_m + finger_width
+        return int(round(length / resolution_m)), int(round(jaw_extent / resolution_m))
 
 
 RG2 = RG2Geometry()

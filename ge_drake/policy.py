@@ -11,6 +11,8 @@ import numpy as np
 from .execution import Decision
 from .perception import mask_centre
 
+MODEL_CHECKED_DEFAULT = True
+
 
 def narrow_axis_angle_rad(mask: np.ndarray) -> float:
     """World angle of the mask's narrow axis (the jaw axis that closes across the object).
@@ -30,3 +32,39 @@ def baseline_policy(obs, station=None, spec=None, record=None) -> Decision | Non
     if centre is None:
         return None
     return Decision("grasp", centre, narrow_axis_angle_rad(obs.target_mask), source="baseline")
+
+
+def sct_grasp_policy(obs, station, spec=None, record=None, *, model_checked: bool = MODEL_CHECKED_DEFAULT,
+                     log: list | None = None) -> Decision | None:
+    """The baseline on the generators: of the SCT-valid grasps (whole region of interest, every
+    orientation) whose centre lies on the target, the one nearest the target's centre; in
+    model-checked mode the nearest that the exact checker (true geometry) also confirms, the
+    rejected ones counted. Falls back to `baseline_policy` when none is left.
+    `log` receives {"sct": accepted on target, "removed_by_exact": n, "kept": 0 or 1}."""
+    from .collision import ExactChecker, scene_from_station
+    from .generators import SCTConfig, grasp_sct, roi_pixels
+    centre = mask_centre(obs.target_mask)
+    if centre is None:
+        return None
+    ws = station.config.workspace
+    cfg = SCTConfig()
+    grasps = grasp_sct(obs.depth_heightmap_m, roi_pixels(centre, cfg.roi_size_px, ws.cells), cfg, workspace=ws)
+    on_target = grasps.valid & obs.target_mask[grasps.pixels[:, 0], grasps.pixels[:, 1]]
+    grasps = grasps.subset(np.flatnonzero(on_target))
+    order = np.argsort(np.linalg.norm(grasps.pixels - np.asarray(centre), axis=1), kind="stable")
+    chosen, removed = None, 0
+    checker = (ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws)
+               if model_checked and len(order) else None)
+    for index in order:
+        pixel, angle = tuple(int(v) for v in grasps.pixels[index]), float(grasps.angles_rad[index])
+        if checker is not None and not all(checker.grasp(pixel, angle)):
+            removed += 1
+            continue
+        chosen = Decision("grasp", pixel, angle, source="sct_model_checked" if model_checked else "sct")
+        break
+    if log is not None:
+        log.append({"sct": int(len(grasps)), "removed_by_exact": removed, "kept": int(chosen is not None)})
+    if chosen is None:
+        fallback = baseline_policy(obs)
+        return Decision(fallback.primitive, fallback.pixel, fallback.angle_rad, source="baseline_fallback")
+    return chosen

@@ -1,0 +1,243 @@
+"""Exact collision checks of grasp and push candidates with python-fcl, on the RG2's geometry.
+
+The gripper's FCL model comes from `gripper.RG2` (the same definition as the Drake model); the
+candidate's tool pose from `primitives` (the same mapping the execution uses). The scene is
+either the blocks at their true poses (from the plant) with the table, or geometry rebuilt from
+the heightmap (one box per occupied cell column), which separates the heuristic's error from
+the camera's.
+
+Checks, for a candidate:
+- grasp: the open gripper's vertical descent from the approach height to the grasp depth touches
+  nothing (the swept volume of each part is its box stretched along the descent), and the closing
+  region between the open pads intersects a block (a force closure is possible);
+- push: the closed gripper's descent to the push height at the start touches nothing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import fcl
+import numpy as np
+from pydrake.math import RigidTransform
+from scipy.spatial import ConvexHull
+
+from .blocks import SHAPES, BoxPiece, ConvexPiece, CylinderPiece
+from .config import DEFAULT_CONFIG, Workspace
+from .generators import Candidates
+from .gripper import RG2, RG2Geometry
+from .primitives import PrimitiveConfig, grasp_tool_height_m, push_tool_height_m
+
+TABLE_THICKNESS_M = 0.05
+TOUCH_TOLERANCE_M = 1e-4  # resting contact (a block on the table) is not a collision
+
+
+@dataclass
+class FclScene:
+    """A broadphase manager over the scene's geometry; `is_block[i]` says whether object i is a
+    block (True) or the table (False)."""
+
+    manager: fcl.DynamicAABBTreeCollisionManager
+    objects: list
+    is_block: list
+    top_z_m: float  # the highest point of any block: parts swept above it cannot touch one
+
+
+def _fcl_transform(X: RigidTransform) -> fcl.Transform:
+    return fcl.Transform(X.rotation().matrix(), X.translation())
+
+
+def _convex(vertices: np.ndarray) -> fcl.Convex:
+    hull = ConvexHull(vertices)
+    faces = []
+    for simplex, equation in zip(hull.simplices, hull.equations):
+        a, b, c = vertices[simplex]
+        if np.dot(np.cross(b - a, c - a), equation[:3]) < 0:
+            simplex = simplex[[0, 2, 1]]
+        faces += [3, *map(int, simplex)]
+    return fcl.Convex(vertices, len(hull.simplices), np.array(faces, dtype=np.int64))
+
+
+def _block_geometries(shape_name: str) -> list[tuple[object, RigidTransform]]:
+    out = []
+    for piece in SHAPES[shape_name].pieces:
+        if isinstance(piece, BoxPiece):
+            out.append((fcl.Box(*piece.size), RigidTransform(np.asarray(piece.p_OPo, float))))
+        elif isinstance(piece, CylinderPiece):
+            out.append((fcl.Cylinder(piece.radius, piece.length), RigidTransform(np.asarray(piece.p_OPo, float))))
+        else:
+            assert isinstance(piece, ConvexPiece)
+            out.append((_convex(np.asarray(piece.vertices, float)), RigidTransform()))
+    return out
+
+
+def _table(workspace: Workspace) -> fcl.CollisionObject:
+    size = workspace.size_m + 0.2
+    cx, cy = workspace.center_xy_m
+    # Top face sunk by the touch tolerance: blocks resting on the table do not "collide" with it.
+    z = workspace.table_top_z_m - TABLE_THICKNESS_M / 2 - TOUCH_TOLERANCE_M
+    return fcl.CollisionObject(fcl.Box(size, size, TABLE_THICKNESS_M), fcl.Transform(np.array([cx, cy, z])))
+
+
+def _scene(objects: list, is_block: list, top_z_m: float) -> FclScene:
+    manager = fcl.DynamicAABBTreeCollisionManager()
+    manager.registerObjects(objects)
+    manager.setup()
+    return FclScene(manager, objects, is_block, top_z_m)
+
+
+def scene_from_poses(shapes: list[str], poses: list[RigidTransform],
+                     workspace: Workspace = DEFAULT_CONFIG.workspace) -> FclScene:
+    """The blocks (shape names) at their true poses X_WO, and the table."""
+    objects, is_block = [_table(workspace)], [False]
+    top = workspace.table_top_z_m
+    for shape, X_WO in zip(shapes, poses):
+        for geometry, X_OP in _block_geometries(shape):
+            objects.append(fcl.CollisionObject(geometry, _fcl_transform(X_WO @ X_OP)))
+            is_block.append(True)
+        top = max(top, float((X_WO.multiply(SHAPES[shape].vertices_O().T))[2].max()))
+    return _scene(objects, is_block, top)
+
+
+def scene_from_boxes(boxes: list[tuple[tuple[float, float, float], tuple[float, float, float]]],
+                     workspace: Workspace = DEFAULT_CONFIG.workspace) -> FclScene:
+    """Hand-built scenes: axis-aligned boxes given as (size, centre) in W (m), and the table."""
+    objects, is_block = [_table(workspace)], [False]
+    top = workspace.table_top_z_m
+    for size, centre in boxes:
+        objects.append(fcl.CollisionObject(fcl.Box(*size), fcl.Transform(np.asarray(centre, float))))
+        is_block.append(True)
+        top = max(top, centre[2] + size[2] / 2)
+    return _scene(objects, is_block, top)
+
+
+def scene_from_station(station) -> FclScene:
+    shapes = [o.shape for o in station.active if o.in_scene]
+    poses = [X for o, X in zip(station.active, station.object_poses()) if o.in_scene]
+    return scene_from_poses(shapes, poses, station.config.workspace)
+
+
+def scene_from_heightmap(depth_heightmap_m: np.ndarray, workspace: Workspace = DEFAULT_CONFIG.workspace,
+                         min_height_m: float = 0.002) -> FclScene:
+    """What the camera saw: one box per occupied cell column, all in one triangle BVH (a
+    separate FCL object per cell would cost a Python callback per overlapping cell), and the
+    table. Every gripper part is wider than a cell, so it cannot sit inside a column without
+    crossing one of its faces: the surface test is exact here."""
+    rows, cols = np.nonzero(depth_heightmap_m > min_height_m)
+    objects, is_block = [_table(workspace)], [False]
+    if len(rows):
+        res = workspace.resolution_m
+        x = workspace.x_min_m + cols * res
+        y = workspace.y_min_m + rows * res
+        h = depth_heightmap_m[rows, cols].astype(float)
+        z0 = np.full_like(h, workspace.table_top_z_m)
+        z1 = workspace.table_top_z_m + h
+        corners = np.stack([np.stack([x + dx * res, y + dy * res, np.where(dz, z1, z0)], axis=-1)
+                            for dz in (0, 1) for dy in (0, 1) for dx in (0, 1)], axis=1)  # (N, 8, 3)
+        faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                          [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+        triangles = (np.arange(len(rows))[:, None, None] * 8 + faces[None]).reshape(-1, 3)
+        mesh = fcl.BVHModel()
+        mesh.beginModel(len(rows) * 8, len(triangles))
+        mesh.addSubModel(corners.reshape(-1, 3), triangles)
+        mesh.endModel()
+        objects.append(fcl.CollisionObject(mesh, fcl.Transform()))
+        is_block.append(True)
+    top = workspace.table_top_z_m + float(depth_heightmap_m.max(initial=0.0))
+    return _scene(objects, is_block, top)
+
+
+@dataclass(frozen=True)
+class GraspVerdicts:
+    descent_free: np.ndarray  # (N,) bool
+    closes_on_block: np.ndarray  # (N,) bool
+
+    @property
+    def valid(self) -> np.ndarray:
+        return self.descent_free & self.closes_on_block
+
+
+class _SweptParts:
+    """The gripper's parts as reusable FCL objects, stretched along the descent; each query only
+    moves them (numpy poses: pydrake transforms per candidate would dominate the time)."""
+
+    def __init__(self, rg2: RG2Geometry, opening_m: float, lift_m: float) -> None:
+        self.objects, self.offsets_G, self.bottoms_G = [], [], []
+        for part in rg2.parts(opening_m):
+            size = np.array(part.size, float)
+            size[2] += lift_m
+            p_GBo = np.array(part.p_GBo, float)
+            p_GBo[2] -= lift_m / 2
+            self.objects.append(fcl.CollisionObject(fcl.Box(*size), fcl.Transform()))
+            self.offsets_G.append(p_GBo)
+            self.bottoms_G.append(part.p_GBo[2] + part.size[2] / 2)
+
+
+class ExactChecker:
+    """Exact checks of candidates against one FclScene."""
+
+    def __init__(self, scene: FclScene, depth_heightmap_m: np.ndarray, *, rg2: RG2Geometry = RG2,
+                 workspace: Workspace = DEFAULT_CONFIG.workspace,
+                 primitives: PrimitiveConfig = PrimitiveConfig()) -> None:
+        self.scene = scene
+        self.depth = depth_heightmap_m
+        self.rg2 = rg2
+        self.workspace = workspace
+        self.primitives = primitives
+        self._block_manager = fcl.DynamicAABBTreeCollisionManager()
+        self._block_manager.registerObjects([o for o, b in zip(scene.objects, scene.is_block) if b])
+        self._block_manager.setup()
+        lift = primitives.approach_height_m
+        self._open = _SweptParts(rg2, rg2.max_opening_m, lift)
+        self._closed = _SweptParts(rg2, 0.0, lift)
+        finger = rg2.finger_box(+1, rg2.max_opening_m)
+        self._closing = fcl.CollisionObject(
+            fcl.Box(rg2.max_opening_m, rg2.finger_width_m, rg2.finger_length_m), fcl.Transform())
+        self._closing_offset_G = np.array([0.0, 0.0, finger.p_GBo[2]])
+        self._p_TG = -np.asarray(rg2.p_GT)
+
+    def _pose_G(self, pixel, z_T: float, angle_rad: float) -> tuple[np.ndarray, np.ndarray]:
+        xy = self.workspace.xy_of_pixel(*pixel)
+        c, s = np.cos(angle_rad), np.sin(angle_rad)
+        R = np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])  # R_WT_top_down(angle)
+        return R, np.array([xy[0], xy[1], z_T]) + R @ self._p_TG
+
+    def _hits(self, manager, obj, R: np.ndarray, p: np.ndarray) -> bool:
+        obj.setTransform(fcl.Transform(R, p))
+        data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=1))
+        manager.collide(obj, data, fcl.defaultCollisionCallback)
+        return data.result.is_collision
+
+    def _descent_free(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray) -> bool:
+        for obj, offset, bottom in zip(parts.objects, parts.offsets_G, parts.bottoms_G):
+            if p_WG[2] - bottom > self.scene.top_z_m + TOUCH_TOLERANCE_M:
+                continue  # wholly above every block and the table: no query needed
+            if self._hits(self.scene.manager, obj, R, p_WG + R @ offset):
+                return False
+        return True
+
+    def grasp(self, pixel: tuple[int, int], angle_rad: float) -> tuple[bool, bool]:
+        """(the open gripper's descent touches nothing, the closing region meets a block)."""
+        z_T = grasp_tool_height_m(float(self.depth[pixel]), self.primitives, self.workspace)
+        R, p_WG = self._pose_G(pixel, z_T, angle_rad)
+        free = self._descent_free(self._open, R, p_WG)
+        closes = self._hits(self._block_manager, self._closing, R, p_WG + R @ self._closing_offset_G)
+        return free, closes
+
+    def push(self, pixel: tuple[int, int], angle_rad: float) -> bool:
+        """The closed gripper's descent to the push height at the start touches nothing."""
+        z_T = push_tool_height_m(float(self.depth[pixel]), self.primitives, self.rg2, self.workspace)
+        R, p_WG = self._pose_G(pixel, z_T, angle_rad + np.pi / 2)
+        return self._descent_free(self._closed, R, p_WG)
+
+    def check(self, candidates: Candidates) -> np.ndarray:
+        """Exact verdicts (N,) bool for grasp or push candidates."""
+        if candidates.kind == "grasp":
+            return self.check_grasps(candidates).valid
+        return np.array([self.push(tuple(p), a) for p, a in zip(candidates.pixels, candidates.angles_rad)],
+                        dtype=bool)
+
+    def check_grasps(self, candidates: Candidates) -> GraspVerdicts:
+        out = [self.grasp(tuple(p), a) for p, a in zip(candidates.pixels, candidates.angles_rad)]
+        arr = np.array(out, dtype=bool).reshape(-1, 2)
+        return GraspVerdicts(arr[:, 0], arr[:, 1])

@@ -1,0 +1,95 @@
+"""The SCT generators: offsets from the gripper model, sampling, masks, speed-independent facts."""
+
+import numpy as np
+
+from ge_drake.config import DEFAULT_CONFIG
+from ge_drake.generators import (SCTConfig, fallback_push, generate, grasp_mask, grasp_sample_offsets,
+                                 grasp_sct, mask_sizes_px, push_mask, push_sct, quadrant_sample, roi_pixels)
+from ge_drake.gripper import RG2
+
+WS = DEFAULT_CONFIG.workspace
+
+
+def cube_map(centre=(112, 112), half=12, h=0.05):
+    hm = np.zeros((224, 224), np.float32)
+    hm[centre[0] - half:centre[0] + half + 1, centre[1] - half:centre[1] + half + 1] = h
+    return hm
+
+
+def test_offsets_derive_from_the_gripper_model():
+    inner, outer = RG2.finger_zone_offsets_px(WS.resolution_m)
+    assert (inner, outer) == (round(RG2.max_opening_m / 2 / 0.002),
+                              round((RG2.max_opening_m / 2 + RG2.finger_thickness_m) / 0.002))
+    offsets = grasp_sample_offsets(SCTConfig(), RG2, WS)
+    assert offsets.shape == (16, 15, 2)
+    along = np.abs(offsets[0, 3:, 1])  # angle 0: the jaw axis is +col
+    assert set(np.round(along).astype(int)) == {inner, outer}
+    reference = grasp_sample_offsets(SCTConfig(finger_offsets="reference"), RG2, WS)
+    assert set(np.round(np.abs(reference[0, 3:, 1])).astype(int)) == {24, 34}
+
+
+def test_roi_is_clipped_and_candidates_cover_every_pixel_and_orientation():
+    pixels = roi_pixels((5, 220), 100, 224)
+    assert pixels[:, 0].min() == 0 and pixels[:, 1].max() == 223
+    grasps = grasp_sct(cube_map(), roi_pixels((112, 112), 100, 224))
+    assert len(grasps) == 100 * 100 * 16
+
+
+def test_grasp_sct_accepts_a_lone_cube_at_its_centre_in_every_orientation():
+    grasps = grasp_sct(cube_map(), roi_pixels((112, 112), 100, 224))
+    at_centre = np.all(grasps.pixels == (112, 112), axis=1)
+    assert grasps.valid[at_centre].all()
+    far = np.all(grasps.pixels == (70, 70), axis=1)
+    assert not grasps.valid[far].any()
+
+
+def test_grasp_sct_rejects_a_finger_over_a_neighbour():
+    hm = cube_map()
+    hm[106:119, 140:147] = 0.05  # a block where the +x finger of a 0-degree grasp lands
+    grasps = grasp_sct(hm, roi_pixels((112, 112), 3, 224))
+    centre = np.all(grasps.pixels == (112, 112), axis=1)
+    by_angle = dict(zip(np.round(np.degrees(grasps.angles_rad[centre]), 1), grasps.valid[centre]))
+    assert not by_angle[0.0] and by_angle[90.0]
+
+
+def test_push_sct_and_directions():
+    hm = cube_map()
+    pushes = push_sct(hm, roi_pixels((112, 112), 100, 224), (112, 112))
+    assert len(pushes) == 100 * 100 * 3
+    start = np.flatnonzero(np.all(pushes.pixels == (112, 80), axis=1))  # 32 px to the -x side
+    assert pushes.valid[start].all()
+    np.testing.assert_allclose(np.degrees(pushes.angles_rad[start]), [0.0, 22.5, -22.5], atol=1e-9)
+    on_cube = np.all(pushes.pixels == (112, 112), axis=1)
+    assert not pushes.valid[on_cube].any()
+
+
+def test_quadrant_sampling_caps_each_quadrant():
+    rng = np.random.default_rng(0)
+    grasps = grasp_sct(cube_map(), roi_pixels((112, 112), 100, 224))
+    sampled = quadrant_sample(grasps, (112, 112), 25, rng)
+    assert len(sampled) <= 100 and sampled.valid.all()
+    d = sampled.pixels - (112, 112)
+    quadrants = (d[:, 0] >= 0) * 2 + (d[:, 1] >= 0)
+    assert max(np.bincount(quadrants, minlength=4)) <= 25
+
+
+def test_generate_falls_back_to_the_fixed_push_when_no_start_is_valid():
+    hm = np.full((224, 224), 0.05, np.float32)  # everything as tall as the target
+    gen = generate(hm, (112, 60), np.random.default_rng(1))
+    assert gen.used_fallback_push and len(gen.pushes) == 1
+    start = gen.pushes.pixels[0]
+    assert start[1] > 60 and abs(int(start[1]) - 60) == 25  # towards the map centre
+    assert fallback_push((112, 60), 224).pixels[0].tolist() == start.tolist()
+
+
+def test_action_masks_have_the_derived_sizes():
+    sizes = mask_sizes_px()
+    assert sizes["grasp"] == (68, 12) and sizes["push"] == (62, 13)
+    g = grasp_mask((112, 112), 0.0, 224)
+    rows, cols = np.nonzero(g)
+    assert cols.max() - cols.min() + 1 == 68 and rows.max() - rows.min() + 1 in (12, 13)
+    p = push_mask((112, 100), 0.0, 224)
+    assert set(np.unique(p)) == {0.0, 0.5, 1.0}
+    cols_half = np.nonzero(p == 0.5)[1]
+    cols_full = np.nonzero(p == 1.0)[1]
+    assert cols_half.max() < cols_full.min()  # the first half of the path is 0.5
