@@ -7,7 +7,7 @@ pool); `observe` turns the camera images into the typed `Observation` the genera
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -117,6 +117,7 @@ class EpisodeRecord:
     penetrations: list[dict[str, Any]]
     actions: list[dict[str, Any]]
     result: dict[str, Any]
+    executed: list = field(default_factory=list)  # the ActionOutcomes, with their trajectories
 
     def to_json(self) -> dict[str, Any]:
         return {"format": "ge_drake.episode/1", "scene": self.scene, "settle": self.settle,
@@ -156,6 +157,7 @@ def run_episode(cache: StationCache, spec: SceneSpec, *, max_motions: int, out_d
         decision = policy(obs, station, spec, record)
         outcome = executor(station, spec, decision)
         record.actions.append(outcome.to_json())
+        record.executed.append(outcome)
         success = bool(outcome.lifted_target)
         record.result = {"success": success, "motions": len(record.actions)}
         if out_dir is not None:

@@ -76,8 +76,10 @@ class ActionOutcome:
     key_poses: list[dict[str, Any]] = field(default_factory=list)
     gripper_events: list[dict[str, Any]] = field(default_factory=list)
     joint_trajectory: np.ndarray | None = None  # (N, 7): t (s from action start), six joint angles
+    joint_velocities: np.ndarray | None = None  # (N, 6) rad/s, at the same samples
     finger_pad_m: float | None = None
     locked_objects: int = 0
+    key_pose_collisions: list[str] = field(default_factory=list)  # arm overlaps at key poses
     struck_on_descent: bool | None = None  # grasps: a finger touched a block before closing
     contact_phase_wall_s: float = 0.0  # IK, free-space moves and the simulated contact phase
     settle_wall_s: float = 0.0  # letting the scene come to rest after the action
@@ -88,7 +90,8 @@ class ActionOutcome:
                 "lifted_target": self.lifted_target, "sim_time_s": self.sim_time_s,
                 "wall_time_s": self.wall_time_s, "key_poses": self.key_poses,
                 "gripper_events": self.gripper_events, "finger_pad_m": self.finger_pad_m,
-                "locked_objects": self.locked_objects, "struck_on_descent": self.struck_on_descent,
+                "locked_objects": self.locked_objects, "key_pose_collisions": self.key_pose_collisions,
+                "struck_on_descent": self.struck_on_descent,
                 "contact_phase_wall_s": self.contact_phase_wall_s, "settle_wall_s": self.settle_wall_s,
                 "joint_samples": 0 if self.joint_trajectory is None else len(self.joint_trajectory)}
 
@@ -211,6 +214,7 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
         outcome.locked_objects, filter_id = _lock_far_objects(station, plan, cfg.lock_clearance_m)
     log = station.arm_logger.FindMutableLog(context)
     log.Clear()
+    snapshot = context.Clone()  # the scene as the action found it, for the key-pose checks
     try:
         if plan.primitive == "grasp":
             outcome.struck_on_descent = _descend_watching_fingers(station, plan, t0)
@@ -228,6 +232,8 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
     outcome.sim_time_s = context.get_time() - t0
     times = log.sample_times() - t0
     outcome.joint_trajectory = np.column_stack([times, log.data()[:6].T])
+    outcome.joint_velocities = log.data()[6:12].T.copy()
+    outcome.key_pose_collisions = _key_pose_collisions(station, snapshot, outcome)
     outcome.finger_pad_m = float(np.mean(station.finger_q()))
     _judge(station, plan, outcome, heights_before, target_index)
     if cfg.simulate_free_space:
@@ -244,6 +250,16 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
         outcome.reason = f"object_left_workspace: {left}"
     outcome.wall_time_s = time.perf_counter() - wall_start
     return outcome
+
+
+def _key_pose_collisions(station: Station, snapshot, outcome: ActionOutcome) -> list[str]:
+    from .export import arm_collisions_at
+    t, q = outcome.joint_trajectory[:, 0], outcome.joint_trajectory[:, 1:]
+    hits = []
+    for pose in outcome.key_poses:
+        qk = np.array([np.interp(pose["t"], t, q[:, j]) for j in range(6)])
+        hits += [f"{pose['name']}: {name}" for name in arm_collisions_at(station, snapshot, qk)]
+    return hits
 
 
 DESCENT_WATCH_PERIOD_S = 0.01

@@ -36,6 +36,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--max-motions", type=int, default=5, help="action budget; 0 only settles and observes")
     run.add_argument("--out", type=Path, default=None, help="write step_KK.npz and episode.json here")
     run.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
+    run.add_argument("--export", type=Path, default=None,
+                     help="write the executed actions as UR5e files (CSV, URScript, ROS 2 YAML) here")
+    run.add_argument("--export-rate", type=int, default=500, choices=[500, 125], help="export sample rate (Hz)")
     run.add_argument("--meshcat", action="store_true", help="show the station in Meshcat (localhost)")
     run.add_argument("--html", type=Path, default=None, help="save a Meshcat recording a browser can open offline")
     return parser
@@ -107,6 +110,14 @@ def main(argv: list[str] | None = None) -> int:
             args.html.write_text(meshcat.StaticHtml())
             print(f"recording: {args.html}")
     print(summary_line(spec, record))
+    if args.export is not None:
+        from .export import ExportError, export_episode
+        try:
+            index = export_episode(cache.station, record, args.export, rate_hz=args.export_rate)
+        except ExportError as error:
+            print(f"error: export: {error}", file=sys.stderr)
+            return 2
+        print(f"exported {len(record.executed)} action(s): {index}")
     return 0
 
 

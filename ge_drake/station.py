@@ -286,8 +286,8 @@ def build_station(config: Config = DEFAULT_CONFIG, *, meshcat: Meshcat | None = 
     builder.Connect(rolling.get_output_port(), plant.get_applied_spatial_force_input_port())
     camera, camera_model = _camera(builder, scene_graph, config)
     builder.ExportOutput(plant.get_state_output_port(arm), "ur5e.state")
-    # The executed joint trajectory, at the e-Series servo rate (500 Hz).
-    arm_logger = LogVectorOutput(plant.get_state_output_port(arm), builder, 0.002)
+    # The executed joint trajectory, one sample per plant step (export resamples it to 500 Hz).
+    arm_logger = LogVectorOutput(plant.get_state_output_port(arm), builder, config.sim.time_step_s)
     arm_logger.set_name("ur5e_logger")
     builder.ExportOutput(camera.color_image_output_port(), "camera.rgb_image")
     builder.ExportOutput(camera.depth_image_32F_output_port(), "camera.depth_image")

@@ -1,0 +1,368 @@
+"""Trajectory export for a real UR5e + RG2: what the simulated arm executed, validated before any
+file is written.
+
+    python -m ge_drake.export check DIR     validate an exported action set
+    python -m ge_drake.export replay DIR    drive the station's arm along it, report deviation
+
+Conventions
+- Joint angles (rad) and directions are the UR controller's: the URDF's link frames are UR's DH
+  frames (models/ur5e/ur5e.urdf), order shoulder_pan, shoulder_lift, elbow, wrist_1, wrist_2,
+  wrist_3.
+- B is UR's base frame (the DH base). The table's world frame W coincides with it here:
+  X_WB = identity (station.X_WB), so the table top is the plane z_B = 0 and the workspace is
+  x_B in [-0.724, -0.276], y_B in [-0.224, 0.224]. Mount the robot so that this holds, or
+  transform your scene by X_WB.
+- F is the flange (tool0). The grasp point T is `RG2.p_GT` = (0, 0, 0.197) m from F along z_F:
+  set the controller's TCP to that offset if you command Cartesian poses.
+
+Per action KK of an episode, in DIR:
+- action_KK.csv: header `t,q0..q5,qd0..qd5`; t in s from the action's start, uniform at 500 Hz
+  (or 125 Hz), joint angles (rad) and velocities (rad/s).
+- action_KK.script: URScript: movej to the first sample, then every sample with servoj
+  (t = the sample period); the RG2 opens and closes at its event times through the function
+  `ge_rg2_set_width(width_mm, force_n)`, a hook to replace with your RG2 URCap's call.
+- action_KK.yaml: a ROS 2 trajectory_msgs/JointTrajectory.
+- index.json: the actions in order, each with its files, gripper events (t, open/close) and
+  key poses (name, t, X_BF: the flange pose in B, 4 x 4 row-major, metres).
+
+Validation (also `export check`): joint positions inside the UR5e's limits, |velocity| <= pi
+rad/s, |acceleration| <= ACCELERATION_CAP_RAD_S2, no jumps (no step larger than the velocity
+limit allows), uniform time stamps, and the arm (links and gripper housing, not the finger pads,
+which touch what they grasp) clear of the table and the blocks at every key pose. A motion too
+fast for the limits is retimed by uniform time scaling (slowed by the smallest factor that meets
+both limits) before it is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+from pydrake.trajectories import PiecewisePolynomial
+
+from .gripper import RG2
+from .io import atomic_write_json, atomic_write_text
+from .station import ARM_JOINTS, X_WB, make_control_plant
+
+ACCELERATION_CAP_RAD_S2 = 40.0  # the UR5e's joints reach ~40 rad/s^2; servoj follows what it gets
+VELOCITY_LIMIT_RAD_S = np.pi
+SERVO_RATES_HZ = (500, 125)
+CSV_COLUMNS = ["t"] + [f"q{i}" for i in range(6)] + [f"qd{i}" for i in range(6)]
+
+
+class ExportError(ValueError):
+    """An invalid trajectory: the message names the file, the row and the limit."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: float = VELOCITY_LIMIT_RAD_S
+    acceleration: float = ACCELERATION_CAP_RAD_S2
+
+
+def ur5e_limits() -> Limits:
+    plant, _ = make_control_plant()
+    return Limits(plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits())
+
+
+# ------------------------------------------------------------------ resampling and retiming
+SMOOTHING_KNOT_S = 0.02
+
+
+def smooth_executed(t: np.ndarray, q: np.ndarray, rate_hz: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """The executed positions through a C2 cubic spline with knots every 20 ms (at rest at both
+    ends), sampled at rate_hz. The simulated arm's velocity carries the 10 ms steps of its
+    diff-IK command and contact jolts, which a real servo loop should not be fed; the spline
+    keeps the path (its largest joint deviation from the executed samples is returned)."""
+    t = np.asarray(t, float)
+    keep = np.r_[True, np.diff(t) > 1e-9]
+    t, q = t[keep], q[keep]
+    knots = np.unique(np.r_[np.arange(t[0], t[-1], SMOOTHING_KNOT_S), t[-1]])
+    q_knots = np.array([[np.interp(k, t, q[:, j]) for j in range(q.shape[1])] for k in knots])
+    spline = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        knots, q_knots.T, np.zeros(q.shape[1]), np.zeros(q.shape[1]))
+    n = int(np.floor((t[-1] - t[0]) * rate_hz + 1e-6)) + 1
+    times = t[0] + np.arange(n) / rate_hz
+    positions = np.array([spline.value(s)[:, 0] for s in times])
+    velocities = np.array([spline.EvalDerivative(s, 1)[:, 0] for s in times])
+    executed = np.array([[np.interp(s, t, q[:, j]) for j in range(q.shape[1])] for s in times])
+    return times - t[0], positions, velocities, float(np.abs(positions - executed).max())
+
+
+def resample(t: np.ndarray, q: np.ndarray, qd: np.ndarray, rate_hz: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cubic Hermite through the executed samples (positions and velocities), at rate_hz."""
+    t = np.asarray(t, float)
+    keep = np.r_[True, np.diff(t) > 1e-9]
+    t, q, qd = t[keep], q[keep], qd[keep]
+    trajectory = PiecewisePolynomial.CubicHermite(t, q.T, qd.T)
+    n = int(np.floor((t[-1] - t[0]) * rate_hz + 1e-6)) + 1
+    times = t[0] + np.arange(n) / rate_hz
+    positions = np.array([trajectory.value(s)[:, 0] for s in times])
+    velocities = np.array([trajectory.EvalDerivative(s, 1)[:, 0] for s in times])
+    return times - t[0], positions, velocities
+
+
+def retime_factor(q: np.ndarray, qd: np.ndarray, dt: float, limits: Limits) -> float:
+    """The smallest uniform slow-down (>= 1) that keeps velocity and acceleration in limits."""
+    v = float(np.abs(qd).max(initial=0.0))
+    a = float(np.abs(np.diff(qd, axis=0)).max(initial=0.0) / dt)
+    return max(1.0, v / limits.velocity * 1.001, np.sqrt(a / limits.acceleration) * 1.001)
+
+
+# ------------------------------------------------------------------ validation
+def validate(name: str, t: np.ndarray, q: np.ndarray, qd: np.ndarray, limits: Limits) -> None:
+    """Raises ExportError naming `name`, the row (the CSV file's line: the header is row 1, the
+    first sample row 2) and the limit."""
+    if len(t) < 2:
+        raise ExportError(f"{name}: fewer than 2 samples")
+    dt = np.diff(t)
+    period = float(np.median(dt))
+    bad = np.flatnonzero(np.abs(dt - period) > 1e-6)
+    if len(bad):
+        raise ExportError(f"{name}: row {bad[0] + 3}: time stamps not uniform "
+                          f"(step {dt[bad[0]]:.6f} s, expected {period:.6f} s)")
+    for row, joint in zip(*np.nonzero((q < limits.lower) | (q > limits.upper))):
+        raise ExportError(f"{name}: row {row + 2}: {ARM_JOINTS[joint]} = {q[row, joint]:.4f} rad outside "
+                          f"the joint limits [{limits.lower[joint]:.4f}, {limits.upper[joint]:.4f}]")
+    for row, joint in zip(*np.nonzero(np.abs(qd) > limits.velocity + 1e-9)):
+        raise ExportError(f"{name}: row {row + 2}: {ARM_JOINTS[joint]} velocity {qd[row, joint]:.4f} rad/s "
+                          f"exceeds the limit {limits.velocity:.4f} rad/s")
+    step = np.abs(np.diff(q, axis=0))
+    for row, joint in zip(*np.nonzero(step > limits.velocity * period * 1.5 + 1e-9)):
+        raise ExportError(f"{name}: row {row + 3}: {ARM_JOINTS[joint]} jumps {step[row, joint]:.4f} rad in one "
+                          f"sample (at most {limits.velocity * period:.4f} rad at {limits.velocity:.4f} rad/s)")
+    accel = np.abs(np.diff(qd, axis=0)) / period
+    for row, joint in zip(*np.nonzero(accel > limits.acceleration + 1e-9)):
+        raise ExportError(f"{name}: row {row + 3}: {ARM_JOINTS[joint]} acceleration {accel[row, joint]:.2f} "
+                          f"rad/s^2 exceeds the cap {limits.acceleration:.2f} rad/s^2")
+
+
+def arm_collisions_at(station, snapshot, q: np.ndarray) -> list[str]:
+    """Names of table or block geometries that the arm's links or the gripper housing overlap
+    with the arm at q, the scene as in `snapshot` (a clone of the station's root context)."""
+    plant = station.plant
+    plant_context = plant.GetMyMutableContextFromRoot(snapshot)
+    plant.SetPositions(plant_context, station.arm, q)
+    query = plant.get_geometry_query_input_port().Eval(plant_context)
+    inspector = query.inspector()
+    robot = set(plant.GetCollisionGeometriesForBody(plant.GetBodyByName("body", station.gripper)))
+    for index in plant.GetBodyIndices(station.arm):
+        robot |= set(plant.GetCollisionGeometriesForBody(plant.get_body(index)))
+    hits = []
+    for pair in query.ComputePointPairPenetration():
+        a, b = pair.id_A, pair.id_B
+        if (a in robot) != (b in robot):
+            other = b if a in robot else a
+            hits.append(f"{inspector.GetName(inspector.GetFrameId(other))}:{inspector.GetName(other)}")
+    return hits
+
+
+# ------------------------------------------------------------------ writing
+def flange_pose_in_base(q: np.ndarray, plant=None, context=None) -> np.ndarray:
+    if plant is None:
+        plant, _ = make_control_plant()
+        context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q)
+    X_WF = plant.GetFrameByName("flange").CalcPoseInWorld(context)
+    return (X_WB.inverse() @ X_WF).GetAsMatrix4()
+
+
+def csv_text(t, q, qd) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(CSV_COLUMNS)
+    for row in np.column_stack([t, q, qd]):
+        writer.writerow([f"{v:.6f}" if i == 0 else f"{v:.9f}" for i, v in enumerate(row)])
+    return buffer.getvalue()
+
+
+def urscript_text(name: str, t, q, events: list[dict], period: float) -> str:
+    lines = [f"def {name}():",
+             "  # RG2 hook: replace the body with your RG2 URCap's call, e.g. rg_grip(width_mm, force_n).",
+             "  def ge_rg2_set_width(width_mm, force_n):",
+             '    textmsg("ge_drake RG2 width (mm): ", width_mm)',
+             "  end",
+             f"  movej([{', '.join(f'{v:.6f}' for v in q[0])}], a=1.0, v=0.5)"]
+    pending = sorted(events, key=lambda e: e["t"])
+    force = RG2.max_grip_force_n
+    for k, (tk, qk) in enumerate(zip(t, q)):
+        while pending and pending[0]["t"] <= tk + 1e-9:
+            event = pending.pop(0)
+            width = 1000 * (RG2.max_opening_m if event["command"] == "open" else 0.0)
+            lines.append(f"  ge_rg2_set_width({width:.1f}, {force:.1f})  # t = {event['t']:.3f} s")
+        lines.append(f"  servoj([{', '.join(f'{v:.6f}' for v in qk)}], t={period:.4f}, "
+                     "lookahead_time=0.1, gain=300)")
+    lines.append("  stopj(2.0)")
+    lines.append("end")
+    lines.append(f"{name}()")
+    return "\n".join(lines) + "\n"
+
+
+def ros2_yaml_text(t, q, qd) -> str:
+    points = []
+    for tk, qk, vk in zip(t, q, qd):
+        sec = int(np.floor(tk + 1e-12))
+        points.append({"positions": [float(v) for v in qk], "velocities": [float(v) for v in vk],
+                       "time_from_start": {"sec": sec, "nanosec": int(round((tk - sec) * 1e9))}})
+    message = {"header": {"frame_id": "base"}, "joint_names": list(ARM_JOINTS), "points": points}
+    return "# trajectory_msgs/JointTrajectory\n" + yaml.safe_dump(message, sort_keys=False)
+
+
+def export_episode(station, record, out_dir: Path, *, rate_hz: int = 500) -> Path:
+    """Validates every executed action of an episode and writes its files; writes nothing at
+    all if any action is invalid."""
+    if rate_hz not in SERVO_RATES_HZ:
+        raise ExportError(f"--export-rate: {rate_hz} Hz; expected one of {SERVO_RATES_HZ}")
+    limits = ur5e_limits()
+    plant, _ = make_control_plant()
+    context = plant.CreateDefaultContext()
+    files: dict[Path, str] = {}
+    index = {"format": "ge_drake.export/1", "rate_hz": rate_hz, "joint_names": list(ARM_JOINTS),
+             "X_WB": X_WB.GetAsMatrix4().tolist(), "p_FT_m": [float(v) for v in RG2.p_GT],
+             "acceleration_cap_rad_s2": limits.acceleration, "actions": []}
+    period = 1.0 / rate_hz
+    for k, action in enumerate(record.executed):
+        name = f"action_{k:02d}"
+        t, q, qd, smoothing = smooth_executed(action.joint_trajectory[:, 0],
+                                              action.joint_trajectory[:, 1:], rate_hz)
+        events = [dict(e) for e in action.gripper_events]
+        key_times = [kp["t"] for kp in action.key_poses]
+        total = 1.0
+        for _ in range(8):  # resampling a slowed cubic can move its peaks: repeat until it holds
+            factor = retime_factor(q, qd, period, limits)
+            if factor <= 1.0:
+                break
+            t, q, qd = resample(t * factor, q, qd / factor, rate_hz)  # uniform slow-down
+            total *= factor
+        factor = total
+        events = [{**e, "t": e["t"] * factor} for e in events]
+        key_times = [kt * factor for kt in key_times]
+        validate(f"{name}.csv", t, q, qd, limits)
+        collisions = action.key_pose_collisions
+        if collisions:
+            raise ExportError(f"{name}: the arm overlaps {sorted(set(collisions))} at a key pose")
+        key_poses = []
+        for pose, kt in zip(action.key_poses, key_times):
+            qk = np.array([np.interp(kt, t, q[:, j]) for j in range(6)])
+            key_poses.append({"name": pose["name"], "t": float(kt),
+                              "X_BF": flange_pose_in_base(qk, plant, context).tolist()})
+        files[out_dir / f"{name}.csv"] = csv_text(t, q, qd)
+        files[out_dir / f"{name}.script"] = urscript_text(f"ge_drake_{name}", t, q, events, period)
+        files[out_dir / f"{name}.yaml"] = ros2_yaml_text(t, q, qd)
+        index["actions"].append({"name": name, "primitive": action.primitive, "retime_factor": factor,
+                                 "max_smoothing_deviation_rad": smoothing,
+                                 "files": {"csv": f"{name}.csv", "urscript": f"{name}.script",
+                                           "ros2": f"{name}.yaml"},
+                                 "gripper_events": [{"t": float(e["t"]), "command": e["command"]} for e in events],
+                                 "key_poses": key_poses})
+    for path, text in files.items():
+        atomic_write_text(path, text)
+    atomic_write_json(out_dir / "index.json", index)
+    return out_dir / "index.json"
+
+
+# ------------------------------------------------------------------ reading back
+def read_csv(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    if not rows or rows[0] != CSV_COLUMNS:
+        missing = [c for c in CSV_COLUMNS if c not in (rows[0] if rows else [])]
+        raise ExportError(f"{path.name}: row 1: header {rows[0] if rows else []} lacks columns {missing}; "
+                          f"expected {','.join(CSV_COLUMNS)}")
+    values = []
+    for number, row in enumerate(rows[1:], start=2):
+        if len(row) != len(CSV_COLUMNS):
+            raise ExportError(f"{path.name}: row {number}: {len(row)} columns, expected {len(CSV_COLUMNS)}")
+        try:
+            values.append([float(v) for v in row])
+        except ValueError:
+            raise ExportError(f"{path.name}: row {number}: not a number in {row}") from None
+    data = np.array(values)
+    return data[:, 0], data[:, 1:7], data[:, 7:13]
+
+
+def check_dir(directory: Path) -> list[str]:
+    index_path = directory / "index.json"
+    if not index_path.is_file():
+        raise ExportError(f"{index_path}: not found (is {directory} an export directory?)")
+    index = json.loads(index_path.read_text())
+    limits = ur5e_limits()
+    limits = Limits(limits.lower, limits.upper, acceleration=index.get("acceleration_cap_rad_s2",
+                                                                       ACCELERATION_CAP_RAD_S2))
+    report = []
+    for action in index["actions"]:
+        path = directory / action["files"]["csv"]
+        if not path.is_file():
+            raise ExportError(f"{path}: listed in index.json but missing")
+        t, q, qd = read_csv(path)
+        validate(path.name, t, q, qd, limits)
+        report.append(f"{path.name}: {len(t)} samples, {t[-1]:.3f} s, ok")
+    return report
+
+
+def replay_dir(directory: Path) -> list[dict]:
+    """Drives the station's arm (empty table) along each action's joint samples and reports the
+    flange deviation from the recorded key poses."""
+    from .config import Config
+    from .episode import StationCache
+    from .scene import ObjectSpec, SceneSpec
+    from .station import hold_arm, load_scene
+    index = json.loads((directory / "index.json").read_text())
+    spec = SceneSpec("case", "replay", (ObjectSpec("cube", "block", (184, 179, 168), (-0.70, 0.20, 0.025),
+                                                   (0.0, 0.0, 0.0)),), 0)
+    station = StationCache(Config()).for_scene(spec)
+    load_scene(station, spec)
+    plant, _ = make_control_plant()
+    context = plant.CreateDefaultContext()
+    results = []
+    for action in index["actions"]:
+        t, q, qd = read_csv(directory / action["files"]["csv"])
+        hold_arm(station, q[0], RG2.max_opening_m)
+        start = station.context.get_time()
+        trajectory = PiecewisePolynomial.CubicHermite(start + t, q.T, qd.T)
+        station.selector.use_joint_trajectory(station.selector.GetMyMutableContextFromRoot(station.context),
+                                              trajectory)
+        deviations = []
+        for pose in action["key_poses"]:
+            station.simulator.AdvanceTo(start + pose["t"])
+            X = flange_pose_in_base(station.arm_q(), plant, context)
+            deviations.append(float(np.linalg.norm(X[:3, 3] - np.array(pose["X_BF"])[:3, 3])))
+        hold_arm(station, station.arm_q(), teleport=False)
+        results.append({"action": action["name"], "max_flange_deviation_m": max(deviations),
+                        "deviations_m": deviations})
+    return results
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m ge_drake.export",
+                                     description="Check or replay an exported UR5e action set.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, text in (("check", "validate every file against the UR5e's limits"),
+                       ("replay", "drive the station's arm along the files; report the flange deviation")):
+        p = sub.add_parser(name, help=text)
+        p.add_argument("dir", type=Path)
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "check":
+            for line in check_dir(args.dir):
+                print(line)
+        else:
+            for r in replay_dir(args.dir):
+                print(f"{r['action']}: max flange deviation {1000 * r['max_flange_deviation_m']:.2f} mm")
+    except (ExportError, OSError, json.JSONDecodeError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
