@@ -28,7 +28,7 @@ from ge_drake.scene import random_scene
 from ge_drake.station import load_scene
 
 
-def run_trial(k: int, caches: dict[str, StationCache]) -> dict | None:
+def run_trial(k: int, caches: dict[str, StationCache], only: tuple[str, ...] | None = None) -> dict | None:
     rng = np.random.default_rng(5000 + k)
     spec = random_scene(10 if k % 4 < 2 else 15, k)
     fast = caches["fast"].for_scene(spec)
@@ -46,6 +46,8 @@ def run_trial(k: int, caches: dict[str, StationCache]) -> dict | None:
     if primitive == "push":
         settings.append(("full_0.5ms", FULL_FIDELITY))
     for name, exec_cfg in settings:
+        if only is not None and name not in only:
+            continue
         station = caches[name].for_scene(start)
         load_scene(station, start)
         plan = make_plan(decision, obs.depth_heightmap_m, station, exec_cfg)
@@ -80,7 +82,20 @@ def main() -> None:
     parser.add_argument("--shard", default="0/1", help="i/n: run trials k with k % n == i")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--merge", type=Path, nargs="*", help="shard files to merge into --out")
+    parser.add_argument("--refresh-fast", action="store_true",
+                        help="rerun only the fast setting of the trials already in --out (after a change "
+                             "to the fast settings; the full-fidelity runs do not depend on them)")
     args = parser.parse_args()
+    if args.refresh_fast:
+        rows = load_rows(args.out)
+        caches = {"fast": StationCache(Config())}
+        for row in tqdm(rows, desc="refresh fast"):
+            row["fast"] = run_trial(row["trial"], caches, only=("fast",))["fast"]
+            save_rows(args.out, rows, skipped=json.loads(args.out.read_text()).get("skipped", []))
+        save_rows(args.out, rows, skipped=json.loads(args.out.read_text()).get("skipped", []),
+                  summary=report(rows))
+        print(json.dumps(report(rows), indent=2))
+        return
     if args.merge:
         rows = sorted(sum((load_rows(p) for p in args.merge), []), key=lambda r: r["trial"])
         save_rows(args.out, rows, summary=report(rows))

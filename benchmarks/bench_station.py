@@ -52,16 +52,20 @@ def main() -> None:
                      total=args.episodes):
         spec = random_scene(args.objects, seed)
         station = cache.for_scene(spec)
-        settle, _ = prepare_scene(station, spec)
+        t_prepare = time.perf_counter()
+        settle, _ = prepare_scene(station, spec)  # drop in waves, then settle
+        prepare_s = time.perf_counter() - t_prepare
         t0 = time.perf_counter()
         observe(station, spec)
         render_s = time.perf_counter() - t0
         first_rss = first_rss or rss_mb()
-        rows.append({"seed": seed, "settle_wall_s": settle["wall_time_s"], "settle_sim_s": settle["sim_time_s"],
+        rows.append({"seed": seed, "drop_and_settle_wall_s": prepare_s, "settle_wall_s": settle["wall_time_s"], "settle_sim_s": settle["sim_time_s"],
                      "settled": settle["settled"], "render_heightmap_s": render_s, "rss_mb": rss_mb(),
                      "station_rebuilds": cache.rebuilds})
         atomic_write_json(args.out, {"objects": args.objects, "episodes": rows})
-    summary = {"settle_wall_s": stats([r["settle_wall_s"] for r in rows]),
+    summary = {"drop_and_settle_wall_s": stats([r["drop_and_settle_wall_s"] for r in rows
+                                                if "drop_and_settle_wall_s" in r]),
+               "settle_wall_s": stats([r["settle_wall_s"] for r in rows]),
                "settle_sim_s": stats([r["settle_sim_s"] for r in rows]),
                "render_heightmap_ms": stats([1000 * r["render_heightmap_s"] for r in rows[1:]]),
                "settled_fraction": float(np.mean([r["settled"] for r in rows])),

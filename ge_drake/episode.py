@@ -19,7 +19,7 @@ from .config import Config
 from .io import atomic_save_npz, atomic_write_json
 from .perception import Heightmaps, iou, label_mask, make_heightmaps, segment_colour
 from .scene import SceneSpec
-from .station import (PoolTooSmall, Station, build_station, load_scene, penetrations, pool_capacity,
+from .station import (Station, build_station, load_scene, penetrations, pool_capacity,
                       render, render_label_of, settle, shape_counts)
 
 
@@ -68,7 +68,7 @@ def observe(station: Station, spec: SceneSpec, target_index: int | None = None) 
     target_index = spec.target_index if target_index is None else target_index
     images = render(station)
     hm: Heightmaps = make_heightmaps(images.rgb, images.depth_m, images.label, station.camera_model,
-                                     station.config.workspace, station.config.perception)
+                                     station.config.workspace)
     target = spec.objects[target_index]
     mask = label_mask(hm, render_label_of(station, target_index), station.config.perception)
     segmented = (segment_colour(hm.color_heightmap, target.label, station.config.perception)

@@ -26,7 +26,7 @@ from .control import GripperSchedule
 from .episode import pose_record
 from .gripper import RG2
 from .primitives import PrimitiveConfig, PrimitivePlan, plan_grasp, plan_push
-from .station import Q_HOME, Station, hold_arm, move_arm_simulated, park, settle_quick
+from .station import Q_HOME, Station, hold_arm, move_arm_simulated, park, settle
 
 # Seeds for the pregrasp IK: elbow up, wrist down, over the workspace (UR's joint convention).
 IK_SEEDS = (np.array([0.0, -1.9, 1.9, -1.57, -1.57, 0.0]),
@@ -44,7 +44,7 @@ class ExecutionConfig:
 
     primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
     lock_far_objects: bool = True
-    lock_clearance_m: float = 0.10  # objects whose centre lies farther from the path stay locked
+    lock_clearance_m: float = 0.08  # blocks whose nearest point lies farther from the path may lock
     simulate_free_space: bool = False  # False: the arm jumps home <-> first key pose
     settle_after_action_cap_s: float = 0.5
 
@@ -133,20 +133,40 @@ def _gripper_schedule(plan: PrimitivePlan, t0: float) -> GripperSchedule:
                            tuple(openings[e.command] for e in plan.gripper_events))
 
 
+def _touching_pairs(station: Station) -> set[tuple[int, int]]:
+    """Body index pairs in contact now (point pairs and hydroelastic surfaces)."""
+    results = station.plant.get_contact_results_output_port().Eval(station.plant_context)
+    inspector = station.scene_graph.model_inspector()
+
+    def body_of(geometry_id) -> int:
+        return int(station.plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id)).index())
+
+    pairs = {(int(info.bodyA_index()), int(info.bodyB_index()))
+             for info in (results.point_pair_contact_info(i) for i in range(results.num_point_pair_contacts()))}
+    pairs |= {(body_of(info.contact_surface().id_M()), body_of(info.contact_surface().id_N()))
+              for info in (results.hydroelastic_contact_info(i)
+                           for i in range(results.num_hydroelastic_contacts()))}
+    return pairs | {(b, a) for a, b in pairs}
+
+
 def _lock_far_objects(station: Station, plan: PrimitivePlan, clearance_m: float):
-    """Locks the blocks far from the gripper's path, and filters the contacts among them and
-    with the table (they cannot move: computing those contact surfaces every step is wasted);
-    the gripper and the free blocks still collide with them. Returns (count, filter id)."""
+    """Locks the blocks that cannot take part in the action: those whose nearest point (centre
+    distance less bounding radius) lies farther than `clearance_m` from the gripper's path and
+    that touch none of the blocks within it. Contacts among locked blocks and with the table are
+    filtered out (they cannot move: computing those contact surfaces every step is wasted); the
+    gripper and the free blocks still collide with them. Returns (count, filter id)."""
+    from .scene import bounding_radius_m
     path = np.array([k.X_WT.translation()[:2] for k in plan.key_poses])
     context = station.plant_context
-    locked = []
-    for obj in station.active:
-        if not obj.in_scene:
-            continue
-        p = station.plant.EvalBodyPoseInWorld(context, obj.body).translation()[:2]
-        if _distance_to_polyline(p, path) > clearance_m:
-            obj.body.Lock(context)
-            locked.append(obj.body)
+    in_scene = [o for o in station.active if o.in_scene]
+    near = {int(o.body.index()) for o in in_scene
+            if _distance_to_polyline(station.plant.EvalBodyPoseInWorld(context, o.body).translation()[:2], path)
+            - bounding_radius_m(o.shape) < clearance_m}
+    touching = _touching_pairs(station)
+    free = near | {b for a, b in touching if a in near}
+    locked = [o.body for o in in_scene if int(o.body.index()) not in free]
+    for body in locked:
+        body.Lock(context)
     if not locked:
         return 0, None
     bodies = locked + [station.plant.GetBodyByName("table")]
@@ -242,7 +262,7 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
         hold_arm(station, Q_HOME, opening_m=RG2.max_opening_m)
     outcome.contact_phase_wall_s = time.perf_counter() - wall_start
     # Far blocks stay locked while the near ones come to rest: nothing touched them.
-    report = settle_quick(station, cfg.settle_after_action_cap_s)
+    report = settle(station, cfg.settle_after_action_cap_s)
     _unlock_scene(station, filter_id)
     outcome.settle_wall_s = report.wall_time_s
     left = sorted(set(report.outside_workspace) - outside_before)

@@ -50,7 +50,7 @@ def back_project(depth_m: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray]:
 
 
 def make_heightmaps(rgb: np.ndarray, depth_m: np.ndarray, label: np.ndarray, camera,
-                    workspace: Workspace, perception: PerceptionConfig | None = None) -> Heightmaps:
+                    workspace: Workspace) -> Heightmaps:
     """rgb (h, w, 3|4) uint8, depth_m (h, w) float32 z-depth, label (h, w) int render labels."""
     n = workspace.cells
     p_W, flat = back_project(depth_m, camera)

@@ -12,7 +12,6 @@ Named ports of the diagram: `ur5e.state`, `camera.rgb_image`, `camera.depth_imag
 
 from __future__ import annotations
 
-import gc
 import time
 from dataclasses import dataclass, field
 
@@ -20,8 +19,7 @@ import numpy as np
 from pydrake.geometry import (Box, ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
                               MakeRenderEngineVtk, Meshcat, MeshcatVisualizer, PerceptionProperties,
                               ProximityProperties, RenderCameraCore, RenderEngineVtkParams, Rgba,
-                              Role, AddRigidHydroelasticProperties, CollisionFilterDeclaration,
-                              GeometrySet)
+                              Role, AddRigidHydroelasticProperties, CollisionFilterDeclaration)
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.inverse_kinematics import (DifferentialInverseKinematicsIntegrator,
@@ -149,9 +147,6 @@ class Station:
             if joint.num_velocities() == 0:
                 continue
             (joint.Lock if locked else joint.Unlock)(self.plant_context)
-
-    def release_memory(self) -> None:
-        gc.collect()
 
 
 def _perception_ids(plant: MultibodyPlant, scene_graph, body) -> list:
@@ -577,10 +572,6 @@ def settle(station: Station, time_cap_s: float | None = None) -> SettleReport:
                     if k in in_scene and not ws.contains_xy(X.translation()[0], X.translation()[1]))
     return SettleReport(not moving, station.context.get_time() - start,
                         time.perf_counter() - start_wall, tuple(moving), below, outside)
-
-
-def settle_quick(station: Station, time_cap_s: float) -> SettleReport:
-    return settle(station, time_cap_s)
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,6 @@
 """SCT verdicts against exact FCL collision checks on the RG2's geometry."""
 
 import numpy as np
-import pytest
 
 from ge_drake.collision import ExactChecker, scene_from_boxes, scene_from_heightmap
 from ge_drake.config import DEFAULT_CONFIG

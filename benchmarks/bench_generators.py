@@ -1,0 +1,76 @@
+"""SCT and exact-check speed on settled clutter.
+
+    python benchmarks/bench_generators.py --scenes 3 --repeats 30
+
+Per seeded random scene (20 blocks): the grasp SCT over the whole region of interest (up to
+100 x 100 pixels x 16 orientations = 160 000 candidates), the push SCT (30 000), and the exact
+FCL checks (true geometry) of the 100 sampled grasps and pushes `generate` returns. Medians with
+the interquartile range over the repeats, and the per-candidate cost ratio exact / SCT.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from ge_drake.collision import ExactChecker, scene_from_station
+from ge_drake.config import Config
+from ge_drake.episode import StationCache, observe, prepare_scene
+from ge_drake.generators import SCTConfig, generate, grasp_sct, push_sct, roi_pixels
+from ge_drake.perception import mask_centre
+from ge_drake.scene import random_scene
+
+
+def timed(fn, repeats: int) -> list[float]:
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def quartiles(values) -> dict:
+    q1, q2, q3 = np.percentile(values, [25, 50, 75])
+    return {"median_ms": 1000 * q2, "iqr_ms": [1000 * q1, 1000 * q3], "n": len(values)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scenes", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=30)
+    args = parser.parse_args()
+    cache = StationCache(Config())
+    results = []
+    for seed in range(args.scenes):
+        spec = random_scene(20, 900 + seed)
+        station = cache.for_scene(spec)
+        prepare_scene(station, spec)
+        obs = observe(station, spec)
+        centre = mask_centre(obs.target_mask)
+        if centre is None:
+            continue
+        depth, ws = obs.depth_heightmap_m, station.config.workspace
+        pixels = roi_pixels(centre, SCTConfig().roi_size_px, ws.cells)
+        n_grasp = len(pixels) * SCTConfig().n_orientations
+        sct_grasp = timed(lambda: grasp_sct(depth, pixels, workspace=ws), args.repeats)
+        sct_push = timed(lambda: push_sct(depth, pixels, centre, workspace=ws), args.repeats)
+        generated = generate(depth, centre, np.random.default_rng(seed), workspace=ws)
+        checker = ExactChecker(scene_from_station(station), depth, workspace=ws)
+        exact_grasp = timed(lambda: checker.check(generated.grasps), args.repeats)
+        exact_push = timed(lambda: checker.check(generated.pushes), args.repeats)
+        per_sct = np.median(sct_grasp) / n_grasp
+        per_exact = np.median(exact_grasp) / max(1, len(generated.grasps))
+        results.append({"seed": 900 + seed, "grasp_candidates": n_grasp,
+                        "sct_grasp_roi": quartiles(sct_grasp), "sct_push_roi": quartiles(sct_push),
+                        "exact_grasps": {**quartiles(exact_grasp), "candidates": len(generated.grasps)},
+                        "exact_pushes": {**quartiles(exact_push), "candidates": len(generated.pushes)},
+                        "exact_over_sct_per_candidate": per_exact / per_sct})
+    print(json.dumps(results, indent=2))
+
+
+if __name__ == "__main__":
+    main()

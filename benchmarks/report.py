@@ -1,0 +1,110 @@
+"""Prints the markdown tables of BENCHMARKS.md from the result files in benchmarks/results/.
+
+    python benchmarks/report.py
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def load(name: str) -> dict | None:
+    path = RESULTS / name
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def ms(s: dict, scale: float = 1.0) -> str:
+    if not s or not s.get("n"):
+        return "-"
+    return f"{scale * s['mean']:.2f} ± {scale * s['std']:.2f} (p95 {scale * s['p95']:.2f}, n={s['n']})"
+
+
+def pct(v) -> str:
+    return "-" if v is None else f"{100 * v:.1f}%"
+
+
+def interval(ci) -> str:
+    return f"[{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]"
+
+
+def station() -> None:
+    print("| objects | drop + settle wall (s) | settle sim (s) | render + heightmap (ms) | settled | RSS first -> last (MB) | rebuilds |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for n in (10, 20):
+        d = load(f"station-{n}.json")
+        if not d or "summary" not in d:
+            continue
+        s = d["summary"]
+        print(f"| {n} | {ms(s.get('drop_and_settle_wall_s'))} | {ms(s['settle_sim_s'])} | "
+              f"{ms(s['render_heightmap_ms'])} | {pct(s['settled_fraction'])} | "
+              f"{s['rss_mb_first']:.0f} -> {s['rss_mb_last']:.0f} | {s['station_rebuilds']} |")
+
+
+def execution() -> None:
+    print("| objects | wall s / action | wall s / grasp | wall s / push | real-time factor | grasps lifting a block |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for n in (10, 20):
+        d = load(f"execution-{n}.json")
+        if not d or "summary" not in d:
+            continue
+        s = d["summary"]
+        print(f"| {n} | {ms(s['wall_s_per_action'])} | {ms(s['wall_s_per_grasp'])} | {ms(s['wall_s_per_push'])} | "
+              f"{s['real_time_factor']:.2f} | {s['grasp_success']}/{s['grasps']} |")
+
+
+def fidelity() -> None:
+    d = load("fidelity.json")
+    if not d or "summary" not in d:
+        return
+    s = d["summary"]
+    print(f"- grasps: fast and full fidelity (1 ms) lift the same block (or none) in "
+          f"{round(s['grasp_agreement'] * s['grasps'])}/{s['grasps']} = {pct(s['grasp_agreement'])}, "
+          f"95% Wilson {interval(s['grasp_agreement_wilson95'])}")
+    print(f"- pushes ({s['pushes']}): target's final position, fast vs full 1 ms: "
+          f"{ms(s['push_target_diff_fast_vs_1ms_m'], 100)} cm; full 0.5 ms vs full 1 ms (noise floor): "
+          f"{ms(s['push_target_diff_0.5ms_vs_1ms_m'], 100)} cm")
+    print(f"- wall s per action: fast {ms(s['wall_s_fast'])}; full 1 ms {ms(s['wall_s_full_1ms'])}")
+
+
+def crosscheck() -> None:
+    d = load("crosscheck.json")
+    if not d or "summary" not in d:
+        return
+    print("| kind | objects | scenes | candidates | SCT accepts | exact accepts | unsafe (vs true) | missed (vs true) | unsafe (vs heightmap) | missed (vs heightmap) |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for kind, groups in d["summary"].items():
+        for name, e in groups.items():
+            hm = e["vs_heightmap"]
+            print(f"| {kind} | {name} | {e['scenes']} | {e['n_candidates']} | {e['sct_accept']} | {e['exact_accept']} | "
+                  f"{pct(e['unsafe_rate'])} {interval(e['unsafe_rate_wilson95'])} | "
+                  f"{pct(e['missed_rate'])} {interval(e['missed_rate_wilson95'])} | "
+                  f"{pct(hm['unsafe_rate'])} {interval(hm['unsafe_rate_wilson95'])} | "
+                  f"{pct(hm['missed_rate'])} {interval(hm['missed_rate_wilson95'])} |")
+    print()
+    for kind, groups in d["summary"].items():
+        e = groups["all"]
+        print(f"- {kind}: SCT {e['sct_candidates_per_s']:.3g} candidates/s, exact (true geometry) "
+              f"{e['exact_candidates_per_s']:.3g} candidates/s, ratio {e['sct_candidates_per_s'] / e['exact_candidates_per_s']:.0f}x")
+
+
+def model_checked() -> None:
+    d = load("model-checked.json")
+    if not d or "summary" not in d:
+        return
+    for mode in ("off", "on"):
+        s = d["summary"][mode]
+        print(f"- mode {mode}: {s['struck']}/{s['sct_grasps']} SCT grasps struck a block on descent = "
+              f"{pct(s['strike_rate'])} {interval(s['strike_rate_wilson95'])}; target lifted {s['target_lifted']}; "
+              f"candidates removed by the exact check {s['removed_by_exact']}; fallbacks {s['fallback_grasps']} "
+              f"({s['fallback_struck']} struck)")
+
+
+if __name__ == "__main__":
+    for title, fn in (("station", station), ("execution", execution), ("fidelity", fidelity),
+                      ("crosscheck", crosscheck), ("model-checked", model_checked)):
+        print(f"### {title}\n")
+        fn()
+        print()
