@@ -139,8 +139,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     if args.merge:
-        rows = sorted(sum((load_rows(p) for p in args.merge), []), key=lambda r: r["scene"])
-        skipped = sorted(sum((json.loads(p.read_text()).get("skipped", []) for p in args.merge), []))
+        by_scene = {r["scene"]: r for p in args.merge for r in load_rows(p)}  # shards may overlap
+        rows = [by_scene[k] for k in sorted(by_scene)]
+        skipped = sorted(set(sum((json.loads(p.read_text()).get("skipped", []) for p in args.merge), [])))
     else:
         from tqdm import tqdm
         from .episode import StationCache

@@ -80,3 +80,27 @@ def test_push_start_on_free_table_beside_a_cube():
     beside = np.flatnonzero(np.all(pushes.pixels == (CENTRE[0], CENTRE[1] - 30), axis=1))
     assert pushes.valid[beside].all()
     assert checker.check(pushes.subset(beside)).all()
+
+
+def test_model_checked_policy_only_passes_on_grasps_the_exact_check_confirms(cache):
+    """Model-checked mode: whatever grasp the SCT policy hands on passes the exact check on the
+    true geometry; the log counts what the check removed."""
+    from ge_drake.collision import scene_from_station
+    from ge_drake.episode import observe, prepare_scene
+    from ge_drake.policy import sct_grasp_policy
+    from ge_drake.scene import random_scene
+    checked = 0
+    for seed in range(3):
+        spec = random_scene(15, 7000 + seed)
+        station = cache.for_scene(spec)
+        prepare_scene(station, spec)
+        obs = observe(station, spec)
+        log = []
+        decision = sct_grasp_policy(obs, station, model_checked=True, log=log)
+        assert log[0]["kept"] == int(decision.source == "sct_model_checked")
+        if decision.source != "sct_model_checked":
+            continue
+        checker = ExactChecker(scene_from_station(station), obs.depth_heightmap_m)
+        assert all(checker.grasp(decision.pixel, decision.angle_rad))
+        checked += 1
+    assert checked >= 1
