@@ -292,25 +292,12 @@ def _descend_watching_fingers(station: Station, plan: PrimitivePlan, t0: float) 
     finger_bodies = {int(station.plant.GetBodyByName(name, station.gripper).index())
                      for name in ("finger_left", "finger_right")}
     block_bodies = {int(o.body.index()) for o in station.active if o.in_scene}
-    inspector = station.scene_graph.model_inspector()
-    def body_of(geometry_id) -> int:
-        return int(station.plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id)).index())
     struck = False
     t = station.context.get_time()
     while t < t_close - 1e-9:
         t = min(t + DESCENT_WATCH_PERIOD_S, t_close)
         station.simulator.AdvanceTo(t)
-        results = station.plant.get_contact_results_output_port().Eval(station.plant_context)
-        pairs = [(info.bodyA_index(), info.bodyB_index())
-                 for info in (results.point_pair_contact_info(i)
-                              for i in range(results.num_point_pair_contacts()))]
-        pairs += [(body_of(info.contact_surface().id_M()), body_of(info.contact_surface().id_N()))
-                  for info in (results.hydroelastic_contact_info(i)
-                               for i in range(results.num_hydroelastic_contacts()))]
-        for a, b in pairs:
-            a, b = int(a), int(b)
-            if (a in finger_bodies and b in block_bodies) or (b in finger_bodies and a in block_bodies):
-                struck = True
+        struck |= any(a in finger_bodies and b in block_bodies for a, b in _touching_pairs(station))
     return struck
 
 
