@@ -91,9 +91,16 @@ def crosscheck() -> None:
 
 
 def model_checked() -> None:
-    d = load("model-checked.json")
-    if not d or "summary" not in d:
-        return
+    for name, label in (("model-checked.json", "3 mm clearance"),
+                        ("model-checked-zero-clearance.json", "zero clearance")):
+        d = load(name)
+        if d and "summary" in d:
+            print(f"{label} (`benchmarks/results/{name}`):\n")
+            model_checked_rows(d)
+            print()
+
+
+def model_checked_rows(d: dict) -> None:
     for mode in ("off", "on"):
         s = d["summary"][mode]
         print(f"- mode {mode}: {s['struck']}/{s['sct_grasps']} SCT grasps struck a block on descent = "

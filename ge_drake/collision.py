@@ -161,10 +161,11 @@ class _SweptParts:
     """The gripper's parts as reusable FCL objects, stretched along the descent; each query only
     moves them (numpy poses: pydrake transforms per candidate would dominate the time)."""
 
-    def __init__(self, rg2: RG2Geometry, opening_m: float, lift_m: float) -> None:
+    def __init__(self, rg2: RG2Geometry, opening_m: float, lift_m: float, clearance_m: float = 0.0) -> None:
         self.objects, self.offsets_G, self.bottoms_G = [], [], []
         for part in rg2.parts(opening_m):
             size = np.array(part.size, float)
+            size[:2] += 2 * clearance_m  # sideways only: the descent's end is where it is meant to be
             size[2] += lift_m
             p_GBo = np.array(part.p_GBo, float)
             p_GBo[2] -= lift_m / 2
@@ -174,11 +175,13 @@ class _SweptParts:
 
 
 class ExactChecker:
-    """Exact checks of candidates against one FclScene."""
+    """Exact checks of candidates against one FclScene. `clearance_m` > 0 grows the gripper's
+    swept parts sideways by that much: a safety margin for the arm's tracking error (the
+    crosscheck uses 0, the exact geometry)."""
 
     def __init__(self, scene: FclScene, depth_heightmap_m: np.ndarray, *, rg2: RG2Geometry = RG2,
                  workspace: Workspace = DEFAULT_CONFIG.workspace,
-                 primitives: PrimitiveConfig = PrimitiveConfig()) -> None:
+                 primitives: PrimitiveConfig = PrimitiveConfig(), clearance_m: float = 0.0) -> None:
         self.scene = scene
         self.depth = depth_heightmap_m
         self.rg2 = rg2
@@ -188,8 +191,8 @@ class ExactChecker:
         self._block_manager.registerObjects([o for o, b in zip(scene.objects, scene.is_block) if b])
         self._block_manager.setup()
         lift = primitives.approach_height_m
-        self._open = _SweptParts(rg2, rg2.max_opening_m, lift)
-        self._closed = _SweptParts(rg2, 0.0, lift)
+        self._open = _SweptParts(rg2, rg2.max_opening_m, lift, clearance_m)
+        self._closed = _SweptParts(rg2, 0.0, lift, clearance_m)
         finger = rg2.finger_box(+1, rg2.max_opening_m)
         self._closing = fcl.CollisionObject(
             fcl.Box(rg2.max_opening_m, rg2.finger_width_m, rg2.finger_length_m), fcl.Transform())

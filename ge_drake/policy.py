@@ -12,6 +12,9 @@ from .execution import Decision
 from .perception import mask_centre
 
 MODEL_CHECKED_DEFAULT = True
+# Sideways clearance the model check demands of the fingers' descent: the simulated arm tracks
+# its key poses within a few millimetres, so a zero-clearance pass can still graze a block.
+MODEL_CHECK_CLEARANCE_M = 0.003
 
 
 def narrow_axis_angle_rad(mask: np.ndarray) -> float:
@@ -53,7 +56,8 @@ def sct_grasp_policy(obs, station, spec=None, record=None, *, model_checked: boo
     grasps = grasps.subset(np.flatnonzero(on_target))
     order = np.argsort(np.linalg.norm(grasps.pixels - np.asarray(centre), axis=1), kind="stable")
     chosen, removed = None, 0
-    checker = (ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws)
+    checker = (ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws,
+                            clearance_m=MODEL_CHECK_CLEARANCE_M)
                if model_checked and len(order) else None)
     for index in order:
         pixel, angle = tuple(int(v) for v in grasps.pixels[index]), float(grasps.angles_rad[index])
