@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ge_drake.benchmark import (load_rows, push_towards_target, random_object_grasp, save_rows,
+from ge_drake.benchmark import (load_rows, merge_rows, push_towards_target, random_object_grasp, save_rows,
                                 spec_at_poses, summary, wilson_interval)
 from ge_drake.config import Config, SimConfig
 from ge_drake.episode import StationCache, observe, prepare_scene
@@ -97,7 +97,7 @@ def main() -> None:
         print(json.dumps(report(rows), indent=2))
         return
     if args.merge:
-        rows = sorted(sum((load_rows(p) for p in args.merge), []), key=lambda r: r["trial"])
+        rows = merge_rows(args.merge, "trial")
         save_rows(args.out, rows, summary=report(rows))
         print(json.dumps(report(rows), indent=2))
         return

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ge_drake.benchmark import load_rows, save_rows, spec_at_poses, wilson_interval
+from ge_drake.benchmark import load_rows, merge_rows, save_rows, spec_at_poses, wilson_interval
 from ge_drake.config import Config
 from ge_drake.episode import StationCache, observe, prepare_scene
 from ge_drake.execution import execute
@@ -70,7 +70,7 @@ def main() -> None:
     parser.add_argument("--merge", type=Path, nargs="*")
     args = parser.parse_args()
     if args.merge:
-        rows = sorted(sum((load_rows(p) for p in args.merge), []), key=lambda r: r["scene"])
+        rows = merge_rows(args.merge, "scene")
         save_rows(args.out, rows, summary=report(rows))
         print(json.dumps(report(rows), indent=2))
         return

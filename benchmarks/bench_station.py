@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from ge_drake.benchmark import summary as stats
 from ge_drake.config import Config
 from ge_drake.episode import StationCache, observe, prepare_scene
 from ge_drake.io import atomic_write_json
@@ -31,12 +32,6 @@ def rss_mb() -> float:
             if line.startswith("VmRSS:"):
                 return int(line.split()[1]) / 1024
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-
-
-def stats(values) -> dict:
-    v = np.asarray(values, float)
-    return {"mean": float(v.mean()), "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
-            "p50": float(np.percentile(v, 50)), "p95": float(np.percentile(v, 95)), "n": len(v)}
 
 
 def main() -> None:

@@ -47,6 +47,12 @@ def save_rows(path: Path, rows: list[dict[str, Any]], **extra: Any) -> None:
     atomic_write_json(path, {"rows": rows, **extra})
 
 
+def merge_rows(paths, key: str) -> list[dict[str, Any]]:
+    """The rows of several shard files, one per `key` (shards may overlap), sorted by it."""
+    by_key = {row[key]: row for path in paths for row in load_rows(path)}
+    return [by_key[k] for k in sorted(by_key)]
+
+
 def spec_at_poses(spec: SceneSpec, poses) -> SceneSpec:
     """The same scene with every object placed at the given (settled) poses, not dropped."""
     from pydrake.math import RollPitchYaw

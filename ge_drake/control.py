@@ -123,9 +123,9 @@ class RollingResistance(LeafSystem):
         """(body index, damping coefficient c in N m s) of the blocks in the scene."""
         context.get_mutable_abstract_parameter(self._bodies).set_value(list(bodies))
 
-    @staticmethod
-    def coefficient(max_inertia_kg_m2: float, time_constant_s: float = 0.1) -> float:
-        return max_inertia_kg_m2 / time_constant_s
+    def coefficient(self, max_inertia_kg_m2: float) -> float:
+        """c for a body whose largest principal moment of inertia is given (kg m^2)."""
+        return max_inertia_kg_m2 / self._time_constant_s
 
     def _calc_forces(self, context: Context, output) -> None:
         from pydrake.multibody.math import SpatialForce

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .benchmark import load_rows, save_rows, wilson_interval
+from .benchmark import load_rows, merge_rows, save_rows, wilson_interval
 from .config import load_config
 from .perception import mask_centre
 
@@ -139,8 +139,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     if args.merge:
-        by_scene = {r["scene"]: r for p in args.merge for r in load_rows(p)}  # shards may overlap
-        rows = [by_scene[k] for k in sorted(by_scene)]
+        rows = merge_rows(args.merge, "scene")
         skipped = sorted(set(sum((json.loads(p.read_text()).get("skipped", []) for p in args.merge), [])))
     else:
         from tqdm import tqdm

@@ -76,7 +76,6 @@ class ActionOutcome:
     key_poses: list[dict[str, Any]] = field(default_factory=list)
     gripper_events: list[dict[str, Any]] = field(default_factory=list)
     joint_trajectory: np.ndarray | None = None  # (N, 7): t (s from action start), six joint angles
-    joint_velocities: np.ndarray | None = None  # (N, 6) rad/s, at the same samples
     finger_pad_m: float | None = None
     locked_objects: int = 0
     key_pose_collisions: list[str] = field(default_factory=list)  # arm overlaps at key poses
@@ -252,7 +251,6 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
     outcome.sim_time_s = context.get_time() - t0
     times = log.sample_times() - t0
     outcome.joint_trajectory = np.column_stack([times, log.data()[:6].T])
-    outcome.joint_velocities = log.data()[6:12].T.copy()
     outcome.key_pose_collisions = _key_pose_collisions(station, snapshot, outcome)
     outcome.finger_pad_m = float(np.mean(station.finger_q()))
     _judge(station, plan, outcome, heights_before, target_index)

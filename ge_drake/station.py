@@ -474,7 +474,7 @@ def _set_rolling_resistance(station: Station) -> None:
     entries = []
     for pooled in station.active:
         inertia = pooled.body.default_rotational_inertia().CalcPrincipalMomentsOfInertia()
-        entries.append((int(pooled.body.index()), RollingResistance.coefficient(float(max(inertia)))))
+        entries.append((int(pooled.body.index()), station.rolling.coefficient(float(max(inertia)))))
     station.rolling.set_bodies(station.rolling.GetMyMutableContextFromRoot(station.context), entries)
 
 
