@@ -49,7 +49,7 @@ def main() -> None:
             outcome = execute(station, spec, decision, obs.depth_heightmap_m)
             scene_rows.append({"seed": seed, "k": k, "primitive": kind, "outcome": outcome.outcome,
                                "reason": outcome.reason, "wall_s": outcome.wall_time_s,
-                               "sim_s": outcome.sim_time_s, "locked": outcome.locked_objects,
+                               "sim_s": outcome.sim_time_s, "awake": outcome.mean_awake_objects,
                                "contact_phase_wall_s": outcome.contact_phase_wall_s,
                                "settle_wall_s": outcome.settle_wall_s})
         rows += scene_rows or [{"seed": seed, "k": -1, "primitive": "none"}]

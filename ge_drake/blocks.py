@@ -81,20 +81,23 @@ def _extrude_yz(polygon_yz: list[tuple[float, float]], half_x: float) -> ConvexP
 
 def _arch() -> BlockShape:
     """10 x 5 x 5 cm arch, opening down: a semicircular cut-out of radius 2.5 cm centred on the
-    bottom face. Two pillars and eight slices over the cut-out, each slice bounded below by the
-    chord of 22.5 degrees of arc (0.5 mm from the true circle at most)."""
+    bottom face, as four convex pieces, each bounded below by the chord of 45 degrees of arc
+    (1.9 mm from the true circle at most, under one heightmap cell). The outer two include the
+    pillars. Fewer pieces matter: with ten (eight 22.5-degree slices and two pillars) a resting
+    arch cost 1.2-1.9 ms per 4 ms step, four times a box."""
     length, depth, height, radius = 0.10, 0.05, 0.05, 0.025
     bottom, top = -height / 2, height / 2
-    pillar_width = length / 2 - radius
-    pieces: list[Piece] = [
-        BoxPiece((pillar_width, depth, height), (-(radius + pillar_width / 2), 0.0, 0.0)),
-        BoxPiece((pillar_width, depth, height), (+(radius + pillar_width / 2), 0.0, 0.0)),
-    ]
-    angles = np.linspace(np.pi, 0.0, 9)
-    for a0, a1 in zip(angles[:-1], angles[1:]):
+    angles = np.linspace(np.pi, 0.0, 5)
+    pieces: list[Piece] = []
+    for k, (a0, a1) in enumerate(zip(angles[:-1], angles[1:])):
         x0, z0 = radius * np.cos(a0), bottom + radius * np.sin(a0)
         x1, z1 = radius * np.cos(a1), bottom + radius * np.sin(a1)
-        pieces.append(_extrude_xz([(x0, z0), (x1, z1), (x1, top), (x0, top)], depth / 2))
+        polygon = [(x0, z0), (x1, z1), (x1, top), (x0, top)]
+        if k == 0:
+            polygon = [(-length / 2, bottom), (x0, z0)] + polygon[1:] + [(-length / 2, top)]
+        if k == len(angles) - 2:
+            polygon = polygon[:2] + [(length / 2, bottom), (length / 2, top)] + polygon[2:]
+        pieces.append(_extrude_xz(polygon, depth / 2))
     return BlockShape("arch", "1.obj", True, tuple(pieces), (length, depth, height))
 
 

@@ -91,6 +91,21 @@ class SimConfig:
 
 
 @dataclass(frozen=True)
+class SleepConfig:
+    """Which blocks an action simulates (activity.Sleeper): a block at rest, with no moving body
+    near it, sleeps (its floating joint is locked and its contacts with other sleepers and the
+    table are filtered out) until a moving body comes near. A block counts as at rest when, for
+    `rest_checks` checks in a row, it moved less than the settling tolerances scaled to one check
+    (SimConfig: 1 mm and 0.02 rad per 0.1 s). Displacement, not speed: compliant contact at a
+    4 ms step leaves some resting blocks chattering at 1-2 cm/s in place, microns of motion."""
+
+    check_period_s: float = 0.02
+    robot_margin_m: float = 0.02  # the gripper moves <= 1 cm per check: woken >= 1 cm ahead
+    contact_margin_m: float = 0.002  # a block this close to a moving one is its neighbour
+    rest_checks: int = 2
+
+
+@dataclass(frozen=True)
 class SceneConfig:
     """Random-clutter protocol of the paper (method_notes.md)."""
 
@@ -109,6 +124,7 @@ class Config:
     workspace: Workspace = field(default_factory=Workspace)
     camera: CameraConfig = field(default_factory=CameraConfig)
     sim: SimConfig = field(default_factory=SimConfig)
+    sleep: SleepConfig = field(default_factory=SleepConfig)
     scene: SceneConfig = field(default_factory=SceneConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
 

@@ -2,8 +2,8 @@
 
 The arm moves kinematically through free space (home -> the first key pose, solved by IK on
 the control plant) and is simulated, tracking the key poses through differential IK, for the
-whole contact phase (descent, close, lift or push). Objects far from the gripper's path are
-locked for the duration of the action (`ExecutionConfig.lock_far_objects`).
+whole contact phase (descent, close, lift or push). Blocks at rest with nothing moving near
+them sleep (activity.Sleeper) and wake when the gripper or a moving block comes near.
 
 Faults are outcomes: an IK failure, a simulator fault, an object knocked out of the workspace
 each end the action as failed with a reason.
@@ -16,12 +16,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 from pydrake.math import RigidTransform
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import Solve
 from pydrake.trajectories import PiecewisePose
 
+from .activity import Sleeper
 from .control import GripperSchedule
 from .episode import pose_record
 from .gripper import RG2
@@ -43,13 +43,15 @@ class ExecutionConfig:
     simulates every object free and the arm's free-space moves too (use it with a 1 ms step)."""
 
     primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
-    lock_far_objects: bool = True
-    lock_clearance_m: float = 0.08  # blocks whose nearest point lies farther from the path may lock
+    sleep_resting_blocks: bool = True  # activity.Sleeper, with the station's SleepConfig
     simulate_free_space: bool = False  # False: the arm jumps home <-> first key pose
+    # The final lift is simulated this far (None: all of it); the rest is free space, carried
+    # out kinematically (IK at the lift pose). Must exceed LIFTED_MIN_RISE_M, the judge's test.
+    lift_simulated_m: float | None = 0.07
     settle_after_action_cap_s: float = 0.5
 
 
-FULL_FIDELITY = ExecutionConfig(lock_far_objects=False, simulate_free_space=True)
+FULL_FIDELITY = ExecutionConfig(sleep_resting_blocks=False, simulate_free_space=True, lift_simulated_m=None)
 
 
 @dataclass(frozen=True)
@@ -77,7 +79,7 @@ class ActionOutcome:
     gripper_events: list[dict[str, Any]] = field(default_factory=list)
     joint_trajectory: np.ndarray | None = None  # (N, 7): t (s from action start), six joint angles
     finger_pad_m: float | None = None
-    locked_objects: int = 0
+    mean_awake_objects: float = 0.0  # blocks simulated free, averaged over the sleeper's checks
     key_pose_collisions: list[str] = field(default_factory=list)  # arm overlaps at key poses
     struck_on_descent: bool | None = None  # grasps: a finger touched a block before closing
     contact_phase_wall_s: float = 0.0  # IK, free-space moves and the simulated contact phase
@@ -89,7 +91,7 @@ class ActionOutcome:
                 "lifted_target": self.lifted_target, "sim_time_s": self.sim_time_s,
                 "wall_time_s": self.wall_time_s, "key_poses": self.key_poses,
                 "gripper_events": self.gripper_events, "finger_pad_m": self.finger_pad_m,
-                "locked_objects": self.locked_objects, "key_pose_collisions": self.key_pose_collisions,
+                "mean_awake_objects": self.mean_awake_objects, "key_pose_collisions": self.key_pose_collisions,
                 "struck_on_descent": self.struck_on_descent,
                 "contact_phase_wall_s": self.contact_phase_wall_s, "settle_wall_s": self.settle_wall_s,
                 "joint_samples": 0 if self.joint_trajectory is None else len(self.joint_trajectory)}
@@ -148,52 +150,6 @@ def _touching_pairs(station: Station) -> set[tuple[int, int]]:
     return pairs | {(b, a) for a, b in pairs}
 
 
-def _lock_far_objects(station: Station, plan: PrimitivePlan, clearance_m: float):
-    """Locks the blocks that cannot take part in the action: those whose nearest point (centre
-    distance less bounding radius) lies farther than `clearance_m` from the gripper's path and
-    that touch none of the blocks within it. Contacts among locked blocks and with the table are
-    filtered out (they cannot move: computing those contact surfaces every step is wasted); the
-    gripper and the free blocks still collide with them. Returns (count, filter id)."""
-    from .scene import bounding_radius_m
-    path = np.array([k.X_WT.translation()[:2] for k in plan.key_poses])
-    context = station.plant_context
-    in_scene = [o for o in station.active if o.in_scene]
-    near = {int(o.body.index()) for o in in_scene
-            if _distance_to_polyline(station.plant.EvalBodyPoseInWorld(context, o.body).translation()[:2], path)
-            - bounding_radius_m(o.shape) < clearance_m}
-    touching = _touching_pairs(station)
-    free = near | {b for a, b in touching if a in near}
-    locked = [o.body for o in in_scene if int(o.body.index()) not in free]
-    for body in locked:
-        body.Lock(context)
-    if not locked:
-        return 0, None
-    bodies = locked + [station.plant.GetBodyByName("table")]
-    geometries = GeometrySet(sum((station.plant.GetCollisionGeometriesForBody(b) for b in bodies), []))
-    manager = station.scene_graph.collision_filter_manager(
-        station.scene_graph.GetMyMutableContextFromRoot(station.context))
-    filter_id = manager.ApplyTransient(CollisionFilterDeclaration().ExcludeWithin(geometries))
-    return len(locked), filter_id
-
-
-def _unlock_scene(station: Station, filter_id=None) -> None:
-    for obj in station.active:
-        if obj.in_scene:
-            obj.body.Unlock(station.plant_context)
-    if filter_id is not None:
-        station.scene_graph.collision_filter_manager(
-            station.scene_graph.GetMyMutableContextFromRoot(station.context)).RemoveDeclaration(filter_id)
-
-
-def _distance_to_polyline(p: np.ndarray, path: np.ndarray) -> float:
-    best = np.inf
-    for a, b in zip(path[:-1], path[1:]):
-        ab = b - a
-        s = 0.0 if not ab.any() else float(np.clip((p - a) @ ab / (ab @ ab), 0.0, 1.0))
-        best = min(best, float(np.linalg.norm(p - (a + s * ab))))
-    return best
-
-
 def make_plan(decision: Decision, depth_heightmap_m: np.ndarray, station: Station,
               cfg: ExecutionConfig) -> PrimitivePlan:
     planner = plan_grasp if decision.primitive == "grasp" else plan_push
@@ -214,9 +170,7 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
         return outcome
     poses_before = station.object_poses()
     heights_before = [X.translation()[2] for X in poses_before]
-    ws = station.config.workspace
-    outside_before = {k for k, X in enumerate(poses_before)
-                      if not ws.contains_xy(X.translation()[0], X.translation()[1])}
+    outside_before = _outside_workspace(station)
     if cfg.simulate_free_space:
         move_arm_simulated(station, q_start, plan.initial_opening_m)
     else:
@@ -228,29 +182,31 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
     station.gripper_controller.set_schedule(
         station.gripper_controller.GetMyMutableContextFromRoot(context),
         _gripper_schedule(plan, t0), plan.initial_opening_m)
-    filter_id = None
-    if cfg.lock_far_objects:
-        outcome.locked_objects, filter_id = _lock_far_objects(station, plan, cfg.lock_clearance_m)
+    sleeper = Sleeper(station, station.config.sleep, enabled=cfg.sleep_resting_blocks)
     log = station.arm_logger.FindMutableLog(context)
     log.Clear()
-    snapshot = context.Clone()  # the scene as the action found it, for the key-pose checks
+    snapshot = _scene_snapshot(station)  # the scene as the action found it, for the key-pose checks
     try:
         if plan.primitive == "grasp":
-            outcome.struck_on_descent = _descend_watching_fingers(station, plan, t0)
-        station.simulator.AdvanceTo(t0 + plan.duration_s)
+            outcome.struck_on_descent = _descend_watching_fingers(station, sleeper, plan, t0)
+        t_cut = t0 + _simulated_duration_s(plan, cfg)
+        sleeper.advance_to(t_cut)
         state = station.plant.GetPositions(station.plant_context)
         if not np.all(np.isfinite(state)):
             raise RuntimeError("non-finite state")
     except RuntimeError as error:
         outcome.reason = f"simulator_fault: {str(error).splitlines()[0][:200]}"
-        _unlock_scene(station, filter_id)
+        sleeper.release()
         _reset_after_fault(station)
         outcome.wall_time_s = time.perf_counter() - wall_start
         outcome.stop_episode = True
         return outcome
     outcome.sim_time_s = context.get_time() - t0
+    outcome.mean_awake_objects = sleeper.stats.mean_awake
     times = log.sample_times() - t0
     outcome.joint_trajectory = np.column_stack([times, log.data()[:6].T])
+    if t_cut < t0 + plan.duration_s - 1e-9:
+        outcome.joint_trajectory = _finish_lift_kinematically(station, plan, outcome.joint_trajectory)
     outcome.key_pose_collisions = _key_pose_collisions(station, snapshot, outcome)
     outcome.finger_pad_m = float(np.mean(station.finger_q()))
     _judge(station, plan, outcome, heights_before, target_index)
@@ -259,15 +215,66 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
     else:
         hold_arm(station, Q_HOME, opening_m=RG2.max_opening_m)
     outcome.contact_phase_wall_s = time.perf_counter() - wall_start
-    # Far blocks stay locked while the near ones come to rest: nothing touched them.
-    report = settle(station, cfg.settle_after_action_cap_s)
-    _unlock_scene(station, filter_id)
-    outcome.settle_wall_s = report.wall_time_s
-    left = sorted(set(report.outside_workspace) - outside_before)
+    settle_start = time.perf_counter()
+    if cfg.sleep_resting_blocks:
+        station.set_arm_lock(True)
+        sleeper.settle(cfg.settle_after_action_cap_s)
+        station.set_arm_lock(False)
+        sleeper.release()
+    else:
+        settle(station, cfg.settle_after_action_cap_s)
+    outcome.settle_wall_s = time.perf_counter() - settle_start
+    left = sorted(_outside_workspace(station) - outside_before)
     if left and outcome.reason == "":
         outcome.reason = f"object_left_workspace: {left}"
     outcome.wall_time_s = time.perf_counter() - wall_start
     return outcome
+
+
+def _simulated_duration_s(plan: PrimitivePlan, cfg: ExecutionConfig) -> float:
+    """Up to the lift's `lift_simulated_m` (the last two key poses are the lift's start and end)."""
+    if cfg.lift_simulated_m is None:
+        return plan.duration_s
+    start, end = plan.key_poses[-2], plan.key_poses[-1]
+    rise = end.X_WT.translation()[2] - start.X_WT.translation()[2]
+    fraction = min(1.0, cfg.lift_simulated_m / rise)
+    return start.t + fraction * (end.t - start.t)
+
+
+KINEMATIC_SAMPLE_PERIOD_S = 0.02
+
+
+def _finish_lift_kinematically(station: Station, plan: PrimitivePlan, trajectory: np.ndarray) -> np.ndarray:
+    """Appends the rest of the lift, in free space, to the executed joint trajectory: joint-space
+    interpolation from the last simulated sample to IK at the lift pose, at the plan's timing.
+    Over the few centimetres left this stays within a millimetre of the straight line."""
+    t_last, q_last = trajectory[-1, 0], trajectory[-1, 1:]
+    q_lift = solve_ik(station, plan.key_poses[-1].X_WT, q_near=q_last)
+    if q_lift is None:
+        return trajectory
+    t_lift = plan.key_poses[-1].t
+    times = np.arange(t_last + KINEMATIC_SAMPLE_PERIOD_S, t_lift + 1e-9, KINEMATIC_SAMPLE_PERIOD_S)
+    if len(times) == 0 or times[-1] < t_lift - 1e-9:
+        times = np.append(times, t_lift)
+    s = ((times - t_last) / (t_lift - t_last))[:, None]
+    return np.vstack([trajectory, np.column_stack([times, q_last + s * (q_lift - q_last)])])
+
+
+def _outside_workspace(station: Station) -> set[int]:
+    ws = station.config.workspace
+    return {k for k, (obj, X) in enumerate(zip(station.active, station.object_poses()))
+            if obj.in_scene and not ws.contains_xy(X.translation()[0], X.translation()[1])}
+
+
+def _scene_snapshot(station: Station):
+    """A scratch root context holding the plant's positions now (cheaper than cloning the
+    whole context, which carries the camera's and the logger's state)."""
+    if station.scratch_context is None:
+        station.scratch_context = station.diagram.CreateDefaultContext()
+    plant = station.plant
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(station.scratch_context),
+                       plant.GetPositions(station.plant_context))
+    return station.scratch_context
 
 
 def _key_pose_collisions(station: Station, snapshot, outcome: ActionOutcome) -> list[str]:
@@ -283,7 +290,7 @@ def _key_pose_collisions(station: Station, snapshot, outcome: ActionOutcome) -> 
 DESCENT_WATCH_PERIOD_S = 0.01
 
 
-def _descend_watching_fingers(station: Station, plan: PrimitivePlan, t0: float) -> bool:
+def _descend_watching_fingers(station: Station, sleeper: Sleeper, plan: PrimitivePlan, t0: float) -> bool:
     """Simulates the descent (up to the close command), checking every 10 ms whether a finger
     pad touches a block: a strike, which the exact check is meant to prevent."""
     t_close = t0 + next(e.t for e in plan.gripper_events if e.command == "close")
@@ -291,11 +298,12 @@ def _descend_watching_fingers(station: Station, plan: PrimitivePlan, t0: float) 
                      for name in ("finger_left", "finger_right")}
     block_bodies = {int(o.body.index()) for o in station.active if o.in_scene}
     struck = False
-    t = station.context.get_time()
-    while t < t_close - 1e-9:
-        t = min(t + DESCENT_WATCH_PERIOD_S, t_close)
-        station.simulator.AdvanceTo(t)
+
+    def watch() -> None:
+        nonlocal struck
         struck |= any(a in finger_bodies and b in block_bodies for a, b in _touching_pairs(station))
+
+    sleeper.advance_to(t_close, on_chunk=watch, chunk_s=DESCENT_WATCH_PERIOD_S)
     return struck
 
 

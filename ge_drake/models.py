@@ -69,19 +69,32 @@ def _hull_obj_text(vertices: np.ndarray) -> str:
 
 
 def _piece_geometry(shape: BlockShape, k: int, piece, files: dict[Path, str]):
-    """SDF <geometry> text, pose in O, the Drake shape (for the inertia) and the hydroelastic
-    resolution hint of one piece."""
+    """SDF <geometry> text for the collision and for the visual, pose in O, the Drake shape
+    (for the inertia) and the hydroelastic resolution hint of one piece."""
     if isinstance(piece, BoxPiece):
-        return (f"<box><size>{_fmt(piece.size)}</size></box>", piece.p_OPo, Box(*piece.size), None)
+        # Collision as the box's convex hull: a compliant Box gets Drake's medial-axis tet mesh,
+        # whose face on the table splits into 14-28 contact polygons; the hull's mesh (coned to
+        # its centroid) gives 5-9, and a block at rest then costs about half as much per step.
+        half = np.asarray(piece.size) / 2
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+        collision = _convex_obj(shape, k, corners, files)
+        return (collision, f"<box><size>{_fmt(piece.size)}</size></box>", piece.p_OPo,
+                Box(*piece.size), None)
     if isinstance(piece, CylinderPiece):
-        return (f"<cylinder><radius>{piece.radius:.6g}</radius><length>{piece.length:.6g}"
-                f"</length></cylinder>", piece.p_OPo, Cylinder(piece.radius, piece.length), 0.006)
+        geometry = (f"<cylinder><radius>{piece.radius:.6g}</radius><length>{piece.length:.6g}"
+                    f"</length></cylinder>")
+        return geometry, geometry, piece.p_OPo, Cylinder(piece.radius, piece.length), 0.006
     assert isinstance(piece, ConvexPiece)
+    geometry = _convex_obj(shape, k, np.asarray(piece.vertices), files)
     rel = f"pieces/{shape.name}_{k}.obj"
-    text = _hull_obj_text(np.asarray(piece.vertices))
-    files[MODELS_DIR / "blocks" / rel] = text
-    drake_shape = Convex(InMemoryMesh(mesh_file=MemoryFile(text, ".obj", rel)))
-    return (f"<mesh><uri>{rel}</uri><drake:declare_convex/></mesh>", (0, 0, 0), drake_shape, None)
+    drake_shape = Convex(InMemoryMesh(mesh_file=MemoryFile(files[MODELS_DIR / "blocks" / rel], ".obj", rel)))
+    return geometry, geometry, (0, 0, 0), drake_shape, None
+
+
+def _convex_obj(shape: BlockShape, k: int, vertices: np.ndarray, files: dict[Path, str]) -> str:
+    rel = f"pieces/{shape.name}_{k}.obj"
+    files[MODELS_DIR / "blocks" / rel] = _hull_obj_text(vertices)
+    return f"<mesh><uri>{rel}</uri><drake:declare_convex/></mesh>"
 
 
 def block_files(shape: BlockShape, sim: SimConfig = DEFAULT_CONFIG.sim) -> dict[Path, str]:
@@ -90,11 +103,11 @@ def block_files(shape: BlockShape, sim: SimConfig = DEFAULT_CONFIG.sim) -> dict[
     collisions, visuals = [], []
     M_OOo = SpatialInertia.Zero()  # about O, expressed in O
     for k, piece in enumerate(shape.pieces):
-        geometry, p_OPo, drake_shape, hint = _piece_geometry(shape, k, piece, files)
+        collision, visual, p_OPo, drake_shape, hint = _piece_geometry(shape, k, piece, files)
         pose = f"<pose>{_fmt(p_OPo)} 0 0 0</pose>"
-        collisions.append(f"<collision name='piece_{k}'>{pose}<geometry>{geometry}</geometry>"
+        collisions.append(f"<collision name='piece_{k}'>{pose}<geometry>{collision}</geometry>"
                           f"{_proximity(sim, compliant=True, resolution_hint=hint)}</collision>")
-        visuals.append(f"<visual name='piece_{k}'>{pose}<geometry>{geometry}</geometry>"
+        visuals.append(f"<visual name='piece_{k}'>{pose}<geometry>{visual}</geometry>"
                        "<material><diffuse>0.72 0.7 0.66 1</diffuse></material></visual>")
         M_PPo = CalcSpatialInertia(drake_shape, sim.block_density_kg_m3)
         M_OOo += M_PPo.Shift(-np.asarray(p_OPo, dtype=float))

@@ -121,6 +121,7 @@ class Station:
     meshcat: Meshcat | None = None
     visualizer: MeshcatVisualizer | None = None
     active: list[PooledObject] = field(default_factory=list)
+    scratch_context: Context | None = None  # for geometry queries on a copy of the scene
 
     # ---------------------------------------------------------------- contexts
     @property
@@ -558,9 +559,10 @@ def settle(station: Station, time_cap_s: float | None = None) -> SettleReport:
         station.simulator.AdvanceTo(station.context.get_time() + sim.settle_window_s)
         current = station.object_poses()
         moving = [k for k, (a, b) in enumerate(zip(previous, current))
-                  if k in in_scene and np.linalg.norm(a.translation() - b.translation()) > sim.settle_translation_tol_m
-                  or a.rotation().InvertAndCompose(b.rotation()).ToAngleAxis().angle()
-                  > sim.settle_rotation_tol_rad]
+                  if k in in_scene and (
+                      np.linalg.norm(a.translation() - b.translation()) > sim.settle_translation_tol_m
+                      or a.rotation().InvertAndCompose(b.rotation()).ToAngleAxis().angle()
+                      > sim.settle_rotation_tol_rad)]
         previous = current
         if not moving:
             break

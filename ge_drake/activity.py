@@ -1,0 +1,185 @@
+"""Which blocks an action simulates: resting blocks far from anything moving sleep.
+
+Contact among free blocks is what an action costs (about 0.5 ms per free block per 4 ms step,
+against 1.2 ms for the robot alone). Most blocks of a cluttered scene sit still through an
+action, so the Sleeper checks every `SleepConfig.check_period_s`:
+
+- a block is *moving* until it has moved less than the settling tolerances (scaled to one
+  check) for `rest_checks` checks in a row;
+- the *seeds* are the moving blocks and the blocks within `robot_margin_m` of the robot;
+- the seeds and their neighbours (within `contact_margin_m` of a seed) stay awake; every other
+  block sleeps: its floating joint is locked (`Joint.Lock`, zero velocity) and its contacts with
+  the table and the other sleepers are filtered out (they cannot move, so computing those
+  contact surfaces each step would be wasted). The robot and awake blocks still collide with it.
+
+A sleeper wakes as soon as it becomes a seed or a seed's neighbour. A resting block with nothing
+moving near it stays at rest anyway, so sleeping changes nothing it should not; the cost is a
+lag of at most one check before a block that something starts to push responds (at 0.5 m/s the
+gripper moves 1 cm per check, less than the margin).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+
+from .config import SleepConfig
+
+
+@dataclass
+class SleepStats:
+    checks: int = 0
+    awake_sum: int = 0
+
+    @property
+    def mean_awake(self) -> float:
+        return self.awake_sum / self.checks if self.checks else 0.0
+
+
+@dataclass
+class Sleeper:
+    """Owns the locks and the collision filter of the scene's blocks for one action: call
+    `update()` between simulator steps (or use `advance_to`), and `release()` at the end."""
+
+    station: object
+    cfg: SleepConfig
+    enabled: bool = True  # False: every block stays free (full fidelity), checks still run
+    stats: SleepStats = field(default_factory=SleepStats)
+
+    def __post_init__(self) -> None:
+        station = self.station
+        plant = station.plant
+        self._blocks = [o for o in station.active if o.in_scene]
+        self._block_of_geometry = {g: k for k, o in enumerate(self._blocks)
+                                   for g in plant.GetCollisionGeometriesForBody(o.body)}
+        robot_bodies = [plant.get_body(i) for i in
+                        plant.GetBodyIndices(station.arm) + plant.GetBodyIndices(station.gripper)]
+        self._robot_geometries = {g for body in robot_bodies for g in plant.GetCollisionGeometriesForBody(body)}
+        self._table_geometries = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("table"))
+        self._rest_count = [self.cfg.rest_checks] * len(self._blocks)  # the scene was settled
+        self._last_poses = [plant.EvalBodyPoseInWorld(station.plant_context, o.body) for o in self._blocks]
+        sim = station.config.sim
+        scale = self.cfg.check_period_s / sim.settle_window_s
+        self._rest_translation_m = sim.settle_translation_tol_m * scale
+        self._rest_rotation_rad = sim.settle_rotation_tol_rad * scale
+        self._asleep: set[int] = set()
+        self._filter_id = None
+
+    @property
+    def asleep(self) -> set[int]:
+        return set(self._asleep)
+
+    def update(self) -> int:
+        """Decides who sleeps now; returns the number of awake blocks."""
+        if not self.enabled:
+            self.stats.checks += 1
+            self.stats.awake_sum += len(self._in_scene())
+            return len(self._in_scene())
+        self._count_rest()
+        moving = {k for k, n in enumerate(self._rest_count) if n < self.cfg.rest_checks} & self._in_scene()
+        near_robot, neighbours = self._proximity()
+        seeds = moving | near_robot
+        awake = seeds | {b for a in seeds for b in neighbours.get(a, ())}
+        self._set_asleep(self._in_scene() - awake)
+        self.stats.checks += 1
+        self.stats.awake_sum += len(awake)
+        return len(awake)
+
+    def advance_to(self, t_end: float, on_chunk=None, chunk_s: float | None = None) -> None:
+        """Simulates to t_end, updating who sleeps every check period; `on_chunk()` runs after
+        every chunk (default: one check period)."""
+        simulator = self.station.simulator
+        chunk = chunk_s or self.cfg.check_period_s
+        next_check = simulator.get_context().get_time()
+        t = next_check
+        while t < t_end - 1e-9:
+            if t >= next_check - 1e-9:
+                self.update()
+                next_check = t + self.cfg.check_period_s
+            t = min(t + chunk, t_end)
+            simulator.AdvanceTo(t)
+            if on_chunk is not None:
+                on_chunk()
+
+    def all_asleep(self) -> bool:
+        return self._asleep >= self._in_scene()
+
+    def settle(self, time_cap_s: float) -> tuple[bool, float]:
+        """Simulates until every block sleeps (all at rest, nothing moving near them) or the
+        cap; returns (settled, simulated seconds)."""
+        context = self.station.simulator.get_context()
+        start = context.get_time()
+        while True:
+            self.update()
+            if self.all_asleep():
+                return True, context.get_time() - start
+            if context.get_time() - start >= time_cap_s - 1e-9:
+                return False, context.get_time() - start
+            self.station.simulator.AdvanceTo(context.get_time() + self.cfg.check_period_s)
+
+    def release(self) -> None:
+        """Wakes every block and removes the filter."""
+        self._set_asleep(set())
+
+    # ------------------------------------------------------------------ internals
+    def _in_scene(self) -> set[int]:
+        """A block lifted out (parked) during the action is no longer ours to lock or free."""
+        return {k for k, o in enumerate(self._blocks) if o.in_scene}
+
+    def _count_rest(self) -> None:
+        plant, context = self.station.plant, self.station.plant_context
+        for k, obj in enumerate(self._blocks):
+            X_now = plant.EvalBodyPoseInWorld(context, obj.body)
+            X_then, self._last_poses[k] = self._last_poses[k], X_now
+            if k in self._asleep:
+                continue
+            resting = (np.linalg.norm(X_now.translation() - X_then.translation()) < self._rest_translation_m
+                       and X_then.rotation().InvertAndCompose(X_now.rotation()).ToAngleAxis().angle()
+                       < self._rest_rotation_rad)
+            self._rest_count[k] = self._rest_count[k] + 1 if resting else 0
+
+    def _proximity(self) -> tuple[set[int], dict[int, set[int]]]:
+        """Blocks near the robot, and each block's near neighbours (pairs among sleepers are
+        filtered out of the query; they are not needed)."""
+        query = self.station.diagram.GetOutputPort("query_object").Eval(self.station.context)
+        margin = max(self.cfg.robot_margin_m, self.cfg.contact_margin_m)
+        near_robot: set[int] = set()
+        neighbours: dict[int, set[int]] = {}
+        for pair in query.ComputeSignedDistancePairwiseClosestPoints(margin):
+            a = self._block_of_geometry.get(pair.id_A)
+            b = self._block_of_geometry.get(pair.id_B)
+            if a is not None and b is not None:
+                if a != b and pair.distance < self.cfg.contact_margin_m:
+                    neighbours.setdefault(a, set()).add(b)
+                    neighbours.setdefault(b, set()).add(a)
+                continue
+            block = a if a is not None else b
+            other = pair.id_B if a is not None else pair.id_A
+            if block is not None and other in self._robot_geometries and pair.distance < self.cfg.robot_margin_m:
+                near_robot.add(block)
+        return near_robot, neighbours
+
+    def _set_asleep(self, asleep: set[int]) -> None:
+        self._asleep &= self._in_scene()
+        if asleep == self._asleep:
+            return
+        context = self.station.plant_context
+        for k in asleep - self._asleep:
+            self._blocks[k].body.Lock(context)
+        for k in self._asleep - asleep:
+            self._blocks[k].body.Unlock(context)
+            self._rest_count[k] = self.cfg.rest_checks
+        self._asleep = asleep
+        manager = self.station.scene_graph.collision_filter_manager(
+            self.station.scene_graph.GetMyMutableContextFromRoot(self.station.context))
+        if self._filter_id is not None:
+            manager.RemoveDeclaration(self._filter_id)
+            self._filter_id = None
+        if asleep:
+            plant = self.station.plant
+            ids = list(self._table_geometries)
+            for k in asleep:
+                ids += plant.GetCollisionGeometriesForBody(self._blocks[k].body)
+            self._filter_id = manager.ApplyTransient(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids)))
