@@ -1,13 +1,15 @@
 """Fidelity of the fast settings: the same grasps and pushes, from the same settled state, run
-with the fast settings (4 ms step, far blocks locked, free-space moves kinematic) and with full
-fidelity (every block free, the arm simulated throughout) at 1 ms; pushes also at 0.5 ms, whose
-difference from 1 ms is the noise floor of a chaotic push.
+with the fast settings (4 ms step, resting blocks asleep, free-space moves and the top of the
+lift kinematic) and with full fidelity (every block free, the arm simulated throughout) at
+1 ms; pushes also at 0.5 ms, whose difference from 1 ms is the noise floor of a chaotic push.
 
     python benchmarks/bench_fidelity.py --trials 48 --shard 0/2 --out benchmarks/results/fidelity-0.json
 
 Trial k: random scene (10 or 15 objects, seed k) settled in the fast station; a grasp (even k)
 of a random visible block at its mask centre across its narrow axis, or a push (odd k) towards
-the target. Resumable; run two shards in parallel to use both cores, then --merge.
+the target. Resumable; run shards in parallel to use both cores (grasps are even k and pushes,
+which also run at 0.5 ms, odd k: `--shard 0/2`, `--shard 1/4`, `--shard 3/4` balance the load),
+then --merge.
 """
 
 from __future__ import annotations

@@ -90,17 +90,21 @@ def test_model_checked_policy_only_passes_on_grasps_the_exact_check_confirms(cac
     from ge_drake.policy import sct_grasp_policy
     from ge_drake.scene import random_scene
     checked = 0
-    for seed in range(3):
+    for seed in range(6):
         spec = random_scene(15, 7000 + seed)
         station = cache.for_scene(spec)
         prepare_scene(station, spec)
         obs = observe(station, spec)
         log = []
         decision = sct_grasp_policy(obs, station, model_checked=True, log=log)
+        if decision is None:  # the target settled out of the camera's sight
+            continue
         assert log[0]["kept"] == int(decision.source == "sct_model_checked")
         if decision.source != "sct_model_checked":
             continue
         checker = ExactChecker(scene_from_station(station), obs.depth_heightmap_m)
         assert all(checker.grasp(decision.pixel, decision.angle_rad))
         checked += 1
+        if checked == 2:
+            break
     assert checked >= 1

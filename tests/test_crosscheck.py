@@ -1,18 +1,21 @@
 """A fixed seeded set of settled scenes: the SCT's unsafe and missed rates stay inside bounds.
 
 Measured on 2026-12-12 (20 scenes of 10 blocks, seed 100, 600 candidates of each kind per scene,
-12 000 of each in all): grasp unsafe 26.9% [23.2, 30.9], missed 73.6% [71.2, 75.8];
-push unsafe 19.1% [18.2, 20.2], missed 37.7% [36.6, 38.7] (95% Wilson intervals). The bounds
-below are those intervals widened by about 5 points: a change that moves a rate outside them
-changed the SCT, the checker or the simulation, and must be looked at (and BENCHMARKS.md redone).
+12 000 of each in all), with the blocks' convex-hull collision pieces and the four-piece arch:
+grasp unsafe 23.3% [19.9, 27.2], missed 71.2% [68.7, 73.5]; push unsafe 18.0% [17.1, 19.0],
+missed 29.6% [28.6, 30.6] (95% Wilson intervals). The bounds below are those intervals widened by
+about 5 points: a change that moves a rate outside them changed the SCT, the checker or the
+simulation, and must be looked at (and BENCHMARKS.md redone). The previous geometry (Box
+pieces, a ten-piece arch) settled the same seeds differently and measured grasp unsafe 26.9%,
+missed 73.6%, push unsafe 19.1%, missed 37.7%: push misses moved by 8 points.
 """
 
 import pytest
 
 from ge_drake.crosscheck import scene_row, summarise
 
-BOUNDS = {"grasp": {"unsafe_rate": (0.18, 0.36), "missed_rate": (0.66, 0.81)},
-          "push": {"unsafe_rate": (0.13, 0.25), "missed_rate": (0.31, 0.44)}}
+BOUNDS = {"grasp": {"unsafe_rate": (0.15, 0.32), "missed_rate": (0.64, 0.79)},
+          "push": {"unsafe_rate": (0.12, 0.24), "missed_rate": (0.24, 0.36)}}
 
 
 @pytest.mark.slow
