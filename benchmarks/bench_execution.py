@@ -61,6 +61,9 @@ def main() -> None:
         "wall_s_per_grasp": summary(r["wall_s"] for r in actions if r["primitive"] == "grasp"),
         "wall_s_per_push": summary(r["wall_s"] for r in actions if r["primitive"] == "push"),
         "real_time_factor": float(sum(r["sim_s"] for r in actions) / sum(r["wall_s"] for r in actions)),
+        "contact_phase_wall_s": summary(r["contact_phase_wall_s"] for r in actions),
+        "settle_wall_s": summary(r["settle_wall_s"] for r in actions),
+        "awake_blocks": summary(r["awake"] for r in actions),
         "grasp_success": sum(r["outcome"] == "success" for r in actions if r["primitive"] == "grasp"),
         "grasps": sum(r["primitive"] == "grasp" for r in actions),
     }

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from ge_drake.activity import Sleeper
 from ge_drake.benchmark import (load_rows, merge_rows, push_towards_target, random_object_grasp, save_rows,
                                 spec_at_poses, summary, wilson_interval)
 from ge_drake.config import Config, SimConfig
@@ -28,6 +29,9 @@ from ge_drake.episode import StationCache, observe, prepare_scene
 from ge_drake.execution import FULL_FIDELITY, ExecutionConfig, execute_plan, make_plan
 from ge_drake.scene import random_scene
 from ge_drake.station import load_scene
+
+
+SHIFT_S = 0.002
 
 
 def run_trial(k: int, caches: dict[str, StationCache], only: tuple[str, ...] | None = None) -> dict | None:
@@ -44,14 +48,23 @@ def run_trial(k: int, caches: dict[str, StationCache], only: tuple[str, ...] | N
         return None
     row = {"trial": k, "objects": len(spec.objects), "primitive": primitive,
            "pixel": list(decision.pixel), "angle_rad": decision.angle_rad}
-    settings = [("fast", ExecutionConfig()), ("full_1ms", FULL_FIDELITY)]
+    settings = [("fast", ExecutionConfig()), ("fast_shifted", ExecutionConfig()), ("full_1ms", FULL_FIDELITY)]
     if primitive == "push":
         settings.append(("full_0.5ms", FULL_FIDELITY))
     for name, exec_cfg in settings:
         if only is not None and name not in only:
             continue
-        station = caches[name].for_scene(start)
+        station = caches[name.removesuffix("_shifted")].for_scene(start)
         load_scene(station, start)
+        if name.endswith("_shifted"):
+            # The same run, started half a step later on the clock (the blocks asleep meanwhile,
+            # so nothing else changes): only the phase between the key-pose times and the
+            # plant's (and diff IK's) step grid differs. What that flips is chaos: the noise
+            # floor of the fast setting itself.
+            sleeper = Sleeper(station, station.config.sleep)
+            sleeper.update()
+            station.simulator.AdvanceTo(station.context.get_time() + SHIFT_S)
+            sleeper.release()
         plan = make_plan(decision, obs.depth_heightmap_m, station, exec_cfg)
         outcome = execute_plan(station, plan, spec.target_index, exec_cfg)
         row[name] = {"lifted_object": outcome.lifted_object, "outcome": outcome.outcome,
@@ -65,14 +78,20 @@ def report(rows: list[dict]) -> dict:
     pushes = [r for r in rows if r["primitive"] == "push"]
     agree = sum(r["fast"]["lifted_object"] == r["full_1ms"]["lifted_object"] for r in grasps)
     lo, hi = wilson_interval(agree, len(grasps))
+    shifted = [r for r in grasps if "fast_shifted" in r]
+    agree_shifted = sum(r["fast"]["lifted_object"] == r["fast_shifted"]["lifted_object"] for r in shifted)
     def dist(r, a, b):
         return float(np.linalg.norm(np.subtract(r[a]["target_xy"], r[b]["target_xy"])))
     return {
         "grasps": len(grasps), "grasp_agreement": agree / max(1, len(grasps)),
         "grasp_agreement_wilson95": [lo, hi],
+        "grasps_shifted": len(shifted), "grasp_agreement_fast_vs_shifted": agree_shifted / max(1, len(shifted)),
+        "grasp_agreement_fast_vs_shifted_wilson95": list(wilson_interval(agree_shifted, len(shifted))),
         "pushes": len(pushes),
         "push_target_diff_fast_vs_1ms_m": summary(dist(r, "fast", "full_1ms") for r in pushes),
         "push_target_diff_0.5ms_vs_1ms_m": summary(dist(r, "full_0.5ms", "full_1ms") for r in pushes),
+        "push_target_diff_fast_vs_shifted_m": summary(dist(r, "fast", "fast_shifted") for r in pushes
+                                                      if "fast_shifted" in r),
         "wall_s_fast": summary(r["fast"]["wall_s"] for r in rows),
         "wall_s_full_1ms": summary(r["full_1ms"]["wall_s"] for r in rows),
     }
@@ -85,14 +104,17 @@ def main() -> None:
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--merge", type=Path, nargs="*", help="shard files to merge into --out")
     parser.add_argument("--refresh-fast", action="store_true",
-                        help="rerun only the fast setting of the trials already in --out (after a change "
-                             "to the fast settings; the full-fidelity runs do not depend on them)")
+                        help="rerun only the fast setting (and its shifted twin) of the trials already in "
+                             "--out (after a change to the fast settings; the full-fidelity runs do not "
+                             "depend on them)")
     args = parser.parse_args()
     if args.refresh_fast:
         rows = load_rows(args.out)
         caches = {"fast": StationCache(Config())}
         for row in tqdm(rows, desc="refresh fast"):
-            row["fast"] = run_trial(row["trial"], caches, only=("fast",))["fast"]
+            row.update({name: value for name, value in
+                        run_trial(row["trial"], caches, only=("fast", "fast_shifted")).items()
+                        if name in ("fast", "fast_shifted")})
             save_rows(args.out, rows, skipped=json.loads(args.out.read_text()).get("skipped", []))
         save_rows(args.out, rows, skipped=json.loads(args.out.read_text()).get("skipped", []),
                   summary=report(rows))

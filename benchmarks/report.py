@@ -44,14 +44,15 @@ def station() -> None:
 
 
 def execution() -> None:
-    print("| objects | wall s / action | wall s / grasp | wall s / push | real-time factor | grasps lifting a block |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| objects | wall s / action | wall s / grasp | wall s / push | of which settling after | blocks awake (mean) | real-time factor | grasps lifting a block |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for n in (10, 20):
         d = load(f"execution-{n}.json")
         if not d or "summary" not in d:
             continue
         s = d["summary"]
         print(f"| {n} | {ms(s['wall_s_per_action'])} | {ms(s['wall_s_per_grasp'])} | {ms(s['wall_s_per_push'])} | "
+              f"{ms(s.get('settle_wall_s'))} | {ms(s.get('awake_blocks'))} | "
               f"{s['real_time_factor']:.2f} | {s['grasp_success']}/{s['grasps']} |")
 
 
@@ -63,10 +64,17 @@ def fidelity() -> None:
     print(f"- grasps: fast and full fidelity (1 ms) lift the same block (or none) in "
           f"{round(s['grasp_agreement'] * s['grasps'])}/{s['grasps']} = {pct(s['grasp_agreement'])}, "
           f"95% Wilson {interval(s['grasp_agreement_wilson95'])}")
+    if s.get("grasps_shifted"):
+        print(f"- grasps, the fast setting against itself started 2 ms later (its timing noise floor): "
+              f"{round(s['grasp_agreement_fast_vs_shifted'] * s['grasps_shifted'])}/{s['grasps_shifted']} = "
+              f"{pct(s['grasp_agreement_fast_vs_shifted'])}, 95% Wilson "
+              f"{interval(s['grasp_agreement_fast_vs_shifted_wilson95'])}")
+        print(f"- pushes, fast vs fast started 2 ms later: {ms(s['push_target_diff_fast_vs_shifted_m'], 100)} cm")
     print(f"- pushes ({s['pushes']}): target's final position, fast vs full 1 ms: "
           f"{ms(s['push_target_diff_fast_vs_1ms_m'], 100)} cm; full 0.5 ms vs full 1 ms (noise floor): "
           f"{ms(s['push_target_diff_0.5ms_vs_1ms_m'], 100)} cm")
-    print(f"- wall s per action: fast {ms(s['wall_s_fast'])}; full 1 ms {ms(s['wall_s_full_1ms'])}")
+    print(f"- wall s per action: fast {ms(s['wall_s_fast'])}; full 1 ms {ms(s['wall_s_full_1ms'])}; "
+          f"full / fast {s['wall_s_full_1ms']['mean'] / s['wall_s_fast']['mean']:.1f}x")
 
 
 def crosscheck() -> None:

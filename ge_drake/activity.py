@@ -12,6 +12,10 @@ action, so the Sleeper checks every `SleepConfig.check_period_s`:
   the table and the other sleepers are filtered out (they cannot move, so computing those
   contact surfaces each step would be wasted). The robot and awake blocks still collide with it.
 
+In `only_near_robot` mode (the top of a lift, when what matters is whether the held block stays
+held) moving blocks are not seeds: only the blocks near the robot and their neighbours are
+simulated, and blocks frozen mid-motion resume, as moving, once the mode is off.
+
 A sleeper wakes as soon as it becomes a seed or a seed's neighbour. A resting block with nothing
 moving near it stays at rest anyway, so sleeping changes nothing it should not; the cost is a
 lag of at most one check before a block that something starts to push responds (at 0.5 m/s the
@@ -46,6 +50,7 @@ class Sleeper:
     station: object
     cfg: SleepConfig
     enabled: bool = True  # False: every block stays free (full fidelity), checks still run
+    only_near_robot: bool = False
     stats: SleepStats = field(default_factory=SleepStats)
 
     def __post_init__(self) -> None:
@@ -65,6 +70,7 @@ class Sleeper:
         self._rest_translation_m = sim.settle_translation_tol_m * scale
         self._rest_rotation_rad = sim.settle_rotation_tol_rad * scale
         self._asleep: set[int] = set()
+        self._frozen_moving: set[int] = set()  # put to sleep mid-motion by only_near_robot
         self._filter_id = None
 
     @property
@@ -80,16 +86,27 @@ class Sleeper:
         self._count_rest()
         moving = {k for k, n in enumerate(self._rest_count) if n < self.cfg.rest_checks} & self._in_scene()
         near_robot, neighbours = self._proximity()
-        seeds = moving | near_robot
+        if self.only_near_robot:
+            seeds = near_robot
+        else:
+            moving |= self._frozen_moving & self._in_scene()
+            seeds = moving | near_robot
         awake = seeds | {b for a in seeds for b in neighbours.get(a, ())}
+        frozen_now = (moving - awake) if self.only_near_robot else set()
         self._set_asleep(self._in_scene() - awake)
+        if self.only_near_robot:
+            self._frozen_moving |= frozen_now
+        else:
+            for k in self._frozen_moving & awake:
+                self._rest_count[k] = 0  # it was moving when frozen
+            self._frozen_moving -= awake
         self.stats.checks += 1
         self.stats.awake_sum += len(awake)
         return len(awake)
 
-    def advance_to(self, t_end: float, on_chunk=None, chunk_s: float | None = None) -> None:
+    def advance_to(self, t_end: float, on_chunk=None, chunk_s: float | None = None, stop=None) -> None:
         """Simulates to t_end, updating who sleeps every check period; `on_chunk()` runs after
-        every chunk (default: one check period)."""
+        every chunk (default: one check period), and `stop()`, if given, ends it early."""
         simulator = self.station.simulator
         chunk = chunk_s or self.cfg.check_period_s
         next_check = simulator.get_context().get_time()
@@ -102,6 +119,8 @@ class Sleeper:
             simulator.AdvanceTo(t)
             if on_chunk is not None:
                 on_chunk()
+            if stop is not None and stop():
+                return
 
     def all_asleep(self) -> bool:
         return self._asleep >= self._in_scene()

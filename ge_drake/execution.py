@@ -25,8 +25,8 @@ from .activity import Sleeper
 from .control import GripperSchedule
 from .episode import pose_record
 from .gripper import RG2
-from .primitives import PrimitiveConfig, PrimitivePlan, plan_grasp, plan_push
-from .station import Q_HOME, Station, hold_arm, move_arm_simulated, park, settle
+from .primitives import PrimitiveConfig, PrimitivePlan, plan_grasp, plan_push, retime_after_grip
+from .station import FINGER_KP, Q_HOME, Station, hold_arm, move_arm_simulated, park, settle
 
 # Seeds for the pregrasp IK: elbow up, wrist down, over the workspace (UR's joint convention).
 IK_SEEDS = (np.array([0.0, -1.9, 1.9, -1.57, -1.57, 0.0]),
@@ -45,13 +45,15 @@ class ExecutionConfig:
     primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
     sleep_resting_blocks: bool = True  # activity.Sleeper, with the station's SleepConfig
     simulate_free_space: bool = False  # False: the arm jumps home <-> first key pose
-    # The final lift is simulated this far (None: all of it); the rest is free space, carried
-    # out kinematically (IK at the lift pose). Must exceed LIFTED_MIN_RISE_M, the judge's test.
-    lift_simulated_m: float | None = 0.07
+    # Once the final lift has risen this far, only the blocks near the gripper (the held one and
+    # what touches it) are simulated until the action ends; blocks still moving elsewhere are
+    # frozen meanwhile and resume in the settle after (None: no freezing).
+    freeze_far_during_lift_m: float | None = 0.03
     settle_after_action_cap_s: float = 0.5
 
 
-FULL_FIDELITY = ExecutionConfig(sleep_resting_blocks=False, simulate_free_space=True, lift_simulated_m=None)
+FULL_FIDELITY = ExecutionConfig(sleep_resting_blocks=False, simulate_free_space=True,
+                                freeze_far_during_lift_m=None)
 
 
 @dataclass(frozen=True)
@@ -82,6 +84,7 @@ class ActionOutcome:
     mean_awake_objects: float = 0.0  # blocks simulated free, averaged over the sleeper's checks
     key_pose_collisions: list[str] = field(default_factory=list)  # arm overlaps at key poses
     struck_on_descent: bool | None = None  # grasps: a finger touched a block before closing
+    grip_time_s: float | None = None  # grasps: grip detected (or fingers closed), from the start
     contact_phase_wall_s: float = 0.0  # IK, free-space moves and the simulated contact phase
     settle_wall_s: float = 0.0  # letting the scene come to rest after the action
 
@@ -92,7 +95,7 @@ class ActionOutcome:
                 "wall_time_s": self.wall_time_s, "key_poses": self.key_poses,
                 "gripper_events": self.gripper_events, "finger_pad_m": self.finger_pad_m,
                 "mean_awake_objects": self.mean_awake_objects, "key_pose_collisions": self.key_pose_collisions,
-                "struck_on_descent": self.struck_on_descent,
+                "struck_on_descent": self.struck_on_descent, "grip_time_s": self.grip_time_s,
                 "contact_phase_wall_s": self.contact_phase_wall_s, "settle_wall_s": self.settle_wall_s,
                 "joint_samples": 0 if self.joint_trajectory is None else len(self.joint_trajectory)}
 
@@ -161,7 +164,7 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
                  cfg: ExecutionConfig = ExecutionConfig()) -> ActionOutcome:
     wall_start = time.perf_counter()
     outcome = ActionOutcome(plan.primitive, plan.pixel, plan.angle_rad, "failed", "")
-    outcome.key_poses = [{"name": k.name, "t": k.t, "X_WT": pose_record(k.X_WT)} for k in plan.key_poses]
+    outcome.key_poses = _key_pose_records(plan)
     outcome.gripper_events = [{"t": e.t, "command": e.command} for e in plan.gripper_events]
     q_start = solve_ik(station, plan.key_poses[0].X_WT)
     if q_start is None:
@@ -189,8 +192,17 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
     try:
         if plan.primitive == "grasp":
             outcome.struck_on_descent = _descend_watching_fingers(station, sleeper, plan, t0)
-        t_cut = t0 + _simulated_duration_s(plan, cfg)
-        sleeper.advance_to(t_cut)
+            outcome.grip_time_s = _close_until_grip(station, sleeper, plan, t0)
+            plan = retime_after_grip(plan, outcome.grip_time_s, cfg.primitives)
+            station.pose_source.set_trajectory(station.pose_source.GetMyMutableContextFromRoot(context),
+                                               _pose_trajectory(plan, t0))
+            outcome.key_poses = _key_pose_records(plan)
+        t_freeze = _freeze_time_s(plan, cfg)
+        if t_freeze is not None:
+            sleeper.advance_to(t0 + t_freeze)
+            sleeper.only_near_robot = True
+        sleeper.advance_to(t0 + plan.duration_s)
+        sleeper.only_near_robot = False
         state = station.plant.GetPositions(station.plant_context)
         if not np.all(np.isfinite(state)):
             raise RuntimeError("non-finite state")
@@ -205,8 +217,6 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
     outcome.mean_awake_objects = sleeper.stats.mean_awake
     times = log.sample_times() - t0
     outcome.joint_trajectory = np.column_stack([times, log.data()[:6].T])
-    if t_cut < t0 + plan.duration_s - 1e-9:
-        outcome.joint_trajectory = _finish_lift_kinematically(station, plan, outcome.joint_trajectory)
     outcome.key_pose_collisions = _key_pose_collisions(station, snapshot, outcome)
     outcome.finger_pad_m = float(np.mean(station.finger_q()))
     _judge(station, plan, outcome, heights_before, target_index)
@@ -231,33 +241,41 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
     return outcome
 
 
-def _simulated_duration_s(plan: PrimitivePlan, cfg: ExecutionConfig) -> float:
-    """Up to the lift's `lift_simulated_m` (the last two key poses are the lift's start and end)."""
-    if cfg.lift_simulated_m is None:
-        return plan.duration_s
+def _freeze_time_s(plan: PrimitivePlan, cfg: ExecutionConfig) -> float | None:
+    """When the lift has risen `freeze_far_during_lift_m` (the last two key poses are the lift's
+    start and end), in seconds from the action's start."""
+    if cfg.freeze_far_during_lift_m is None or not cfg.sleep_resting_blocks:
+        return None
     start, end = plan.key_poses[-2], plan.key_poses[-1]
     rise = end.X_WT.translation()[2] - start.X_WT.translation()[2]
-    fraction = min(1.0, cfg.lift_simulated_m / rise)
-    return start.t + fraction * (end.t - start.t)
+    return start.t + min(1.0, cfg.freeze_far_during_lift_m / rise) * (end.t - start.t)
 
 
-KINEMATIC_SAMPLE_PERIOD_S = 0.02
+def _key_pose_records(plan: PrimitivePlan) -> list[dict[str, Any]]:
+    return [{"name": k.name, "t": k.t, "X_WT": pose_record(k.X_WT)} for k in plan.key_poses]
 
 
-def _finish_lift_kinematically(station: Station, plan: PrimitivePlan, trajectory: np.ndarray) -> np.ndarray:
-    """Appends the rest of the lift, in free space, to the executed joint trajectory: joint-space
-    interpolation from the last simulated sample to IK at the lift pose, at the plan's timing.
-    Over the few centimetres left this stays within a millimetre of the straight line."""
-    t_last, q_last = trajectory[-1, 0], trajectory[-1, 1:]
-    q_lift = solve_ik(station, plan.key_poses[-1].X_WT, q_near=q_last)
-    if q_lift is None:
-        return trajectory
-    t_lift = plan.key_poses[-1].t
-    times = np.arange(t_last + KINEMATIC_SAMPLE_PERIOD_S, t_lift + 1e-9, KINEMATIC_SAMPLE_PERIOD_S)
-    if len(times) == 0 or times[-1] < t_lift - 1e-9:
-        times = np.append(times, t_lift)
-    s = ((times - t_last) / (t_lift - t_last))[:, None]
-    return np.vstack([trajectory, np.column_stack([times, q_last + s * (q_lift - q_last)])])
+# The finger PD saturates at the RG2's grip force once a pad lags its command by force / kp:
+# the RG2 reports a grip then.
+GRIP_LAG_M = 0.95 * RG2.max_grip_force_n / FINGER_KP
+
+
+def _close_until_grip(station: Station, sleeper: Sleeper, plan: PrimitivePlan, t0: float) -> float:
+    """Simulates the closing until the grip is detected (both pads lag their command by the lag
+    at which the PD's force saturates) or the command has closed all the way; returns that time,
+    from the action's start."""
+    controller = station.gripper_controller
+    controller_context = controller.GetMyMutableContextFromRoot(station.context)
+    t_close = next(e.t for e in plan.gripper_events if e.command == "close")
+    t_closed = t0 + t_close + RG2.max_opening_m / RG2.finger_speed_m_s
+
+    def gripped() -> bool:
+        t = station.context.get_time()
+        commanded = controller.opening_at(controller_context, t)[0] / 2
+        return bool(np.all(station.finger_q() - commanded >= GRIP_LAG_M)) or t >= t_closed - 1e-9
+
+    sleeper.advance_to(t_closed, chunk_s=DESCENT_WATCH_PERIOD_S, stop=gripped)
+    return station.context.get_time() - t0
 
 
 def _outside_workspace(station: Station) -> set[int]:

@@ -72,14 +72,11 @@ def _piece_geometry(shape: BlockShape, k: int, piece, files: dict[Path, str]):
     """SDF <geometry> text for the collision and for the visual, pose in O, the Drake shape
     (for the inertia) and the hydroelastic resolution hint of one piece."""
     if isinstance(piece, BoxPiece):
-        # Collision as the box's convex hull: a compliant Box gets Drake's medial-axis tet mesh,
-        # whose face on the table splits into 14-28 contact polygons; the hull's mesh (coned to
-        # its centroid) gives 5-9, and a block at rest then costs about half as much per step.
-        half = np.asarray(piece.size) / 2
-        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
-        collision = _convex_obj(shape, k, corners, files)
-        return (collision, f"<box><size>{_fmt(piece.size)}</size></box>", piece.p_OPo,
-                Box(*piece.size), None)
+        # A Box, not its convex hull as a mesh: the hull's compliant mesh (coned to its centroid)
+        # costs about half as much per step, but at the 4 ms step it held grasps that slipped
+        # at 1 ms (2 of 2 seeded trials rechecked), where Drake's Box mesh agreed.
+        geometry = f"<box><size>{_fmt(piece.size)}</size></box>"
+        return geometry, geometry, piece.p_OPo, Box(*piece.size), None
     if isinstance(piece, CylinderPiece):
         geometry = (f"<cylinder><radius>{piece.radius:.6g}</radius><length>{piece.length:.6g}"
                     f"</length></cylinder>")

@@ -27,7 +27,7 @@ class PrimitiveConfig:
     descend_speed_m_s: float = 0.5
     push_speed_m_s: float = 0.2
     lift_speed_m_s: float = 0.5
-    settle_after_close_s: float = 0.1
+    settle_after_close_s: float = 0.05  # after the grip is detected (or the fingers closed)
 
 
 @dataclass(frozen=True)
@@ -79,7 +79,9 @@ def grasp_tool_height_m(surface_m: float, cfg: PrimitiveConfig, workspace: Works
 def plan_grasp(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.ndarray,
                workspace: Workspace, cfg: PrimitiveConfig = PrimitiveConfig(),
                rg2: RG2Geometry = RG2) -> PrimitivePlan:
-    """Approach 15 cm above, open, descend, close, lift back 15 cm."""
+    """Approach 15 cm above, open, descend, close, lift back 15 cm. The times of `grasp_closed`
+    and `lift` assume the fingers close all the way; execution moves them earlier when the RG2
+    detects a grip, as the real gripper's grip command returns (`retime_after_grip`)."""
     xy = pixel_to_world_xy(pixel, workspace)
     z = grasp_tool_height_m(surface_height_m(depth_heightmap_m, pixel), cfg, workspace)
     R = R_WT_top_down(angle_rad)
@@ -94,7 +96,18 @@ def plan_grasp(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.n
              KeyPose("lift", RigidTransform(R, [xy[0], xy[1], z + up]), t_lift))
     return PrimitivePlan("grasp", tuple(pixel), float(angle_rad), poses,
                          (GripperEvent(0.0, "open"), GripperEvent(t_close, "close")),
-                         rg2.max_opening_m, t_lift + 0.1)
+                         rg2.max_opening_m, t_lift)
+
+
+def retime_after_grip(plan: PrimitivePlan, t_grip: float, cfg: PrimitiveConfig = PrimitiveConfig()) -> PrimitivePlan:
+    """The grasp plan with the lift starting `settle_after_close_s` after the grip (or the full
+    closure) at t_grip, seconds from the action's start."""
+    pregrasp, grasp, closed, lift = plan.key_poses
+    t_closed = min(closed.t, t_grip + cfg.settle_after_close_s)
+    t_lift = t_closed + (lift.t - closed.t)
+    poses = (pregrasp, grasp, KeyPose(closed.name, closed.X_WT, t_closed), KeyPose(lift.name, lift.X_WT, t_lift))
+    return PrimitivePlan(plan.primitive, plan.pixel, plan.angle_rad, poses, plan.gripper_events,
+                         plan.initial_opening_m, t_lift)
 
 
 def push_end_xy(start_xy: np.ndarray, angle_rad: float, length_m: float, workspace: Workspace) -> np.ndarray:
@@ -126,4 +139,4 @@ def plan_push(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.nd
              KeyPose("push_end", RigidTransform(R, [end[0], end[1], z]), t_end),
              KeyPose("push_lift", RigidTransform(R, [end[0], end[1], z + up]), t_lift))
     return PrimitivePlan("push", tuple(pixel), float(angle_rad), poses,
-                         (GripperEvent(0.0, "close"),), 0.0, t_lift + 0.1)
+                         (GripperEvent(0.0, "close"),), 0.0, t_lift)

@@ -18,7 +18,7 @@ from ge_drake.execution import Decision, execute, solve_ik
 from ge_drake.policy import baseline_policy
 from ge_drake.primitives import plan_grasp
 from ge_drake.scene import ObjectSpec, SceneSpec, resting_z_m
-from ge_drake.station import DIFF_IK_TIME_STEP_S, Q_HOME, tool_pose
+from ge_drake.station import DIFF_IK_TIME_STEP_S, Q_HOME
 
 RESTING = {name: RotationMatrix() for name in SHAPES}
 RESTING["tile"] = RotationMatrix.MakeYRotation(np.pi / 2)
@@ -127,18 +127,3 @@ def test_run_episode_with_no_arguments_completes_and_writes_its_files(tmp_path):
         assert step["depth_heightmap"].dtype == np.float32
         assert step["target_mask"].dtype == bool
 
-
-def test_the_lift_simulated_in_part_is_finished_kinematically_to_the_lift_pose(cache):
-    spec = lone_block("cube", -0.5, 0.05, 0.3)
-    station = cache.for_scene(spec)
-    prepare_scene(station, spec)
-    obs = observe(station, spec)
-    decision = baseline_policy(obs)
-    outcome = execute(station, spec, decision, obs.depth_heightmap_m)
-    assert outcome.lifted_target, outcome.reason
-    lift = outcome.key_poses[-1]
-    t, q = outcome.joint_trajectory[:, 0], outcome.joint_trajectory[:, 1:]
-    assert np.all(np.diff(t) > 0) and t[-1] == pytest.approx(lift["t"])
-    assert outcome.sim_time_s < lift["t"]  # only part of the lift was simulated
-    X_WT = tool_pose(station, q[-1])
-    assert np.linalg.norm(X_WT.translation() - np.array(lift["X_WT"]["xyz"])) < 1e-3
