@@ -72,6 +72,8 @@ class Sleeper:
         self._asleep: set[int] = set()
         self._frozen_moving: set[int] = set()  # put to sleep mid-motion by only_near_robot
         self._filter_id = None
+        rolling_context = station.rolling.GetMyMutableContextFromRoot(station.context)
+        self._rolling_all = station.rolling.bodies(rolling_context)
 
     @property
     def asleep(self) -> set[int]:
@@ -159,6 +161,13 @@ class Sleeper:
                        < self._rest_rotation_rad)
             self._rest_count[k] = self._rest_count[k] + 1 if resting else 0
 
+    def _restrict_rolling_resistance(self) -> None:
+        """A locked body ignores applied forces: computing them (in Python, every step) is waste."""
+        asleep_bodies = {int(self._blocks[k].body.index()) for k in self._asleep}
+        rolling = self.station.rolling
+        rolling.set_bodies(rolling.GetMyMutableContextFromRoot(self.station.context),
+                           [entry for entry in self._rolling_all if entry[0] not in asleep_bodies])
+
     def _proximity(self) -> tuple[set[int], dict[int, set[int]]]:
         """Blocks near the robot, and each block's near neighbours (pairs among sleepers are
         filtered out of the query; they are not needed)."""
@@ -191,6 +200,7 @@ class Sleeper:
             self._blocks[k].body.Unlock(context)
             self._rest_count[k] = self.cfg.rest_checks
         self._asleep = asleep
+        self._restrict_rolling_resistance()
         manager = self.station.scene_graph.collision_filter_manager(
             self.station.scene_graph.GetMyMutableContextFromRoot(self.station.context))
         if self._filter_id is not None:

@@ -83,7 +83,7 @@ class SimConfig:
     settle_translation_tol_m: float = 0.001
     settle_rotation_tol_rad: float = 0.02
     settle_time_cap_s: float = 3.0
-    pool_per_shape: int = 6  # grown (by a rebuild) when a scene needs more of a shape
+    pool_per_shape: int = 6  # of each random-scene shape (1 of the others); a rebuild grows it
     object_hydroelastic_modulus_pa: float = 1.0e7
     object_dissipation_s_per_m: float = 5.0
     friction: float = 0.6

@@ -123,6 +123,9 @@ class RollingResistance(LeafSystem):
         """(body index, damping coefficient c in N m s) of the blocks in the scene."""
         context.get_mutable_abstract_parameter(self._bodies).set_value(list(bodies))
 
+    def bodies(self, context: Context) -> list[tuple[int, float]]:
+        return list(context.get_abstract_parameter(self._bodies).get_value())
+
     def coefficient(self, max_inertia_kg_m2: float) -> float:
         """c for a body whose largest principal moment of inertia is given (kg m^2)."""
         return max_inertia_kg_m2 / self._time_constant_s

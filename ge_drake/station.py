@@ -236,8 +236,10 @@ def _diff_ik(builder: DiagramBuilder, control_plant: MultibodyPlant, tool) -> Di
 def build_station(config: Config = DEFAULT_CONFIG, *, meshcat: Meshcat | None = None,
                   capacity: dict[str, int] | None = None) -> Station:
     """Builds the one diagram. Costly (and VTK leaks a little per build): build once per process.
-    `capacity`: pooled blocks per shape (default `config.sim.pool_per_shape` of each)."""
-    capacity = {name: max(config.sim.pool_per_shape, (capacity or {}).get(name, 0)) for name in SHAPES}
+    `capacity`: pooled blocks per shape (default `config.sim.pool_per_shape` of each shape random
+    scenes use, one of the others: a parked block still costs about 0.01 ms per step)."""
+    capacity = {name: max(config.sim.pool_per_shape if name in config.scene.random_shapes else 1,
+                          (capacity or {}).get(name, 0)) for name in SHAPES}
     builder = DiagramBuilder()
     plant_config = MultibodyPlantConfig(
         time_step=config.sim.time_step_s,
