@@ -3,13 +3,13 @@ with the fast settings (4 ms step, resting blocks asleep, free-space moves and t
 lift kinematic) and with full fidelity (every block free, the arm simulated throughout) at
 1 ms; pushes also at 0.5 ms, whose difference from 1 ms is the noise floor of a chaotic push.
 
-    python benchmarks/bench_fidelity.py --trials 48 --shard 0/2 --out benchmarks/results/fidelity-0.json
+    python benchmarks/bench_fidelity.py --trials 160 --shard 0/4 --out benchmarks/results/fidelity-g0.json
 
 Trial k: random scene (10 or 15 objects, seed k) settled in the fast station; a grasp (even k)
 of a random visible block at its mask centre across its narrow axis, or a push (odd k) towards
 the target. Resumable; run shards in parallel to use both cores (grasps are even k and pushes,
-which also run at 0.5 ms, odd k: `--shard 0/2`, `--shard 1/4`, `--shard 3/4` balance the load),
-then --merge.
+which also run at 0.5 ms, odd k: `--shard 0/4` and `2/4` are grasps, `1/4` and `3/4` pushes, and
+--trials may differ between them), then --merge.
 """
 
 from __future__ import annotations
