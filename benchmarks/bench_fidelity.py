@@ -15,15 +15,14 @@ which also run at 0.5 ms, odd k: `--shard 0/4` and `2/4` are grasps, `1/4` and `
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
 from ge_drake.activity import Sleeper
-from ge_drake.benchmark import (load_rows, merge_rows, push_towards_target, random_object_grasp, save_rows,
-                                spec_at_poses, summary, wilson_interval)
+from ge_drake.benchmark import (load_rows, load_skipped, merge_rows, push_towards_target, random_object_grasp,
+                                save_and_print_summary, save_rows, spec_at_poses, summary, wilson_interval)
 from ge_drake.config import Config, SimConfig
 from ge_drake.episode import StationCache, observe, prepare_scene
 from ge_drake.execution import FULL_FIDELITY, ExecutionConfig, execute_plan, make_plan
@@ -109,27 +108,22 @@ def main() -> None:
                              "depend on them)")
     args = parser.parse_args()
     if args.refresh_fast:
-        rows = load_rows(args.out)
+        rows, skipped = load_rows(args.out), load_skipped(args.out)
         caches = {"fast": StationCache(Config())}
         for row in tqdm(rows, desc="refresh fast"):
             row.update({name: value for name, value in
                         run_trial(row["trial"], caches, only=("fast", "fast_shifted")).items()
                         if name in ("fast", "fast_shifted")})
-            save_rows(args.out, rows, skipped=json.loads(args.out.read_text()).get("skipped", []))
-        save_rows(args.out, rows, skipped=json.loads(args.out.read_text()).get("skipped", []),
-                  summary=report(rows))
-        print(json.dumps(report(rows), indent=2))
+            save_rows(args.out, rows, skipped=skipped)
+        save_and_print_summary(args.out, rows, report(rows), skipped=skipped)
         return
     if args.merge:
         rows = merge_rows(args.merge, "trial")
-        save_rows(args.out, rows, summary=report(rows))
-        print(json.dumps(report(rows), indent=2))
+        save_and_print_summary(args.out, rows, report(rows))
         return
     i, n = (int(v) for v in args.shard.split("/"))
-    rows = load_rows(args.out)
-    done = {r["trial"] for r in rows} | set(json.loads(args.out.read_text()).get("skipped", [])
-                                           if args.out.exists() else [])
-    skipped = sorted(set(json.loads(args.out.read_text()).get("skipped", [])) if args.out.exists() else set())
+    rows, skipped = load_rows(args.out), load_skipped(args.out)
+    done = {r["trial"] for r in rows} | set(skipped)
     caches = {"fast": StationCache(Config()),
               "full_1ms": StationCache(Config(sim=SimConfig(time_step_s=0.001))),
               "full_0.5ms": StationCache(Config(sim=SimConfig(time_step_s=0.0005)))}
@@ -140,8 +134,7 @@ def main() -> None:
         else:
             rows.append(row)
         save_rows(args.out, rows, skipped=skipped)
-    save_rows(args.out, rows, skipped=skipped, summary=report(rows))
-    print(json.dumps(report(rows), indent=2))
+    save_and_print_summary(args.out, rows, report(rows), skipped=skipped)
 
 
 if __name__ == "__main__":

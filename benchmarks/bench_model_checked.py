@@ -13,12 +13,12 @@ baseline, which is reported apart). Resumable; --merge combines shards.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from tqdm import tqdm
 
-from ge_drake.benchmark import load_rows, merge_rows, save_rows, spec_at_poses, wilson_interval
+from ge_drake.benchmark import (load_rows, merge_rows, save_and_print_summary, save_rows, spec_at_poses,
+                                wilson_interval)
 from ge_drake.config import Config
 from ge_drake.episode import StationCache, observe, prepare_scene
 from ge_drake.execution import execute
@@ -71,8 +71,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.merge:
         rows = merge_rows(args.merge, "scene")
-        save_rows(args.out, rows, summary=report(rows))
-        print(json.dumps(report(rows), indent=2))
+        save_and_print_summary(args.out, rows, report(rows))
         return
     i, n = (int(v) for v in args.shard.split("/"))
     rows = load_rows(args.out)
@@ -83,8 +82,7 @@ def main() -> None:
         if row is not None:
             rows.append(row)
         save_rows(args.out, rows)
-    save_rows(args.out, rows, summary=report(rows))
-    print(json.dumps(report(rows), indent=2))
+    save_and_print_summary(args.out, rows, report(rows))
 
 
 if __name__ == "__main__":

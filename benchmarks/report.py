@@ -30,14 +30,18 @@ def interval(ci) -> str:
     return f"[{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]"
 
 
+def summaries_per_object_count(prefix: str):
+    """(objects, summary) of the finished `prefix-N.json` runs, N = 10 and 20."""
+    for n in (10, 20):
+        d = load(f"{prefix}-{n}.json")
+        if d and "summary" in d:
+            yield n, d["summary"]
+
+
 def station() -> None:
     print("| objects | drop + settle wall (s) | settle sim (s) | render + heightmap (ms) | settled | RSS first -> last (MB) | rebuilds |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
-    for n in (10, 20):
-        d = load(f"station-{n}.json")
-        if not d or "summary" not in d:
-            continue
-        s = d["summary"]
+    for n, s in summaries_per_object_count("station"):
         print(f"| {n} | {ms(s.get('drop_and_settle_wall_s'))} | {ms(s['settle_sim_s'])} | "
               f"{ms(s['render_heightmap_ms'])} | {pct(s['settled_fraction'])} | "
               f"{s['rss_mb_first']:.0f} -> {s['rss_mb_last']:.0f} | {s['station_rebuilds']} |")
@@ -46,11 +50,7 @@ def station() -> None:
 def execution() -> None:
     print("| objects | wall s / action | wall s / grasp | wall s / push | of which settling after | blocks awake (mean) | real-time factor | grasps lifting a block |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
-    for n in (10, 20):
-        d = load(f"execution-{n}.json")
-        if not d or "summary" not in d:
-            continue
-        s = d["summary"]
+    for n, s in summaries_per_object_count("execution"):
         print(f"| {n} | {ms(s['wall_s_per_action'])} | {ms(s['wall_s_per_grasp'])} | {ms(s['wall_s_per_push'])} | "
               f"{ms(s.get('settle_wall_s'))} | {ms(s.get('awake_blocks'))} | "
               f"{s['real_time_factor']:.2f} | {s['grasp_success']}/{s['grasps']} |")

@@ -75,10 +75,6 @@ class Sleeper:
         rolling_context = station.rolling.GetMyMutableContextFromRoot(station.context)
         self._rolling_all = station.rolling.bodies(rolling_context)
 
-    @property
-    def asleep(self) -> set[int]:
-        return set(self._asleep)
-
     def update(self) -> int:
         """Decides who sleeps now; returns the number of awake blocks."""
         if not self.enabled:

@@ -43,8 +43,21 @@ def load_rows(path: Path) -> list[dict[str, Any]]:
     return json.loads(path.read_text()).get("rows", [])
 
 
+def load_skipped(path: Path) -> list[int]:
+    """The keys an interrupted run skipped (and recorded), so that it does not retry them."""
+    if not path.exists():
+        return []
+    return sorted(json.loads(path.read_text()).get("skipped", []))
+
+
 def save_rows(path: Path, rows: list[dict[str, Any]], **extra: Any) -> None:
     atomic_write_json(path, {"rows": rows, **extra})
+
+
+def save_and_print_summary(path: Path, rows: list[dict[str, Any]], summary: dict[str, Any], **extra: Any) -> None:
+    """The finished run: rows and summary written together, the summary printed."""
+    save_rows(path, rows, **extra, summary=summary)
+    print(json.dumps(summary, indent=2))
 
 
 def merge_rows(paths, key: str) -> list[dict[str, Any]]:

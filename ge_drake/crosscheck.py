@@ -19,14 +19,13 @@ Scenes whose target is not visible are skipped and listed under "skipped".
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .benchmark import load_rows, merge_rows, save_rows, wilson_interval
+from .benchmark import load_rows, load_skipped, merge_rows, save_rows, wilson_interval
 from .config import load_config
 from .perception import mask_centre
 
@@ -140,12 +139,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.merge:
         rows = merge_rows(args.merge, "scene")
-        skipped = sorted(set(sum((json.loads(p.read_text()).get("skipped", []) for p in args.merge), [])))
+        skipped = sorted({k for path in args.merge for k in load_skipped(path)})
     else:
         from tqdm import tqdm
         from .episode import StationCache
         rows = load_rows(args.out)
-        skipped = json.loads(args.out.read_text()).get("skipped", []) if args.out.exists() else []
+        skipped = load_skipped(args.out)
         done = {r["scene"] for r in rows} | set(skipped)
         cache = StationCache(config)
         for k in tqdm([k for k in range(args.scenes) if k % n == i and k not in done], desc="scenes"):
