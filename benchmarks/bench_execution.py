@@ -50,6 +50,7 @@ def main() -> None:
             scene_rows.append({"seed": seed, "k": k, "primitive": kind, "outcome": outcome.outcome,
                                "reason": outcome.reason, "wall_s": outcome.wall_time_s,
                                "sim_s": outcome.sim_time_s, "awake": outcome.mean_awake_objects,
+                               "late_wakes": outcome.late_wakes,
                                "contact_phase_wall_s": outcome.contact_phase_wall_s,
                                "settle_wall_s": outcome.settle_wall_s})
         rows += scene_rows or [{"seed": seed, "k": -1, "primitive": "none"}]
@@ -64,6 +65,7 @@ def main() -> None:
         "contact_phase_wall_s": summary(r["contact_phase_wall_s"] for r in actions),
         "settle_wall_s": summary(r["settle_wall_s"] for r in actions),
         "awake_blocks": summary(r["awake"] for r in actions),
+        "late_wakes_per_action": summary(r.get("late_wakes", 0) for r in actions),
         "grasp_success": sum(r["outcome"] == "success" for r in actions if r["primitive"] == "grasp"),
         "grasps": sum(r["primitive"] == "grasp" for r in actions),
     }

@@ -22,10 +22,11 @@ from tqdm import tqdm
 
 from ge_drake.activity import Sleeper
 from ge_drake.benchmark import (load_rows, load_skipped, merge_rows, push_towards_target, random_object_grasp,
-                                save_and_print_summary, save_rows, spec_at_poses, summary, wilson_interval)
+                                pose_rows, save_and_print_summary, save_rows, spec_at_poses, spec_with_pose_rows,
+                                summary, wilson_interval)
 from ge_drake.config import Config, SimConfig
 from ge_drake.episode import StationCache, observe, prepare_scene
-from ge_drake.execution import FULL_FIDELITY, ExecutionConfig, execute_plan, make_plan
+from ge_drake.execution import FULL_FIDELITY, Decision, ExecutionConfig, execute_plan, make_plan
 from ge_drake.scene import random_scene
 from ge_drake.station import load_scene
 
@@ -33,20 +34,36 @@ from ge_drake.station import load_scene
 SHIFT_S = 0.002
 
 
-def run_trial(k: int, caches: dict[str, StationCache], only: tuple[str, ...] | None = None) -> dict | None:
-    rng = np.random.default_rng(5000 + k)
+def trial_start(k: int, fast: StationCache, row: dict | None = None):
+    """Trial k's scene, settled in the fast station, its observation and its action; from the
+    row's stored start and action when given (so that a rerun of one setting starts where the
+    others did, whatever the settling physics is now)."""
     spec = random_scene(10 if k % 4 < 2 else 15, k)
-    fast = caches["fast"].for_scene(spec)
-    prepare_scene(fast, spec)
-    start = spec_at_poses(spec, fast.object_poses())
-    obs = observe(fast, spec)
-    primitive = "grasp" if k % 2 == 0 else "push"
-    decision = (random_object_grasp(obs, rng) if primitive == "grasp"
-                else push_towards_target(obs, rng, fast.config.workspace))
+    station = fast.for_scene(spec)
+    if row is None:
+        prepare_scene(station, spec)
+        start = spec_at_poses(spec, station.object_poses())
+    else:
+        start = spec_with_pose_rows(spec, row["start"])
+        load_scene(station, start)
+    obs = observe(station, start)
+    if row is not None:
+        return start, obs, Decision(row["primitive"], tuple(row["pixel"]), row["angle_rad"])
+    rng = np.random.default_rng(5000 + k)
+    decision = (random_object_grasp(obs, rng) if k % 2 == 0
+                else push_towards_target(obs, rng, station.config.workspace))
+    return start, obs, decision
+
+
+def run_trial(k: int, caches: dict[str, StationCache], row: dict | None = None,
+              only: tuple[str, ...] | None = None) -> dict | None:
+    start, obs, decision = trial_start(k, caches["fast"], row)
     if decision is None:
         return None
-    row = {"trial": k, "objects": len(spec.objects), "primitive": primitive,
-           "pixel": list(decision.pixel), "angle_rad": decision.angle_rad}
+    primitive = decision.primitive
+    row = {"trial": k, "objects": len(start.objects), "primitive": primitive,
+           "pixel": [int(v) for v in decision.pixel], "angle_rad": float(decision.angle_rad),
+           "start": pose_rows(start)}
     settings = [("fast", ExecutionConfig()), ("fast_shifted", ExecutionConfig()), ("full_1ms", FULL_FIDELITY)]
     if primitive == "push":
         settings.append(("full_0.5ms", FULL_FIDELITY))
@@ -65,10 +82,11 @@ def run_trial(k: int, caches: dict[str, StationCache], only: tuple[str, ...] | N
             station.simulator.AdvanceTo(station.context.get_time() + SHIFT_S)
             sleeper.release()
         plan = make_plan(decision, obs.depth_heightmap_m, station, exec_cfg)
-        outcome = execute_plan(station, plan, spec.target_index, exec_cfg)
+        outcome = execute_plan(station, plan, start.target_index, exec_cfg)
         row[name] = {"lifted_object": outcome.lifted_object, "outcome": outcome.outcome,
                      "reason": outcome.reason, "wall_s": outcome.wall_time_s,
-                     "target_xy": [float(v) for v in station.object_poses()[spec.target_index].translation()[:2]]}
+                     "awake": outcome.mean_awake_objects, "late_wakes": outcome.late_wakes,
+                     "target_xy": [float(v) for v in station.object_poses()[start.target_index].translation()[:2]]}
     return row
 
 
@@ -111,9 +129,8 @@ def main() -> None:
         rows, skipped = load_rows(args.out), load_skipped(args.out)
         caches = {"fast": StationCache(Config())}
         for row in tqdm(rows, desc="refresh fast"):
-            row.update({name: value for name, value in
-                        run_trial(row["trial"], caches, only=("fast", "fast_shifted")).items()
-                        if name in ("fast", "fast_shifted")})
+            rerun = run_trial(row["trial"], caches, row=row, only=("fast", "fast_shifted"))
+            row.update({name: rerun[name] for name in ("fast", "fast_shifted")})
             save_rows(args.out, rows, skipped=skipped)
         save_and_print_summary(args.out, rows, report(rows), skipped=skipped)
         return

@@ -48,11 +48,11 @@ def station() -> None:
 
 
 def execution() -> None:
-    print("| objects | wall s / action | wall s / grasp | wall s / push | of which settling after | blocks awake (mean) | real-time factor | grasps lifting a block |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| objects | wall s / action | wall s / grasp | wall s / push | of which settling after | blocks awake (mean) | late wakes / action | real-time factor | grasps lifting a block |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for n, s in summaries_per_object_count("execution"):
         print(f"| {n} | {ms(s['wall_s_per_action'])} | {ms(s['wall_s_per_grasp'])} | {ms(s['wall_s_per_push'])} | "
-              f"{ms(s.get('settle_wall_s'))} | {ms(s.get('awake_blocks'))} | "
+              f"{ms(s.get('settle_wall_s'))} | {ms(s.get('awake_blocks'))} | {ms(s.get('late_wakes_per_action'))} | "
               f"{s['real_time_factor']:.2f} | {s['grasp_success']}/{s['grasps']} |")
 
 

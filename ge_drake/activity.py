@@ -7,8 +7,10 @@ still through an action, so the Sleeper checks every `SleepConfig.check_period_s
 - a block is *moving* until it has moved less than the settling tolerances (scaled to one
   check) for `rest_checks` checks in a row;
 - the *seeds* are the moving blocks and the blocks within `robot_margin_m` of the robot;
-- the seeds and their neighbours (within `contact_margin_m` of a seed) stay awake; every other
-  block sleeps: its floating joint is locked (`Joint.Lock`, zero velocity) and its contacts with
+- the seeds and their neighbours stay awake: a block is a seed's neighbour within
+  `contact_margin_m` plus `lookahead_checks` times the distance the seed's farthest point
+  travelled over the last check (a block a closing finger strikes moves 3 mm per check, more
+  than the bare margin). Every other block sleeps: its floating joint is locked (`Joint.Lock`, zero velocity) and its contacts with
   the table and the other sleepers are filtered out (they cannot move, so computing those
   contact surfaces each step would be wasted). The robot and awake blocks still collide with it.
 
@@ -29,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 
+from .blocks import SHAPES
 from .config import SleepConfig
 
 
@@ -36,6 +39,7 @@ from .config import SleepConfig
 class SleepStats:
     checks: int = 0
     awake_sum: int = 0
+    late_wakes: int = 0  # a moving block found touching a sleeper: it woke a check too late
 
     @property
     def mean_awake(self) -> float:
@@ -65,6 +69,8 @@ class Sleeper:
         self._table_geometries = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("table"))
         self._rest_count = [self.cfg.rest_checks] * len(self._blocks)  # the scene was settled
         self._last_poses = [plant.EvalBodyPoseInWorld(station.plant_context, o.body) for o in self._blocks]
+        self._radius_m = [0.5 * float(np.linalg.norm(SHAPES[o.shape].extent_m)) for o in self._blocks]
+        self._travel_m = [0.0] * len(self._blocks)  # of each block's farthest point, last check
         sim = station.config.sim
         scale = self.cfg.check_period_s / sim.settle_window_s
         self._rest_translation_m = sim.settle_translation_tol_m * scale
@@ -83,7 +89,8 @@ class Sleeper:
             return len(self._in_scene())
         self._count_rest()
         moving = {k for k, n in enumerate(self._rest_count) if n < self.cfg.rest_checks} & self._in_scene()
-        near_robot, neighbours = self._proximity()
+        near_robot, neighbours, touching = self._proximity()
+        self.stats.late_wakes += sum(1 for a, b in touching if a in moving and b in self._asleep)
         if self.only_near_robot:
             seeds = near_robot
         else:
@@ -151,10 +158,12 @@ class Sleeper:
             X_now = plant.EvalBodyPoseInWorld(context, obj.body)
             X_then, self._last_poses[k] = self._last_poses[k], X_now
             if k in self._asleep:
+                self._travel_m[k] = 0.0
                 continue
-            resting = (np.linalg.norm(X_now.translation() - X_then.translation()) < self._rest_translation_m
-                       and X_then.rotation().InvertAndCompose(X_now.rotation()).ToAngleAxis().angle()
-                       < self._rest_rotation_rad)
+            moved_m = float(np.linalg.norm(X_now.translation() - X_then.translation()))
+            turned_rad = X_then.rotation().InvertAndCompose(X_now.rotation()).ToAngleAxis().angle()
+            self._travel_m[k] = moved_m + turned_rad * self._radius_m[k]
+            resting = moved_m < self._rest_translation_m and turned_rad < self._rest_rotation_rad
             self._rest_count[k] = self._rest_count[k] + 1 if resting else 0
 
     def _restrict_rolling_resistance(self) -> None:
@@ -164,26 +173,31 @@ class Sleeper:
         rolling.set_bodies(rolling.GetMyMutableContextFromRoot(self.station.context),
                            [entry for entry in self._rolling_all if entry[0] not in asleep_bodies])
 
-    def _proximity(self) -> tuple[set[int], dict[int, set[int]]]:
-        """Blocks near the robot, and each block's near neighbours (pairs among sleepers are
-        filtered out of the query; they are not needed)."""
+    def _proximity(self) -> tuple[set[int], dict[int, set[int]], set[tuple[int, int]]]:
+        """Blocks near the robot, each block's near neighbours, and the pairs of blocks in
+        contact, both ways round (pairs among sleepers are filtered out of the query; they are
+        not needed)."""
         query = self.station.diagram.GetOutputPort("query_object").Eval(self.station.context)
-        margin = max(self.cfg.robot_margin_m, self.cfg.contact_margin_m)
+        reach = [self.cfg.contact_margin_m + self.cfg.lookahead_checks * t for t in self._travel_m]
+        margin = max(self.cfg.robot_margin_m, max(reach, default=0.0))
         near_robot: set[int] = set()
         neighbours: dict[int, set[int]] = {}
+        touching: set[tuple[int, int]] = set()
         for pair in query.ComputeSignedDistancePairwiseClosestPoints(margin):
             a = self._block_of_geometry.get(pair.id_A)
             b = self._block_of_geometry.get(pair.id_B)
             if a is not None and b is not None:
-                if a != b and pair.distance < self.cfg.contact_margin_m:
+                if a != b and pair.distance < max(reach[a], reach[b]):
                     neighbours.setdefault(a, set()).add(b)
                     neighbours.setdefault(b, set()).add(a)
+                if a != b and pair.distance <= 0.0:
+                    touching |= {(a, b), (b, a)}
                 continue
             block = a if a is not None else b
             other = pair.id_B if a is not None else pair.id_A
             if block is not None and other in self._robot_geometries and pair.distance < self.cfg.robot_margin_m:
                 near_robot.add(block)
-        return near_robot, neighbours
+        return near_robot, neighbours, touching
 
     def _set_asleep(self, asleep: set[int]) -> None:
         self._asleep &= self._in_scene()

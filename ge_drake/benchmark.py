@@ -69,9 +69,21 @@ def merge_rows(paths, key: str) -> list[dict[str, Any]]:
 def spec_at_poses(spec: SceneSpec, poses) -> SceneSpec:
     """The same scene with every object placed at the given (settled) poses, not dropped."""
     from pydrake.math import RollPitchYaw
-    objects = tuple(ObjectSpec(o.shape, o.label, o.rgb, tuple(float(v) for v in X.translation()),
-                               tuple(float(v) for v in RollPitchYaw(X.rotation()).vector()), o.source)
-                    for o, X in zip(spec.objects, poses))
+    return spec_with_pose_rows(spec, [[*X.translation(), *RollPitchYaw(X.rotation()).vector()] for X in poses])
+
+
+def pose_rows(spec: SceneSpec) -> list[list[float]]:
+    """Each object's pose as [x, y, z, roll, pitch, yaw]: a start state a result file can hold."""
+    return [[*o.p_WO, *o.rpy_WO] for o in spec.objects]
+
+
+def spec_with_pose_rows(spec: SceneSpec, rows) -> SceneSpec:
+    """The same scene with its objects at the poses of `pose_rows`, not dropped."""
+    if len(rows) != len(spec.objects):
+        raise ValueError(f"{len(rows)} stored poses for a scene of {len(spec.objects)} objects")
+    objects = tuple(ObjectSpec(o.shape, o.label, o.rgb, tuple(float(v) for v in row[:3]),
+                               tuple(float(v) for v in row[3:]), o.source)
+                    for o, row in zip(spec.objects, rows))
     return SceneSpec(spec.kind, spec.name, objects, spec.target_index, seed=spec.seed,
                      description=spec.description, drop=False)
 

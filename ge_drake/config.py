@@ -101,7 +101,8 @@ class SleepConfig:
 
     check_period_s: float = 0.02
     robot_margin_m: float = 0.02  # the gripper moves <= 1 cm per check: woken >= 1 cm ahead
-    contact_margin_m: float = 0.002  # a block this close to a moving one is its neighbour
+    contact_margin_m: float = 0.002  # a block this close to a moving one is its neighbour ...
+    lookahead_checks: float = 2.0  # ... plus this many checks of the moving block's travel
     rest_checks: int = 2
 
 

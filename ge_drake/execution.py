@@ -82,6 +82,7 @@ class ActionOutcome:
     joint_trajectory: np.ndarray | None = None  # (N, 7): t (s from action start), six joint angles
     finger_pad_m: float | None = None
     mean_awake_objects: float = 0.0  # blocks simulated free, averaged over the sleeper's checks
+    late_wakes: int = 0  # checks that found a moving block touching a sleeping one
     key_pose_collisions: list[str] = field(default_factory=list)  # arm overlaps at key poses
     struck_on_descent: bool | None = None  # grasps: a finger touched a block before closing
     grip_time_s: float | None = None  # grasps: grip detected (or fingers closed), from the start
@@ -94,7 +95,8 @@ class ActionOutcome:
                 "lifted_target": self.lifted_target, "sim_time_s": self.sim_time_s,
                 "wall_time_s": self.wall_time_s, "key_poses": self.key_poses,
                 "gripper_events": self.gripper_events, "finger_pad_m": self.finger_pad_m,
-                "mean_awake_objects": self.mean_awake_objects, "key_pose_collisions": self.key_pose_collisions,
+                "mean_awake_objects": self.mean_awake_objects, "late_wakes": self.late_wakes,
+                "key_pose_collisions": self.key_pose_collisions,
                 "struck_on_descent": self.struck_on_descent, "grip_time_s": self.grip_time_s,
                 "contact_phase_wall_s": self.contact_phase_wall_s, "settle_wall_s": self.settle_wall_s,
                 "joint_samples": 0 if self.joint_trajectory is None else len(self.joint_trajectory)}
@@ -215,6 +217,7 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
         return outcome
     outcome.sim_time_s = context.get_time() - t0
     outcome.mean_awake_objects = sleeper.stats.mean_awake
+    outcome.late_wakes = sleeper.stats.late_wakes
     times = log.sample_times() - t0
     outcome.joint_trajectory = np.column_stack([times, log.data()[:6].T])
     outcome.key_pose_collisions = _key_pose_collisions(station, snapshot, outcome)

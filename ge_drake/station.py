@@ -448,11 +448,17 @@ def set_colour(station: Station, obj: PooledObject, rgb: tuple[int, int, int]) -
 
 
 def load_scene(station: Station, spec) -> None:
-    """Puts the scene's blocks at their poses (at rest), parks the rest, homes the arm."""
+    """Puts the scene's blocks at their poses (at rest), parks the rest, homes the arm, and
+    restarts the clock at zero."""
     capacity = pool_capacity(station)
     needed = shape_counts(spec)
     if any(n > capacity.get(shape, 0) for shape, n in needed.items()):
         raise PoolTooSmall(needed)
+    # A discrete plant steps on a grid from t = 0, and when an action starts on that grid
+    # changes its outcome (contact is chaotic). Restarting the clock makes a scene's result
+    # independent of what the process simulated before it.
+    station.context.SetTime(0.0)
+    station.simulator.Initialize()
     for obj in station.active:
         park(station, obj)
     station.active = []

@@ -54,3 +54,21 @@ def test_a_pushed_cube_wakes_the_cube_it_pushes(cache):
     # Asleep at the start (nothing near it), the second cube must wake and be pushed along.
     assert second == pytest.approx(first - (spacing - 0.05), abs=0.01)
     assert outcome.mean_awake_objects < 2.0  # ... and sleep while the gripper is far
+
+
+@pytest.mark.parametrize("gap_m", [0.003, 0.008])
+def test_a_block_struck_into_a_close_neighbour_wakes_it_before_they_touch(cache, gap_m):
+    # Pushed at 0.2 m/s, the first cube closes a gap of a few mm within one 20 ms check: its
+    # neighbour must wake on the first cube's measured travel, not once they already touch
+    # (struck while locked, it would act as a wall for up to one check).
+    x0 = -0.52
+    spec = cubes((x0, 0.0), (x0 + 0.05 + gap_m, 0.0))
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    row, col = station.config.workspace.pixel_of_xy(x0 - 0.025 - 0.03 - 0.012, 0.0)
+    before = [X.translation() for X in station.object_poses()]
+    outcome = execute(station, spec, Decision("push", (row, col), 0.0), obs.depth_heightmap_m)
+    first, second = (a[0] - b[0] for a, b in zip((X.translation() for X in station.object_poses()), before))
+    assert outcome.late_wakes == 0
+    assert second == pytest.approx(first - gap_m, abs=0.01)

@@ -17,7 +17,7 @@ from ge_drake.episode import observe, prepare_scene
 from ge_drake.execution import Decision, execute, solve_ik
 from ge_drake.policy import baseline_policy
 from ge_drake.primitives import plan_grasp
-from ge_drake.scene import ObjectSpec, SceneSpec, resting_z_m
+from ge_drake.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
 from ge_drake.station import DIFF_IK_TIME_STEP_S, Q_HOME
 
 RESTING = {name: RotationMatrix() for name in SHAPES}
@@ -57,6 +57,24 @@ def test_grasp_over_empty_table_is_reported_failed(cache):
     assert outcome.outcome == "failed" and not outcome.lifted_target
     assert outcome.reason == "fingers_closed_fully"
     assert outcome.joint_trajectory.shape[1] == 7 and len(outcome.joint_trajectory) > 100
+
+
+def _settle_and_grasp_target(cache, spec: SceneSpec):
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    outcome = execute(station, spec, baseline_policy(obs), obs.depth_heightmap_m)
+    return np.array([X.GetAsMatrix4() for X in station.object_poses()]), outcome
+
+
+def test_a_scene_plays_out_bit_identically_whatever_the_process_ran_before(cache):
+    spec, other = random_scene(6, 3), random_scene(8, 11)
+    poses, outcome = _settle_and_grasp_target(cache, spec)
+    _settle_and_grasp_target(cache, other)  # leaves the clock off the plant's step grid
+    poses_again, outcome_again = _settle_and_grasp_target(cache, spec)
+    assert np.array_equal(poses, poses_again)
+    assert (outcome.reason, outcome.grip_time_s) == (outcome_again.reason, outcome_again.grip_time_s)
+    assert np.array_equal(outcome.joint_trajectory, outcome_again.joint_trajectory)
 
 
 def test_push_moves_a_lone_cube_by_push_length_less_the_gap(cache):
