@@ -17,7 +17,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ge_drake.benchmark import load_rows, push_towards_target, random_object_grasp, save_rows, summary
-from ge_drake.config import Config
+from ge_drake.config import Config, SimConfig
 from ge_drake.episode import StationCache, observe, prepare_scene
 from ge_drake.execution import execute
 from ge_drake.scene import random_scene
@@ -27,11 +27,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--objects", type=int, default=20)
     parser.add_argument("--scenes", type=int, default=10)
+    parser.add_argument("--time-step", type=float, default=SimConfig().time_step_s,
+                        help="the plant's step, s (default: the fast setting's %(default)s)")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     rows = load_rows(args.out)
     done = {r["seed"] for r in rows}
-    cache = StationCache(Config())
+    cache = StationCache(Config(sim=SimConfig(time_step_s=args.time_step)))
     for seed in tqdm(range(args.scenes), desc=f"{args.objects} objects"):
         if seed in done:
             continue
@@ -54,10 +56,11 @@ def main() -> None:
                                "contact_phase_wall_s": outcome.contact_phase_wall_s,
                                "settle_wall_s": outcome.settle_wall_s})
         rows += scene_rows or [{"seed": seed, "k": -1, "primitive": "none"}]
-        save_rows(args.out, rows, objects=args.objects)
+        save_rows(args.out, rows, objects=args.objects, time_step_s=args.time_step)
     actions = [r for r in rows if r["primitive"] in ("grasp", "push")]
     result = {
         "objects": args.objects,
+        "time_step_s": args.time_step,
         "wall_s_per_action": summary(r["wall_s"] for r in actions),
         "wall_s_per_grasp": summary(r["wall_s"] for r in actions if r["primitive"] == "grasp"),
         "wall_s_per_push": summary(r["wall_s"] for r in actions if r["primitive"] == "push"),
@@ -69,7 +72,7 @@ def main() -> None:
         "grasp_success": sum(r["outcome"] == "success" for r in actions if r["primitive"] == "grasp"),
         "grasps": sum(r["primitive"] == "grasp" for r in actions),
     }
-    save_rows(args.out, rows, objects=args.objects, summary=result)
+    save_rows(args.out, rows, objects=args.objects, time_step_s=args.time_step, summary=result)
     print(json.dumps(result, indent=2))
 
 

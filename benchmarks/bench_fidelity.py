@@ -1,20 +1,27 @@
 """Fidelity of the fast settings: the same grasps and pushes, from the same settled state, run
-with the fast settings (4 ms step, resting blocks asleep, free-space moves and the top of the
-lift kinematic) and with full fidelity (every block free, the arm simulated throughout) at
-1 ms; pushes also at 0.5 ms, whose difference from 1 ms is the noise floor of a chaotic push.
+with the fast settings (4 ms step, resting blocks asleep, free-space moves, the free stretch of
+the descent and the top of the lift kinematic) and with full fidelity (every block free, the arm
+simulated throughout) at 1 ms; pushes also at 0.5 ms, whose difference from 1 ms is the noise
+floor of a chaotic push.
 
     python benchmarks/bench_fidelity.py --trials 160 --shard 0/4 --out benchmarks/results/fidelity-g0.json
 
 Trial k: random scene (10 or 15 objects, seed k) settled in the fast station; a grasp (even k)
 of a random visible block at its mask centre across its narrow axis, or a push (odd k) towards
-the target. Resumable; run shards in parallel to use both cores (grasps are even k and pushes,
-which also run at 0.5 ms, odd k: `--shard 0/4` and `2/4` are grasps, `1/4` and `3/4` pushes, and
---trials may differ between them), then --merge.
+the target. Each row stores its start poses and action. Resumable; run shards in parallel to use
+both cores (grasps are even k and pushes, which also run at 0.5 ms, odd k: `--shard 0/4` and
+`2/4` are grasps, `1/4` and `3/4` pushes, and --trials may differ between them), then --merge.
+
+`--rerun NAMES` runs settings again (or for the first time) on the rows of --out from their
+stored starts: `--rerun fast,fast_shifted` after a change to the fast settings; `fast_2ms` (the
+fast settings at a 2 ms step) and `full_1ms_shifted` (full fidelity started half a step later:
+the floor of any comparison with it) are extra settings run this way.
 """
 
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +38,35 @@ from ge_drake.scene import random_scene
 from ge_drake.station import load_scene
 
 
-SHIFT_S = 0.002
+@dataclass(frozen=True)
+class Setting:
+    time_step_s: float
+    execution: ExecutionConfig
+    shifted: bool = False  # started half a step later on the clock, nothing else changed
+
+
+SETTINGS = {
+    "fast": Setting(0.004, ExecutionConfig()),
+    "fast_shifted": Setting(0.004, ExecutionConfig(), shifted=True),
+    "fast_2ms": Setting(0.002, ExecutionConfig()),
+    "full_1ms": Setting(0.001, FULL_FIDELITY),
+    "full_1ms_shifted": Setting(0.001, FULL_FIDELITY, shifted=True),
+    "full_0.5ms": Setting(0.0005, FULL_FIDELITY),
+}
+DEFAULT_SETTINGS = {"grasp": ("fast", "fast_shifted", "full_1ms"),
+                    "push": ("fast", "fast_shifted", "full_1ms", "full_0.5ms")}
+
+
+class Stations:
+    """One station per time step, built when first needed."""
+
+    def __init__(self) -> None:
+        self._caches: dict[float, StationCache] = {}
+
+    def __getitem__(self, time_step_s: float) -> StationCache:
+        if time_step_s not in self._caches:
+            self._caches[time_step_s] = StationCache(Config(sim=SimConfig(time_step_s=time_step_s)))
+        return self._caches[time_step_s]
 
 
 def trial_start(k: int, fast: StationCache, row: dict | None = None):
@@ -55,34 +90,32 @@ def trial_start(k: int, fast: StationCache, row: dict | None = None):
     return start, obs, decision
 
 
-def run_trial(k: int, caches: dict[str, StationCache], row: dict | None = None,
-              only: tuple[str, ...] | None = None) -> dict | None:
-    start, obs, decision = trial_start(k, caches["fast"], row)
+def run_trial(k: int, stations: Stations, row: dict | None = None,
+              names: tuple[str, ...] | None = None) -> dict | None:
+    """Trial k (from `row`'s start and action when given) in each named setting (default: the
+    primitive's DEFAULT_SETTINGS); returns the row with a result per setting."""
+    start, obs, decision = trial_start(k, stations[SETTINGS["fast"].time_step_s], row)
     if decision is None:
         return None
     primitive = decision.primitive
     row = {"trial": k, "objects": len(start.objects), "primitive": primitive,
            "pixel": [int(v) for v in decision.pixel], "angle_rad": float(decision.angle_rad),
            "start": pose_rows(start)}
-    settings = [("fast", ExecutionConfig()), ("fast_shifted", ExecutionConfig()), ("full_1ms", FULL_FIDELITY)]
-    if primitive == "push":
-        settings.append(("full_0.5ms", FULL_FIDELITY))
-    for name, exec_cfg in settings:
-        if only is not None and name not in only:
-            continue
-        station = caches[name.removesuffix("_shifted")].for_scene(start)
+    for name in names or DEFAULT_SETTINGS[primitive]:
+        setting = SETTINGS[name]
+        station = stations[setting.time_step_s].for_scene(start)
         load_scene(station, start)
-        if name.endswith("_shifted"):
+        if setting.shifted:
             # The same run, started half a step later on the clock (the blocks asleep meanwhile,
             # so nothing else changes): only the phase between the key-pose times and the
             # plant's (and diff IK's) step grid differs. What that flips is chaos: the noise
-            # floor of the fast setting itself.
+            # floor of the setting itself.
             sleeper = Sleeper(station, station.config.sleep)
             sleeper.update()
-            station.simulator.AdvanceTo(station.context.get_time() + SHIFT_S)
+            station.simulator.AdvanceTo(station.context.get_time() + setting.time_step_s / 2)
             sleeper.release()
-        plan = make_plan(decision, obs.depth_heightmap_m, station, exec_cfg)
-        outcome = execute_plan(station, plan, start.target_index, exec_cfg)
+        plan = make_plan(decision, obs.depth_heightmap_m, station, setting.execution)
+        outcome = execute_plan(station, plan, start.target_index, setting.execution)
         row[name] = {"lifted_object": outcome.lifted_object, "outcome": outcome.outcome,
                      "reason": outcome.reason, "wall_s": outcome.wall_time_s,
                      "awake": outcome.mean_awake_objects, "late_wakes": outcome.late_wakes,
@@ -93,59 +126,70 @@ def run_trial(k: int, caches: dict[str, StationCache], row: dict | None = None,
 def report(rows: list[dict]) -> dict:
     grasps = [r for r in rows if r["primitive"] == "grasp"]
     pushes = [r for r in rows if r["primitive"] == "push"]
-    agree = sum(r["fast"]["lifted_object"] == r["full_1ms"]["lifted_object"] for r in grasps)
-    lo, hi = wilson_interval(agree, len(grasps))
-    shifted = [r for r in grasps if "fast_shifted" in r]
-    agree_shifted = sum(r["fast"]["lifted_object"] == r["fast_shifted"]["lifted_object"] for r in shifted)
-    def dist(r, a, b):
-        return float(np.linalg.norm(np.subtract(r[a]["target_xy"], r[b]["target_xy"])))
+
+    def agreement(a: str, b: str) -> dict:
+        both = [r for r in grasps if a in r and b in r]
+        agree = sum(r[a]["lifted_object"] == r[b]["lifted_object"] for r in both)
+        return {"n": len(both), "agree": agree, "rate": agree / max(1, len(both)),
+                "wilson95": list(wilson_interval(agree, len(both)))}
+
+    def dist(a: str, b: str) -> dict:
+        return summary(float(np.linalg.norm(np.subtract(r[a]["target_xy"], r[b]["target_xy"])))
+                       for r in pushes if a in r and b in r)
+
+    main = agreement("fast", "full_1ms")
     return {
-        "grasps": len(grasps), "grasp_agreement": agree / max(1, len(grasps)),
-        "grasp_agreement_wilson95": [lo, hi],
-        "grasps_shifted": len(shifted), "grasp_agreement_fast_vs_shifted": agree_shifted / max(1, len(shifted)),
-        "grasp_agreement_fast_vs_shifted_wilson95": list(wilson_interval(agree_shifted, len(shifted))),
+        "grasps": len(grasps), "grasp_agreement": main["rate"], "grasp_agreement_wilson95": main["wilson95"],
+        "grasp_agreement_pairs": {f"{a}_vs_{b}": agreement(a, b) for a, b in
+                                  (("fast", "full_1ms"), ("fast", "fast_shifted"), ("fast_2ms", "full_1ms"),
+                                   ("full_1ms", "full_1ms_shifted"))},
         "pushes": len(pushes),
-        "push_target_diff_fast_vs_1ms_m": summary(dist(r, "fast", "full_1ms") for r in pushes),
-        "push_target_diff_0.5ms_vs_1ms_m": summary(dist(r, "full_0.5ms", "full_1ms") for r in pushes),
-        "push_target_diff_fast_vs_shifted_m": summary(dist(r, "fast", "fast_shifted") for r in pushes
-                                                      if "fast_shifted" in r),
-        "wall_s_fast": summary(r["fast"]["wall_s"] for r in rows),
-        "wall_s_full_1ms": summary(r["full_1ms"]["wall_s"] for r in rows),
+        "push_target_diff_fast_vs_1ms_m": dist("fast", "full_1ms"),
+        "push_target_diff_0.5ms_vs_1ms_m": dist("full_0.5ms", "full_1ms"),
+        "push_target_diff_fast_vs_shifted_m": dist("fast", "fast_shifted"),
+        "push_target_diff_fast_2ms_vs_1ms_m": dist("fast_2ms", "full_1ms"),
+        "late_wakes_fast": summary(r["fast"].get("late_wakes", 0) for r in rows),
+        "wall_s": {name: summary(r[name]["wall_s"] for r in rows if name in r) for name in SETTINGS},
     }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--trials", type=int, default=48)
-    parser.add_argument("--shard", default="0/1", help="i/n: run trials k with k % n == i")
+    parser.add_argument("--shard", default="0/1", help="i/n: run trials k with k %% n == i")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--merge", type=Path, nargs="*", help="shard files to merge into --out")
-    parser.add_argument("--refresh-fast", action="store_true",
-                        help="rerun only the fast setting (and its shifted twin) of the trials already in "
-                             "--out (after a change to the fast settings; the full-fidelity runs do not "
-                             "depend on them)")
+    parser.add_argument("--rerun", help="comma-separated settings (of: " + ", ".join(SETTINGS) + ") to run "
+                        "again, or for the first time, on the trials already in --out, from their stored "
+                        "start and action (after a change to the fast settings, say: the full-fidelity "
+                        "runs do not depend on them)")
+    parser.add_argument("--primitive", choices=("grasp", "push"), help="with --rerun: only these trials")
     args = parser.parse_args()
-    if args.refresh_fast:
+    if args.rerun:
+        names = tuple(args.rerun.split(","))
+        unknown = [n for n in names if n not in SETTINGS]
+        if unknown:
+            parser.error(f"--rerun: unknown setting(s) {unknown}; expected some of {list(SETTINGS)}")
         rows, skipped = load_rows(args.out), load_skipped(args.out)
-        caches = {"fast": StationCache(Config())}
-        for row in tqdm(rows, desc="refresh fast"):
-            rerun = run_trial(row["trial"], caches, row=row, only=("fast", "fast_shifted"))
-            row.update({name: rerun[name] for name in ("fast", "fast_shifted")})
+        stations = Stations()
+        todo = [r for r in rows if args.primitive in (None, r["primitive"])]
+        for row in tqdm(todo, desc=f"rerun {args.rerun}"):
+            rerun = run_trial(row["trial"], stations, row=row, names=names)
+            row.update({name: rerun[name] for name in names})
             save_rows(args.out, rows, skipped=skipped)
         save_and_print_summary(args.out, rows, report(rows), skipped=skipped)
         return
     if args.merge:
         rows = merge_rows(args.merge, "trial")
-        save_and_print_summary(args.out, rows, report(rows))
+        skipped = sorted({k for path in args.merge for k in load_skipped(path)})
+        save_and_print_summary(args.out, rows, report(rows), skipped=skipped)
         return
     i, n = (int(v) for v in args.shard.split("/"))
     rows, skipped = load_rows(args.out), load_skipped(args.out)
     done = {r["trial"] for r in rows} | set(skipped)
-    caches = {"fast": StationCache(Config()),
-              "full_1ms": StationCache(Config(sim=SimConfig(time_step_s=0.001))),
-              "full_0.5ms": StationCache(Config(sim=SimConfig(time_step_s=0.0005)))}
+    stations = Stations()
     for k in tqdm([k for k in range(args.trials) if k % n == i and k not in done], desc=f"shard {i}/{n}"):
-        row = run_trial(k, caches)
+        row = run_trial(k, stations)
         if row is None:
             skipped.append(k)
         else:

@@ -47,13 +47,32 @@ def station() -> None:
               f"{s['rss_mb_first']:.0f} -> {s['rss_mb_last']:.0f} | {s['station_rebuilds']} |")
 
 
+EXECUTION_RUNS = ("execution-10.json", "execution-20.json", "execution-20-2ms.json")
+
+
 def execution() -> None:
-    print("| objects | wall s / action | wall s / grasp | wall s / push | of which settling after | blocks awake (mean) | late wakes / action | real-time factor | grasps lifting a block |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    for n, s in summaries_per_object_count("execution"):
-        print(f"| {n} | {ms(s['wall_s_per_action'])} | {ms(s['wall_s_per_grasp'])} | {ms(s['wall_s_per_push'])} | "
+    print("| objects | step (ms) | wall s / action | wall s / grasp | wall s / push | of which settling after | blocks awake (mean) | late wakes / action | real-time factor | grasps lifting a block |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for name in EXECUTION_RUNS:
+        d = load(name)
+        if not d or "summary" not in d:
+            continue
+        s = d["summary"]
+        print(f"| {s['objects']} | {1000 * s.get('time_step_s', 0.004):g} | {ms(s['wall_s_per_action'])} | "
+              f"{ms(s['wall_s_per_grasp'])} | {ms(s['wall_s_per_push'])} | "
               f"{ms(s.get('settle_wall_s'))} | {ms(s.get('awake_blocks'))} | {ms(s.get('late_wakes_per_action'))} | "
               f"{s['real_time_factor']:.2f} | {s['grasp_success']}/{s['grasps']} |")
+
+
+GRASP_PAIRS = {"fast_vs_full_1ms": "fast vs full fidelity (1 ms): **the issue's figure**",
+               "fast_vs_fast_shifted": "fast vs fast started half a step (2 ms) later: the fast setting's own chaos",
+               "fast_2ms_vs_full_1ms": "the fast settings at a 2 ms step vs full fidelity (1 ms)",
+               "full_1ms_vs_full_1ms_shifted": "full fidelity vs full fidelity started half a step (0.5 ms) later: "
+                                               "the floor of any comparison with it"}
+PUSH_DIFFS = {"push_target_diff_fast_vs_1ms_m": "fast vs full 1 ms",
+              "push_target_diff_0.5ms_vs_1ms_m": "full 0.5 ms vs full 1 ms (the noise floor)",
+              "push_target_diff_fast_vs_shifted_m": "fast vs fast started 2 ms later",
+              "push_target_diff_fast_2ms_vs_1ms_m": "fast at 2 ms vs full 1 ms"}
 
 
 def fidelity() -> None:
@@ -61,20 +80,23 @@ def fidelity() -> None:
     if not d or "summary" not in d:
         return
     s = d["summary"]
-    print(f"- grasps: fast and full fidelity (1 ms) lift the same block (or none) in "
-          f"{round(s['grasp_agreement'] * s['grasps'])}/{s['grasps']} = {pct(s['grasp_agreement'])}, "
-          f"95% Wilson {interval(s['grasp_agreement_wilson95'])}")
-    if s.get("grasps_shifted"):
-        print(f"- grasps, the fast setting against itself started 2 ms later (its timing noise floor): "
-              f"{round(s['grasp_agreement_fast_vs_shifted'] * s['grasps_shifted'])}/{s['grasps_shifted']} = "
-              f"{pct(s['grasp_agreement_fast_vs_shifted'])}, 95% Wilson "
-              f"{interval(s['grasp_agreement_fast_vs_shifted_wilson95'])}")
-        print(f"- pushes, fast vs fast started 2 ms later: {ms(s['push_target_diff_fast_vs_shifted_m'], 100)} cm")
-    print(f"- pushes ({s['pushes']}): target's final position, fast vs full 1 ms: "
-          f"{ms(s['push_target_diff_fast_vs_1ms_m'], 100)} cm; full 0.5 ms vs full 1 ms (noise floor): "
-          f"{ms(s['push_target_diff_0.5ms_vs_1ms_m'], 100)} cm")
-    print(f"- wall s per action: fast {ms(s['wall_s_fast'])}; full 1 ms {ms(s['wall_s_full_1ms'])}; "
-          f"full / fast {s['wall_s_full_1ms']['mean'] / s['wall_s_fast']['mean']:.1f}x")
+    print(f"Grasps ({s['grasps']}), the same block lifted (or none):\n")
+    print("| settings compared | agree | rate (95% Wilson) |")
+    print("| --- | --- | --- |")
+    for key, label in GRASP_PAIRS.items():
+        e = s["grasp_agreement_pairs"].get(key)
+        if e and e["n"]:
+            print(f"| {label} | {e['agree']}/{e['n']} | {pct(e['rate'])} {interval(e['wilson95'])} |")
+    print(f"\nPushes ({s['pushes']}), distance between the target's final positions (cm):\n")
+    print("| settings compared | distance (cm) |")
+    print("| --- | --- |")
+    for key, label in PUSH_DIFFS.items():
+        if s.get(key, {}).get("n"):
+            print(f"| {label} | {ms(s[key], 100)} |")
+    wall = s["wall_s"]
+    print("\n- wall s per action: " + "; ".join(f"{name} {ms(v)}" for name, v in wall.items() if v.get("n"))
+          + f"; full 1 ms / fast {wall['full_1ms']['mean'] / wall['fast']['mean']:.1f}x")
+    print(f"- late wakes per fast action (a moving block found touching a sleeping one): {ms(s['late_wakes_fast'])}")
 
 
 def crosscheck() -> None:

@@ -1,8 +1,9 @@
 """Carrying out a primitive with the UR5e in the station, and judging what it did.
 
 The arm moves kinematically through free space (home -> the first key pose, solved by IK on
-the control plant) and is simulated, tracking the key poses through differential IK, for the
-whole contact phase (descent, close, lift or push). Blocks at rest with nothing moving near
+the control plant, and on down the descent while its fingertips stay clear of the clutter the
+heightmap shows: `PrimitivePlan.free_descent_s`) and is simulated, tracking the key poses
+through differential IK, for the whole contact phase (descent, close, lift or push). Blocks at rest with nothing moving near
 them sleep (activity.Sleeper) and wake when the gripper or a moving block comes near.
 
 Faults are outcomes: an IK failure, a simulator fault, an object knocked out of the workspace
@@ -176,12 +177,14 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
     poses_before = station.object_poses()
     heights_before = [X.translation()[2] for X in poses_before]
     outside_before = _outside_workspace(station)
+    t_free, q_free = 0.0, q_start
     if cfg.simulate_free_space:
         move_arm_simulated(station, q_start, plan.initial_opening_m)
     else:
-        hold_arm(station, q_start, opening_m=plan.initial_opening_m)
+        t_free, q_free = _skip_free_descent(station, plan, q_start)
+        hold_arm(station, q_free, opening_m=plan.initial_opening_m)
     context = station.context
-    t0 = context.get_time()
+    t0 = context.get_time() - t_free  # the plan's clock: its first t_free seconds are not simulated
     station.pose_source.set_trajectory(station.pose_source.GetMyMutableContextFromRoot(context),
                                        _pose_trajectory(plan, t0))
     station.gripper_controller.set_schedule(
@@ -215,11 +218,12 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
         outcome.wall_time_s = time.perf_counter() - wall_start
         outcome.stop_episode = True
         return outcome
-    outcome.sim_time_s = context.get_time() - t0
+    outcome.sim_time_s = context.get_time() - t0 - t_free
     outcome.mean_awake_objects = sleeper.stats.mean_awake
     outcome.late_wakes = sleeper.stats.late_wakes
     times = log.sample_times() - t0
-    outcome.joint_trajectory = np.column_stack([times, log.data()[:6].T])
+    outcome.joint_trajectory = np.vstack([_kinematic_descent(station, plan, t_free, q_start, q_free),
+                                          np.column_stack([times, log.data()[:6].T])])
     outcome.key_pose_collisions = _key_pose_collisions(station, snapshot, outcome)
     outcome.finger_pad_m = float(np.mean(station.finger_q()))
     _judge(station, plan, outcome, heights_before, target_index)
@@ -242,6 +246,36 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
         outcome.reason = f"object_left_workspace: {left}"
     outcome.wall_time_s = time.perf_counter() - wall_start
     return outcome
+
+
+FREE_DESCENT_SAMPLE_M = 0.03  # IK samples of a kinematic descent, for the exported trajectory
+
+
+def _skip_free_descent(station: Station, plan: PrimitivePlan, q_start: np.ndarray) -> tuple[float, np.ndarray]:
+    """Where the fast setting starts simulating: `plan.free_descent_s` into the plan, with the
+    arm at its IK solution there (nearest the start's), or at the start if IK fails there."""
+    if plan.free_descent_s <= 0.0:
+        return 0.0, q_start
+    X_WT = _pose_trajectory(plan, 0.0).GetPose(plan.free_descent_s)
+    q = solve_ik(station, RigidTransform(X_WT), q_near=q_start)
+    return (0.0, q_start) if q is None else (plan.free_descent_s, q)
+
+
+def _kinematic_descent(station: Station, plan: PrimitivePlan, t_free: float, q_start: np.ndarray,
+                       q_free: np.ndarray) -> np.ndarray:
+    """Rows (t, q) of the descent's unsimulated first t_free seconds, IK along the straight
+    line every `FREE_DESCENT_SAMPLE_M` (the exported trajectory must hold it too); joint-space
+    interpolation where IK fails."""
+    if t_free <= 0.0:
+        return np.empty((0, 7))
+    trajectory = _pose_trajectory(plan, 0.0)
+    drop = np.linalg.norm(trajectory.GetPose(0.0).translation() - trajectory.GetPose(t_free).translation())
+    rows, q = [], q_start
+    for t in np.linspace(0.0, t_free, max(2, int(np.ceil(drop / FREE_DESCENT_SAMPLE_M)) + 1))[:-1]:
+        solved = solve_ik(station, RigidTransform(trajectory.GetPose(t)), q_near=q) if t > 0 else q_start
+        q = q_start + (q_free - q_start) * (t / t_free) if solved is None else solved
+        rows.append(np.concatenate([[t], q]))
+    return np.array(rows)
 
 
 def _freeze_time_s(plan: PrimitivePlan, cfg: ExecutionConfig) -> float | None:

@@ -28,6 +28,9 @@ class PrimitiveConfig:
     push_speed_m_s: float = 0.2
     lift_speed_m_s: float = 0.5
     settle_after_close_s: float = 0.05  # after the grip is detected (or the fingers closed)
+    # The descent counts as free space while the fingertips stay this far above the highest
+    # heightmap cell under the gripper (the fast setting moves that stretch kinematically).
+    free_space_clearance_m: float = 0.03
 
 
 @dataclass(frozen=True)
@@ -52,6 +55,7 @@ class PrimitivePlan:
     gripper_events: tuple[GripperEvent, ...]
     initial_opening_m: float
     duration_s: float
+    free_descent_s: float = 0.0  # the descent is free space until then (seconds from the start)
 
 
 def R_WT_top_down(angle_rad: float) -> RotationMatrix:
@@ -94,9 +98,10 @@ def plan_grasp(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.n
              KeyPose("grasp", RigidTransform(R, [xy[0], xy[1], z]), t_down),
              KeyPose("grasp_closed", RigidTransform(R, [xy[0], xy[1], z]), t_closed),
              KeyPose("lift", RigidTransform(R, [xy[0], xy[1], z + up]), t_lift))
+    free = free_descent_s(xy, z + up, t_down, rg2.max_opening_m, depth_heightmap_m, workspace, cfg, rg2)
     return PrimitivePlan("grasp", tuple(pixel), float(angle_rad), poses,
                          (GripperEvent(0.0, "open"), GripperEvent(t_close, "close")),
-                         rg2.max_opening_m, t_lift)
+                         rg2.max_opening_m, t_lift, free)
 
 
 def retime_after_grip(plan: PrimitivePlan, t_grip: float, cfg: PrimitiveConfig = PrimitiveConfig()) -> PrimitivePlan:
@@ -107,7 +112,7 @@ def retime_after_grip(plan: PrimitivePlan, t_grip: float, cfg: PrimitiveConfig =
     t_lift = t_closed + (lift.t - closed.t)
     poses = (pregrasp, grasp, KeyPose(closed.name, closed.X_WT, t_closed), KeyPose(lift.name, lift.X_WT, t_lift))
     return PrimitivePlan(plan.primitive, plan.pixel, plan.angle_rad, poses, plan.gripper_events,
-                         plan.initial_opening_m, t_lift)
+                         plan.initial_opening_m, t_lift, plan.free_descent_s)
 
 
 def push_end_xy(start_xy: np.ndarray, angle_rad: float, length_m: float, workspace: Workspace) -> np.ndarray:
@@ -138,5 +143,23 @@ def plan_push(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.nd
              KeyPose("push_start", RigidTransform(R, [start[0], start[1], z]), t_down),
              KeyPose("push_end", RigidTransform(R, [end[0], end[1], z]), t_end),
              KeyPose("push_lift", RigidTransform(R, [end[0], end[1], z + up]), t_lift))
+    free = free_descent_s(start, z + up, t_down, 0.0, depth_heightmap_m, workspace, cfg, rg2)
     return PrimitivePlan("push", tuple(pixel), float(angle_rad), poses,
-                         (GripperEvent(0.0, "close"),), 0.0, t_lift)
+                         (GripperEvent(0.0, "close"),), 0.0, t_lift, free)
+
+
+def free_descent_s(xy: np.ndarray, z_top_m: float, t_down: float, opening_m: float,
+                   depth_heightmap_m: np.ndarray, workspace: Workspace, cfg: PrimitiveConfig,
+                   rg2: RG2Geometry = RG2) -> float:
+    """How long the vertical descent from T at z_top_m over xy (`approach_height_m` in t_down)
+    keeps the fingertips `free_space_clearance_m` above every heightmap cell within the
+    gripper's reach: a disc around its widest horizontal extent at this opening, plus a cell."""
+    along = max(opening_m / 2 + rg2.finger_thickness_m, rg2.body_size_m[0] / 2, rg2.coupling_radius_m)
+    across = max(rg2.finger_width_m / 2, rg2.body_size_m[1] / 2, rg2.coupling_radius_m)
+    radius = float(np.hypot(along, across)) + workspace.resolution_m
+    rows, cols = np.indices(depth_heightmap_m.shape)
+    x, y = workspace.xy_of_pixel(rows, cols)
+    near = np.hypot(x - xy[0], y - xy[1]) <= radius
+    top = workspace.table_top_z_m + (float(depth_heightmap_m[near].max()) if near.any() else 0.0)
+    clear_drop = (z_top_m - rg2.tool_above_fingertip_m) - (top + cfg.free_space_clearance_m)
+    return float(np.clip(clear_drop / cfg.approach_height_m, 0.0, 1.0) * t_down)

@@ -16,7 +16,9 @@ from ge_drake.blocks import LABEL_COLORS, SHAPES
 from ge_drake.episode import observe, prepare_scene
 from ge_drake.execution import Decision, execute, solve_ik
 from ge_drake.policy import baseline_policy
-from ge_drake.primitives import plan_grasp
+from ge_drake.config import Workspace
+from ge_drake.gripper import RG2
+from ge_drake.primitives import PrimitiveConfig, plan_grasp
 from ge_drake.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
 from ge_drake.station import DIFF_IK_TIME_STEP_S, Q_HOME
 
@@ -75,6 +77,39 @@ def test_a_scene_plays_out_bit_identically_whatever_the_process_ran_before(cache
     assert np.array_equal(poses, poses_again)
     assert (outcome.reason, outcome.grip_time_s) == (outcome_again.reason, outcome_again.grip_time_s)
     assert np.array_equal(outcome.joint_trajectory, outcome_again.joint_trajectory)
+
+
+def test_the_free_stretch_of_a_descent_ends_its_clearance_above_the_highest_block_in_reach():
+    ws, cfg = Workspace(), PrimitiveConfig()
+    heightmap = np.zeros((ws.cells, ws.cells))
+    heightmap[100:125, 100:125] = 0.05  # a 5 cm block, 5 cells from the grasp's centre
+    plan = plan_grasp((95, 95), 0.0, heightmap, ws, cfg)
+    pregrasp, grasp = plan.key_poses[:2]
+    z_free = pregrasp.X_WT.translation()[2] - plan.free_descent_s / grasp.t * cfg.approach_height_m
+    assert z_free - RG2.tool_above_fingertip_m == pytest.approx(0.05 + cfg.free_space_clearance_m)
+    far = plan_grasp((20, 20), 0.0, heightmap, ws, cfg)  # nothing in reach: only the clearance of the table
+    assert far.free_descent_s > plan.free_descent_s
+    heightmap[100:125, 100:125] = 0.15  # a tower beside the grasp: no free stretch at all
+    assert plan_grasp((95, 95), 0.0, heightmap, ws, cfg).free_descent_s == 0.0
+
+
+def test_a_kinematic_stretch_of_descent_is_in_the_recorded_trajectory(cache):
+    spec = lone_block("cube", -0.5, 0.0, 0.3)
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    decision = baseline_policy(obs)
+    plan = plan_grasp(decision.pixel, decision.angle_rad, obs.depth_heightmap_m, station.config.workspace)
+    outcome = execute(station, spec, decision, obs.depth_heightmap_m)
+    assert plan.free_descent_s > 0.1 and outcome.lifted_target
+    t, q = outcome.joint_trajectory[:, 0], outcome.joint_trajectory[:, 1:]
+    assert t[0] == 0.0 and np.all(np.diff(t) > 0)
+    assert np.allclose(q[0], solve_ik(station, plan.key_poses[0].X_WT), atol=1e-6)
+    # IK samples every 3 cm, then the simulation, from rest: no jump in between, and no joint
+    # faster than the UR5e's pi rad/s.
+    assert np.abs(np.diff(q, axis=0)).max() < 0.1
+    assert (np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]).max() < np.pi
+    assert outcome.sim_time_s == pytest.approx(outcome.key_poses[-1]["t"] - plan.free_descent_s, abs=1e-3)
 
 
 def test_push_moves_a_lone_cube_by_push_length_less_the_gap(cache):
