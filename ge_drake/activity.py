@@ -90,7 +90,9 @@ class Sleeper:
         self._count_rest()
         moving = {k for k, n in enumerate(self._rest_count) if n < self.cfg.rest_checks} & self._in_scene()
         near_robot, neighbours, touching = self._proximity()
-        self.stats.late_wakes += sum(1 for a, b in touching if a in moving and b in self._asleep)
+        if not self.only_near_robot:  # there, touching a frozen block is the approximation itself
+            self.stats.late_wakes += sum(1 for a, b in touching
+                                         if a in moving and a not in self._asleep and b in self._asleep)
         if self.only_near_robot:
             seeds = near_robot
         else:
