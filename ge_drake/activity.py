@@ -10,9 +10,10 @@ still through an action, so the Sleeper checks every `SleepConfig.check_period_s
 - the seeds and their neighbours stay awake: a block is a seed's neighbour within
   `contact_margin_m` plus `lookahead_checks` times the distance the seed's farthest point
   travelled over the last check (a block a closing finger strikes moves 3 mm per check, more
-  than the bare margin). Every other block sleeps: its floating joint is locked (`Joint.Lock`, zero velocity) and its contacts with
-  the table and the other sleepers are filtered out (they cannot move, so computing those
-  contact surfaces each step would be wasted). The robot and awake blocks still collide with it.
+  than the bare margin). Every other block sleeps: its floating joint is locked (`Joint.Lock`,
+  zero velocity) and its contacts with the table and the other sleepers are filtered out (they
+  cannot move, so computing those contact surfaces each step would be wasted). The robot and
+  awake blocks still collide with it.
 
 In `only_near_robot` mode (the top of a lift, when what matters is whether the held block stays
 held) moving blocks are not seeds: only the blocks near the robot and their neighbours are

@@ -29,7 +29,7 @@ class PrimitiveConfig:
     lift_speed_m_s: float = 0.5
     settle_after_close_s: float = 0.05  # after the grip is detected (or the fingers closed)
     # The descent counts as free space while the fingertips stay this far above the highest
-    # heightmap cell under the gripper (the fast setting moves that stretch kinematically).
+    # heightmap cell within the gripper's reach (the fast setting moves that stretch kinematically).
     free_space_clearance_m: float = 0.03
 
 
