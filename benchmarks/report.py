@@ -47,7 +47,7 @@ def station() -> None:
               f"{s['rss_mb_first']:.0f} -> {s['rss_mb_last']:.0f} | {s['station_rebuilds']} |")
 
 
-EXECUTION_RUNS = ("execution-10.json", "execution-20.json", "execution-20-2ms.json")
+EXECUTION_RUNS = ("execution-10.json", "execution-20.json", "execution-20-repeat.json", "execution-20-2ms.json")
 
 
 def execution() -> None:
@@ -58,7 +58,8 @@ def execution() -> None:
         if not d or "summary" not in d:
             continue
         s = d["summary"]
-        print(f"| {s['objects']} | {1000 * s.get('time_step_s', 0.004):g} | {ms(s['wall_s_per_action'])} | "
+        objects = f"{s['objects']} (repeat)" if "repeat" in name else s["objects"]
+        print(f"| {objects} | {1000 * s.get('time_step_s', 0.004):g} | {ms(s['wall_s_per_action'])} | "
               f"{ms(s['wall_s_per_grasp'])} | {ms(s['wall_s_per_push'])} | "
               f"{ms(s.get('settle_wall_s'))} | {ms(s.get('awake_blocks'))} | {ms(s.get('late_wakes_per_action'))} | "
               f"{s['real_time_factor']:.2f} | {s['grasp_success']}/{s['grasps']} |")
