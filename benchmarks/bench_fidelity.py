@@ -13,9 +13,9 @@ both cores (grasps are even k and pushes, which also run at 0.5 ms, odd k: `--sh
 `2/4` are grasps, `1/4` and `3/4` pushes, and --trials may differ between them), then --merge.
 
 `--rerun NAMES` runs settings again (or for the first time) on the rows of --out from their
-stored starts: `--rerun fast,fast_shifted` after a change to the fast settings; `fast_2ms` (the
-fast settings at a 2 ms step) and `full_1ms_shifted` (full fidelity started half a step later:
-the floor of any comparison with it) are extra settings run this way.
+stored starts: `--rerun fast,fast_shifted` after a change to the fast settings; `fast_2ms` and
+`fast_3ms` (the fast settings at a 2 or 3 ms step) and `full_1ms_shifted` (full fidelity started
+half a step later: the floor of any comparison with it) are extra settings run this way.
 """
 
 from __future__ import annotations
@@ -49,6 +49,7 @@ SETTINGS = {
     "fast": Setting(0.004, ExecutionConfig()),
     "fast_shifted": Setting(0.004, ExecutionConfig(), shifted=True),
     "fast_2ms": Setting(0.002, ExecutionConfig()),
+    "fast_3ms": Setting(0.003, ExecutionConfig()),
     "full_1ms": Setting(0.001, FULL_FIDELITY),
     "full_1ms_shifted": Setting(0.001, FULL_FIDELITY, shifted=True),
     "full_0.5ms": Setting(0.0005, FULL_FIDELITY),
@@ -142,12 +143,13 @@ def report(rows: list[dict]) -> dict:
         "grasps": len(grasps), "grasp_agreement": main["rate"], "grasp_agreement_wilson95": main["wilson95"],
         "grasp_agreement_pairs": {f"{a}_vs_{b}": agreement(a, b) for a, b in
                                   (("fast", "full_1ms"), ("fast", "fast_shifted"), ("fast_2ms", "full_1ms"),
-                                   ("full_1ms", "full_1ms_shifted"))},
+                                   ("fast_3ms", "full_1ms"), ("full_1ms", "full_1ms_shifted"))},
         "pushes": len(pushes),
         "push_target_diff_fast_vs_1ms_m": dist("fast", "full_1ms"),
         "push_target_diff_0.5ms_vs_1ms_m": dist("full_0.5ms", "full_1ms"),
         "push_target_diff_fast_vs_shifted_m": dist("fast", "fast_shifted"),
         "push_target_diff_fast_2ms_vs_1ms_m": dist("fast_2ms", "full_1ms"),
+        "push_target_diff_fast_3ms_vs_1ms_m": dist("fast_3ms", "full_1ms"),
         "late_wakes_fast": summary(r["fast"].get("late_wakes", 0) for r in rows),
         "wall_s": {name: summary(r[name]["wall_s"] for r in rows if name in r) for name in SETTINGS},
     }

@@ -47,7 +47,8 @@ def station() -> None:
               f"{s['rss_mb_first']:.0f} -> {s['rss_mb_last']:.0f} | {s['station_rebuilds']} |")
 
 
-EXECUTION_RUNS = ("execution-10.json", "execution-20.json", "execution-20-repeat.json", "execution-20-2ms.json")
+EXECUTION_RUNS = ("execution-10.json", "execution-20.json", "execution-20-repeat.json", "execution-20-3ms.json",
+                  "execution-20-2ms.json")
 
 
 def execution() -> None:
@@ -68,12 +69,14 @@ def execution() -> None:
 GRASP_PAIRS = {"fast_vs_full_1ms": "fast vs full fidelity (1 ms): **the issue's figure**",
                "fast_vs_fast_shifted": "fast vs fast started half a step (2 ms) later: the fast setting's own chaos",
                "fast_2ms_vs_full_1ms": "the fast settings at a 2 ms step vs full fidelity (1 ms)",
+               "fast_3ms_vs_full_1ms": "the fast settings at a 3 ms step vs full fidelity (1 ms)",
                "full_1ms_vs_full_1ms_shifted": "full fidelity vs full fidelity started half a step (0.5 ms) later: "
                                                "the floor of any comparison with it"}
 PUSH_DIFFS = {"push_target_diff_fast_vs_1ms_m": "fast vs full 1 ms",
               "push_target_diff_0.5ms_vs_1ms_m": "full 0.5 ms vs full 1 ms (the noise floor)",
               "push_target_diff_fast_vs_shifted_m": "fast vs fast started 2 ms later",
-              "push_target_diff_fast_2ms_vs_1ms_m": "fast at 2 ms vs full 1 ms"}
+              "push_target_diff_fast_2ms_vs_1ms_m": "fast at 2 ms vs full 1 ms",
+              "push_target_diff_fast_3ms_vs_1ms_m": "fast at 3 ms vs full 1 ms"}
 
 
 def fidelity() -> None:
