@@ -28,7 +28,8 @@ import numpy as np
 from tqdm import tqdm
 
 from ge_drake.activity import Sleeper
-from ge_drake.benchmark import (load_rows, load_skipped, merge_rows, push_towards_target, random_object_grasp,
+from ge_drake.benchmark import (load_rows, load_skipped, merge_rows, merge_skipped, push_towards_target,
+                                random_object_grasp,
                                 pose_rows, save_and_print_summary, save_rows, spec_at_poses, spec_with_pose_rows,
                                 summary, wilson_interval)
 from ge_drake.config import Config, SimConfig
@@ -45,9 +46,10 @@ class Setting:
     shifted: bool = False  # started half a step later on the clock, nothing else changed
 
 
+FAST_STEP_S = SimConfig().time_step_s
 SETTINGS = {
-    "fast": Setting(0.004, ExecutionConfig()),
-    "fast_shifted": Setting(0.004, ExecutionConfig(), shifted=True),
+    "fast": Setting(FAST_STEP_S, ExecutionConfig()),
+    "fast_shifted": Setting(FAST_STEP_S, ExecutionConfig(), shifted=True),
     "fast_2ms": Setting(0.002, ExecutionConfig()),
     "fast_3ms": Setting(0.003, ExecutionConfig()),
     "full_1ms": Setting(0.001, FULL_FIDELITY),
@@ -76,15 +78,13 @@ def trial_start(k: int, fast: StationCache, row: dict | None = None):
     others did, whatever the settling physics is now)."""
     spec = random_scene(10 if k % 4 < 2 else 15, k)
     station = fast.for_scene(spec)
-    if row is None:
-        prepare_scene(station, spec)
-        start = spec_at_poses(spec, station.object_poses())
-    else:
+    if row is not None:
         start = spec_with_pose_rows(spec, row["start"])
         load_scene(station, start)
+        return start, observe(station, start), Decision(row["primitive"], tuple(row["pixel"]), row["angle_rad"])
+    prepare_scene(station, spec)
+    start = spec_at_poses(spec, station.object_poses())
     obs = observe(station, start)
-    if row is not None:
-        return start, obs, Decision(row["primitive"], tuple(row["pixel"]), row["angle_rad"])
     rng = np.random.default_rng(5000 + k)
     decision = (random_object_grasp(obs, rng) if k % 2 == 0
                 else push_towards_target(obs, rng, station.config.workspace))
@@ -138,12 +138,13 @@ def report(rows: list[dict]) -> dict:
         return summary(float(np.linalg.norm(np.subtract(r[a]["target_xy"], r[b]["target_xy"])))
                        for r in pushes if a in r and b in r)
 
-    main = agreement("fast", "full_1ms")
+    pairs = {f"{a}_vs_{b}": agreement(a, b) for a, b in
+             (("fast", "full_1ms"), ("fast", "fast_shifted"), ("fast_2ms", "full_1ms"),
+              ("fast_3ms", "full_1ms"), ("full_1ms", "full_1ms_shifted"))}
+    main = pairs["fast_vs_full_1ms"]
     return {
         "grasps": len(grasps), "grasp_agreement": main["rate"], "grasp_agreement_wilson95": main["wilson95"],
-        "grasp_agreement_pairs": {f"{a}_vs_{b}": agreement(a, b) for a, b in
-                                  (("fast", "full_1ms"), ("fast", "fast_shifted"), ("fast_2ms", "full_1ms"),
-                                   ("fast_3ms", "full_1ms"), ("full_1ms", "full_1ms_shifted"))},
+        "grasp_agreement_pairs": pairs,
         "pushes": len(pushes),
         "push_target_diff_fast_vs_1ms_m": dist("fast", "full_1ms"),
         "push_target_diff_0.5ms_vs_1ms_m": dist("full_0.5ms", "full_1ms"),
@@ -183,7 +184,7 @@ def main() -> None:
         return
     if args.merge:
         rows = merge_rows(args.merge, "trial")
-        skipped = sorted({k for path in args.merge for k in load_skipped(path)})
+        skipped = merge_skipped(args.merge)
         save_and_print_summary(args.out, rows, report(rows), skipped=skipped)
         return
     i, n = (int(v) for v in args.shard.split("/"))

@@ -60,6 +60,11 @@ def save_and_print_summary(path: Path, rows: list[dict[str, Any]], summary: dict
     print(json.dumps(summary, indent=2))
 
 
+def merge_skipped(paths) -> list[int]:
+    """The keys any of several shard files skipped."""
+    return sorted({k for path in paths for k in load_skipped(path)})
+
+
 def merge_rows(paths, key: str) -> list[dict[str, Any]]:
     """The rows of several shard files, one per `key` (shards may overlap), sorted by it."""
     by_key = {row[key]: row for path in paths for row in load_rows(path)}

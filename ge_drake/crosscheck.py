@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .benchmark import load_rows, load_skipped, merge_rows, save_rows, wilson_interval
+from .benchmark import load_rows, load_skipped, merge_rows, merge_skipped, save_rows, wilson_interval
 from .config import load_config
 from .perception import mask_centre
 
@@ -139,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.merge:
         rows = merge_rows(args.merge, "scene")
-        skipped = sorted({k for path in args.merge for k in load_skipped(path)})
+        skipped = merge_skipped(args.merge)
     else:
         from tqdm import tqdm
         from .episode import StationCache
