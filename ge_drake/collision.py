@@ -28,7 +28,6 @@ from .generators import Candidates
 from .gripper import RG2, RG2Geometry
 from .primitives import PrimitiveConfig, grasp_tool_height_m, push_tool_height_m
 
-TABLE_THICKNESS_M = 0.05
 TOUCH_TOLERANCE_M = 1e-4  # resting contact (a block on the table) is not a collision
 
 
@@ -72,11 +71,11 @@ def _block_geometries(shape_name: str) -> list[tuple[object, RigidTransform]]:
 
 
 def _table(workspace: Workspace) -> fcl.CollisionObject:
-    size = workspace.size_m + 0.2
+    size = workspace.table_size_m
     cx, cy = workspace.center_xy_m
     # Top face sunk by the touch tolerance: blocks resting on the table do not "collide" with it.
-    z = workspace.table_top_z_m - TABLE_THICKNESS_M / 2 - TOUCH_TOLERANCE_M
-    return fcl.CollisionObject(fcl.Box(size, size, TABLE_THICKNESS_M), fcl.Transform(np.array([cx, cy, z])))
+    z = workspace.table_top_z_m - workspace.table_thickness_m / 2 - TOUCH_TOLERANCE_M
+    return fcl.CollisionObject(fcl.Box(size, size, workspace.table_thickness_m), fcl.Transform(np.array([cx, cy, z])))
 
 
 def _scene(objects: list, is_block: list, top_z_m: float) -> FclScene:

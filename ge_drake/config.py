@@ -26,6 +26,8 @@ class Workspace:
     size_m: float = 0.448
     resolution_m: float = 0.002
     table_top_z_m: float = 0.0
+    table_margin_m: float = 0.1  # the table top reaches this far beyond the workspace, all round
+    table_thickness_m: float = 0.05
 
     @property
     def cells(self) -> int:
@@ -47,6 +49,20 @@ class Workspace:
     def contains_xy(self, x: float, y: float, margin_m: float = 0.0) -> bool:
         return (self.x_min_m - margin_m <= x <= self.x_max_m + margin_m
                 and self.y_min_m - margin_m <= y <= self.y_max_m + margin_m)
+
+    @property
+    def table_size_m(self) -> float:
+        """Side of the square table top, centred on the workspace."""
+        return self.size_m + 2 * self.table_margin_m
+
+    def table_holds_xy(self, x: float, y: float, radius_m: float = 0.0) -> bool:
+        """Whether a disc of radius_m at (x, y) lies on the table top."""
+        return self.contains_xy(x, y, margin_m=self.table_margin_m - radius_m)
+
+    def bounds_text(self) -> str:
+        """The workspace's bounds as a person reads them (rounded to 0.1 mm)."""
+        return (f"x in [{self.x_min_m:.4g}, {self.x_max_m:.4g}], "
+                f"y in [{self.y_min_m:.4g}, {self.y_max_m:.4g}]")
 
     def pixel_of_xy(self, x: float, y: float) -> tuple[int, int]:
         """(row, col) of the cell holding world point (x, y)."""

@@ -53,6 +53,9 @@ class ExecutionConfig:
     # frozen meanwhile and resume in the settle after (None: no freezing).
     freeze_far_during_lift_m: float | None = 0.03
     settle_after_action_cap_s: float = 0.5
+    # What rose with the held object and fell back when it was removed drops up to the lift's
+    # height (15 cm, about 0.2 s of fall) and then bounces: it gets this long to come to rest.
+    settle_after_fall_back_cap_s: float = 1.5
 
 
 FULL_FIDELITY = ExecutionConfig(sleep_resting_blocks=False, simulate_free_space=True,
@@ -75,8 +78,10 @@ class ActionOutcome:
     angle_rad: float
     outcome: str  # "success" / "failed" for grasps, "done" / "failed" for pushes
     reason: str
-    lifted_object: int | None = None
+    lifted_object: int | None = None  # the one object held between the pads, removed
     lifted_target: bool = False
+    held_objects: list[int] = field(default_factory=list)  # between the pads at the lift's top
+    fell_back: list[int] = field(default_factory=list)  # rose with it, fell back, stay in play
     stop_episode: bool = False
     sim_time_s: float = 0.0
     wall_time_s: float = 0.0
@@ -95,7 +100,8 @@ class ActionOutcome:
     def to_json(self) -> dict[str, Any]:
         return {"primitive": self.primitive, "pixel": list(self.pixel), "angle_rad": self.angle_rad,
                 "outcome": self.outcome, "reason": self.reason, "lifted_object": self.lifted_object,
-                "lifted_target": self.lifted_target, "sim_time_s": self.sim_time_s,
+                "lifted_target": self.lifted_target, "held_objects": self.held_objects,
+                "fell_back": self.fell_back, "sim_time_s": self.sim_time_s,
                 "wall_time_s": self.wall_time_s, "key_poses": self.key_poses,
                 "gripper_events": self.gripper_events, "finger_pad_m": self.finger_pad_m,
                 "mean_awake_objects": self.mean_awake_objects, "late_wakes": self.late_wakes,
@@ -213,6 +219,7 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
         state = station.plant.GetPositions(station.plant_context)
         if not np.all(np.isfinite(state)):
             raise RuntimeError("non-finite state")
+        held = held_objects(station) if plan.primitive == "grasp" else []
     except RuntimeError as error:
         outcome.reason = f"simulator_fault: {str(error).splitlines()[0][:200]}"
         sleeper.release()
@@ -228,20 +235,22 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
                                           np.column_stack([times, log.data()[:6].T])])
     outcome.key_pose_collisions = _key_pose_collisions(station, snapshot, outcome)
     outcome.finger_pad_m = float(np.mean(station.finger_q()))
-    _judge(station, plan, outcome, heights_before, target_index)
+    _judge(station, plan, outcome, heights_before, target_index, held)
     if cfg.simulate_free_space:
         move_arm_simulated(station, Q_HOME, RG2.max_opening_m)
     else:
         hold_arm(station, Q_HOME, opening_m=RG2.max_opening_m)
     outcome.contact_phase_wall_s = time.perf_counter() - wall_start
     settle_start = time.perf_counter()
+    settle_cap_s = (max(cfg.settle_after_action_cap_s, cfg.settle_after_fall_back_cap_s)
+                    if outcome.fell_back else cfg.settle_after_action_cap_s)
     if cfg.sleep_resting_blocks:
         station.set_arm_lock(True)
-        sleeper.settle(cfg.settle_after_action_cap_s)
+        sleeper.settle(settle_cap_s)
         station.set_arm_lock(False)
         sleeper.release()
     else:
-        settle(station, cfg.settle_after_action_cap_s)
+        settle(station, settle_cap_s)
     outcome.settle_wall_s = time.perf_counter() - settle_start
     left = sorted(_outside_workspace(station) - outside_before)
     if left and outcome.reason == "":
@@ -348,8 +357,7 @@ def _descend_watching_fingers(station: Station, sleeper: Sleeper, plan: Primitiv
     """Simulates the descent (up to the close command), checking every 10 ms whether a finger
     pad touches a block: a strike, which the exact check is meant to prevent."""
     t_close = t0 + next(e.t for e in plan.gripper_events if e.command == "close")
-    finger_bodies = {int(station.plant.GetBodyByName(name, station.gripper).index())
-                     for name in ("finger_left", "finger_right")}
+    finger_bodies = set(_pad_bodies(station))
     block_bodies = {int(o.body.index()) for o in station.active if o.in_scene}
     struck = False
 
@@ -361,24 +369,78 @@ def _descend_watching_fingers(station: Station, sleeper: Sleeper, plan: Primitiv
     return struck
 
 
+def _pad_bodies(station: Station) -> tuple[int, int]:
+    return tuple(int(station.plant.GetBodyByName(name, station.gripper).index())
+                 for name in ("finger_left", "finger_right"))
+
+
+def held_objects(station: Station) -> list[int]:
+    """Scene indices of what the RG2 holds now: the object in contact with both pads, or, when
+    no one object touches both, the shortest chain of touching objects from one pad to the other
+    (two blocks side by side between the pads are held together); [] when nothing bridges them."""
+    scene_of_body = {int(o.body.index()): k for k, o in enumerate(station.active) if o.in_scene}
+    left, right = _pad_bodies(station)
+    touching = _touching_pairs(station)
+    on_left = {scene_of_body[b] for a, b in touching if a == left and b in scene_of_body}
+    on_right = {scene_of_body[b] for a, b in touching if a == right and b in scene_of_body}
+    both = sorted(on_left & on_right)
+    if both:
+        return both
+    neighbours: dict[int, set[int]] = {}
+    for a, b in touching:
+        if a in scene_of_body and b in scene_of_body and a != b:
+            neighbours.setdefault(scene_of_body[a], set()).add(scene_of_body[b])
+    # Breadth-first from the left pad's objects; the first right-pad object reached ends the chain.
+    came_from: dict[int, int | None] = {k: None for k in sorted(on_left)}
+    frontier = sorted(on_left)
+    while frontier:
+        reached = [k for k in frontier if k in on_right]
+        if reached:
+            chain, k = [], reached[0]
+            while k is not None:
+                chain.append(k)
+                k = came_from[k]
+            return sorted(chain)
+        step = []
+        for k in frontier:
+            for n in sorted(neighbours.get(k, ())):
+                if n not in came_from:
+                    came_from[n] = k
+                    step.append(n)
+        frontier = step
+    return []
+
+
 def _judge(station: Station, plan: PrimitivePlan, outcome: ActionOutcome, heights_before,
-           target_index: int) -> None:
+           target_index: int, held: list[int]) -> None:
+    """Grasps: what the pads held at the top of the lift (`held`, from the contact results
+    there) leaves the scene, as in the peer simulators (dropped in a bin); whatever else rose
+    with it (resting on it, wedged beside it) is left to fall back and stays in play. Success
+    is the target alone between the pads."""
     if plan.primitive == "push":
         outcome.outcome, outcome.reason = "done", ""
         return
-    held = outcome.finger_pad_m is not None and outcome.finger_pad_m > GRASPED_MIN_PAD_M
+    closed_on_something = outcome.finger_pad_m is not None and outcome.finger_pad_m > GRASPED_MIN_PAD_M
     risen = [k for k, (obj, z0) in enumerate(zip(station.active, heights_before))
              if obj.in_scene and station.plant.EvalBodyPoseInWorld(
                  station.plant_context, obj.body).translation()[2] - z0 > LIFTED_MIN_RISE_M]
-    if held and risen:
-        lifted = max(risen, key=lambda k: station.plant.EvalBodyPoseInWorld(
-            station.plant_context, station.active[k].body).translation()[2])
+    held = [k for k in held if k in risen] if closed_on_something else []
+    outcome.held_objects = held
+    outcome.fell_back = [k for k in risen if k not in held]
+    for k in held:
+        park(station, station.active[k])
+    if len(held) == 1:
         outcome.outcome, outcome.reason = "success", ""
-        outcome.lifted_object = lifted
-        outcome.lifted_target = lifted == target_index
-        for k in risen:  # a lifted object leaves the workspace (dropped in the bin)
-            park(station, station.active[k])
+        outcome.lifted_object = held[0]
+        outcome.lifted_target = held[0] == target_index
     elif held:
+        outcome.reason = f"held_several_objects: {held}"
+        if target_index in held:  # the target is gone, but not grasped alone
+            outcome.reason = f"target_lifted_with_another: {held}"
+            outcome.stop_episode = True
+    elif risen:
+        outcome.reason = "nothing_between_the_pads_at_the_top_of_the_lift"
+    elif closed_on_something:
         outcome.reason = "gripper_closed_on_something_but_nothing_rose"
     else:
         outcome.reason = "fingers_closed_fully"

@@ -6,6 +6,7 @@ Exit codes: 0 done, 2 bad input (a one-line error naming the file and line, or t
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -32,6 +33,9 @@ def build_parser() -> argparse.ArgumentParser:
                             "file's one coloured object for presets)")
     scene.add_argument("--target-index", type=int, default=None,
                        help="target by 0-based object-line index (visual-pushing-grasping presets)")
+    scene.add_argument("--preset-shift", type=float, nargs=2, default=(0.0, 0.0), metavar=("DX", "DY"),
+                       help="move a preset file's objects by (DX, DY) metres in the table plane "
+                            "(peer simulators load the same files at different offsets)")
     run = parser.add_argument_group("run")
     run.add_argument("--max-motions", type=int, default=5, help="action budget; 0 only settles and observes")
     run.add_argument("--out", type=Path, default=None, help="write step_KK.npz and episode.json here")
@@ -46,6 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def scene_from_args(args: argparse.Namespace, config) -> SceneSpec:
     kind, rest = args.scene[0], args.scene[1:]
+    if kind != "preset" and any(args.preset_shift):
+        raise SceneError("--preset-shift", "applies to 'preset FILE' scenes only")
     if kind == "random":
         if rest:
             raise SceneError("--scene", "'random' takes no argument; use --objects and --seed")
@@ -54,8 +60,10 @@ def scene_from_args(args: argparse.Namespace, config) -> SceneSpec:
     if kind == "preset":
         if len(rest) != 1:
             raise SceneError("--scene", "expected 'preset FILE'")
+        if not all(math.isfinite(v) for v in args.preset_shift):
+            raise SceneError("--preset-shift", f"expected two finite numbers (m), got {list(args.preset_shift)}")
         return load_preset(rest[0], target=args.target, target_index=args.target_index,
-                           workspace=config.workspace)
+                           workspace=config.workspace, shift_xy=tuple(args.preset_shift))
     if kind == "case":
         if len(rest) != 1:
             raise SceneError("--scene", f"expected 'case NAME' with NAME one of {case_names()}")

@@ -142,8 +142,11 @@ def _shape_of_mesh(token: str, where: str) -> str:
 def _check_in_workspace(p: tuple[float, ...], where: str, workspace: Workspace) -> None:
     if not workspace.contains_xy(p[0], p[1]):
         raise SceneError(where, f"object at x={p[0]:.4f}, y={p[1]:.4f} is outside the workspace "
-                                f"x in [{workspace.x_min_m}, {workspace.x_max_m}], "
-                                f"y in [{workspace.y_min_m}, {workspace.y_max_m}]")
+                                f"{workspace.bounds_text()}")
+    _check_height(p, where)
+
+
+def _check_height(p: tuple[float, ...], where: str) -> None:
     if p[2] > 0.5:
         raise SceneError(where, f"object at z={p[2]:.4f} m is above the camera's working range (z <= 0.5)")
 
@@ -163,7 +166,14 @@ def _preset_format(lines: list[tuple[int, list[str]]], path: Path) -> str:
 
 
 def load_preset(path: str | Path, *, target: str | None = None, target_index: int | None = None,
-                workspace: Workspace = DEFAULT_CONFIG.workspace) -> SceneSpec:
+                workspace: Workspace = DEFAULT_CONFIG.workspace,
+                shift_xy: tuple[float, float] = (0.0, 0.0)) -> SceneSpec:
+    """A peer preset file. `shift_xy` (m) moves every object in the table plane first: peer
+    simulators load the same files at different offsets. The peer simulators keep objects on
+    the table outside the camera's view; so does this loader: an object outside the workspace
+    whose footprint lies on the table is placed there, out of view, and one beyond the table is
+    left out, each with a note (`SceneSpec.notes`, written to episode.json). The target must be
+    in view."""
     path = Path(path)
     if not path.is_file():
         raise SceneError(str(path), "preset file not found")
@@ -174,7 +184,8 @@ def load_preset(path: str | Path, *, target: str | None = None, target_index: in
     fmt = _preset_format(lines, path)
     objects: list[ObjectSpec] = []
     line_of_object: list[int] = []
-    skipped: list[str] = []
+    notes: list[str] = []
+    out_of_view: dict[int, str] = {}  # object index -> why it is not in the camera's view
     for k, (number, tokens) in enumerate(lines):
         where = f"{path}:{number}"
         if fmt == "grasping-invisible":
@@ -192,19 +203,33 @@ def load_preset(path: str | Path, *, target: str | None = None, target_index: in
         shape = _shape_of_mesh(mesh, where)
         values = _parse_floats(numbers, where, "x y z a b c")
         if fmt == "visual-pushing-grasping" and values[2] < PARKED_BELOW_Z_M:
-            skipped.append(f"{where}: parked object (z={values[2]:.3f}) skipped")
+            notes.append(f"{where}: parked object (z={values[2]:.3f}) skipped")
             if target_index == k:
                 raise SceneError(where, f"--target-index {k} names a parked object")
             continue
         p_WO, rpy = _peer_pose(shape, values)
-        _check_in_workspace(p_WO, where, workspace)
+        p_WO = (p_WO[0] + shift_xy[0], p_WO[1] + shift_xy[1], p_WO[2])
+        _check_height(p_WO, where)
+        if not workspace.contains_xy(p_WO[0], p_WO[1]):
+            on_table = workspace.table_holds_xy(p_WO[0], p_WO[1], bounding_radius_m(shape))
+            out_of_view[len(objects)] = (
+                f"{where}: outside the workspace at x={p_WO[0]:.4f}, y={p_WO[1]:.4f}: "
+                + ("placed on the table, out of view" if on_table else "beyond the table, left out"))
         objects.append(ObjectSpec(shape, label, rgb, p_WO, rpy, source=where))
         line_of_object.append(k)
     index = _preset_target(objects, line_of_object, fmt, path, target, target_index)
-    return SceneSpec("preset", path.name, tuple(objects), index, description=fmt, notes=tuple(skipped))
+    if index in out_of_view:
+        p = objects[index].p_WO
+        raise SceneError(objects[index].source, f"the target at x={p[0]:.4f}, y={p[1]:.4f} is outside "
+                                                f"the workspace {workspace.bounds_text()}; expected the target in view")
+    notes += [out_of_view[i] for i in sorted(out_of_view)]
+    kept = [i for i in range(len(objects)) if "left out" not in out_of_view.get(i, "")]
+    return SceneSpec("preset", path.name, tuple(objects[i] for i in kept), kept.index(index),
+                     description=fmt, notes=tuple(notes))
 
 
 def _preset_target(objects, line_of_object, fmt, path, target, target_index) -> int:
+    """The target's object index: by line index, by colour, or the file's one coloured object."""
     if target_index is not None:
         if target_index not in line_of_object:
             raise SceneError("--target-index", f"{target_index} is not an object line of {path} "

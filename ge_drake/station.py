@@ -48,7 +48,6 @@ Q_HOME = np.array([0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0])
 X_WB = RigidTransform()  # the UR5e base frame B is the world origin
 ARM_KP, ARM_KD = 4.0e4, 4.0e2  # joint PD (N m / rad, N m s / rad); gravity is compensated
 FINGER_KP, FINGER_KD = 4.0e3, 40.0
-TABLE_MARGIN_M = 0.1
 PARK_DEPTH_M = -0.5  # pooled blocks not in the scene wait here, under the table, locked
 DIFF_IK_TIME_STEP_S = 0.01
 
@@ -163,7 +162,7 @@ def _perception_ids(plant: MultibodyPlant, scene_graph, body) -> list:
 
 def _add_table(plant: MultibodyPlant, config: Config) -> None:
     ws = config.workspace
-    size = (ws.size_m + 2 * TABLE_MARGIN_M, ws.size_m + 2 * TABLE_MARGIN_M, 0.05)
+    size = (ws.table_size_m, ws.table_size_m, ws.table_thickness_m)
     cx, cy = ws.center_xy_m
     X_WTable = RigidTransform([cx, cy, ws.table_top_z_m - size[2] / 2])
     props = ProximityProperties()
@@ -564,11 +563,11 @@ def _drop_in_waves(station: Station, spec) -> None:
 def penetrations(station: Station, min_depth_m: float = 1e-3) -> list[Penetration]:
     """Objects that overlap the table, each other or the robot by more than min_depth_m."""
     query = station.diagram.GetOutputPort("query_object").Eval(station.context)
-    inspector = query.inspector()
     owner: dict = {}
     for k, obj in enumerate(station.active):
         for geometry_id in station.plant.GetCollisionGeometriesForBody(obj.body):
             owner[geometry_id] = k
+    table = set(station.plant.GetCollisionGeometriesForBody(station.plant.GetBodyByName("table")))
     found = []
     for pair in query.ComputePointPairPenetration():
         a, b = owner.get(pair.id_A), owner.get(pair.id_B)
@@ -581,7 +580,7 @@ def penetrations(station: Station, min_depth_m: float = 1e-3) -> list[Penetratio
         if b is not None:
             other = f"object {b}"
         else:
-            other = "table" if inspector.GetName(other_id) == "table" else "robot"
+            other = "table" if other_id in table else "robot"
         found.append(Penetration(a, other, float(pair.depth)))
     return found
 

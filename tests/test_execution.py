@@ -112,6 +112,55 @@ def test_a_kinematic_stretch_of_descent_is_in_the_recorded_trajectory(cache):
     assert outcome.sim_time_s == pytest.approx(outcome.key_poses[-1]["t"] - plan.free_descent_s, abs=1e-3)
 
 
+def slab_across_target(x0: float = -0.50, y0: float = 0.0) -> SceneSpec:
+    """A red long block lying along y; a grey slab lying across its top (along x), off its
+    centre toward +y, so that a grasp at the target's -y end closes on the target alone."""
+    R_lying = RotationMatrix(RollPitchYaw(np.pi / 2, 0.0, 0.0))
+    target = ObjectSpec("long_block", "red", LABEL_COLORS["red"],
+                        (x0, y0, resting_z_m("long_block", R_lying) + 0.0005), (np.pi / 2, 0.0, 0.0))
+    slab = ObjectSpec("slab", "block", LABEL_COLORS["block"], (x0, y0 + 0.01, 0.05 + 0.0125 + 0.001),
+                      (0.0, 0.0, 0.0))
+    return SceneSpec("case", "slab-across-target", (target, slab), 0)
+
+
+def _grasp_at(cache, spec: SceneSpec, xy: tuple[float, float], angle_rad: float = 0.0):
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    pixel = station.config.workspace.pixel_of_xy(*xy)
+    return station, execute(station, spec, Decision("grasp", pixel, angle_rad), obs.depth_heightmap_m)
+
+
+def test_a_grasp_removes_only_the_object_between_the_pads_and_the_rest_falls_back(cache):
+    spec = slab_across_target()
+    station, outcome = _grasp_at(cache, spec, (-0.50, -0.035))  # the target's end, clear of the slab
+    assert outcome.outcome == "success" and outcome.lifted_target, outcome.reason
+    assert outcome.held_objects == [0] and outcome.fell_back == [1]  # the slab rode up on it
+    target, slab = station.active
+    assert not target.in_scene and slab.in_scene
+    slab_z = station.plant.EvalBodyPoseInWorld(station.plant_context, slab.body).translation()[2]
+    assert slab_z < 0.02  # fell back onto the table (a lying slab's centre is 1.25 cm up)
+
+
+def test_the_same_grasp_on_the_resting_block_lifts_it_and_leaves_the_target(cache):
+    spec = slab_across_target()
+    station, outcome = _grasp_at(cache, spec, (-0.50, 0.01))  # the slab's centre, jaws on its ends
+    assert outcome.outcome == "success" and not outcome.lifted_target
+    assert outcome.lifted_object == 1 and outcome.held_objects == [1] and outcome.fell_back == []
+    assert station.active[0].in_scene and not station.active[1].in_scene
+
+
+def test_two_blocks_side_by_side_between_the_pads_are_held_together(cache):
+    y0 = 0.02
+    red = ObjectSpec("cube", "red", LABEL_COLORS["red"], (-0.5255, y0, 0.0255), (0.0, 0.0, 0.0))
+    grey = ObjectSpec("cube", "block", LABEL_COLORS["block"], (-0.4745, y0, 0.0255), (0.0, 0.0, 0.0))
+    spec = SceneSpec("case", "pair", (red, grey), 0)
+    station, outcome = _grasp_at(cache, spec, (-0.50, y0))  # jaws along x, around both cubes
+    assert outcome.held_objects == [0, 1] and not outcome.lifted_target
+    assert outcome.reason.startswith("target_lifted_with_another") and outcome.stop_episode
+    assert not any(o.in_scene for o in station.active)
+
+
 def test_push_moves_a_lone_cube_by_push_length_less_the_gap(cache):
     x0, y0 = -0.50, 0.02
     spec = lone_block("cube", x0, y0, 0.0)

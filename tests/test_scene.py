@@ -1,12 +1,16 @@
 """Scene inputs: presets in both peer formats, the YAML cases, and clear errors for bad input."""
 
+import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from ge_drake.scene import SceneError, case_names, load_case, load_preset, random_scene
+
+VPG_OUT_OF_VIEW = Path(__file__).resolve().parent / "data" / "vpg_out_of_view.txt"
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
@@ -100,3 +104,57 @@ def test_bad_yaml_case_names_file_and_object(tmp_path):
     path.write_text("objects:\n  - {shape: cube, color: red, xy: [0.5, 0], target: true}\n")
     with pytest.raises(SceneError, match="outside the workspace"):
         load_case(path)
+
+
+def test_vpg_objects_outside_the_workspace_rest_on_the_table_out_of_view_or_are_left_out():
+    spec = load_preset(VPG_OUT_OF_VIEW)
+    placed = [n for n in spec.notes if "placed on the table, out of view" in n]
+    left_out = [n for n in spec.notes if "beyond the table, left out" in n]
+    assert len(placed) == 4 and len(left_out) == 1 and any("parked" in n for n in spec.notes)
+    assert len(spec.objects) == 7 and spec.target_index == 0
+    assert sum(not (-0.724 <= o.p_WO[0] <= -0.276 and -0.224 <= o.p_WO[1] <= 0.224)
+               for o in spec.objects) == 4
+    assert all(abs(o.p_WO[0] + 0.1) > 1e-9 for o in spec.objects)  # the one beyond the table
+
+
+def test_a_target_out_of_view_is_refused_naming_its_line():
+    with pytest.raises(SceneError, match=r"vpg_out_of_view.txt:7: the target .* expected the target in view"):
+        load_preset(VPG_OUT_OF_VIEW, target_index=3)
+
+
+def test_preset_shift_moves_every_object_in_the_table_plane():
+    plain = load_preset(VPG_OUT_OF_VIEW)
+    shifted = load_preset(VPG_OUT_OF_VIEW, shift_xy=(0.02, -0.03))
+    for a, b in zip(plain.objects, shifted.objects):
+        assert np.allclose(np.subtract(b.p_WO, a.p_WO), [0.02, -0.03, 0.0])
+        assert a.rpy_WO == b.rpy_WO
+    with pytest.raises(SceneError, match="expected the target in view"):
+        load_preset(VPG_OUT_OF_VIEW, shift_xy=(0.0, 0.3))  # the target leaves the workspace
+
+
+def test_bounds_in_messages_print_rounded(tmp_path):
+    path = tmp_path / "far.yaml"
+    path.write_text("objects:\n  - {shape: cube, color: red, xy: [-0.2, 0], target: true}\n")
+    with pytest.raises(SceneError) as error:
+        load_case(path)
+    assert "x in [-0.724, -0.276], y in [-0.224, 0.224]" in str(error.value)
+
+
+@pytest.mark.slow
+def test_cli_runs_a_vpg_file_with_out_of_view_lines_and_records_what_it_did_with_them(tmp_path):
+    result = run_cli("--scene", "preset", str(VPG_OUT_OF_VIEW), "--max-motions", "1",
+                     "--preset-shift", "0.0", "0.01", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    record = json.loads((tmp_path / "episode.json").read_text())
+    assert record["settle"]["settled"] and sorted(record["settle"]["outside_workspace"]) == [3, 4, 5, 6]
+    assert sum("out of view" in n for n in record["scene"]["notes"]) == 4
+    assert record["scene"]["objects"][0]["pose_initial"]["xyz"][1] == pytest.approx(0.01)
+    assert len(record["actions"]) == 1
+
+
+def test_cli_preset_shift_must_be_finite_and_is_for_presets_only():
+    result = run_cli("--scene", "preset", str(VPG_OUT_OF_VIEW), "--preset-shift", "nan", "0", "--max-motions", "0")
+    assert result.returncode == 2 and "--preset-shift" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    result = run_cli("--preset-shift", "0.1", "0", "--max-motions", "0")
+    assert result.returncode == 2 and "preset FILE" in result.stderr

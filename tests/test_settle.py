@@ -43,3 +43,13 @@ def test_random_20_object_drop_settles_on_the_table(cache, seed):
         assert p[2] > ws.table_top_z_m - 0.002, f"object {k} below the table: {p}"
         assert ws.contains_xy(p[0], p[1], margin_m=0.05), f"object {k} flew off: {p}"
     assert not settle_record["below_table"]
+
+
+def test_start_penetrations_name_the_table_the_robot_and_other_objects(cache):
+    sunk = ObjectSpec("cube", "red", LABEL_COLORS["red"], (-0.5, 0.0, 0.025 - 0.005), (0.0, 0.0, 0.0))
+    above = ObjectSpec("cube", "block", LABEL_COLORS["block"], (-0.5, 0.0, 0.020 + 0.05 - 0.004), (0.0, 0.0, 0.0))
+    station = cache.for_scene(SceneSpec("case", "sunk", (sunk, above), 0))
+    _, start = prepare_scene(station, SceneSpec("case", "sunk", (sunk, above), 0))
+    found = {(p["object"], p["other"]) for p in start}
+    assert (0, "table") in found and ((0, "object 1") in found or (1, "object 0") in found)
+    assert all(p["other"] != "robot" for p in start)
