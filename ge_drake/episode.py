@@ -16,6 +16,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from .blocks import TARGET_COLORS
 from .config import Config
+from .decisions import NoAction
 from .io import atomic_save_npz, atomic_write_json
 from .perception import Heightmaps, iou, label_mask, make_heightmaps, segment_colour
 from .scene import SceneSpec
@@ -157,6 +158,9 @@ def run_episode(cache: StationCache, spec: SceneSpec, *, max_motions: int, out_d
         decision = policy(obs, station, spec, record)
         if decision is None:  # the target is out of sight: knocked away, buried, or lifted with another
             stop_reason = "no_action: the policy found no target in view"
+            break
+        if isinstance(decision, NoAction):
+            stop_reason = f"no_action: {decision.reason}"
             break
         outcome = executor(station, spec, decision)
         record.actions.append(outcome.to_json())

@@ -25,6 +25,7 @@ from pydrake.trajectories import PiecewisePose
 
 from .activity import Sleeper
 from .control import GripperSchedule
+from .decisions import Decision, NoAction
 from .episode import pose_record
 from .gripper import RG2
 from .primitives import PrimitiveConfig, PrimitivePlan, plan_grasp, plan_push, retime_after_grip
@@ -60,15 +61,6 @@ class ExecutionConfig:
 
 FULL_FIDELITY = ExecutionConfig(sleep_resting_blocks=False, simulate_free_space=True,
                                 freeze_far_during_lift_m=None)
-
-
-@dataclass(frozen=True)
-class Decision:
-    primitive: str  # "grasp" or "push"
-    pixel: tuple[int, int]
-    angle_rad: float
-    score: float | None = None
-    source: str = "baseline"
 
 
 @dataclass
@@ -111,30 +103,49 @@ class ActionOutcome:
                 "joint_samples": 0 if self.joint_trajectory is None else len(self.joint_trajectory)}
 
 
-def solve_ik(station: Station, X_WT: RigidTransform, q_near: np.ndarray | None = None) -> np.ndarray | None:
-    """Joint angles placing T at X_WT exactly, nearest the seeds; None if unreachable."""
-    plant = station.control_plant
-    best = None
-    seeds = ([q_near] if q_near is not None else []) + list(IK_SEEDS)
-    for seed in seeds:
+class ToolIk:
+    """Inverse kinematics for the grasp point T at one orientation R_WT (a top-down primitive keeps
+    its orientation throughout), built once and re-solved for each position: the position
+    bounds and the cost's nominal posture are updated in place."""
+
+    def __init__(self, station: Station, R_WT) -> None:
+        plant = station.control_plant
         ik = InverseKinematics(plant)
-        ik.AddPositionConstraint(station.control_tool, np.zeros(3), plant.world_frame(),
-                                 X_WT.translation() - 1e-5, X_WT.translation() + 1e-5)
+        self._position = ik.AddPositionConstraint(station.control_tool, np.zeros(3), plant.world_frame(),
+                                                  np.zeros(3), np.zeros(3))
         ik.AddOrientationConstraint(station.control_tool, RigidTransform().rotation(),
-                                    plant.world_frame(), X_WT.rotation(), 1e-4)
-        prog = ik.get_mutable_prog()
-        q = ik.q()
-        prog.AddQuadraticErrorCost(np.eye(6), IK_SEEDS[0], q)
-        prog.SetInitialGuess(q, seed)
-        result = Solve(prog)
-        if result.is_success():
-            solution = result.GetSolution(q)
-            cost = float(np.sum((solution - IK_SEEDS[0]) ** 2))
-            if best is None or cost < best[0]:
-                best = (cost, solution)
-            if q_near is not None:
-                break
-    return None if best is None else best[1]
+                                    plant.world_frame(), R_WT, 1e-4)
+        self._prog = ik.get_mutable_prog()
+        self._q = ik.q()
+        self._cost = self._prog.AddQuadraticErrorCost(np.eye(6), IK_SEEDS[0], self._q)
+
+    def solve(self, p_WT: np.ndarray, q_near: np.ndarray | None = None) -> np.ndarray | None:
+        """Joint angles placing T at p_WT (within 10 um), nearest q_near (default: the first IK
+        seed): from q_near itself when given (a local minimum of the distance to it, which keeps
+        a sampled path continuous), else, or if that fails, from every seed, the nearest
+        solution. None if unreachable."""
+        self._position.evaluator().set_bounds(p_WT - 1e-5, p_WT + 1e-5)
+        q_nominal = IK_SEEDS[0] if q_near is None else np.asarray(q_near, float)
+        # |q - q0|^2 as 0.5 q'Qq + b'q + c.
+        self._cost.evaluator().UpdateCoefficients(2 * np.eye(6), -2 * q_nominal, float(q_nominal @ q_nominal))
+        if q_near is not None:
+            solution = self._solve_from(q_nominal)
+            if solution is not None:
+                return solution
+        solutions = [q for q in (self._solve_from(seed) for seed in IK_SEEDS) if q is not None]
+        if not solutions:
+            return None
+        return min(solutions, key=lambda q: float(np.sum((q - q_nominal) ** 2)))
+
+    def _solve_from(self, seed: np.ndarray) -> np.ndarray | None:
+        result = Solve(self._prog, seed)
+        return result.GetSolution(self._q) if result.is_success() else None
+
+
+def solve_ik(station: Station, X_WT: RigidTransform, q_near: np.ndarray | None = None) -> np.ndarray | None:
+    """Joint angles placing T at X_WT exactly, nearest q_near (see `ToolIk.solve`); None if
+    unreachable."""
+    return ToolIk(station, X_WT.rotation()).solve(X_WT.translation(), q_near)
 
 
 def _pose_trajectory(plan: PrimitivePlan, t0: float) -> PiecewisePose:
@@ -281,9 +292,10 @@ def _kinematic_descent(station: Station, plan: PrimitivePlan, t_free: float, q_s
         return np.empty((0, 7))
     trajectory = _pose_trajectory(plan, 0.0)
     drop = np.linalg.norm(trajectory.GetPose(0.0).translation() - trajectory.GetPose(t_free).translation())
+    ik = ToolIk(station, plan.key_poses[0].X_WT.rotation())  # the descent keeps its orientation
     rows, q = [], q_start
     for t in np.linspace(0.0, t_free, max(2, int(np.ceil(drop / FREE_DESCENT_SAMPLE_M)) + 1))[:-1]:
-        solved = solve_ik(station, RigidTransform(trajectory.GetPose(t)), q_near=q) if t > 0 else q_start
+        solved = ik.solve(RigidTransform(trajectory.GetPose(t)).translation(), q_near=q) if t > 0 else q_start
         q = q_start + (q_free - q_start) * (t / t_free) if solved is None else solved
         rows.append(np.concatenate([[t], q]))
     return np.array(rows)

@@ -1,14 +1,17 @@
 """Policies: map an observation to a decision.
 
 `baseline_policy`: grasp the target at its mask centroid across its narrow axis. It stays a
-comparison row once the generators and evaluators exist.
+comparison row once the generators and evaluators exist. `sct_grasp_policy`: the nearest
+SCT-valid grasp on the target, model-checked by default (nothing unchecked goes on).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .execution import Decision
+from .collision import ExactChecker, scene_from_station
+from .decisions import Decision, NoAction
+from .generators import SCTConfig, fallback_push, grasp_sct, push_sct, roi_pixels
 from .perception import mask_centre
 
 MODEL_CHECKED_DEFAULT = True
@@ -38,27 +41,32 @@ def baseline_policy(obs, station=None, spec=None, record=None) -> Decision | Non
 
 
 def sct_grasp_policy(obs, station, spec=None, record=None, *, model_checked: bool = MODEL_CHECKED_DEFAULT,
-                     log: list | None = None) -> Decision | None:
+                     log: list | None = None) -> Decision | NoAction | None:
     """The baseline on the generators: of the SCT-valid grasps (whole region of interest, every
     orientation) whose centre lies on the target, the one nearest the target's centre; in
     model-checked mode the nearest that the exact checker (true geometry) also confirms, the
-    rejected ones counted. Falls back to `baseline_policy` when none is left.
-    `log` receives {"sct": accepted on target, "removed_by_exact": n, "kept": 0 or 1}."""
-    from .collision import ExactChecker, scene_from_station
-    from .generators import SCTConfig, grasp_sct, roi_pixels
+    rejected ones counted.
+
+    When none is left: without the model check, the centroid baseline. In model-checked mode
+    nothing unchecked goes on: the baseline grasp if the exact check confirms it, else the
+    SCT-valid push start nearest the target whose descent the check confirms (the fixed
+    fallback push when no start is SCT-valid), else `NoAction` with the reason.
+    `log` receives {"sct": accepted on target, "removed_by_exact": n, "kept": 0 or 1,
+    "fallback": None or the source of the fallback decision}."""
     centre = mask_centre(obs.target_mask)
     if centre is None:
         return None
     ws = station.config.workspace
     cfg = SCTConfig()
-    grasps = grasp_sct(obs.depth_heightmap_m, roi_pixels(centre, cfg.roi_size_px, ws.cells), cfg, workspace=ws)
+    roi = roi_pixels(centre, cfg.roi_size_px, ws.cells)
+    grasps = grasp_sct(obs.depth_heightmap_m, roi, cfg, workspace=ws)
     on_target = grasps.valid & obs.target_mask[grasps.pixels[:, 0], grasps.pixels[:, 1]]
     grasps = grasps.subset(np.flatnonzero(on_target))
     order = np.argsort(np.linalg.norm(grasps.pixels - np.asarray(centre), axis=1), kind="stable")
     chosen, removed = None, 0
     checker = (ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws,
                             clearance_m=MODEL_CHECK_CLEARANCE_M)
-               if model_checked and len(order) else None)
+               if model_checked else None)
     for index in order:
         pixel, angle = tuple(int(v) for v in grasps.pixels[index]), float(grasps.angles_rad[index])
         if checker is not None and not all(checker.grasp(pixel, angle)):
@@ -66,9 +74,30 @@ def sct_grasp_policy(obs, station, spec=None, record=None, *, model_checked: boo
             continue
         chosen = Decision("grasp", pixel, angle, source="sct_model_checked" if model_checked else "sct")
         break
-    if log is not None:
-        log.append({"sct": int(len(grasps)), "removed_by_exact": removed, "kept": int(chosen is not None)})
+    kept = chosen is not None
     if chosen is None:
-        fallback = baseline_policy(obs)
-        return Decision(fallback.primitive, fallback.pixel, fallback.angle_rad, source="baseline_fallback")
+        chosen = _fallback(obs, centre, roi, checker, cfg, ws)
+    if log is not None:
+        log.append({"sct": int(len(grasps)), "removed_by_exact": removed, "kept": int(kept),
+                    "fallback": None if kept else getattr(chosen, "source", "no_action")})
     return chosen
+
+
+def _fallback(obs, centre, roi, checker: ExactChecker | None, cfg: SCTConfig, ws) -> Decision | NoAction:
+    """What `sct_grasp_policy` does when no SCT grasp is left (see there)."""
+    grasp = baseline_policy(obs)
+    if checker is None:
+        return Decision(grasp.primitive, grasp.pixel, grasp.angle_rad, source="baseline_fallback")
+    if all(checker.grasp(grasp.pixel, grasp.angle_rad)):
+        return Decision(grasp.primitive, grasp.pixel, grasp.angle_rad, source="baseline_fallback_model_checked")
+    pushes = push_sct(obs.depth_heightmap_m, roi, centre, cfg, workspace=ws)
+    pushes = pushes.subset(np.flatnonzero(pushes.valid))
+    if len(pushes) == 0:
+        pushes = fallback_push(centre, ws.cells, cfg)
+    order = np.argsort(np.linalg.norm(pushes.pixels - np.asarray(centre), axis=1), kind="stable")
+    for index in order:
+        pixel, angle = tuple(int(v) for v in pushes.pixels[index]), float(pushes.angles_rad[index])
+        if checker.push(pixel, angle):
+            return Decision("push", pixel, angle, source="push_fallback_model_checked")
+    return NoAction("model check: the exact check rejected every SCT grasp on the target, the "
+                    "baseline grasp and every push start")

@@ -1,10 +1,27 @@
-"""SCT verdicts against exact FCL collision checks on the RG2's geometry."""
+"""SCT verdicts against exact FCL collision checks on the RG2's geometry, and the model-checked
+policy against an independent check.
+
+Which test guards which claim (a mutation audit broke each in a copy):
+- the model check in `policy.sct_grasp_policy`, fallback included:
+  `test_model_checked_policy_hands_on_nothing_the_stations_own_geometry_finds_striking`;
+- nothing unchecked when every candidate fails: `test_model_checked_fallback_says_no_action...`;
+- the SCT tests both fingers, at every orientation:
+  `test_sct_rejects_an_obstacle_under_either_finger_at_every_orientation...`.
+"""
+
+from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
-from ge_drake.collision import ExactChecker, scene_from_boxes, scene_from_heightmap
+from ge_drake.collision import ExactChecker, scene_from_boxes, scene_from_heightmap, scene_from_station
 from ge_drake.config import DEFAULT_CONFIG
-from ge_drake.generators import grasp_sct, push_sct, roi_pixels
+from ge_drake.decisions import Decision, NoAction
+from ge_drake.episode import observe, prepare_scene
+from ge_drake.generators import SCTConfig, fallback_push, grasp_sct, push_sct, roi_pixels
+from ge_drake.policy import _fallback, sct_grasp_policy
+from ge_drake.scene import random_scene
+from independent_check import descent_strikes
 
 WS = DEFAULT_CONFIG.workspace
 
@@ -82,29 +99,84 @@ def test_push_start_on_free_table_beside_a_cube():
     assert checker.check(pushes.subset(beside)).all()
 
 
-def test_model_checked_policy_only_passes_on_grasps_the_exact_check_confirms(cache):
-    """Model-checked mode: whatever grasp the SCT policy hands on passes the exact check on the
-    true geometry; the log counts what the check removed."""
-    from ge_drake.collision import scene_from_station
-    from ge_drake.episode import observe, prepare_scene
-    from ge_drake.policy import sct_grasp_policy
-    from ge_drake.scene import random_scene
-    checked = 0
-    for seed in range(6):
-        spec = random_scene(15, 7000 + seed)
-        station = cache.for_scene(spec)
-        prepare_scene(station, spec)
-        obs = observe(station, spec)
-        log = []
-        decision = sct_grasp_policy(obs, station, model_checked=True, log=log)
-        if decision is None:  # the target settled out of the camera's sight
-            continue
-        assert log[0]["kept"] == int(decision.source == "sct_model_checked")
-        if decision.source != "sct_model_checked":
-            continue
-        checker = ExactChecker(scene_from_station(station), obs.depth_heightmap_m)
+# Seeded scenes where the check matters (the independent Drake check finds the unchecked choice
+# striking): 7000, the nearest SCT grasp strikes block 0; 7004, no SCT grasp lies on the target
+# and the centroid fallback strikes three blocks.
+@pytest.mark.parametrize("n_objects, seed", [(10, 7000), (15, 7004)])
+def test_model_checked_policy_hands_on_nothing_the_stations_own_geometry_finds_striking(cache, n_objects, seed):
+    """Guards: the model check in `sct_grasp_policy`, and its fallback when no SCT grasp is left
+    (which handed on the unchecked baseline grasp). The verdict comes from `descent_strikes`
+    (Drake's geometry of the RG2 posed by IK), not from the checker under test."""
+    spec = random_scene(n_objects, seed)
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    unchecked = sct_grasp_policy(obs, station, model_checked=False)
+    assert descent_strikes(station, unchecked, obs.depth_heightmap_m), "a scene where the check matters"
+    log = []
+    decision = sct_grasp_policy(obs, station, model_checked=True, log=log)
+    assert isinstance(decision, Decision), decision
+    assert descent_strikes(station, decision, obs.depth_heightmap_m) == []
+    checker = ExactChecker(scene_from_station(station), obs.depth_heightmap_m)
+    if decision.primitive == "grasp":
         assert all(checker.grasp(decision.pixel, decision.angle_rad))
-        checked += 1
-        if checked == 2:
-            break
-    assert checked >= 1
+    else:
+        assert checker.push(decision.pixel, decision.angle_rad)
+    assert log[0]["kept"] == int(decision.source == "sct_model_checked")
+    if seed == 7004:
+        assert log[0]["kept"] == 0 and decision.source == log[0]["fallback"] != "baseline_fallback"
+
+
+def test_model_checked_fallback_says_no_action_when_every_candidate_fails():
+    """A target 1 cm tall (no push start can be 15 mm below it, and the grasp's closing region,
+    2 cm up at the least, meets nothing) with a tall block beside the cell where the fixed
+    fallback push would start: nothing may go on, and the answer says why."""
+    target = ((0.04, 0.04, 0.01), (-0.5, 0.0, 0.005))
+    centre = WS.pixel_of_xy(-0.5, 0.0)
+    start_row, start_col = fallback_push(centre, WS.cells).pixels[0]
+    xy = WS.xy_of_pixel(start_row + 12, start_col)  # beside the start cell, under the closed gripper
+    wall = ((0.04, 0.04, 0.08), (float(xy[0]), float(xy[1]), 0.04))
+    hm = rasterise([target, wall])
+    mask = np.zeros_like(hm, bool)
+    mask[rasterise([target]) > 0] = True
+    obs = SimpleNamespace(target_mask=mask & (hm < 0.02), depth_heightmap_m=hm)
+    checker = ExactChecker(scene_from_boxes([target, wall]), hm)
+    answer = _fallback(obs, centre, roi_pixels(centre, 100, WS.cells), checker, SCTConfig(), WS)
+    assert isinstance(answer, NoAction) and "rejected every" in answer.reason
+    unchecked = _fallback(obs, centre, roi_pixels(centre, 100, WS.cells), None, SCTConfig(), WS)
+    assert unchecked.source == "baseline_fallback"
+
+
+# SCT known answers: an obstacle under one finger zone at a time (either finger, either edge of
+# the pad or its centre line), at several orientations. Guards: the SCT tests both fingers.
+SCT_CASES = [(k, side, across) for k in (0, 3, 6, 10, 13) for side in (+1, -1) for across in (-6, 0, 6)]
+
+
+def _obstacle_map(k: int, side: int, across_px: int) -> np.ndarray:
+    hm = rasterise([CUBE])
+    theta = k * np.pi / 16
+    u = np.array([np.sin(theta), np.cos(theta)])  # the jaw axis as (d_row, d_col)
+    v = np.array([np.cos(theta), -np.sin(theta)])  # across it
+    rows, cols = np.mgrid[0:WS.cells, 0:WS.cells]
+    d = np.stack([rows - CENTRE[0], cols - CENTRE[1]], axis=-1).astype(float)
+    along, side_off = d @ u, d @ v
+    pillar = (side * along >= 26) & (side * along <= 36) & (np.abs(side_off - across_px) <= 2.5)
+    hm[pillar] = 0.05
+    return hm
+
+
+def test_sct_rejects_an_obstacle_under_either_finger_at_every_orientation_and_the_exact_check_agrees():
+    wrong = []
+    for k, side, across in SCT_CASES:
+        hm = _obstacle_map(k, side, across)
+        sct = grasp_sct(hm, roi_pixels(CENTRE, 1, WS.cells))
+        checker = ExactChecker(scene_from_heightmap(hm), hm)
+        angle = k * np.pi / 16
+        exact_blocked = not checker.grasp(CENTRE, angle)[0]
+        exact_across_ok = all(checker.grasp(CENTRE, angle + np.pi / 2))
+        if sct.valid[k] or not sct.valid[(k + 8) % 16] or not exact_blocked or not exact_across_ok:
+            wrong.append((k, side, across, bool(sct.valid[k]), bool(sct.valid[(k + 8) % 16]),
+                          exact_blocked, exact_across_ok))
+    assert not wrong, wrong
+
+

@@ -1,0 +1,23 @@
+"""What a policy hands to execution: a decision (one primitive at one pixel and angle), or no
+action with its reason. Plain records, below every stage that makes or reads them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Decision:
+    primitive: str  # "grasp" or "push"
+    pixel: tuple[int, int]
+    angle_rad: float
+    score: float | None = None
+    source: str = "baseline"
+
+
+@dataclass(frozen=True)
+class NoAction:
+    """A policy's answer when it sees the target but has nothing it may execute (in model-checked
+    mode: every candidate failed the exact check); the episode stops with the reason."""
+
+    reason: str
