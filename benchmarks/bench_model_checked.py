@@ -19,7 +19,9 @@ from tqdm import tqdm
 
 from ge_drake.benchmark import (load_rows, merge_rows, save_and_print_summary, save_rows, spec_at_poses,
                                 wilson_interval)
+from ge_drake.collision import ExactChecker, scene_from_station
 from ge_drake.config import Config
+from ge_drake.decisions import NoAction
 from ge_drake.episode import StationCache, observe, prepare_scene
 from ge_drake.execution import execute
 from ge_drake.policy import sct_grasp_policy
@@ -40,25 +42,44 @@ def run_scene(k: int, cache: StationCache) -> dict | None:
         decision = sct_grasp_policy(obs, station, model_checked=mode, log=log)
         if decision is None:
             return None
-        outcome = execute(station, spec, decision, obs.depth_heightmap_m)
-        row["on" if mode else "off"] = {"source": decision.source, "struck": bool(outcome.struck_on_descent),
-                                        "lifted_target": outcome.lifted_target, **log[0]}
+        entry = {**log[0]}
+        if isinstance(decision, NoAction):
+            entry.update(source="no_action", primitive=None, reason=decision.reason)
+        else:
+            # The executed decision against the exact check on the true geometry at zero
+            # clearance (the policy asks for 3 mm): what must never go on in model-checked mode.
+            exact = ExactChecker(scene_from_station(station), obs.depth_heightmap_m)
+            exact_ok = (all(exact.grasp(decision.pixel, decision.angle_rad)) if decision.primitive == "grasp"
+                        else exact.push(decision.pixel, decision.angle_rad))
+            outcome = execute(station, spec, decision, obs.depth_heightmap_m)
+            entry.update(source=decision.source, primitive=decision.primitive, exact_ok=bool(exact_ok),
+                         struck=bool(outcome.struck_on_descent), lifted_target=outcome.lifted_target)
+        row["on" if mode else "off"] = entry
     return row
 
 
 def report(rows: list[dict]) -> dict:
     out = {}
     for mode in ("off", "on"):
-        sct = [r[mode] for r in rows if r[mode]["source"].startswith("sct")]
-        struck = sum(r["struck"] for r in sct)
-        fallback = [r[mode] for r in rows if not r[mode]["source"].startswith("sct")]
+        entries = [r[mode] for r in rows]
+        sct = [e for e in entries if e["source"].startswith("sct")]
+        grasps = [e for e in entries if e["primitive"] == "grasp"]
+        fallback = [e for e in grasps if not e["source"].startswith("sct")]
+        struck = sum(e["struck"] for e in sct)
         out[mode] = {"sct_grasps": len(sct), "struck": struck,
                      "strike_rate": struck / len(sct) if sct else None,
                      "strike_rate_wilson95": list(wilson_interval(struck, len(sct))),
-                     "target_lifted": sum(r["lifted_target"] for r in sct),
-                     "removed_by_exact": sum(r["removed_by_exact"] for r in sct),
+                     "target_lifted": sum(e["lifted_target"] for e in sct),
+                     "removed_by_exact": sum(e["removed_by_exact"] for e in entries),
                      "fallback_grasps": len(fallback),
-                     "fallback_struck": sum(r["struck"] for r in fallback)}
+                     "fallback_struck": sum(e["struck"] for e in fallback),
+                     "fallback_pushes": sum(e["primitive"] == "push" for e in entries),
+                     "no_action": sum(e["source"] == "no_action" for e in entries),
+                     "executed_grasps": len(grasps),
+                     "executed_grasps_struck": sum(e["struck"] for e in grasps),
+                     "executed_grasps_exact_rejects": sum(not e["exact_ok"] for e in grasps),
+                     "executed_pushes_exact_rejects": sum(not e["exact_ok"] for e in entries
+                                                          if e["primitive"] == "push")}
     return out
 
 

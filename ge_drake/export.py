@@ -27,7 +27,8 @@ Per action KK of an episode, in DIR:
 
 Validation (also `export check`): joint positions inside the UR5e's limits, |velocity| <= pi
 rad/s, |acceleration| <= ACCELERATION_CAP_RAD_S2, no jumps (no step larger than the velocity
-limit allows), uniform time stamps, and the arm (links and gripper housing, not the finger pads,
+limit allows), uniform time stamps, the joint samples' flange pose at each key pose within
+1 mm / 0.5 deg of index.json's (`export check` only), and the arm (links and gripper housing, not the finger pads,
 which touch what they grasp) clear of the table and the blocks at every key pose. A motion too
 fast for the limits is retimed by uniform time scaling (slowed by the smallest factor that meets
 both limits) before it is written.
@@ -298,6 +299,8 @@ def check_dir(directory: Path) -> list[str]:
     limits = ur5e_limits()
     limits = Limits(limits.lower, limits.upper, acceleration=index.get("acceleration_cap_rad_s2",
                                                                        ACCELERATION_CAP_RAD_S2))
+    plant, _ = make_control_plant()
+    context = plant.CreateDefaultContext()
     report = []
     for action in index["actions"]:
         path = directory / action["files"]["csv"]
@@ -305,8 +308,31 @@ def check_dir(directory: Path) -> list[str]:
             raise ExportError(f"{path}: listed in index.json but missing")
         t, q, qd = read_csv(path)
         validate(path.name, t, q, qd, limits)
+        check_key_poses(path.name, t, q, action.get("key_poses", []), plant, context)
         report.append(f"{path.name}: {len(t)} samples, {t[-1]:.3f} s, ok")
     return report
+
+
+KEY_POSE_TOLERANCE_M = 1e-3
+KEY_POSE_TOLERANCE_RAD = np.deg2rad(0.5)
+
+
+def check_key_poses(name: str, t: np.ndarray, q: np.ndarray, key_poses: list[dict], plant, context) -> None:
+    """The flange poses index.json lists (where the primitive put its key poses) against the
+    forward kinematics of the CSV's joint samples at those times: a shifted or swapped joint
+    column moves the tool away from where the grasp or push was planned."""
+    for pose in key_poses:
+        qk = np.array([np.interp(pose["t"], t, q[:, j]) for j in range(6)])
+        X = flange_pose_in_base(qk, plant, context)
+        X_index = np.asarray(pose["X_BF"], float)
+        moved = float(np.linalg.norm(X[:3, 3] - X_index[:3, 3]))
+        cos = (np.trace(X[:3, :3].T @ X_index[:3, :3]) - 1) / 2
+        turned = float(np.arccos(np.clip(cos, -1.0, 1.0)))
+        if moved > KEY_POSE_TOLERANCE_M or turned > KEY_POSE_TOLERANCE_RAD:
+            raise ExportError(f"{name}: key pose {pose['name']!r} at t={pose['t']:.3f} s: the joint samples put "
+                              f"the flange {1000 * moved:.1f} mm and {np.degrees(turned):.2f} deg from index.json's "
+                              f"X_BF; expected within {1000 * KEY_POSE_TOLERANCE_M:.0f} mm and "
+                              f"{np.degrees(KEY_POSE_TOLERANCE_RAD):.1f} deg")
 
 
 def replay_dir(directory: Path) -> list[dict]:

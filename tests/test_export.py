@@ -1,5 +1,15 @@
 """Exported UR5e files: consistent with UR's kinematics, inside the limits, replayable, and
-corrupted files rejected with the file, the row and the limit named."""
+corrupted files rejected with the file, the row and the limit named.
+
+Which test guards which claim (a mutation audit broke each in a copy):
+- the exported joint values put the tool where the primitive planned it (an offset on one joint
+  in every sample): `test_exported_key_poses_are_where_the_primitive_planned_them`;
+- `export check` catches a CSV whose joints no longer reach index.json's key poses:
+  `test_check_rejects_a_joint_column_shifted_in_every_row`;
+- arm overlap at a key pose is detected by the real detector, `export.arm_collisions_at`:
+  `test_the_real_detector_finds_the_housing_inside_a_block_at_the_grasp_pose` and
+  `test_an_action_whose_arm_overlaps_a_block_at_a_key_pose_is_refused_and_nothing_written`.
+"""
 
 import csv
 import json
@@ -10,39 +20,133 @@ import sys
 import numpy as np
 import pytest
 
-from ge_drake.episode import run_episode
-from ge_drake.execution import execute
-from ge_drake.export import (ACCELERATION_CAP_RAD_S2, ExportError, check_dir, export_episode, read_csv,
-                             replay_dir)
+from pydrake.math import RollPitchYaw, RotationMatrix
+
+from ge_drake.blocks import LABEL_COLORS
+from ge_drake.config import Workspace
+from ge_drake.decisions import Decision
+from ge_drake.episode import observe, prepare_scene, run_episode
+from ge_drake.execution import execute, solve_ik
+from ge_drake.export import (ACCELERATION_CAP_RAD_S2, ExportError, arm_collisions_at, check_dir, export_episode,
+                             read_csv, replay_dir)
+from ge_drake.primitives import plan_grasp
+from ge_drake.scene import ObjectSpec, SceneSpec, resting_z_m
+from ge_drake.station import copy_scene_positions, geometry_context
 from ge_drake.policy import baseline_policy
 from ge_drake.scene import random_scene
 from test_models import dh_forward_kinematics
 
 
 @pytest.fixture(scope="module")
-def exported(cache, tmp_path_factory):
-    """Two seeded episodes of up to two motions each, exported. (Seed 0's grasp puts the RG2's
-    housing inside a standing long block at `grasp_closed`, in the scene as the grasp found it:
-    export refuses it, as it must.)"""
-    dirs = []
+def episodes(cache, tmp_path_factory):
+    """Two seeded episodes of up to two motions each, recorded (step_KK.npz: what each decision
+    saw) and exported. (Seed 0's second grasp closes on the target and a neighbour; seed 0's
+    first grasp once put the RG2's housing inside a standing long block.)"""
+    out = []
     for seed in (1, 4):
         spec = random_scene(10, seed)
-        record = run_episode(cache, spec, max_motions=2, out_dir=None, policy=baseline_policy,
+        steps = tmp_path_factory.mktemp(f"episode{seed}")
+        record = run_episode(cache, spec, max_motions=2, out_dir=steps, policy=baseline_policy,
                              executor=execute)
-        out = tmp_path_factory.mktemp(f"export{seed}")
-        export_episode(cache.station, record, out)
-        dirs.append(out)
-    return dirs
+        directory = tmp_path_factory.mktemp(f"export{seed}")
+        export_episode(cache.station, record, directory)
+        out.append((record, steps, directory))
+    return out
+
+
+@pytest.fixture(scope="module")
+def exported(episodes):
+    return [directory for _, _, directory in episodes]
+
+
+def housing_meets_tower() -> tuple[SceneSpec, Decision]:
+    """A red slab standing on its long edge, grasped across it; a standing long block beside it,
+    clear of the fingers' path by 2 mm but 4 mm inside the RG2 housing's footprint, and 10 cm
+    tall: at the grasp pose the housing's underside (9.5 cm up) sits inside it."""
+    R_edge = RotationMatrix.MakeXRotation(np.pi / 2)
+    slab = ObjectSpec("slab", "red", LABEL_COLORS["red"], (-0.5, 0.0, resting_z_m("slab", R_edge) + 0.0005),
+                      tuple(RollPitchYaw(R_edge).vector()))
+    tower = ObjectSpec("long_block", "block", LABEL_COLORS["block"], (-0.5 + 0.039, 0.0395, 0.0505), (0, 0, 0))
+    pixel = Workspace().pixel_of_xy(-0.5, 0.0)
+    return SceneSpec("case", "housing-meets-tower", (slab, tower), 0), Decision("grasp", pixel, np.pi / 2)
+
+
+def test_the_real_detector_finds_the_housing_inside_a_block_at_the_grasp_pose(cache):
+    spec, decision = housing_meets_tower()
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    plan = plan_grasp(decision.pixel, decision.angle_rad, obs.depth_heightmap_m, station.config.workspace)
+    snapshot = copy_scene_positions(station, geometry_context(station))
+    hits = {k.name: arm_collisions_at(station, snapshot, solve_ik(station, k.X_WT)) for k in plan.key_poses}
+    assert hits["pregrasp"] == [] and hits["lift"] == []
+    assert any("long_block" in h for h in hits["grasp"]), hits
 
 
 def test_an_action_whose_arm_overlaps_a_block_at_a_key_pose_is_refused_and_nothing_written(cache, tmp_path):
-    spec = random_scene(10, 1)
-    record = run_episode(cache, spec, max_motions=1, out_dir=None, policy=baseline_policy, executor=execute)
-    export_episode(cache.station, record, tmp_path / "fine")
-    record.executed[0].key_pose_collisions = ["grasp_closed: cube_0::cube:piece_0"]
-    with pytest.raises(ExportError, match="action_00: the arm overlaps .*grasp_closed"):
+    spec, decision = housing_meets_tower()
+    record = run_episode(cache, spec, max_motions=1, out_dir=None, policy=lambda *_: decision, executor=execute)
+    assert any(c.startswith("grasp: long_block") for c in record.executed[0].key_pose_collisions)
+    with pytest.raises(ExportError, match="action_00: the arm overlaps .*long_block"):
         export_episode(cache.station, record, tmp_path / "refused")
     assert not (tmp_path / "refused").exists() or not any((tmp_path / "refused").iterdir())
+
+
+def planned_tool_points(action: dict, depth_heightmap_m: np.ndarray) -> dict[str, tuple[np.ndarray, float]]:
+    """Where the primitive was to put the grasp point T at each key pose, and the jaw axis's
+    angle, from the decision's pixel and angle and the heightmap it saw, by the rules the README
+    states (not through the planner): a grasp goes to 4 cm below the surface at its pixel, at
+    least 2 cm above the table, with 15 cm approach and lift; a push runs 1 cm of fingertip
+    (2 cm of T) above its start cell for 0.1 m, the jaw axis across it."""
+    ws = Workspace()
+    pixel, angle = tuple(action["pixel"]), action["angle_rad"]
+    surface = float(depth_heightmap_m[pixel])
+    x, y = ws.xy_of_pixel(*pixel)
+    if action["primitive"] == "grasp":
+        z = max(surface - 0.04, 0.02)
+        return {"pregrasp": (np.array([x, y, z + 0.15]), angle), "grasp": (np.array([x, y, z]), angle), "grasp_closed": (np.array([x, y, z]), angle),
+                "lift": (np.array([x, y, z + 0.15]), angle)}
+    z = surface + 0.02
+    end = np.clip([x + 0.1 * np.cos(angle), y + 0.1 * np.sin(angle)],
+                  [ws.x_min_m, ws.y_min_m], [ws.x_max_m, ws.y_max_m])
+    return {"push_pre": (np.array([x, y, z + 0.15]), angle + np.pi / 2),
+            "push_start": (np.array([x, y, z]), angle + np.pi / 2),
+            "push_end": (np.array([*end, z]), angle + np.pi / 2)}
+
+
+# Key poses where the arm is at rest (the start, the grasp after its closing dwell) are reached
+# within 2 mm; at the end of a moving segment (the descent at 0.5 m/s, the lift, a push) the
+# simulated arm still lags its diff-IK target by about 6-7 mm (measured), and the recording ends
+# at the lift's key time, so the exported lift ends that much short of 15 cm.
+AT_REST = {"pregrasp", "grasp_closed", "push_pre"}
+AT_REST_TOLERANCE_M = 0.002
+MOVING_TOLERANCE_M = 0.010
+
+
+def test_exported_key_poses_are_where_the_primitive_planned_them(episodes):
+    """Guards the exported joint values themselves (a joint offset in every sample keeps the
+    files consistent with each other, but moves the tool): the tool point of each key pose in
+    index.json against the decision's pixel, height and angle, within 2 mm (at rest; 1 cm while
+    moving, see above) and 0.5 deg."""
+    p_FT = np.array([0.0, 0.0, 0.197, 1.0])
+    checked = 0
+    for record, steps, directory in episodes:
+        index = json.loads((directory / "index.json").read_text())
+        for k, (action, exported_action) in enumerate(zip(record.to_json()["actions"], index["actions"])):
+            depth = np.load(steps / f"step_{k:02d}.npz")["depth_heightmap"]
+            planned = planned_tool_points(action, depth)
+            poses = {p["name"]: np.array(p["X_BF"]) for p in exported_action["key_poses"]}
+            for name, (p_WT, jaw_angle) in planned.items():
+                X_BF = poses[name]
+                p_BT = (X_BF @ p_FT)[:3]
+                tolerance = AT_REST_TOLERANCE_M if name in AT_REST else MOVING_TOLERANCE_M
+                assert np.linalg.norm(p_BT - p_WT) < tolerance, (directory.name, k, name, p_BT - p_WT)
+                x_axis = X_BF[:3, 0]
+                turned = (np.arctan2(x_axis[1], x_axis[0]) - jaw_angle + np.pi / 2) % np.pi - np.pi / 2
+                assert abs(np.degrees(turned)) < 0.5, (directory.name, k, name, np.degrees(turned))
+                assert X_BF[2, 2] == pytest.approx(-1.0, abs=1e-4)  # top-down
+                checked += 1
+    assert checked >= 8
 
 
 def test_key_poses_match_independent_forward_kinematics(exported):
@@ -121,6 +225,16 @@ def test_check_rejects_a_limit_violation(exported, tmp_path):
         rows[31][3] = "3.5"
     error = corrupt(exported[0], tmp_path, edit)
     assert "action_00.csv" in error and "row 31" in error and "elbow_joint" in error and "limits" in error
+
+
+def test_check_rejects_a_joint_column_shifted_in_every_row(exported, tmp_path):
+    """Guards `export check`'s key-pose check: +0.01 rad on shoulder_pan everywhere (no jump, no
+    limit) moves the tool about 5 mm from where index.json says it was planned."""
+    def edit(rows):
+        for row in rows[1:]:
+            row[1] = f"{float(row[1]) + 0.01:.9f}"
+    error = corrupt(exported[0], tmp_path, edit)
+    assert "action_00.csv" in error and "key pose" in error and "mm" in error
 
 
 def test_check_rejects_a_missing_column(exported, tmp_path):
