@@ -139,7 +139,10 @@ def model_checked_rows(d: dict) -> None:
         print(f"- mode {mode}: {s['struck']}/{s['sct_grasps']} SCT grasps struck a block on descent = "
               f"{pct(s['strike_rate'])} {interval(s['strike_rate_wilson95'])}; target lifted {s['target_lifted']}; "
               f"candidates removed by the exact check {s['removed_by_exact']}; fallbacks {s['fallback_grasps']} "
-              f"({s['fallback_struck']} struck)")
+              f"({s['fallback_struck']} struck)"
+              + (f"; fallback pushes {s['fallback_pushes']}; no action {s['no_action']}; executed grasps the "
+                 f"zero-clearance exact check rejects {s['executed_grasps_exact_rejects']}/{s['executed_grasps']}"
+                 if "executed_grasps" in s else ""))
 
 
 if __name__ == "__main__":

@@ -161,6 +161,22 @@ def test_two_blocks_side_by_side_between_the_pads_are_held_together(cache):
     assert not any(o.in_scene for o in station.active)
 
 
+def test_ik_returns_the_solution_nearest_q_near(cache):
+    """solve_ik pulls toward q_near, not toward a fixed seed: the same tool pose reached with
+    wrist 3 a full turn away (a different joint solution, the same pose) stays there."""
+    station = cache.station or cache.for_scene(lone_block("cube", -0.5, 0.0, 0.0))
+    ws = station.config.workspace
+    flat = np.zeros((ws.cells, ws.cells), np.float32)
+    for pixel, angle in (((60, 60), 0.3), ((160, 120), 2.0), ((112, 200), 1.1)):
+        X_WT = plan_grasp(pixel, angle, flat, ws).key_poses[0].X_WT
+        q = solve_ik(station, X_WT)
+        assert q is not None
+        q_turned = q.copy()
+        q_turned[5] += -2 * np.pi if q[5] > 0 else 2 * np.pi
+        near = solve_ik(station, X_WT, q_near=q_turned + 0.02)
+        assert np.abs(near - q_turned).max() < 0.05, (pixel, near - q_turned)
+
+
 def test_push_moves_a_lone_cube_by_push_length_less_the_gap(cache):
     x0, y0 = -0.50, 0.02
     spec = lone_block("cube", x0, y0, 0.0)

@@ -46,19 +46,26 @@ def test_single_cube_footprint_within_one_cell_and_height_within_2mm(cache):
     assert obs.target_mask.sum() == pytest.approx(25 * 25, rel=0.1)
 
 
-def test_coordination_04_shows_its_grid_of_cubes_at_the_file_positions(cache, peer_cases):
+def test_coordination_04_shows_each_cube_where_the_file_puts_it(cache, peer_cases):
+    """Guards the heightmap's registration (a map shifted by a few cells still shows every cube
+    somewhere): each cube's footprint centroid in the label heightmap within one cell of the
+    cell centre its file position falls in, and 5 cm tall there."""
     path = peer_cases / "gi_coordination" / "coordination-04.txt"
     spec = load_preset(path)
     station = cache.for_scene(spec)
     prepare_scene(station, spec)
     obs = observe(station, spec)
-    for k, line in enumerate(path.read_text().split("\n")[:9]):
-        label, mesh, x, y = line.split()[:4]
-        row, col = int((float(y) + 0.224) / 0.002), int((float(x) + 0.724) / 0.002)
-        assert mesh == "4.obj"
-        assert obs.depth_heightmap_m[row, col] == pytest.approx(0.05, abs=0.003), line
-        assert obs.label_heightmap[row, col] == int(station.active[k].body.index())
-    assert obs.target_mask[int((-0.0549 + 0.224) / 0.002), int((-0.5141 + 0.724) / 0.002)]
+    lines = [line.split() for line in path.read_text().splitlines() if line.strip()]
+    cubes = [(k, tokens) for k, tokens in enumerate(lines) if tokens[1] == "4.obj"]
+    assert len(cubes) >= 9
+    for k, tokens in cubes:
+        x, y = float(tokens[2]), float(tokens[3])
+        expected = np.array([(y - WS_Y0) / RES - 0.5, (x - WS_X0) / RES - 0.5])  # (row, col) of the point
+        rows, cols = np.nonzero(obs.label_heightmap == int(station.active[k].body.index()))
+        assert len(rows) > 100, tokens
+        centroid = np.array([rows.mean(), cols.mean()])
+        assert np.abs(centroid - expected).max() <= 1.0, (tokens, centroid, expected)
+        assert np.median(obs.depth_heightmap_m[rows, cols]) == pytest.approx(0.05, abs=0.003), tokens
 
 
 def test_colour_segmenter_agrees_with_the_label_mask_for_every_colour(cache):

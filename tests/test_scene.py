@@ -8,9 +8,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pydrake.math import RotationMatrix
+
+from ge_drake.blocks import SHAPES
 from ge_drake.scene import SceneError, case_names, load_case, load_preset, random_scene
 
 VPG_OUT_OF_VIEW = Path(__file__).resolve().parent / "data" / "vpg_out_of_view.txt"
+VPG_ARCH_LONG_BLOCK = Path(__file__).resolve().parent / "data" / "vpg_arch_long_block.txt"
+# The peer meshes the original simulator pre-rotated by +90 deg about their own y axis on import
+# (../shared/peer_cases/README.md), written here apart from ge_drake.blocks on purpose.
+PEER_PREROTATED = {"0.obj", "1.obj", "3.obj", "7.obj", "8.obj"}
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
@@ -158,3 +165,58 @@ def test_cli_preset_shift_must_be_finite_and_is_for_presets_only():
     assert len(result.stderr.strip().splitlines()) == 1
     result = run_cli("--preset-shift", "0.1", "0", "--max-motions", "0")
     assert result.returncode == 2 and "preset FILE" in result.stderr
+
+
+def _obj_vertices(path: Path) -> np.ndarray:
+    return np.array([[float(v) for v in line.split()[1:4]] for line in path.read_text().splitlines()
+                     if line.startswith("v ")])
+
+
+def _peer_world_box(mesh_dir: Path, mesh: str, numbers: list[float]) -> np.ndarray:
+    """(2, 3) world bounding box of the raw peer mesh placed as the original simulator did:
+    centred on its bounding box, pre-rotated where it was, then the file's pose."""
+    v = _obj_vertices(mesh_dir / mesh)
+    v = v - (v.min(axis=0) + v.max(axis=0)) / 2
+    x, y, z, a, b, c = numbers
+    R = (RotationMatrix.MakeXRotation(a) @ RotationMatrix.MakeYRotation(b)
+         @ RotationMatrix.MakeZRotation(c)).matrix()
+    if mesh in PEER_PREROTATED:
+        R = R @ RotationMatrix.MakeYRotation(np.pi / 2).matrix()
+    w = v @ R.T + [x, y, z]
+    return np.array([w.min(axis=0), w.max(axis=0)])
+
+
+def _spec_world_box(obj) -> np.ndarray:
+    w = (obj.X_WO.rotation().matrix() @ SHAPES[obj.shape].vertices_O().T).T + obj.p_WO
+    return np.array([w.min(axis=0), w.max(axis=0)])
+
+
+def _assert_frames_match(path: Path, mesh_dir: Path, mesh_at: int) -> int:
+    """Compares every non-cube object of a preset file (the mesh name at token `mesh_at`, the
+    pose in the six tokens after it for the 8-field format, after the colour for the 10-field
+    one) with the raw mesh; returns how many it compared."""
+    numbers_at = mesh_at + 1 if mesh_at == 1 else mesh_at + 4
+    spec = load_preset(path)
+    lines = [line.split() for line in path.read_text().splitlines() if line.strip() and not line.startswith("#")]
+    checked = 0
+    for tokens, obj in zip(lines, spec.objects):
+        mesh = Path(tokens[mesh_at]).name
+        if mesh == "4.obj":
+            continue  # a cube looks the same in every frame
+        expected = _peer_world_box(mesh_dir, mesh, [float(t) for t in tokens[numbers_at:numbers_at + 6]])
+        got = _spec_world_box(obj)
+        assert np.abs(got - expected).max() < 0.004, (obj.source, mesh, got.round(3), expected.round(3))
+        checked += 1
+    return checked
+
+
+def test_peer_frame_correction_puts_every_non_cube_of_the_coordination_cases_where_the_mesh_was(peer_cases):
+    """Guards the frame correction for pre-rotated meshes (an arch stood 10 cm tall without it):
+    each non-cube's footprint and height against the raw peer mesh placed by the documented rule."""
+    checked = sum(_assert_frames_match(path, peer_cases / "blocks", 1)
+                  for path in sorted((peer_cases / "gi_coordination").glob("*.txt")))
+    assert checked >= 30
+
+
+def test_peer_frame_correction_in_a_vpg_file_with_an_arch_a_long_block_and_a_prism(peer_cases):
+    assert _assert_frames_match(VPG_ARCH_LONG_BLOCK, peer_cases / "blocks", 0) == 3
