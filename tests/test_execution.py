@@ -1,4 +1,10 @@
-"""Primitives carried out by the simulated UR5e: grasps lift, pushes push, diff IK reaches."""
+"""Primitives carried out by the simulated UR5e: grasps lift, pushes push, diff IK reaches.
+
+Which test guards which claim (benchmarks/mutation_audit.py breaks each in a copy):
+- only the object between the pads leaves the scene, what rose with it falls back:
+  `test_a_grasp_removes_only_the_object_between_the_pads_and_the_rest_falls_back` and
+  `test_the_same_grasp_on_the_resting_block_lifts_it_and_leaves_the_target`.
+"""
 
 import json
 import subprocess

@@ -1,4 +1,9 @@
-"""Heightmaps from the rendered camera: geometry within a cell, masks that agree."""
+"""Heightmaps from the rendered camera: geometry within a cell, masks that agree.
+
+Which test guards which claim (benchmarks/mutation_audit.py breaks each in a copy):
+- the heightmap's registration to the world: `test_coordination_04_shows_each_cube_where_the_file_puts_it`
+  and `test_single_cube_footprint_within_one_cell_and_height_within_2mm`.
+"""
 
 import numpy as np
 import pytest

@@ -1,4 +1,10 @@
-"""Scene inputs: presets in both peer formats, the YAML cases, and clear errors for bad input."""
+"""Scene inputs: presets in both peer formats, the YAML cases, and clear errors for bad input.
+
+Which test guards which claim (benchmarks/mutation_audit.py breaks each in a copy):
+- the peer frame correction (meshes pre-rotated by +90 deg about y):
+  `test_peer_frame_correction_puts_every_non_cube_of_the_coordination_cases_where_the_mesh_was`
+  and `test_peer_frame_correction_in_a_vpg_file_with_an_arch_a_long_block_and_a_prism`.
+"""
 
 import json
 import subprocess
