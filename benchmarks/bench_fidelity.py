@@ -28,10 +28,10 @@ import numpy as np
 from tqdm import tqdm
 
 from ge_drake.activity import Sleeper
-from ge_drake.benchmark import (load_rows, load_skipped, merge_rows, merge_skipped, push_towards_target,
-                                random_object_grasp,
-                                pose_rows, save_and_print_summary, save_rows, spec_at_poses, spec_with_pose_rows,
-                                summary, wilson_interval)
+from ge_drake.benchmark import (load_rows, load_skipped, merge_rows, merge_skipped, pose_rows,
+                                save_and_print_summary, save_rows, spec_at_poses, spec_with_pose_rows)
+from ge_drake.policy import push_towards_target, random_object_grasp
+from ge_drake.stats import summary, wilson_interval
 from ge_drake.config import Config, SimConfig
 from ge_drake.episode import StationCache, observe, prepare_scene
 from ge_drake.execution import FULL_FIDELITY, Decision, ExecutionConfig, execute_plan, make_plan

@@ -23,7 +23,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 import ge_drake
-from ge_drake.benchmark import load_rows, save_and_print_summary, save_rows, wilson_interval
+from ge_drake.benchmark import load_rows, save_and_print_summary, save_rows
+from ge_drake.stats import wilson_interval
 from ge_drake.config import Config
 from ge_drake.episode import StationCache, run_episode
 from ge_drake.execution import execute
@@ -53,9 +54,9 @@ def run_one(name: str, cache: StationCache) -> dict:
     grasps: list[dict] = []
 
     def executor(station, spec_, decision):
-        in_scene_before = {k for k, o in enumerate(station.active) if o.in_scene}
+        in_scene_before = {k for k, o in enumerate(station.blocks.active) if o.in_scene}
         outcome = execute(station, spec_, decision)
-        removed = sorted(k for k in in_scene_before if not station.active[k].in_scene)
+        removed = sorted(k for k in in_scene_before if not station.blocks.active[k].in_scene)
         fell_back = list(getattr(outcome, "fell_back", []))
         rose = sorted(set(removed) | set(fell_back))
         grasps.append({"primitive": outcome.primitive, "outcome": outcome.outcome, "reason": outcome.reason,

@@ -17,8 +17,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ge_drake.benchmark import (load_rows, merge_rows, save_and_print_summary, save_rows, spec_at_poses,
-                                wilson_interval)
+from ge_drake.benchmark import load_rows, merge_rows, save_and_print_summary, save_rows, spec_at_poses
 from ge_drake.collision import ExactChecker, scene_from_station
 from ge_drake.config import Config
 from ge_drake.decisions import NoAction
@@ -27,6 +26,7 @@ from ge_drake.execution import execute
 from ge_drake.policy import sct_grasp_policy
 from ge_drake.scene import random_scene
 from ge_drake.station import load_scene
+from ge_drake.stats import wilson_interval
 
 
 def run_scene(k: int, cache: StationCache) -> dict | None:

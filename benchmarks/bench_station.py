@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ge_drake.benchmark import summary as stats
+from ge_drake.stats import summary as stats
 from ge_drake.config import Config
 from ge_drake.episode import StationCache, observe, prepare_scene
 from ge_drake.io import atomic_write_json

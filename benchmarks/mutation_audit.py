@@ -43,7 +43,7 @@ MUTATIONS = (
              "        events = [dict(e) for e in action.gripper_events]",
              "        q = q + np.array([0.05, 0, 0, 0, 0, 0])\n        events = [dict(e) for e in action.gripper_events]",
              ("tests/test_export.py",)),
-    Mutation("arm_collisions_at always returns []", "ge_drake/export.py",
+    Mutation("arm_collisions_at always returns []", "ge_drake/station/queries.py",
              "    plant = station.plant\n    plant_context = plant.GetMyMutableContextFromRoot(snapshot)",
              "    return []\n    plant = station.plant\n    plant_context = plant.GetMyMutableContextFromRoot(snapshot)",
              ("tests/test_export.py",)),

@@ -62,7 +62,7 @@ class Sleeper:
     def __post_init__(self) -> None:
         station = self.station
         plant = station.plant
-        self._blocks = [o for o in station.active if o.in_scene]
+        self._blocks = [o for o in station.blocks.active if o.in_scene]
         self._block_of_geometry = {g: k for k, o in enumerate(self._blocks)
                                    for g in plant.GetCollisionGeometriesForBody(o.body)}
         robot_bodies = [plant.get_body(i) for i in

@@ -1,39 +1,20 @@
-"""Shared pieces of the benchmarks: statistics with honest intervals, seeded action choices,
-and resumable result files."""
+"""Shared pieces of the benchmarks: resumable result files, scenes restarted from stored poses,
+and the execution benchmark's actions. Statistics are in `stats`, action choices in `policy`."""
 
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydrake.math import RollPitchYaw
 
-from .execution import Decision
+from .execution import execute
 from .io import atomic_write_json
-from .perception import mask_centre
-from .policy import narrow_axis_angle_rad
+from .perception import observe
+from .policy import push_towards_target, random_object_grasp
 from .scene import ObjectSpec, SceneSpec
-
-
-def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
-    """95% Wilson score interval of a success rate."""
-    if trials == 0:
-        return (0.0, 1.0)
-    p = successes / trials
-    denom = 1 + z * z / trials
-    centre = (p + z * z / (2 * trials)) / denom
-    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
-    return (max(0.0, centre - half), min(1.0, centre + half))
-
-
-def summary(values) -> dict[str, float]:
-    v = np.asarray(list(values), float)
-    if len(v) == 0:
-        return {"n": 0}
-    return {"n": int(len(v)), "mean": float(v.mean()), "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
-            "p50": float(np.median(v)), "p95": float(np.percentile(v, 95)), "max": float(v.max())}
 
 
 def load_rows(path: Path) -> list[dict[str, Any]]:
@@ -73,7 +54,6 @@ def merge_rows(paths, key: str) -> list[dict[str, Any]]:
 
 def spec_at_poses(spec: SceneSpec, poses) -> SceneSpec:
     """The same scene with every object placed at the given (settled) poses, not dropped."""
-    from pydrake.math import RollPitchYaw
     return spec_with_pose_rows(spec, [[*X.translation(), *RollPitchYaw(X.rotation()).vector()] for X in poses])
 
 
@@ -93,37 +73,6 @@ def spec_with_pose_rows(spec: SceneSpec, rows) -> SceneSpec:
                      description=spec.description, drop=False)
 
 
-def random_object_grasp(obs, rng: np.random.Generator, min_pixels: int = 150) -> Decision | None:
-    """A grasp at the mask centre of a randomly chosen visible object, across its narrow axis."""
-    labels, counts = np.unique(obs.label_heightmap[obs.depth_heightmap_m > 0.005], return_counts=True)
-    visible = [int(l) for l, c in zip(labels, counts) if c >= min_pixels and l >= 0]
-    if not visible:
-        return None
-    label = visible[int(rng.integers(len(visible)))]
-    mask = obs.label_heightmap == label
-    return Decision("grasp", mask_centre(mask), narrow_axis_angle_rad(mask), source="random_object")
-
-
-def push_towards_target(obs, rng: np.random.Generator, workspace, before_m: float = 0.09,
-                        tries: int = 12) -> Decision | None:
-    """A push aimed at the target centre from `before_m` away, in a random direction whose
-    start cell is free enough for the closed gripper (the push start test's 15 mm)."""
-    centre = mask_centre(obs.target_mask)
-    if centre is None:
-        return None
-    target_h = float(obs.depth_heightmap_m[centre])
-    p_target = workspace.xy_of_pixel(*centre)
-    for _ in range(tries):
-        angle = float(rng.uniform(-np.pi, np.pi))
-        start = p_target - before_m * np.array([np.cos(angle), np.sin(angle)])
-        if not workspace.contains_xy(*start):
-            continue
-        row, col = workspace.pixel_of_xy(*start)
-        if target_h - float(obs.depth_heightmap_m[row, col]) >= 0.015:
-            return Decision("push", (row, col), angle, source="towards_target")
-    return None
-
-
 EXECUTION_BENCHMARK_ACTIONS = ("grasp", "push", "grasp", "push")
 
 
@@ -131,8 +80,6 @@ def execution_benchmark_actions(station, spec: SceneSpec, rng: np.random.Generat
     """The execution benchmark's actions on a prepared scene, with the default fast settings:
     grasps of a random visible block and pushes towards the target, alternating; the
     ActionOutcome of each (an action with no candidate is left out)."""
-    from .episode import observe
-    from .execution import execute
     outcomes = []
     for kind in EXECUTION_BENCHMARK_ACTIONS:
         obs = observe(station, spec)

@@ -111,8 +111,8 @@ def scene_from_boxes(boxes: list[tuple[tuple[float, float, float], tuple[float, 
 
 
 def scene_from_station(station) -> FclScene:
-    shapes = [o.shape for o in station.active if o.in_scene]
-    poses = [X for o, X in zip(station.active, station.object_poses()) if o.in_scene]
+    shapes = [o.shape for o in station.blocks.active if o.in_scene]
+    poses = [X for o, X in zip(station.blocks.active, station.object_poses()) if o.in_scene]
     return scene_from_poses(shapes, poses, station.config.workspace)
 
 

@@ -11,8 +11,10 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce_
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
-from pydrake.trajectories import PiecewisePose
+from pydrake.trajectories import PiecewisePolynomial, PiecewisePose
 
 from pydrake.multibody.tree import BodyIndex
 
@@ -109,7 +111,6 @@ class RollingResistance(LeafSystem):
 
     def __init__(self, num_states: int, time_constant_s: float = 0.1, reach_m: float = 0.06) -> None:
         super().__init__()
-        from pydrake.multibody.plant import ExternallyAppliedSpatialForce_
         self._force_type = ExternallyAppliedSpatialForce_[float]
         self._bodies = self.DeclareAbstractParameter(AbstractValue.Make([]))
         self._state = self.DeclareVectorInputPort("state", num_states)
@@ -130,7 +131,6 @@ class RollingResistance(LeafSystem):
         return max_inertia_kg_m2 / self._time_constant_s
 
     def _calc_forces(self, context: Context, output) -> None:
-        from pydrake.multibody.math import SpatialForce
         bodies = context.get_abstract_parameter(self._bodies).get_value()
         if not bodies:
             output.set_value([])
@@ -171,7 +171,6 @@ class ArmCommandSelector(LeafSystem):
 
     def __init__(self, num_joints: int) -> None:
         super().__init__()
-        from pydrake.trajectories import PiecewisePolynomial
         self._input = self.DeclareVectorInputPort("diff_ik_q", num_joints)
         self._mode = self.DeclareAbstractParameter(AbstractValue.Make(self.DIFF_IK))
         self._trajectory = self.DeclareAbstractParameter(AbstractValue.Make(

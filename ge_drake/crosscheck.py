@@ -24,10 +24,16 @@ import time
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
-from .benchmark import load_rows, load_skipped, merge_rows, merge_skipped, save_rows, wilson_interval
+from .benchmark import load_rows, load_skipped, merge_rows, merge_skipped, save_rows
+from .collision import ExactChecker, scene_from_heightmap, scene_from_station
 from .config import load_config
+from .episode import StationCache, observe, prepare_scene
+from .generators import SCTConfig, grasp_sct, push_sct, roi_pixels
 from .perception import mask_centre
+from .scene import random_scene
+from .stats import wilson_interval
 
 KINDS = ("grasp", "push")
 COUNT_KEYS = ("n_candidates", "sct_accept", "exact_accept", "both_accept",
@@ -52,10 +58,6 @@ def rates(c: dict[str, int]) -> dict[str, object]:
 def scene_row(cache, k: int, n_objects: int, seed: int, config,
               max_candidates: int | None = None) -> dict | None:
     """One scene's counts. With max_candidates, a seeded uniform subsample of each kind."""
-    from .collision import ExactChecker, scene_from_heightmap, scene_from_station
-    from .episode import observe, prepare_scene
-    from .generators import SCTConfig, grasp_sct, push_sct, roi_pixels
-    from .scene import random_scene
     spec = random_scene(n_objects, seed + k)
     station = cache.for_scene(spec)
     prepare_scene(station, spec)
@@ -141,8 +143,6 @@ def main(argv: list[str] | None = None) -> int:
         rows = merge_rows(args.merge, "scene")
         skipped = merge_skipped(args.merge)
     else:
-        from tqdm import tqdm
-        from .episode import StationCache
         rows = load_rows(args.out)
         skipped = load_skipped(args.out)
         done = {r["scene"] for r in rows} | set(skipped)

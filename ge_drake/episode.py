@@ -1,7 +1,7 @@
 """One episode: build the scene in the station, settle it, observe, act, record.
 
-`StationCache` keeps one station per process (rebuilding only when a scene needs a bigger block
-pool); `observe` turns the camera images into the typed `Observation` the generators read.
+The station comes from a `station.StationCache` (one per process); `perception.observe` turns
+the camera's images into the `Observation` a policy reads; both names are importable from here.
 """
 
 from __future__ import annotations
@@ -11,77 +11,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.math import RigidTransform
 
-from .blocks import TARGET_COLORS
-from .config import Config
 from .decisions import NoAction
-from .io import atomic_save_npz, atomic_write_json
-from .perception import Heightmaps, iou, label_mask, make_heightmaps, segment_colour
+from .io import atomic_save_npz, atomic_write_json, pose_record
+from .perception import Observation, observe
 from .scene import SceneSpec
-from .station import (Station, build_station, load_scene, penetrations, pool_capacity,
-                      render, render_label_of, settle, shape_counts)
+from .station import Station, StationCache, load_scene, penetrations, settle
 
-
-@dataclass(frozen=True)
-class Observation:
-    """What the policy sees. color_heightmap (224, 224, 3) uint8 RGB; depth_heightmap_m
-    (224, 224) float32 metres above the table; target_mask (224, 224) bool, from the label image;
-    target_mask_segmented (224, 224) bool from the colour segmenter (None for a non-target
-    colour); label_heightmap (224, 224) int32 render labels (ground truth, for labelling)."""
-
-    color_heightmap: np.ndarray
-    depth_heightmap_m: np.ndarray
-    target_mask: np.ndarray
-    target_mask_segmented: np.ndarray | None
-    label_heightmap: np.ndarray
-
-    @property
-    def segmentation_iou(self) -> float | None:
-        if self.target_mask_segmented is None:
-            return None
-        return iou(self.target_mask, self.target_mask_segmented)
-
-
-class StationCache:
-    """One station per process, reused; rebuilt (rarely) when a scene outgrows its block pool."""
-
-    def __init__(self, config: Config, *, meshcat=None) -> None:
-        self.config = config
-        self.meshcat = meshcat
-        self.station: Station | None = None
-        self.rebuilds = 0
-
-    def for_scene(self, spec: SceneSpec) -> Station:
-        needed = shape_counts(spec)
-        if self.station is not None:
-            capacity = pool_capacity(self.station)
-            if all(n <= capacity[s] for s, n in needed.items()):
-                return self.station
-            needed = {s: max(n, capacity[s]) for s, n in {**capacity, **needed}.items()}
-            self.rebuilds += 1
-        self.station = build_station(self.config, meshcat=self.meshcat, capacity=needed)
-        return self.station
-
-
-def observe(station: Station, spec: SceneSpec, target_index: int | None = None) -> Observation:
-    target_index = spec.target_index if target_index is None else target_index
-    images = render(station)
-    hm: Heightmaps = make_heightmaps(images.rgb, images.depth_m, images.label, station.camera_model,
-                                     station.config.workspace)
-    target = spec.objects[target_index]
-    mask = label_mask(hm, render_label_of(station, target_index), station.config.perception)
-    segmented = (segment_colour(hm.color_heightmap, target.label, station.config.perception)
-                 if target.label in TARGET_COLORS else None)
-    return Observation(hm.color_heightmap, hm.depth_heightmap_m, mask, segmented, hm.label_heightmap)
-
-
-def pose_record(X: RigidTransform) -> dict[str, Any]:
-    q = X.rotation().ToQuaternion()
-    return {"xyz": [float(v) for v in X.translation()],
-            "rpy": [float(v) for v in RollPitchYaw(X.rotation()).vector()],
-            "quaternion_wxyz": [q.w(), q.x(), q.y(), q.z()]}
+__all__ = ["EpisodeRecord", "Observation", "StationCache", "observe", "prepare_scene", "run_episode",
+           "save_step", "scene_record"]
 
 
 def scene_record(spec: SceneSpec, settled_poses: list[RigidTransform] | None) -> dict[str, Any]:

@@ -26,11 +26,12 @@ from pydrake.trajectories import PiecewisePose
 from .activity import Sleeper
 from .control import GripperSchedule
 from .decisions import Decision, NoAction
-from .episode import pose_record
+from .io import pose_record
+from .perception import observe
 from .gripper import RG2
 from .primitives import PrimitiveConfig, PrimitivePlan, plan_grasp, plan_push, retime_after_grip
-from .station import (FINGER_KP, Q_HOME, Station, copy_scene_positions, geometry_context, hold_arm,
-                      move_arm_simulated, park, settle)
+from .station import (FINGER_KP, Q_HOME, Station, arm_collisions_at, copy_scene_positions, geometry_context,
+                      hold_arm, move_arm_simulated, park, settle)
 
 # Seeds for the pregrasp IK: elbow up, wrist down, over the workspace (UR's joint convention).
 IK_SEEDS = (np.array([0.0, -1.9, 1.9, -1.57, -1.57, 0.0]),
@@ -340,7 +341,7 @@ def _close_until_grip(station: Station, sleeper: Sleeper, plan: PrimitivePlan, t
 
 def _outside_workspace(station: Station) -> set[int]:
     ws = station.config.workspace
-    return {k for k, (obj, X) in enumerate(zip(station.active, station.object_poses()))
+    return {k for k, (obj, X) in enumerate(zip(station.blocks.active, station.object_poses()))
             if obj.in_scene and not ws.contains_xy(X.translation()[0], X.translation()[1])}
 
 
@@ -353,7 +354,6 @@ def _scene_snapshot(station: Station):
 
 
 def _key_pose_collisions(station: Station, snapshot, outcome: ActionOutcome) -> list[str]:
-    from .export import arm_collisions_at
     t, q = outcome.joint_trajectory[:, 0], outcome.joint_trajectory[:, 1:]
     hits = []
     for pose in outcome.key_poses:
@@ -370,7 +370,7 @@ def _descend_watching_fingers(station: Station, sleeper: Sleeper, plan: Primitiv
     pad touches a block: a strike, which the exact check is meant to prevent."""
     t_close = t0 + next(e.t for e in plan.gripper_events if e.command == "close")
     finger_bodies = set(_pad_bodies(station))
-    block_bodies = {int(o.body.index()) for o in station.active if o.in_scene}
+    block_bodies = {int(o.body.index()) for o in station.blocks.active if o.in_scene}
     struck = False
 
     def watch() -> None:
@@ -390,7 +390,7 @@ def held_objects(station: Station) -> list[int]:
     """Scene indices of what the RG2 holds now: the object in contact with both pads, or, when
     no one object touches both, the shortest chain of touching objects from one pad to the other
     (two blocks side by side between the pads are held together); [] when nothing bridges them."""
-    scene_of_body = {int(o.body.index()): k for k, o in enumerate(station.active) if o.in_scene}
+    scene_of_body = {int(o.body.index()): k for k, o in enumerate(station.blocks.active) if o.in_scene}
     left, right = _pad_bodies(station)
     touching = _touching_pairs(station)
     on_left = {scene_of_body[b] for a, b in touching if a == left and b in scene_of_body}
@@ -433,14 +433,14 @@ def _judge(station: Station, plan: PrimitivePlan, outcome: ActionOutcome, height
         outcome.outcome, outcome.reason = "done", ""
         return
     closed_on_something = outcome.finger_pad_m is not None and outcome.finger_pad_m > GRASPED_MIN_PAD_M
-    risen = [k for k, (obj, z0) in enumerate(zip(station.active, heights_before))
+    risen = [k for k, (obj, z0) in enumerate(zip(station.blocks.active, heights_before))
              if obj.in_scene and station.plant.EvalBodyPoseInWorld(
                  station.plant_context, obj.body).translation()[2] - z0 > LIFTED_MIN_RISE_M]
     held = [k for k in held if k in risen] if closed_on_something else []
     outcome.held_objects = held
     outcome.fell_back = [k for k in risen if k not in held]
     for k in held:
-        park(station, station.active[k])
+        park(station, station.blocks.active[k])
     if len(held) == 1:
         outcome.outcome, outcome.reason = "success", ""
         outcome.lifted_object = held[0]
@@ -466,7 +466,6 @@ def execute(station: Station, spec, decision: Decision, depth_heightmap_m: np.nd
             cfg: ExecutionConfig = ExecutionConfig()) -> ActionOutcome:
     """Plans the decision's primitive on the current depth heightmap and carries it out."""
     if depth_heightmap_m is None:
-        from .episode import observe
         depth_heightmap_m = observe(station, spec).depth_heightmap_m
     plan = make_plan(decision, depth_heightmap_m, station, cfg)
     return execute_plan(station, plan, spec.target_index, cfg)

@@ -50,7 +50,10 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from .gripper import RG2
 from .io import atomic_write_json, atomic_write_text
-from .station import ARM_JOINTS, X_WB, make_control_plant
+from .blocks import LABEL_COLORS
+from .config import Config
+from .scene import ObjectSpec, SceneSpec
+from .station import ARM_JOINTS, X_WB, StationCache, hold_arm, load_scene, make_control_plant
 
 ACCELERATION_CAP_RAD_S2 = 40.0  # the UR5e's joints reach ~40 rad/s^2; servoj follows what it gets
 VELOCITY_LIMIT_RAD_S = np.pi
@@ -145,26 +148,6 @@ def validate(name: str, t: np.ndarray, q: np.ndarray, qd: np.ndarray, limits: Li
     for row, joint in zip(*np.nonzero(accel > limits.acceleration + 1e-9)):
         raise ExportError(f"{name}: row {row + 3}: {ARM_JOINTS[joint]} acceleration {accel[row, joint]:.2f} "
                           f"rad/s^2 exceeds the cap {limits.acceleration:.2f} rad/s^2")
-
-
-def arm_collisions_at(station, snapshot, q: np.ndarray) -> list[str]:
-    """Names of table or block geometries that the arm's links or the gripper housing overlap
-    with the arm at q, the scene as in `snapshot` (a clone of the station's root context)."""
-    plant = station.plant
-    plant_context = plant.GetMyMutableContextFromRoot(snapshot)
-    plant.SetPositions(plant_context, station.arm, q)
-    query = plant.get_geometry_query_input_port().Eval(plant_context)
-    inspector = query.inspector()
-    robot = set(plant.GetCollisionGeometriesForBody(plant.GetBodyByName("body", station.gripper)))
-    for index in plant.GetBodyIndices(station.arm):
-        robot |= set(plant.GetCollisionGeometriesForBody(plant.get_body(index)))
-    hits = []
-    for pair in query.ComputePointPairPenetration():
-        a, b = pair.id_A, pair.id_B
-        if (a in robot) != (b in robot):
-            other = b if a in robot else a
-            hits.append(f"{inspector.GetName(inspector.GetFrameId(other))}:{inspector.GetName(other)}")
-    return hits
 
 
 # ------------------------------------------------------------------ writing
@@ -338,12 +321,8 @@ def check_key_poses(name: str, t: np.ndarray, q: np.ndarray, key_poses: list[dic
 def replay_dir(directory: Path) -> list[dict]:
     """Drives the station's arm (empty table) along each action's joint samples and reports the
     flange deviation from the recorded key poses."""
-    from .config import Config
-    from .episode import StationCache
-    from .scene import ObjectSpec, SceneSpec
-    from .station import hold_arm, load_scene
     index = json.loads((directory / "index.json").read_text())
-    spec = SceneSpec("case", "replay", (ObjectSpec("cube", "block", (184, 179, 168), (-0.70, 0.20, 0.025),
+    spec = SceneSpec("case", "replay", (ObjectSpec("cube", "block", LABEL_COLORS["block"], (-0.70, 0.20, 0.025),
                                                    (0.0, 0.0, 0.0)),), 0)
     station = StationCache(Config()).for_scene(spec)
     load_scene(station, spec)

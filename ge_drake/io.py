@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
@@ -51,3 +52,11 @@ def _json_default(value: Any) -> Any:
     if isinstance(value, np.generic):
         return value.item()
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def pose_record(X: RigidTransform) -> dict[str, Any]:
+    """A pose as JSON: xyz (m), roll-pitch-yaw (rad) and the quaternion (w, x, y, z)."""
+    q = X.rotation().ToQuaternion()
+    return {"xyz": [float(v) for v in X.translation()],
+            "rpy": [float(v) for v in RollPitchYaw(X.rotation()).vector()],
+            "quaternion_wxyz": [q.w(), q.x(), q.y(), q.z()]}

@@ -7,7 +7,8 @@ reaches (the table in a tall block's perspective shadow) are empty: height 0, co
 label -1, as in the reference implementation.
 
 Two target masks: from the label image (exact, the simulator's ground truth) and from an OpenCV
-HSV colour segmenter (the path a real camera would take).
+HSV colour segmenter (the path a real camera would take). `observe` renders the station's
+camera and makes the typed `Observation` a policy reads.
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ import numpy as np
 
 from .blocks import TARGET_COLORS
 from .config import PerceptionConfig, Workspace
+from .scene import SceneSpec
+from .station import Station, render, render_label_of
 
 NO_LABEL = -1
 
@@ -124,3 +127,36 @@ def mask_centre(mask: np.ndarray) -> tuple[int, int] | None:
 def iou(a: np.ndarray, b: np.ndarray) -> float:
     union = np.logical_or(a, b).sum()
     return float(np.logical_and(a, b).sum() / union) if union else 1.0
+
+
+# ------------------------------------------------------------------ observing the station
+@dataclass(frozen=True)
+class Observation:
+    """What the policy sees. color_heightmap (224, 224, 3) uint8 RGB; depth_heightmap_m
+    (224, 224) float32 metres above the table; target_mask (224, 224) bool, from the label image;
+    target_mask_segmented (224, 224) bool from the colour segmenter (None for a non-target
+    colour); label_heightmap (224, 224) int32 render labels (ground truth, for labelling)."""
+
+    color_heightmap: np.ndarray
+    depth_heightmap_m: np.ndarray
+    target_mask: np.ndarray
+    target_mask_segmented: np.ndarray | None
+    label_heightmap: np.ndarray
+
+    @property
+    def segmentation_iou(self) -> float | None:
+        if self.target_mask_segmented is None:
+            return None
+        return iou(self.target_mask, self.target_mask_segmented)
+
+
+def observe(station: Station, spec: SceneSpec, target_index: int | None = None) -> Observation:
+    target_index = spec.target_index if target_index is None else target_index
+    images = render(station)
+    hm: Heightmaps = make_heightmaps(images.rgb, images.depth_m, images.label, station.camera_model,
+                                     station.config.workspace)
+    target = spec.objects[target_index]
+    mask = label_mask(hm, render_label_of(station, target_index), station.config.perception)
+    segmented = (segment_colour(hm.color_heightmap, target.label, station.config.perception)
+                 if target.label in TARGET_COLORS else None)
+    return Observation(hm.color_heightmap, hm.depth_heightmap_m, mask, segmented, hm.label_heightmap)

@@ -101,3 +101,35 @@ def _fallback(obs, centre, roi, checker: ExactChecker | None, cfg: SCTConfig, ws
             return Decision("push", pixel, angle, source="push_fallback_model_checked")
     return NoAction("model check: the exact check rejected every SCT grasp on the target, the "
                     "baseline grasp and every push start")
+
+
+# ------------------------------------------------------------------ the benchmarks' seeded choices
+def random_object_grasp(obs, rng: np.random.Generator, min_pixels: int = 150) -> Decision | None:
+    """A grasp at the mask centre of a randomly chosen visible object, across its narrow axis."""
+    labels, counts = np.unique(obs.label_heightmap[obs.depth_heightmap_m > 0.005], return_counts=True)
+    visible = [int(l) for l, c in zip(labels, counts) if c >= min_pixels and l >= 0]
+    if not visible:
+        return None
+    label = visible[int(rng.integers(len(visible)))]
+    mask = obs.label_heightmap == label
+    return Decision("grasp", mask_centre(mask), narrow_axis_angle_rad(mask), source="random_object")
+
+
+def push_towards_target(obs, rng: np.random.Generator, workspace, before_m: float = 0.09,
+                        tries: int = 12) -> Decision | None:
+    """A push aimed at the target centre from `before_m` away, in a random direction whose
+    start cell is free enough for the closed gripper (the push SCT's height difference)."""
+    centre = mask_centre(obs.target_mask)
+    if centre is None:
+        return None
+    target_h = float(obs.depth_heightmap_m[centre])
+    p_target = workspace.xy_of_pixel(*centre)
+    for _ in range(tries):
+        angle = float(rng.uniform(-np.pi, np.pi))
+        start = p_target - before_m * np.array([np.cos(angle), np.sin(angle)])
+        if not workspace.contains_xy(*start):
+            continue
+        row, col = workspace.pixel_of_xy(*start)
+        if target_h - float(obs.depth_heightmap_m[row, col]) >= SCTConfig().push_height_diff_m:
+            return Decision("push", (row, col), angle, source="towards_target")
+    return None

@@ -10,8 +10,14 @@ import math
 import sys
 from pathlib import Path
 
+from pydrake.geometry import Meshcat
+
 from .blocks import TARGET_COLORS
 from .config import load_config
+from .episode import StationCache, run_episode
+from .execution import execute
+from .export import ExportError, export_episode
+from .policy import baseline_policy
 from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, random_scene
 
 
@@ -93,18 +99,13 @@ def main(argv: list[str] | None = None) -> int:
     except (SceneError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    # Imported late: pydrake takes a second to load, and --help or a bad file should not wait.
-    from .episode import StationCache, run_episode
     meshcat = None
     if args.meshcat or args.html:
-        from pydrake.geometry import Meshcat
         meshcat = Meshcat()
         print(f"meshcat: {meshcat.web_url()}")
     cache = StationCache(config, meshcat=meshcat)
     policy = executor = None
     if args.max_motions > 0:
-        from .policy import baseline_policy
-        from .execution import execute
         policy, executor = baseline_policy, execute
     if meshcat is not None:
         cache.for_scene(spec).visualizer.StartRecording()
@@ -120,7 +121,6 @@ def main(argv: list[str] | None = None) -> int:
             print(f"recording: {args.html}")
     print(summary_line(spec, record))
     if args.export is not None:
-        from .export import ExportError, export_episode
         try:
             index = export_episode(cache.station, record, args.export, rate_hz=args.export_rate)
         except ExportError as error:

@@ -25,7 +25,7 @@ def descent_strikes(station, decision, depth_heightmap_m: np.ndarray, samples: i
     gripper = set()
     for body_index in plant.GetBodyIndices(station.gripper):
         gripper |= set(plant.GetCollisionGeometriesForBody(plant.get_body(body_index)))
-    blocks = {g: k for k, o in enumerate(station.active) if o.in_scene
+    blocks = {g: k for k, o in enumerate(station.blocks.active) if o.in_scene
               for g in plant.GetCollisionGeometriesForBody(o.body)}
     hits, q = set(), None
     for s in np.linspace(0.0, 1.0, samples):

@@ -24,13 +24,13 @@ def test_resting_blocks_sleep_stay_put_and_wake_on_release(cache):
     sleeper = Sleeper(station, station.config.sleep)
     assert sleeper.update() == 0 and sleeper.all_asleep()
     context = station.plant_context
-    assert all(o.body.is_locked(context) for o in station.active)
+    assert all(o.body.is_locked(context) for o in station.blocks.active)
     before = [X.translation() for X in station.object_poses()]
     station.simulator.AdvanceTo(station.context.get_time() + 0.2)
     after = [X.translation() for X in station.object_poses()]
     assert np.allclose(before, after, atol=1e-9)
     sleeper.release()
-    assert not any(o.body.is_locked(context) for o in station.active)
+    assert not any(o.body.is_locked(context) for o in station.blocks.active)
     # The table contacts, filtered while asleep, are back: the cubes stay on the table.
     station.simulator.AdvanceTo(station.context.get_time() + 0.2)
     heights = [X.translation()[2] for X in station.object_poses()]

@@ -142,7 +142,7 @@ def test_a_grasp_removes_only_the_object_between_the_pads_and_the_rest_falls_bac
     station, outcome = _grasp_at(cache, spec, (-0.50, -0.035))  # the target's end, clear of the slab
     assert outcome.outcome == "success" and outcome.lifted_target, outcome.reason
     assert outcome.held_objects == [0] and outcome.fell_back == [1]  # the slab rode up on it
-    target, slab = station.active
+    target, slab = station.blocks.active
     assert not target.in_scene and slab.in_scene
     slab_z = station.plant.EvalBodyPoseInWorld(station.plant_context, slab.body).translation()[2]
     assert slab_z < 0.02  # fell back onto the table (a lying slab's centre is 1.25 cm up)
@@ -153,7 +153,7 @@ def test_the_same_grasp_on_the_resting_block_lifts_it_and_leaves_the_target(cach
     station, outcome = _grasp_at(cache, spec, (-0.50, 0.01))  # the slab's centre, jaws on its ends
     assert outcome.outcome == "success" and not outcome.lifted_target
     assert outcome.lifted_object == 1 and outcome.held_objects == [1] and outcome.fell_back == []
-    assert station.active[0].in_scene and not station.active[1].in_scene
+    assert station.blocks.active[0].in_scene and not station.blocks.active[1].in_scene
 
 
 def test_two_blocks_side_by_side_between_the_pads_are_held_together(cache):
@@ -164,7 +164,7 @@ def test_two_blocks_side_by_side_between_the_pads_are_held_together(cache):
     station, outcome = _grasp_at(cache, spec, (-0.50, y0))  # jaws along x, around both cubes
     assert outcome.held_objects == [0, 1] and not outcome.lifted_target
     assert outcome.reason.startswith("target_lifted_with_another") and outcome.stop_episode
-    assert not any(o.in_scene for o in station.active)
+    assert not any(o.in_scene for o in station.blocks.active)
 
 
 def test_ik_returns_the_solution_nearest_q_near(cache):

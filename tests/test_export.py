@@ -6,7 +6,7 @@ Which test guards which claim (a mutation audit broke each in a copy):
   in every sample): `test_exported_key_poses_are_where_the_primitive_planned_them`;
 - `export check` catches a CSV whose joints no longer reach index.json's key poses:
   `test_check_rejects_a_joint_column_shifted_in_every_row`;
-- arm overlap at a key pose is detected by the real detector, `export.arm_collisions_at`:
+- arm overlap at a key pose is detected by the real detector, `station.arm_collisions_at`:
   `test_the_real_detector_finds_the_housing_inside_a_block_at_the_grasp_pose` and
   `test_an_action_whose_arm_overlaps_a_block_at_a_key_pose_is_refused_and_nothing_written`.
 """
@@ -27,11 +27,10 @@ from ge_drake.config import Workspace
 from ge_drake.decisions import Decision
 from ge_drake.episode import observe, prepare_scene, run_episode
 from ge_drake.execution import execute, solve_ik
-from ge_drake.export import (ACCELERATION_CAP_RAD_S2, ExportError, arm_collisions_at, check_dir, export_episode,
-                             read_csv, replay_dir)
+from ge_drake.export import ACCELERATION_CAP_RAD_S2, ExportError, check_dir, export_episode, read_csv, replay_dir
 from ge_drake.primitives import plan_grasp
 from ge_drake.scene import ObjectSpec, SceneSpec, resting_z_m
-from ge_drake.station import copy_scene_positions, geometry_context
+from ge_drake.station import arm_collisions_at, copy_scene_positions, geometry_context
 from ge_drake.policy import baseline_policy
 from ge_drake.scene import random_scene
 from test_models import dh_forward_kinematics

@@ -66,7 +66,7 @@ def test_coordination_04_shows_each_cube_where_the_file_puts_it(cache, peer_case
     for k, tokens in cubes:
         x, y = float(tokens[2]), float(tokens[3])
         expected = np.array([(y - WS_Y0) / RES - 0.5, (x - WS_X0) / RES - 0.5])  # (row, col) of the point
-        rows, cols = np.nonzero(obs.label_heightmap == int(station.active[k].body.index()))
+        rows, cols = np.nonzero(obs.label_heightmap == int(station.blocks.active[k].body.index()))
         assert len(rows) > 100, tokens
         centroid = np.array([rows.mean(), cols.mean()])
         assert np.abs(centroid - expected).max() <= 1.0, (tokens, centroid, expected)
