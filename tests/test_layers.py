@@ -1,0 +1,39 @@
+"""The package's structure: imports only go down the pipeline's floors (the import-linter
+contract in pyproject.toml), and no import hides inside a function, where a cycle would show
+only at run time."""
+
+import ast
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "ge_drake"
+# Imports allowed inside functions: optional extras only (none yet).
+OPTIONAL_EXTRAS: set[str] = set()
+
+
+def test_imports_only_go_down_the_pipeline_layers():
+    lint = shutil.which("lint-imports") or str(Path(sys.executable).with_name("lint-imports"))
+    if not Path(lint).exists():
+        pytest.skip("import-linter is not installed (pip install -e .[test])")
+    result = subprocess.run([lint, "--config", str(PACKAGE.parent / "pyproject.toml")], cwd=PACKAGE.parent,
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-2000:]
+    assert "1 kept, 0 broken" in result.stdout
+
+
+def test_no_function_level_imports_in_the_package():
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                for inner in ast.walk(node):
+                    if isinstance(inner, (ast.Import, ast.ImportFrom)):
+                        names = [inner.module] if isinstance(inner, ast.ImportFrom) else [a.name for a in inner.names]
+                        if not set(names) <= OPTIONAL_EXTRAS:
+                            found.append(f"{path.relative_to(PACKAGE.parent)}:{inner.lineno}: {names}")
+    assert not found, found
