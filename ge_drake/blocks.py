@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import ConvexHull
 
 
 @dataclass(frozen=True)
@@ -177,3 +178,18 @@ TARGET_COLORS: dict[str, tuple[int, int, int]] = {
     "violet": (148, 0, 211),
 }
 LABEL_COLORS: dict[str, tuple[int, int, int]] = {"block": GREY_RGB, **TARGET_COLORS}
+
+
+def outward_hull_triangles(vertices: np.ndarray) -> np.ndarray:
+    """The convex hull of points (N, 3) as triangles (M, 3) of vertex indices, each wound
+    counter-clockwise seen from outside: the faces both the SDF's OBJ pieces and the exact
+    checker's FCL convex pieces are made of."""
+    hull = ConvexHull(vertices)
+    triangles = []
+    for simplex, equation in zip(hull.simplices, hull.equations):
+        a, b, c = vertices[simplex]
+        if np.dot(np.cross(b - a, c - a), equation[:3]) < 0:  # wind outward
+            simplex = simplex[[0, 2, 1]]
+        triangles.append(simplex)
+    return np.array(triangles, dtype=np.int64)
+

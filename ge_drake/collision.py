@@ -20,13 +20,12 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 from pydrake.math import RigidTransform
-from scipy.spatial import ConvexHull
 
-from .blocks import SHAPES, BoxPiece, ConvexPiece, CylinderPiece
+from .blocks import SHAPES, BoxPiece, ConvexPiece, CylinderPiece, outward_hull_triangles
 from .config import DEFAULT_CONFIG, Workspace
 from .generators import Candidates
 from .gripper import RG2, RG2Geometry
-from .primitives import PrimitiveConfig, grasp_tool_height_m, push_tool_height_m
+from .primitives import PrimitiveConfig, R_WT_top_down_matrix, grasp_tool_height_m, push_tool_height_m
 
 TOUCH_TOLERANCE_M = 1e-4  # resting contact (a block on the table) is not a collision
 
@@ -47,14 +46,9 @@ def _fcl_transform(X: RigidTransform) -> fcl.Transform:
 
 
 def _convex(vertices: np.ndarray) -> fcl.Convex:
-    hull = ConvexHull(vertices)
-    faces = []
-    for simplex, equation in zip(hull.simplices, hull.equations):
-        a, b, c = vertices[simplex]
-        if np.dot(np.cross(b - a, c - a), equation[:3]) < 0:
-            simplex = simplex[[0, 2, 1]]
-        faces += [3, *map(int, simplex)]
-    return fcl.Convex(vertices, len(hull.simplices), np.array(faces, dtype=np.int64))
+    triangles = outward_hull_triangles(vertices)
+    faces = np.column_stack([np.full(len(triangles), 3), triangles]).reshape(-1)
+    return fcl.Convex(vertices, len(triangles), faces.astype(np.int64))
 
 
 def _block_geometries(shape_name: str) -> list[tuple[object, RigidTransform]]:
@@ -200,8 +194,7 @@ class ExactChecker:
 
     def _pose_G(self, pixel, z_T: float, angle_rad: float) -> tuple[np.ndarray, np.ndarray]:
         xy = self.workspace.xy_of_pixel(*pixel)
-        c, s = np.cos(angle_rad), np.sin(angle_rad)
-        R = np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])  # R_WT_top_down(angle)
+        R = R_WT_top_down_matrix(angle_rad)
         return R, np.array([xy[0], xy[1], z_T]) + R @ self._p_TG
 
     def _hits(self, manager, obj, R: np.ndarray, p: np.ndarray) -> bool:

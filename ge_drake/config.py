@@ -9,12 +9,20 @@ The workspace is the 0.448 m square x in [-0.724, -0.276], y in [-0.224, 0.224],
 from __future__ import annotations
 
 import dataclasses
+import math
+import typing
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import yaml
+
+from .blocks import SHAPES
+
+ContactModel = Literal["hydroelastic_with_fallback", "hydroelastic", "point"]
+DiscreteContactApproximation = Literal["lagged", "similar", "sap", "tamsi"]
+ShapeName = Literal[tuple(SHAPES)]  # the block shapes of ge_drake.blocks
 
 
 @dataclass(frozen=True)
@@ -64,11 +72,16 @@ class Workspace:
         return (f"x in [{self.x_min_m:.4g}, {self.x_max_m:.4g}], "
                 f"y in [{self.y_min_m:.4g}, {self.y_max_m:.4g}]")
 
+    def cells_of_xy(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, cols) int64 of the cells holding world points (x, y) (arrays; unclipped)."""
+        col = np.floor((np.asarray(x) - self.x_min_m) / self.resolution_m).astype(np.int64)
+        row = np.floor((np.asarray(y) - self.y_min_m) / self.resolution_m).astype(np.int64)
+        return row, col
+
     def pixel_of_xy(self, x: float, y: float) -> tuple[int, int]:
         """(row, col) of the cell holding world point (x, y)."""
-        col = int(np.floor((x - self.x_min_m) / self.resolution_m))
-        row = int(np.floor((y - self.y_min_m) / self.resolution_m))
-        return row, col
+        row, col = self.cells_of_xy(x, y)
+        return int(row), int(col)
 
     def xy_of_pixel(self, row: float, col: float) -> np.ndarray:
         """World (x, y) of a cell's centre: the inverse of pixel_of_xy."""
@@ -93,8 +106,8 @@ class SimConfig:
     """MultibodyPlant and settling parameters."""
 
     time_step_s: float = 0.004  # lagged hydroelastic held every clutter grasp tried at 4 ms
-    contact_model: str = "hydroelastic_with_fallback"
-    discrete_contact_approximation: str = "lagged"
+    contact_model: ContactModel = "hydroelastic_with_fallback"
+    discrete_contact_approximation: DiscreteContactApproximation = "lagged"
     settle_window_s: float = 0.1
     settle_translation_tol_m: float = 0.001
     settle_rotation_tol_rad: float = 0.02
@@ -132,7 +145,7 @@ class SceneConfig:
 
     drop_height_m: float = 0.1
     drop_inset_m: float = 0.1
-    random_shapes: tuple[str, ...] = ("arch", "tile", "slab", "cube", "long_block", "cylinder")
+    random_shapes: tuple[ShapeName, ...] = ("arch", "tile", "slab", "cube", "long_block", "cylinder")
 
 
 @dataclass(frozen=True)
@@ -164,24 +177,59 @@ def _to_plain(obj: Any) -> Any:
     return obj
 
 
-def _from_plain(cls: type, data: dict[str, Any], where: str) -> Any:
+def _from_plain(cls: type, data: Any, where: str) -> Any:
+    """A dataclass from a YAML mapping, every value checked against its field's type: a
+    Literal's choices, an int that is an integer, a finite number, a list for a tuple; errors
+    name the file and the key."""
     if not isinstance(data, dict):
         raise ValueError(f"{where}: expected a mapping, got {type(data).__name__}")
     known = {f.name: f for f in fields(cls)}
     unknown = set(data) - set(known)
     if unknown:
         raise ValueError(f"{where}: unknown key(s) {sorted(unknown)}; expected some of {sorted(known)}")
-    kwargs = {}
+    hints = typing.get_type_hints(cls, globalns={**globals(), "ShapeName": ShapeName})
     defaults = cls()
-    for name, value in data.items():
-        current = getattr(defaults, name)
-        if is_dataclass(current):
-            kwargs[name] = _from_plain(type(current), value, f"{where}.{name}")
-        elif isinstance(current, tuple):
-            kwargs[name] = tuple(value)
-        else:
-            kwargs[name] = type(current)(value)
+    kwargs = {name: _typed(hints[name], getattr(defaults, name), value, _key(where, name))
+              for name, value in data.items()}
     return cls(**kwargs)
+
+
+def _key(where: str, name: str) -> str:
+    """'FILE: section.key': the file once, then the key's path."""
+    return f"{where}.{name}" if ": " in where else f"{where}: {name}"
+
+
+def _typed(hint: Any, default: Any, value: Any, where: str) -> Any:
+    if is_dataclass(default):
+        return _from_plain(type(default), value, where)
+    origin = typing.get_origin(hint)
+    if origin is Literal:
+        choices = typing.get_args(hint)
+        if value not in choices:
+            raise ValueError(f"{where}: {value!r} is not one of {list(choices)}")
+        return value
+    if origin is tuple:
+        if not isinstance(value, list):
+            raise ValueError(f"{where}: expected a list, got {type(value).__name__} {value!r}")
+        item = typing.get_args(hint)[0]
+        return tuple(_typed(item, None, v, f"{where}[{i}]") for i, v in enumerate(value))
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ValueError(f"{where}: expected a finite number, got {value!r}")
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise ValueError(f"{where}: expected a string, got {value!r}")
+        return value
+    raise TypeError(f"{where}: no loader for the type {hint!r}")
 
 
 def load_config(path: str | Path | None) -> Config:

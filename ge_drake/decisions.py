@@ -4,11 +4,12 @@ action with its reason. Plain records, below every stage that makes or reads the
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 
 @dataclass(frozen=True)
 class Decision:
-    primitive: str  # "grasp" or "push"
+    primitive: Literal["grasp", "push"]
     pixel: tuple[int, int]
     angle_rad: float
     score: float | None = None

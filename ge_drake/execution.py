@@ -14,8 +14,8 @@ each end the action as failed with a reason.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -29,7 +29,7 @@ from .decisions import Decision, NoAction
 from .io import pose_record
 from .perception import observe
 from .gripper import RG2
-from .primitives import PrimitiveConfig, PrimitivePlan, plan_grasp, plan_push, retime_after_grip
+from .primitives import Primitive, PrimitiveConfig, PrimitivePlan, planner_for, retime_after_grip
 from .station import (FINGER_KP, Q_HOME, Station, arm_collisions_at, copy_scene_positions, geometry_context,
                       hold_arm, move_arm_simulated, park, settle)
 
@@ -66,10 +66,10 @@ FULL_FIDELITY = ExecutionConfig(sleep_resting_blocks=False, simulate_free_space=
 
 @dataclass
 class ActionOutcome:
-    primitive: str
+    primitive: Primitive
     pixel: tuple[int, int]
     angle_rad: float
-    outcome: str  # "success" / "failed" for grasps, "done" / "failed" for pushes
+    outcome: Literal["success", "failed", "done"]  # grasps: success / failed; pushes: done / failed
     reason: str
     lifted_object: int | None = None  # the one object held between the pads, removed
     lifted_target: bool = False
@@ -90,18 +90,17 @@ class ActionOutcome:
     contact_phase_wall_s: float = 0.0  # IK, free-space moves and the simulated contact phase
     settle_wall_s: float = 0.0  # letting the scene come to rest after the action
 
+    # Left out of episode.json: the joint trajectory (thousands of samples; the export writes it),
+    # recorded there as its sample count.
+    JSON_EXCLUDED: ClassVar[tuple[str, ...]] = ("joint_trajectory",)
+
     def to_json(self) -> dict[str, Any]:
-        return {"primitive": self.primitive, "pixel": list(self.pixel), "angle_rad": self.angle_rad,
-                "outcome": self.outcome, "reason": self.reason, "lifted_object": self.lifted_object,
-                "lifted_target": self.lifted_target, "held_objects": self.held_objects,
-                "fell_back": self.fell_back, "sim_time_s": self.sim_time_s,
-                "wall_time_s": self.wall_time_s, "key_poses": self.key_poses,
-                "gripper_events": self.gripper_events, "finger_pad_m": self.finger_pad_m,
-                "mean_awake_objects": self.mean_awake_objects, "late_wakes": self.late_wakes,
-                "key_pose_collisions": self.key_pose_collisions,
-                "struck_on_descent": self.struck_on_descent, "grip_time_s": self.grip_time_s,
-                "contact_phase_wall_s": self.contact_phase_wall_s, "settle_wall_s": self.settle_wall_s,
-                "joint_samples": 0 if self.joint_trajectory is None else len(self.joint_trajectory)}
+        record = asdict(replace(self, joint_trajectory=None))
+        for name in self.JSON_EXCLUDED:
+            del record[name]
+        record["pixel"] = list(self.pixel)
+        record["joint_samples"] = 0 if self.joint_trajectory is None else len(self.joint_trajectory)
+        return record
 
 
 class ToolIk:
@@ -178,8 +177,7 @@ def _touching_pairs(station: Station) -> set[tuple[int, int]]:
 
 def make_plan(decision: Decision, depth_heightmap_m: np.ndarray, station: Station,
               cfg: ExecutionConfig) -> PrimitivePlan:
-    planner = plan_grasp if decision.primitive == "grasp" else plan_push
-    return planner(decision.pixel, decision.angle_rad, depth_heightmap_m, station.config.workspace,
+    return planner_for(decision.primitive)(decision.pixel, decision.angle_rad, depth_heightmap_m, station.config.workspace,
                    cfg.primitives)
 
 
@@ -189,7 +187,7 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
     outcome = ActionOutcome(plan.primitive, plan.pixel, plan.angle_rad, "failed", "")
     outcome.key_poses = _key_pose_records(plan)
     outcome.gripper_events = [{"t": e.t, "command": e.command} for e in plan.gripper_events]
-    q_start = solve_ik(station, plan.key_poses[0].X_WT)
+    q_start = solve_ik(station, plan.key_pose_in_role("approach").X_WT)
     if q_start is None:
         outcome.reason = "ik_failed: first key pose unreachable"
         outcome.wall_time_s = time.perf_counter() - wall_start
@@ -293,7 +291,7 @@ def _kinematic_descent(station: Station, plan: PrimitivePlan, t_free: float, q_s
         return np.empty((0, 7))
     trajectory = _pose_trajectory(plan, 0.0)
     drop = np.linalg.norm(trajectory.GetPose(0.0).translation() - trajectory.GetPose(t_free).translation())
-    ik = ToolIk(station, plan.key_poses[0].X_WT.rotation())  # the descent keeps its orientation
+    ik = ToolIk(station, plan.key_pose_in_role("approach").X_WT.rotation())  # the descent keeps its orientation
     rows, q = [], q_start
     for t in np.linspace(0.0, t_free, max(2, int(np.ceil(drop / FREE_DESCENT_SAMPLE_M)) + 1))[:-1]:
         solved = ik.solve(RigidTransform(trajectory.GetPose(t)).translation(), q_near=q) if t > 0 else q_start
@@ -303,11 +301,11 @@ def _kinematic_descent(station: Station, plan: PrimitivePlan, t_free: float, q_s
 
 
 def _freeze_time_s(plan: PrimitivePlan, cfg: ExecutionConfig) -> float | None:
-    """When the lift has risen `freeze_far_during_lift_m` (the last two key poses are the lift's
-    start and end), in seconds from the action's start."""
+    """When the lift (from its `lift_start` key pose to its `lift_end`) has risen
+    `freeze_far_during_lift_m`, in seconds from the action's start."""
     if cfg.freeze_far_during_lift_m is None or not cfg.sleep_resting_blocks:
         return None
-    start, end = plan.key_poses[-2], plan.key_poses[-1]
+    start, end = plan.key_pose_in_role("lift_start"), plan.key_pose_in_role("lift_end")
     rise = end.X_WT.translation()[2] - start.X_WT.translation()[2]
     return start.t + min(1.0, cfg.freeze_far_during_lift_m / rise) * (end.t - start.t)
 

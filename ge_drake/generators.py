@@ -10,7 +10,9 @@ Pixel directions: a world direction (dx, dy) is the pixel direction (d_col, d_ro
 
 from __future__ import annotations
 
+import typing
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -19,6 +21,10 @@ from .gripper import RG2, RG2Geometry
 from .primitives import PrimitiveConfig
 
 REFERENCE_FINGER_ROWS_PX = (24, 34)
+FingerOffsets = Literal["derived", "reference"]
+Sampling = Literal["paper", "reference"]
+FINGER_OFFSETS = typing.get_args(FingerOffsets)
+SAMPLINGS = typing.get_args(Sampling)
 
 
 @dataclass(frozen=True)
@@ -28,12 +34,17 @@ class SCTConfig:
     roi_size_px: int = 100
     n_orientations: int = 16  # over 180 degrees (a parallel-jaw grasp is symmetric under 180)
     push_direction_offsets_deg: tuple[float, ...] = (0.0, 22.5, -22.5)
-    finger_offsets: str = "derived"  # "derived" from RG2, or "reference" (24 and 34 px)
-    sampling: str = "paper"  # "paper": 25 per quadrant, all 3 push directions;
-    # "reference": pushes 10 per quadrant, one random direction per start
+    finger_offsets: FingerOffsets = "derived"  # from RG2, or the reference's 24 and 34 px
+    sampling: Sampling = "paper"  # "paper": 25 per quadrant, all 3 push
+    # directions; "reference": pushes 10 per quadrant, one random direction per start
     per_quadrant: int = 25
     max_candidates: int = 100
     fallback_push_offset_px: int = 25
+
+    def __post_init__(self) -> None:
+        for name, choices in (("finger_offsets", FINGER_OFFSETS), ("sampling", SAMPLINGS)):
+            if getattr(self, name) not in choices:
+                raise ValueError(f"SCTConfig.{name}: {getattr(self, name)!r} is not one of {list(choices)}")
 
 
 @dataclass(frozen=True)

@@ -57,8 +57,7 @@ def make_heightmaps(rgb: np.ndarray, depth_m: np.ndarray, label: np.ndarray, cam
     """rgb (h, w, 3|4) uint8, depth_m (h, w) float32 z-depth, label (h, w) int render labels."""
     n = workspace.cells
     p_W, flat = back_project(depth_m, camera)
-    col = np.floor((p_W[:, 0] - workspace.x_min_m) / workspace.resolution_m).astype(np.int64)
-    row = np.floor((p_W[:, 1] - workspace.y_min_m) / workspace.resolution_m).astype(np.int64)
+    row, col = workspace.cells_of_xy(p_W[:, 0], p_W[:, 1])
     inside = (col >= 0) & (col < n) & (row >= 0) & (row < n)
     cell = row[inside] * n + col[inside]
     height = np.maximum(p_W[inside, 2] - workspace.table_top_z_m, 0.0)

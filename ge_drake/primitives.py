@@ -9,6 +9,7 @@ Pixels are (row, col) with row along y_W and col along x_W (config.Workspace).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
@@ -43,12 +44,22 @@ class KeyPose:
 @dataclass(frozen=True)
 class GripperEvent:
     t: float
-    command: str  # "open" or "close"
+    command: GripperCommand
+
+
+Primitive = Literal["grasp", "push"]
+GripperCommand = Literal["open", "close"]
+# Each primitive's key poses in order, by role: the approach above the start, the end of the
+# descent, and the final lift's start and end.
+KEY_POSE_NAMES: dict[str, dict[str, str]] = {
+    "grasp": {"approach": "pregrasp", "descended": "grasp", "lift_start": "grasp_closed", "lift_end": "lift"},
+    "push": {"approach": "push_pre", "descended": "push_start", "lift_start": "push_end", "lift_end": "push_lift"},
+}
 
 
 @dataclass(frozen=True)
 class PrimitivePlan:
-    primitive: str  # "grasp" or "push"
+    primitive: Primitive
     pixel: tuple[int, int]
     angle_rad: float
     key_poses: tuple[KeyPose, ...]
@@ -57,13 +68,29 @@ class PrimitivePlan:
     duration_s: float
     free_descent_s: float = 0.0  # the descent is free space until then (seconds from the start)
 
+    def key_pose(self, name: str) -> KeyPose:
+        for pose in self.key_poses:
+            if pose.name == name:
+                return pose
+        raise KeyError(f"{self.primitive} plan has no key pose {name!r}; it has {[k.name for k in self.key_poses]}")
 
-def R_WT_top_down(angle_rad: float) -> RotationMatrix:
-    """Tool pointing down, jaw axis at angle_rad in the table plane."""
+    def key_pose_in_role(self, role: str) -> KeyPose:
+        """The key pose playing `role` (approach, descended, lift_start, lift_end) in this primitive."""
+        return self.key_pose(KEY_POSE_NAMES[self.primitive][role])
+
+
+def R_WT_top_down_matrix(angle_rad: float) -> np.ndarray:
+    """R_WT (3 x 3) of the tool pointing down (z_T = -z_W), the jaw axis x_T at angle_rad from
+    +x_W in the table plane; as numpy for the exact checker's per-candidate loop."""
     x = np.array([np.cos(angle_rad), np.sin(angle_rad), 0.0])
     z = np.array([0.0, 0.0, -1.0])
     y = np.cross(z, x)
-    return RotationMatrix(np.column_stack([x, y, z]))
+    return np.column_stack([x, y, z])
+
+
+def R_WT_top_down(angle_rad: float) -> RotationMatrix:
+    """Tool pointing down, jaw axis at angle_rad in the table plane."""
+    return RotationMatrix(R_WT_top_down_matrix(angle_rad))
 
 
 def pixel_to_world_xy(pixel: tuple[int, int], workspace: Workspace) -> np.ndarray:
@@ -107,7 +134,7 @@ def plan_grasp(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.n
 def retime_after_grip(plan: PrimitivePlan, t_grip: float, cfg: PrimitiveConfig = PrimitiveConfig()) -> PrimitivePlan:
     """The grasp plan with the lift starting `settle_after_close_s` after the grip (or the full
     closure) at t_grip, seconds from the action's start."""
-    pregrasp, grasp, closed, lift = plan.key_poses
+    pregrasp, grasp, closed, lift = (plan.key_pose(name) for name in KEY_POSE_NAMES["grasp"].values())
     t_closed = min(closed.t, t_grip + cfg.settle_after_close_s)
     t_lift = t_closed + (lift.t - closed.t)
     poses = (pregrasp, grasp, KeyPose(closed.name, closed.X_WT, t_closed), KeyPose(lift.name, lift.X_WT, t_lift))
@@ -163,3 +190,14 @@ def free_descent_s(xy: np.ndarray, z_top_m: float, t_down: float, opening_m: flo
     top = workspace.table_top_z_m + (float(depth_heightmap_m[near].max()) if near.any() else 0.0)
     clear_drop = (z_top_m - rg2.tool_above_fingertip_m) - (top + cfg.free_space_clearance_m)
     return float(np.clip(clear_drop / cfg.approach_height_m, 0.0, 1.0) * t_down)
+
+
+PLANNERS = {"grasp": plan_grasp, "push": plan_push}
+
+
+def planner_for(primitive: str):
+    """The planning function of a primitive kind; an unknown kind is an error, not a default."""
+    if primitive not in PLANNERS:
+        raise ValueError(f"unknown primitive {primitive!r}; expected one of {sorted(PLANNERS)}")
+    return PLANNERS[primitive]
+

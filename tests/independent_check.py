@@ -18,7 +18,8 @@ PENETRATION_TOLERANCE_M = 1e-4
 def descent_strikes(station, decision, depth_heightmap_m: np.ndarray, samples: int = 16) -> list[str]:
     """Names of the blocks the descending gripper would penetrate (empty: a free descent)."""
     plan = make_plan(decision, depth_heightmap_m, station, ExecutionConfig())
-    start, end = plan.key_poses[0].X_WT, plan.key_poses[1].X_WT
+    start = plan.key_pose_in_role("approach").X_WT
+    end = plan.key_pose_in_role("descended").X_WT
     context = copy_scene_positions(station, geometry_context(station))
     plant = station.plant
     plant_context = plant.GetMyMutableContextFromRoot(context)

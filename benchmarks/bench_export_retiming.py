@@ -1,0 +1,91 @@
+"""Export retiming: the exported duration of each action that needed retiming, with TOPP-RA
+(`export.retime_toppra`: only the parts too fast for the UR5e slow down) against the uniform
+slow-down it replaced (the whole action slowed by the smallest factor that meets the limits,
+repeated up to 8 times), on the same executed trajectories.
+
+    python benchmarks/bench_export_retiming.py --episodes 12 --out benchmarks/results/export-retiming.json
+
+Episodes: seeded 10- and 20-object clutter (seed k, objects 10 or 20 alternating), the baseline
+policy, up to 3 motions; every executed action is exported at 500 Hz.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from ge_drake.config import Config
+from ge_drake.episode import StationCache, run_episode
+from ge_drake.execution import execute
+from ge_drake.export import (ExportError, resample, retime_factor, retime_toppra, smooth_executed, ur5e_limits,
+                             validate)
+from ge_drake.io import atomic_write_json
+from ge_drake.policy import baseline_policy
+from ge_drake.scene import random_scene
+from ge_drake.stats import summary
+
+RATE_HZ = 500
+
+
+def uniform_retime(t, q, qd, limits):
+    """The previous rule: slow the whole action uniformly until both limits hold."""
+    period, total = 1.0 / RATE_HZ, 1.0
+    for _ in range(8):
+        factor = retime_factor(q, qd, period, limits)
+        if factor <= 1.0:
+            break
+        t, q, qd = resample(t * factor, q, qd / factor, RATE_HZ)
+        total *= factor
+    return t, q, qd, total
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--episodes", type=int, default=12)
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    cache, limits = StationCache(Config()), ur5e_limits()
+    rows = []
+    for k in tqdm(range(args.episodes), desc="episodes"):
+        spec = random_scene(10 if k % 2 == 0 else 20, k)
+        record = run_episode(cache, spec, max_motions=3, out_dir=None, policy=baseline_policy, executor=execute)
+        for a, action in enumerate(record.executed):
+            t, q, qd, _ = smooth_executed(action.joint_trajectory[:, 0], action.joint_trajectory[:, 1:], RATE_HZ)
+            row = {"episode": k, "action": a, "primitive": action.primitive, "executed_s": float(t[-1]),
+                   "needs_retiming": retime_factor(q, qd, 1.0 / RATE_HZ, limits) > 1.0}
+            if row["needs_retiming"]:
+                tu, qu, qdu, factor = uniform_retime(t, q, qd, limits)
+                start = time.perf_counter()
+                toppra = retime_toppra(action.joint_trajectory[:, 0], action.joint_trajectory[:, 1:], RATE_HZ, limits)
+                row["toppra_wall_s"] = time.perf_counter() - start
+                row.update(uniform_s=float(tu[-1]), uniform_factor=factor)
+                if toppra is not None:
+                    tt, qt, qdt, _ = toppra
+                    row["toppra_s"] = float(tt[-1])
+                    try:
+                        validate("toppra", tt, qt, qdt, limits)
+                        row["toppra_valid"] = True
+                    except ExportError as error:
+                        row["toppra_valid"], row["toppra_error"] = False, str(error)
+            rows.append(row)
+        atomic_write_json(args.out, {"rows": rows})
+    retimed = [r for r in rows if r["needs_retiming"] and "toppra_s" in r]
+    result = {"rows": rows, "summary": {
+        "actions": len(rows), "needing_retiming": sum(r["needs_retiming"] for r in rows),
+        "toppra_failed": sum(r["needs_retiming"] and "toppra_s" not in r for r in rows),
+        "toppra_invalid": sum(not r.get("toppra_valid", True) for r in rows),
+        "executed_s": summary(r["executed_s"] for r in retimed),
+        "uniform_s": summary(r["uniform_s"] for r in retimed),
+        "toppra_s": summary(r["toppra_s"] for r in retimed),
+        "toppra_over_uniform": summary(r["toppra_s"] / r["uniform_s"] for r in retimed),
+        "toppra_wall_s": summary(r["toppra_wall_s"] for r in retimed)}}
+    atomic_write_json(args.out, result)
+    print(result["summary"])
+
+
+if __name__ == "__main__":
+    main()
