@@ -28,8 +28,8 @@ import numpy as np
 from tqdm import tqdm
 
 from ge_drake.activity import Sleeper
-from ge_drake.benchmark import (load_rows, load_skipped, merge_rows, merge_skipped, pose_rows,
-                                save_and_print_summary, save_rows, spec_at_poses, spec_with_pose_rows)
+from ge_drake.benchmark import (load_rows, load_skipped, merge_rows, merge_skipped, parse_shard, pose_rows,
+                                run_resumable, save_and_print_summary, save_rows, spec_at_poses, spec_with_pose_rows)
 from ge_drake.policy import push_towards_target, random_object_grasp
 from ge_drake.stats import summary, wilson_interval
 from ge_drake.config import Config, SimConfig
@@ -187,17 +187,10 @@ def main() -> None:
         skipped = merge_skipped(args.merge)
         save_and_print_summary(args.out, rows, report(rows), skipped=skipped)
         return
-    i, n = (int(v) for v in args.shard.split("/"))
-    rows, skipped = load_rows(args.out), load_skipped(args.out)
-    done = {r["trial"] for r in rows} | set(skipped)
+    i, n = parse_shard(args.shard)
     stations = Stations()
-    for k in tqdm([k for k in range(args.trials) if k % n == i and k not in done], desc=f"shard {i}/{n}"):
-        row = run_trial(k, stations)
-        if row is None:
-            skipped.append(k)
-        else:
-            rows.append(row)
-        save_rows(args.out, rows, skipped=skipped)
+    rows, skipped = run_resumable(args.out, (k for k in range(args.trials) if k % n == i), "trial",
+                                  lambda k: run_trial(k, stations), desc=f"shard {i}/{n}")
     save_and_print_summary(args.out, rows, report(rows), skipped=skipped)
 
 

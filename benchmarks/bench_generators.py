@@ -18,9 +18,9 @@ import numpy as np
 
 from ge_drake.collision import ExactChecker, scene_from_station
 from ge_drake.config import Config
-from ge_drake.episode import StationCache, observe, prepare_scene
-from ge_drake.generators import SCTConfig, generate, grasp_sct, push_sct, roi_pixels
-from ge_drake.perception import mask_centre
+from ge_drake.benchmark import settled_scene
+from ge_drake.episode import StationCache
+from ge_drake.generators import SCTConfig, generate, grasp_sct, push_sct
 from ge_drake.scene import random_scene
 
 
@@ -46,15 +46,11 @@ def main() -> None:
     cache = StationCache(Config())
     results = []
     for seed in range(args.scenes):
-        spec = random_scene(20, 900 + seed)
-        station = cache.for_scene(spec)
-        prepare_scene(station, spec)
-        obs = observe(station, spec)
-        centre = mask_centre(obs.target_mask)
-        if centre is None:
+        scene = settled_scene(cache, random_scene(20, 900 + seed))
+        if scene is None:
             continue
-        depth, ws = obs.depth_heightmap_m, station.config.workspace
-        pixels = roi_pixels(centre, SCTConfig().roi_size_px, ws.cells)
+        station, centre, pixels = scene.station, scene.centre, scene.roi
+        depth, ws = scene.obs.depth_heightmap_m, station.config.workspace
         n_grasp = len(pixels) * SCTConfig().n_orientations
         sct_grasp = timed(lambda: grasp_sct(depth, pixels, workspace=ws), args.repeats)
         sct_push = timed(lambda: push_sct(depth, pixels, centre, workspace=ws), args.repeats)

@@ -15,9 +15,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tqdm import tqdm
 
-from ge_drake.benchmark import load_rows, merge_rows, save_and_print_summary, save_rows, spec_at_poses
+from ge_drake.benchmark import merge_rows, parse_shard, run_resumable, save_and_print_summary, spec_at_poses
 from ge_drake.collision import ExactChecker, scene_from_station
 from ge_drake.config import Config
 from ge_drake.decisions import NoAction
@@ -94,16 +93,11 @@ def main() -> None:
         rows = merge_rows(args.merge, "scene")
         save_and_print_summary(args.out, rows, report(rows))
         return
-    i, n = (int(v) for v in args.shard.split("/"))
-    rows = load_rows(args.out)
-    done = {r["scene"] for r in rows}
+    i, n = parse_shard(args.shard)
     cache = StationCache(Config())
-    for k in tqdm([k for k in range(args.scenes) if k % n == i and k not in done], desc=f"shard {i}/{n}"):
-        row = run_scene(k, cache)
-        if row is not None:
-            rows.append(row)
-        save_rows(args.out, rows)
-    save_and_print_summary(args.out, rows, report(rows))
+    rows, skipped = run_resumable(args.out, (k for k in range(args.scenes) if k % n == i), "scene",
+                                  lambda k: run_scene(k, cache), desc=f"shard {i}/{n}")
+    save_and_print_summary(args.out, rows, report(rows), skipped=skipped)
 
 
 if __name__ == "__main__":

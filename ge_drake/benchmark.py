@@ -4,17 +4,23 @@ and the execution benchmark's actions. Statistics are in `stats`, action choices
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from pydrake.math import RollPitchYaw
+from tqdm import tqdm
 
+from .episode import prepare_scene
 from .execution import execute
+from .generators import SCTConfig, roi_pixels
 from .io import atomic_write_json
-from .perception import observe
+from .perception import Observation, mask_centre, observe
 from .policy import push_towards_target, random_object_grasp
 from .scene import ObjectSpec, SceneSpec
+from .station import Station, StationCache
 
 
 def load_rows(path: Path) -> list[dict[str, Any]]:
@@ -39,6 +45,34 @@ def save_and_print_summary(path: Path, rows: list[dict[str, Any]], summary: dict
     """The finished run: rows and summary written together, the summary printed."""
     save_rows(path, rows, **extra, summary=summary)
     print(json.dumps(summary, indent=2))
+
+
+def parse_shard(text: str) -> tuple[int, int]:
+    """'i/n' -> (i, n): the shard that runs keys k with k % n == i."""
+    try:
+        i, n = (int(v) for v in text.split("/"))
+    except ValueError:
+        raise ValueError(f"--shard: expected i/n (two integers), got {text!r}") from None
+    if n < 1 or not 0 <= i < n:
+        raise ValueError(f"--shard: expected 0 <= i < n, got {text!r}")
+    return i, n
+
+
+def run_resumable(out: Path, keys: Iterable[int], key: str, run: Callable[[int], dict | None], *,
+                  desc: str) -> tuple[list[dict[str, Any]], list[int]]:
+    """Runs `run(k)` for each key not already in `out` (a row with row[key] == k, or a skipped k),
+    writing every row as it comes (atomically), so that an interrupted run resumes where it
+    stopped; `run` returns None to skip a key (recorded, not retried). Returns (rows, skipped)."""
+    rows, skipped = load_rows(out), load_skipped(out)
+    done = {r[key] for r in rows} | set(skipped)
+    for k in tqdm([k for k in keys if k not in done], desc=desc):
+        row = run(k)
+        if row is None:
+            skipped.append(k)
+        else:
+            rows.append(row)
+        save_rows(out, rows, skipped=skipped)
+    return rows, skipped
 
 
 def merge_skipped(paths) -> list[int]:
@@ -71,6 +105,27 @@ def spec_with_pose_rows(spec: SceneSpec, rows) -> SceneSpec:
                     for o, row in zip(spec.objects, rows))
     return SceneSpec(spec.kind, spec.name, objects, spec.target_index, seed=spec.seed,
                      description=spec.description, drop=False)
+
+
+@dataclass(frozen=True)
+class SettledScene:
+    """A scene settled in the station and observed, with its target's region of interest."""
+
+    station: Station
+    obs: Observation
+    centre: tuple[int, int]  # the target mask's centre (row, col)
+    roi: np.ndarray  # (N, 2) the region of interest's pixels, as roi_pixels gives them
+
+
+def settled_scene(cache: StationCache, spec: SceneSpec, sct: SCTConfig = SCTConfig()) -> SettledScene | None:
+    """Loads and settles `spec`, observes it; None when its target ended out of the camera's view."""
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    centre = mask_centre(obs.target_mask)
+    if centre is None:
+        return None
+    return SettledScene(station, obs, centre, roi_pixels(centre, sct.roi_size_px, station.config.workspace.cells))
 
 
 EXECUTION_BENCHMARK_ACTIONS = ("grasp", "push", "grasp", "push")

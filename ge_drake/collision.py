@@ -190,12 +190,12 @@ class ExactChecker:
         self._closing = fcl.CollisionObject(
             fcl.Box(rg2.max_opening_m, rg2.finger_width_m, rg2.finger_length_m), fcl.Transform())
         self._closing_offset_G = np.array([0.0, 0.0, finger.p_GBo[2]])
-        self._p_TG = -np.asarray(rg2.p_GT)
+        self._p_TG_T = -np.asarray(rg2.p_GT)
 
     def _pose_G(self, pixel, z_T: float, angle_rad: float) -> tuple[np.ndarray, np.ndarray]:
         xy = self.workspace.xy_of_pixel(*pixel)
         R = R_WT_top_down_matrix(angle_rad)
-        return R, np.array([xy[0], xy[1], z_T]) + R @ self._p_TG
+        return R, np.array([xy[0], xy[1], z_T]) + R @ self._p_TG_T
 
     def _hits(self, manager, obj, R: np.ndarray, p: np.ndarray) -> bool:
         obj.setTransform(fcl.Transform(R, p))

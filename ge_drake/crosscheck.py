@@ -24,15 +24,13 @@ import time
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
-from .benchmark import load_rows, load_skipped, merge_rows, merge_skipped, save_rows
+from .benchmark import merge_rows, merge_skipped, parse_shard, run_resumable, save_rows, settled_scene
 from .collision import ExactChecker, scene_from_heightmap, scene_from_station
 from .config import load_config
-from .episode import StationCache, observe, prepare_scene
-from .generators import SCTConfig, grasp_sct, push_sct, roi_pixels
-from .perception import mask_centre
+from .generators import SCTConfig, grasp_sct, push_sct
 from .scene import random_scene
+from .station import StationCache
 from .stats import wilson_interval
 
 KINDS = ("grasp", "push")
@@ -58,16 +56,12 @@ def rates(c: dict[str, int]) -> dict[str, object]:
 def scene_row(cache, k: int, n_objects: int, seed: int, config,
               max_candidates: int | None = None) -> dict | None:
     """One scene's counts. With max_candidates, a seeded uniform subsample of each kind."""
-    spec = random_scene(n_objects, seed + k)
-    station = cache.for_scene(spec)
-    prepare_scene(station, spec)
-    obs = observe(station, spec)
-    centre = mask_centre(obs.target_mask)
-    if centre is None:
-        return None
-    ws, depth = config.workspace, obs.depth_heightmap_m
     sct_cfg = SCTConfig()
-    pixels = roi_pixels(centre, sct_cfg.roi_size_px, ws.cells)
+    scene = settled_scene(cache, random_scene(n_objects, seed + k), sct_cfg)
+    if scene is None:
+        return None
+    station, obs, centre, pixels = scene.station, scene.obs, scene.centre, scene.roi
+    ws, depth = config.workspace, obs.depth_heightmap_m
     t0 = time.perf_counter()
     candidates = {"grasp": grasp_sct(depth, pixels, sct_cfg, workspace=ws),
                   "push": push_sct(depth, pixels, centre, sct_cfg, workspace=ws)}
@@ -134,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         object_counts = [int(v) for v in args.objects.split(",")]
-        i, n = (int(v) for v in args.shard.split("/"))
+        i, n = parse_shard(args.shard)
         config = load_config(args.config)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
@@ -143,17 +137,10 @@ def main(argv: list[str] | None = None) -> int:
         rows = merge_rows(args.merge, "scene")
         skipped = merge_skipped(args.merge)
     else:
-        rows = load_rows(args.out)
-        skipped = load_skipped(args.out)
-        done = {r["scene"] for r in rows} | set(skipped)
         cache = StationCache(config)
-        for k in tqdm([k for k in range(args.scenes) if k % n == i and k not in done], desc="scenes"):
-            row = scene_row(cache, k, object_counts[k % len(object_counts)], args.seed, config)
-            if row is None:
-                skipped.append(k)
-            else:
-                rows.append(row)
-            save_rows(args.out, rows, skipped=skipped)
+        rows, skipped = run_resumable(
+            args.out, (k for k in range(args.scenes) if k % n == i), "scene",
+            lambda k: scene_row(cache, k, object_counts[k % len(object_counts)], args.seed, config), desc="scenes")
     report = summarise(rows) if rows else {}
     save_rows(args.out, rows, skipped=skipped, summary=report)
     if report:

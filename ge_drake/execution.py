@@ -25,7 +25,7 @@ from pydrake.trajectories import PiecewisePose
 
 from .activity import Sleeper
 from .control import GripperSchedule
-from .decisions import Decision, NoAction
+from .decisions import Decision
 from .io import pose_record
 from .perception import observe
 from .gripper import RG2

@@ -1,4 +1,4 @@
-"""Atomic file writes: a crash never leaves a half-written file behind."""
+"""Files: atomic writes (a crash never leaves a half-written file behind) and pose records."""
 
 from __future__ import annotations
 

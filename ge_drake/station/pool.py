@@ -29,7 +29,7 @@ def pool_capacity(station: Station) -> dict[str, int]:
     return {name: len(entries) for name, entries in station.blocks.by_shape.items()}
 
 
-def shape_counts(spec) -> dict[str, int]:
+def shape_counts(spec: SceneSpec) -> dict[str, int]:
     counts: dict[str, int] = {}
     for obj in spec.objects:
         counts[obj.shape] = counts.get(obj.shape, 0) + 1
@@ -71,7 +71,7 @@ def set_colour(station: Station, obj: PooledObject, rgb: tuple[int, int, int]) -
     obj.rgb = tuple(rgb)
 
 
-def load_scene(station: Station, spec) -> None:
+def load_scene(station: Station, spec: SceneSpec) -> None:
     """Puts the scene's blocks at their poses (at rest), parks the rest, homes the arm, and
     restarts the clock at zero."""
     capacity = pool_capacity(station)
@@ -126,7 +126,7 @@ def _place(station: Station, pooled: PooledObject, X_WO: RigidTransform) -> None
 DROP_WAVE_S = 0.3
 
 
-def _drop_in_waves(station: Station, spec) -> None:
+def _drop_in_waves(station: Station, spec: SceneSpec) -> None:
     """Drops the blocks a wave at a time: a wave holds blocks whose bounding discs do not
     overlap, each released `drop_height_m` above whatever already lies under it."""
     radii = [bounding_radius_m(o.shape) for o in spec.objects]

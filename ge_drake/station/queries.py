@@ -7,7 +7,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import Context
 
 from .state import Station, copy_scene_positions
 
