@@ -85,6 +85,20 @@ def test_a_scene_plays_out_bit_identically_whatever_the_process_ran_before(cache
     assert np.array_equal(outcome.joint_trajectory, outcome_again.joint_trajectory)
 
 
+def test_planners_are_looked_up_by_kind_and_key_poses_by_name():
+    from ge_drake.primitives import planner_for
+    ws = Workspace()
+    flat = np.zeros((ws.cells, ws.cells), np.float32)
+    with pytest.raises(ValueError, match=r"unknown primitive 'poke'; expected one of \['grasp', 'push'\]"):
+        planner_for("poke")
+    grasp = planner_for("grasp")((100, 100), 0.3, flat, ws)
+    push = planner_for("push")((100, 100), 0.3, flat, ws)
+    assert grasp.key_pose_in_role("lift_end").name == "lift" and push.key_pose_in_role("approach").name == "push_pre"
+    assert grasp.key_pose("grasp_closed").t > grasp.key_pose("grasp").t
+    with pytest.raises(KeyError, match="push plan has no key pose 'lift'"):
+        push.key_pose("lift")
+
+
 def test_the_free_stretch_of_a_descent_ends_its_clearance_above_the_highest_block_in_reach():
     ws, cfg = Workspace(), PrimitiveConfig()
     heightmap = np.zeros((ws.cells, ws.cells))

@@ -93,3 +93,11 @@ def test_action_masks_have_the_derived_sizes():
     cols_half = np.nonzero(p == 0.5)[1]
     cols_full = np.nonzero(p == 1.0)[1]
     assert cols_half.max() < cols_full.min()  # the first half of the path is 0.5
+
+
+def test_sct_options_refuse_a_typo_instead_of_taking_the_default():
+    import pytest
+    with pytest.raises(ValueError, match=r"SCTConfig.finger_offsets: 'referense' is not one of \['derived', 'reference'\]"):
+        SCTConfig(finger_offsets="referense")
+    with pytest.raises(ValueError, match=r"SCTConfig.sampling: 'papr' is not one of \['paper', 'reference'\]"):
+        SCTConfig(sampling="papr")
