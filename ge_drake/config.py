@@ -153,6 +153,23 @@ class PerceptionConfig:
     min_class_pixels: int = 10
 
 
+LabelRule = Literal["paper", "reference"]
+
+
+@dataclass(frozen=True)
+class LabelConfig:
+    """How an executed action is labelled 0, 1 or 2 (labels.py; method_notes.md, Labels). The
+    paper's rule is the default; "reference" is its authors' release (occlusion at 25%, and 1 for
+    any grasp aimed at the target, effective or not)."""
+
+    rule: LabelRule = "paper"
+    occlusion_growth: float = 0.20  # the target mask grew by more than this fraction (reference 0.25)
+    ring_px: int = 10  # the crowdedness ring: the target mask dilated this far (diamond), less the mask
+    ring_min_height_m: float = 0.02  # a ring cell is occupied between these heights
+    ring_max_height_m: float = 0.30
+    crowdedness_drop: float = 0.1  # the ring's occupied fraction fell by more than this
+
+
 @dataclass(frozen=True)
 class Config:
     workspace: Workspace = field(default_factory=Workspace)
@@ -161,6 +178,7 @@ class Config:
     sleep: SleepConfig = field(default_factory=SleepConfig)
     scene: SceneConfig = field(default_factory=SceneConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    labels: LabelConfig = field(default_factory=LabelConfig)
 
     def to_dict(self) -> dict[str, Any]:
         return _to_plain(self)
