@@ -250,6 +250,11 @@ def _typed(hint: Any, default: Any, value: Any, where: str) -> Any:
     raise TypeError(f"{where}: no loader for the type {hint!r}")
 
 
+def config_from_dict(data: Any, where: str) -> Config:
+    """A Config from plain data (a parsed YAML file, a stored manifest), type-checked."""
+    return _from_plain(Config, data, where)
+
+
 def load_config(path: str | Path | None) -> Config:
     """Defaults, overridden by the sections of a YAML file if one is given."""
     if path is None:

@@ -2,7 +2,8 @@
 # Installs everything ge_drake needs on a fresh Debian/Ubuntu machine with Python 3.11:
 # Mesa's EGL libraries (VTK renders the camera headless through them), the CPU build of
 # torch 2.13.0 (installed first so that the project's torch range installs nothing more),
-# then the project itself (editable, so that models/ is found beside the package) and pytest.
+# then the project itself (editable, so that models/ is found beside the package) with its test
+# tools and the cluster extra (Ray: the tests check that it gives the same samples as the local pool).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -24,4 +25,4 @@ fi
 
 PY=${PYTHON:-python3}
 "$PY" -m pip install -q --disable-pip-version-check --root-user-action=ignore "torch==2.13.0"
-"$PY" -m pip install -q --disable-pip-version-check --root-user-action=ignore -e ".[test]"
+"$PY" -m pip install -q --disable-pip-version-check --root-user-action=ignore -e ".[test,cluster]"

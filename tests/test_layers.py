@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "ge_drake"
-# Imports allowed inside functions: optional extras only (none yet).
-OPTIONAL_EXTRAS: set[str] = set()
+# Imports allowed inside functions: optional extras only (Ray: pip install -e .[cluster]).
+OPTIONAL_EXTRAS: set[str] = {"ray"}
 
 
 def test_imports_only_go_down_the_pipeline_layers():

@@ -1,0 +1,439 @@
+"""python -m ge_drake.collect: training data for the evaluators, as the paper collected it:
+generator candidates executed in seeded random clutter and labelled 0, 1 or 2 (labels.py).
+
+    python -m ge_drake.collect --out data/train --samples 8800 --workers 2 --seed 0
+    python -m ge_drake.collect cache --data data/train        # re-render every sample's observation
+
+Episode k (the job id) is a random scene of n objects (n drawn from --objects), seed
+SEED * 1000000 + k, settled in the station; if its drawn target ended out of the camera's view,
+another coloured object in view becomes the target. At each step the generators propose candidates
+(the SCT's 100 sampled grasps in the target's region of interest and up to 100 push starts with
+their directions), the exact checker removes every one whose gripper would strike the scene
+(model-checked, as everywhere), and one of the rest is drawn:
+
+- a push or a grasp with equal odds (the paper's dataset has as many of each), the other when
+  one kind has no candidate left;
+- of grasps, half are drawn from those centred on the target (when there are any) and half from
+  all of them. The generators' ROI is mostly other blocks, so grasps drawn uniformly would lift
+  the target rarely, and label 2, the value the policy's grasp rule turns on, would be too rare
+  to learn; the target-centred half keeps it common while the uniform half keeps the 0s and 1s
+  of non-target grasps.
+
+The action is executed, the scene observed again once settled, and the action labelled. An
+episode ends when the target is lifted, leaves the camera's view, no candidate is left, or after
+--steps actions.
+
+Files in --out (the canonical dataset, small enough to commit; README "Training data"):
+- manifest.json: format version, the configuration and options, seeds, code commit, counts per
+  primitive, label and object count; the episodes that make up the dataset (0..E-1, the fewest
+  holding --samples samples);
+- episodes.jsonl: one line per finished episode (the runner's log), with its scene and its
+  samples: the state before each action (every object in the scene: its index and its floating
+  joint's 7 positions, base64 of float64, so that a re-render is exact), the action, the label
+  and its evidence, and fingerprints of the observation it was chosen on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import hashlib
+import json
+import subprocess
+import sys
+import time
+from collections import Counter
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from .blocks import TARGET_COLORS
+from .collision import ExactChecker, scene_from_station
+from .config import Config, load_config
+from .dataset import RenderTask, config_of, read_dataset
+from .decisions import Decision
+from .episode import prepare_scene
+from .execution import execute
+from .generators import Candidates, SCTConfig, generate
+from .io import atomic_write_json
+from .labels import label_action
+from .perception import Observation, mask_centre, observe
+from .policy import MODEL_CHECK_CLEARANCE_M
+from .runner import ResultLog, run_jobs
+from .scene import SceneSpec, random_scene
+from .station import Station, StationCache, build_station, shape_counts
+
+FORMAT = "ge_drake.dataset/1"
+CAPACITY_EPISODES = 20000  # the pool is sized for the first this-many episodes' scenes
+
+
+@dataclass(frozen=True)
+class CollectOptions:
+    """What a collection is, beside the station's configuration: any change makes other data."""
+
+    seed: int = 0
+    objects: tuple[int, ...] = (10, 15, 20)
+    steps: int = 8  # actions per episode at most
+    push_fraction: float = 0.5
+    target_grasp_fraction: float = 0.5
+
+
+class CollectError(ValueError):
+    """A bad collection input; the message names it."""
+
+
+def episode_scene(options: CollectOptions, job: int, config: Config) -> SceneSpec:
+    rng = np.random.default_rng([options.seed, job])
+    n_objects = int(options.objects[int(rng.integers(len(options.objects)))])
+    return random_scene(n_objects, options.seed * 1_000_000 + job, workspace=config.workspace, scene=config.scene)
+
+
+def pool_capacity_for(options: CollectOptions, config: Config) -> dict[str, int]:
+    """Blocks per shape for every scene of the first CAPACITY_EPISODES episodes: one pool for the
+    whole collection, so that a scene plays out the same in every worker, fresh or not."""
+    capacity: dict[str, int] = {}
+    for job in range(CAPACITY_EPISODES):
+        for shape, n in shape_counts(episode_scene(options, job, config)).items():
+            capacity[shape] = max(capacity.get(shape, 0), n)
+    return capacity
+
+
+def _digest(array: np.ndarray) -> str:
+    return hashlib.sha256(np.ascontiguousarray(array).tobytes()).hexdigest()[:16]
+
+
+def scene_state(station: Station) -> list[dict[str, Any]]:
+    """Every object in the scene: its scene index and its floating joint's positions
+    (qw qx qy qz x y z), exactly, as base64 of float64."""
+    plant, context = station.plant, station.plant_context
+    return [{"index": k, "q": base64.b64encode(plant.GetPositions(context, o.body.model_instance()).tobytes()).decode()}
+            for k, o in enumerate(station.blocks.active) if o.in_scene]
+
+
+def observation_fingerprint(obs: Observation) -> dict[str, str]:
+    return {"depth": _digest(obs.depth_heightmap_m), "target_mask": _digest(obs.target_mask)}
+
+
+def checked_candidates(obs: Observation, station: Station, rng: np.random.Generator) -> tuple[Candidates, Candidates, bool]:
+    """The generators' sampled candidates less those the exact check rejects (grasps, pushes,
+    whether the pushes are the fixed fallback)."""
+    centre = mask_centre(obs.target_mask)
+    ws = station.config.workspace
+    generated = generate(obs.depth_heightmap_m, centre, rng, SCTConfig(), workspace=ws)
+    checker = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws,
+                           clearance_m=MODEL_CHECK_CLEARANCE_M)
+    grasps, pushes = generated.grasps, generated.pushes
+    grasps = grasps.subset(np.flatnonzero(checker.check(grasps))) if len(grasps) else grasps
+    pushes = pushes.subset(np.flatnonzero(checker.check(pushes))) if len(pushes) else pushes
+    return grasps, pushes, generated.used_fallback_push
+
+
+def draw_action(grasps: Candidates, pushes: Candidates, fallback: bool, target_mask: np.ndarray,
+                options: CollectOptions, rng: np.random.Generator) -> Decision | None:
+    """One candidate, drawn as the module docstring says; None when none is left."""
+    if not len(grasps) and not len(pushes):
+        return None
+    push = not len(grasps) or (len(pushes) > 0 and rng.random() < options.push_fraction)
+    if push:
+        k = int(rng.integers(len(pushes)))
+        return Decision("push", tuple(int(v) for v in pushes.pixels[k]), float(pushes.angles_rad[k]),
+                        source="fallback_push" if fallback else "push")
+    on_target = np.flatnonzero(target_mask[grasps.pixels[:, 0], grasps.pixels[:, 1]])
+    if len(on_target) and rng.random() < options.target_grasp_fraction:
+        k, source = int(on_target[int(rng.integers(len(on_target)))]), "target_grasp"
+    else:
+        k, source = int(rng.integers(len(grasps))), "any_grasp"
+    return Decision("grasp", tuple(int(v) for v in grasps.pixels[k]), float(grasps.angles_rad[k]), source=source)
+
+
+def visible_target(station: Station, spec: SceneSpec, rng: np.random.Generator) -> SceneSpec:
+    """The scene with its target in view: the drawn one if the camera sees it once settled, else
+    another coloured object that it sees (in a seeded random order), so that a buried target
+    does not waste the scene's drop and settle; unchanged if none is in view."""
+    if mask_centre(observe(station, spec).target_mask) is not None:
+        return spec
+    coloured = [k for k, o in enumerate(spec.objects) if o.label in TARGET_COLORS and k != spec.target_index]
+    for k in rng.permutation(coloured):
+        candidate = replace(spec, target_index=int(k))
+        if mask_centre(observe(station, candidate).target_mask) is not None:
+            return candidate
+    return spec
+
+
+@dataclass
+class CollectTask:
+    """The runner's task: episode `job` of a collection (see the module docstring)."""
+
+    config: Config
+    options: CollectOptions
+    capacity: dict[str, int]
+    commit: str = "unknown"  # the code that collected an episode, recorded in it
+
+    @property
+    def identity(self) -> str:
+        return json.dumps({"config": self.config.to_dict(), "options": asdict(self.options)}, sort_keys=True)
+
+    def setup(self) -> None:
+        self.cache = StationCache(self.config)
+        self.cache.station = build_station(self.config, capacity=self.capacity)
+
+    def run(self, job: int) -> dict[str, Any]:
+        spec = episode_scene(self.options, job, self.config)
+        station = self.cache.for_scene(spec)
+        settle = prepare_scene(station, spec)[0]
+        rng = np.random.default_rng([self.options.seed, job, 1])
+        samples, stop = [], "step_budget"
+        spec = visible_target(station, spec, rng)
+        obs = observe(station, spec)
+        for step in range(self.options.steps):
+            if mask_centre(obs.target_mask) is None:
+                stop = "target_out_of_view"
+                break
+            state = scene_state(station)
+            decision = draw_action(*checked_candidates(obs, station, rng), obs.target_mask, self.options, rng)
+            if decision is None:
+                stop = "no_candidate_left"
+                break
+            outcome = execute(station, spec, decision, obs.depth_heightmap_m)
+            after = observe(station, spec)
+            label = label_action(obs, after, outcome, self.config.labels)
+            samples.append({"step": step, "state": state, "observed": observation_fingerprint(obs),
+                            "action": {"primitive": decision.primitive, "pixel": list(decision.pixel),
+                                       "angle_rad": decision.angle_rad, "sampler": decision.source},
+                            "label": label.value, "evidence": label.to_json()["evidence"],
+                            "outcome": {"outcome": outcome.outcome, "reason": outcome.reason,
+                                        "held_objects": outcome.held_objects, "fell_back": outcome.fell_back}})
+            obs = after
+            if outcome.lifted_target:
+                stop = "target_lifted"
+                break
+            if outcome.stop_episode:
+                stop = outcome.reason.split(":")[0]
+                break
+        return {"episode": job, "code_commit": self.commit, "seed": self.options.seed * 1_000_000 + job,
+                "n_objects": len(spec.objects),
+                "target_index": spec.target_index,
+                "objects": [{"shape": o.shape, "label": o.label, "rgb": list(o.rgb)} for o in spec.objects],
+                "settled": settle["settled"], "stop": stop, "samples": samples}
+
+
+# ------------------------------------------------------------------ the dataset on disk
+def code_commit() -> str:
+    here = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(["git", "-C", str(here), "rev-parse", "--short", "HEAD"], capture_output=True,
+                                text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--", "."], capture_output=True,
+                               text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return (commit or "unknown") + ("+uncommitted" if dirty else "")
+
+
+def configuration_of(config: Config, options: CollectOptions) -> dict[str, Any]:
+    return {"config": config.to_dict(), "options": asdict(options)}
+
+
+def dataset_episodes(records: dict[int, dict], samples: int) -> list[int]:
+    """The dataset: episodes 0..E-1 for the smallest E whose finished episodes hold `samples`
+    samples (crashed episodes count as empty); [] if not there yet. A prefix, not whatever
+    finished first, so that the dataset does not depend on the number of workers."""
+    total, episodes = 0, []
+    for job in range(len(records) + 1):
+        if job not in records:
+            return []
+        episodes.append(job)
+        if records[job]["ok"]:
+            total += len(records[job]["result"]["samples"])
+        if total >= samples:
+            return episodes
+    return []
+
+
+def counts(records: dict[int, dict], episodes: list[int]) -> dict[str, Any]:
+    by = Counter()
+    for job in episodes:
+        record = records[job]
+        if not record["ok"]:
+            by["crashed_episodes"] += 1
+            continue
+        result = record["result"]
+        for sample in result["samples"]:
+            primitive = sample["action"]["primitive"]
+            by[f"{primitive}/label{sample['label']}"] += 1
+            by[f"{primitive}/objects{result['n_objects']}"] += 1
+            by[f"{primitive}/{sample['action']['sampler']}"] += 1
+            by[primitive] += 1
+            by["samples"] += 1
+    return dict(sorted(by.items()))
+
+
+def load_manifest(out: Path) -> dict[str, Any] | None:
+    path = out / "manifest.json"
+    if not path.exists():
+        return None
+    try:
+        manifest = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise CollectError(f"{path}: not a JSON manifest; expected one written by ge_drake.collect") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise CollectError(f"{path}: not a {FORMAT} manifest")
+    return manifest
+
+
+def write_manifest(out: Path, config: Config, options: CollectOptions, records: dict, samples: int,
+                   wall_s: float) -> dict[str, Any]:
+    episodes = dataset_episodes(records, samples)
+    previous = load_manifest(out) or {}
+    manifest = {"format": FORMAT, "configuration": configuration_of(config, options),
+                "seeds": {"collection": options.seed, "scene_seed": "seed * 1000000 + episode",
+                          "episode_rng": "[seed, episode] for the object count; [seed, episode, 1] for the actions"},
+                "code_commit": code_commit(), "samples_requested": samples, "episodes": len(episodes),
+                "episodes_finished": len(records), "complete": bool(episodes),
+                "counts": counts(records, episodes or sorted(records)),
+                "wall_s_total": previous.get("wall_s_total", 0.0) + wall_s}
+    atomic_write_json(out / "manifest.json", manifest)
+    return manifest
+
+
+# ------------------------------------------------------------------ the observation cache
+def build_cache(data_dir: Path, *, workers: int = 1, progress: bool = True) -> dict[str, Any]:
+    """Re-renders every sample of the dataset whose episode is not yet in DIR/cache (the
+    runner's log there: DIR/cache/rendered.jsonl); returns the counts and the mismatches."""
+    manifest, episodes = read_dataset(data_dir)
+    options = CollectOptions(**{k: tuple(v) if isinstance(v, list) else v
+                                for k, v in manifest["configuration"]["options"].items()})
+    config = config_of(manifest)
+    task = RenderTask(str(data_dir), pool_capacity_for(options, config))
+    log = ResultLog(Path(data_dir) / "cache" / "rendered.jsonl")
+    bar = tqdm(total=len(episodes), desc="episodes rendered", disable=not progress)
+    records = run_jobs(task, [e["episode"] for e in episodes], log, workers=workers,
+                       on_record=lambda record: bar.update(1))
+    bar.close()
+    wanted = [records[e["episode"]] for e in episodes if e["episode"] in records]
+    failed = [r for r in wanted if not r["ok"]]
+    mismatched = {r["job"]: r["result"]["mismatched_steps"] for r in wanted if r["ok"] and r["result"]["mismatched_steps"]}
+    return {"episodes": len(episodes), "rendered": len(wanted) - len(failed), "failed": len(failed),
+            "samples": sum(r["result"]["samples"] for r in wanted if r["ok"]), "mismatched": mismatched}
+
+
+def cache_main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="python -m ge_drake.collect cache",
+                                     description="Re-render every sample's observation of a dataset into "
+                                                 "DATA/cache, checking each against its collection fingerprint.")
+    parser.add_argument("--data", type=Path, required=True, help="the dataset folder")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--quiet", action="store_true")
+    args = parser.parse_args(argv)
+    try:
+        if args.workers < 1:
+            raise CollectError(f"--workers: expected a positive integer, got {args.workers}")
+        result = build_cache(args.data, workers=args.workers, progress=not args.quiet)
+    except (CollectError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print(f"{args.data / 'cache'}: {result['samples']} samples of {result['rendered']}/{result['episodes']} episodes; "
+          f"{len(result['mismatched'])} episode(s) rendered differently from their collection")
+    return 1 if result["mismatched"] or result["failed"] else 0
+
+
+# ------------------------------------------------------------------ the command
+def parse_objects(text: str) -> tuple[int, ...]:
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise CollectError(f"--objects: expected comma-separated integers such as 10,15,20, got {text!r}") from None
+    if not values or any(not 1 <= v <= 40 for v in values):
+        raise CollectError(f"--objects: expected object counts from 1 to 40, got {text!r}")
+    return values
+
+
+def collect(out: Path, *, samples: int, workers: int, options: CollectOptions, config: Config,
+            ray_address: str | None = None, progress: bool = True) -> dict[str, Any]:
+    """Runs (or continues) a collection into `out`; returns the manifest."""
+    manifest = load_manifest(out)
+    if manifest is not None and manifest["configuration"] != configuration_of(config, options):
+        raise CollectError(f"{out}: holds a collection made with another configuration or options "
+                           f"(see its manifest.json); expected the same, or another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    log = ResultLog(out / "episodes.jsonl")
+    records = log.records()
+    started = time.perf_counter()
+    task = CollectTask(config, options, pool_capacity_for(options, config), code_commit())
+    total = sum(len(r["result"]["samples"]) for r in records.values() if r["ok"])
+    labels = Counter(s["label"] for r in records.values() if r["ok"] for s in r["result"]["samples"])
+    initial = total
+    bar = tqdm(total=samples, initial=min(total, samples), desc="samples", unit="sample", disable=not progress)
+
+    def on_record(record: dict) -> None:
+        nonlocal total
+        records[record["job"]] = record
+        new = record["result"]["samples"] if record["ok"] else []
+        total += len(new)
+        labels.update(s["label"] for s in new)
+        minutes = (time.perf_counter() - started) / 60
+        bar.update(max(0, min(total, samples) - min(total - len(new), samples)))
+        bar.set_postfix_str(f"{(total - initial) / max(minutes, 1e-9):.1f}/min labels 0:{labels[0]} "
+                            f"1:{labels[1]} 2:{labels[2]} crashed:{sum(not r['ok'] for r in records.values())}")
+
+    # Jobs in order; stop submitting once the finished prefix holds the samples asked for.
+    jobs = range(10 * samples + 10)
+    run_jobs(task, jobs, log, workers=workers, ray_address=ray_address, on_record=on_record,
+             stop=lambda: bool(dataset_episodes(records, samples)))
+    bar.close()
+    return write_manifest(out, config, options, log.records(), samples, time.perf_counter() - started)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m ge_drake.collect", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=Path, required=True, help="the dataset folder (continued if it exists)")
+    parser.add_argument("--samples", type=int, default=8800, help="labelled samples to collect (pushes and grasps)")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes, one station each")
+    parser.add_argument("--seed", type=int, default=0, help="collection seed")
+    parser.add_argument("--objects", default="10,15,20", help="object counts to draw each episode's from")
+    parser.add_argument("--steps", type=int, default=CollectOptions.steps, help="actions per episode at most")
+    parser.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
+    parser.add_argument("--ray", default=None, metavar="ADDRESS",
+                        help="run the episodes as Ray tasks: 'auto' (a running cluster), an address, or "
+                             "'local' (start Ray here); needs the cluster extra (pip install -e .[cluster])")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["cache"]:
+        return cache_main(argv[1:])
+    args = build_parser().parse_args(argv)
+    try:
+        if args.samples < 1 or args.workers < 1 or args.steps < 1:
+            raise CollectError("--samples, --workers and --steps: expected positive integers")
+        if args.seed < 0 or args.seed > 10**6:
+            raise CollectError(f"--seed: expected an integer from 0 to 1000000, got {args.seed}")
+        options = CollectOptions(seed=args.seed, objects=parse_objects(args.objects), steps=args.steps)
+        config = load_config(args.config)
+        if args.ray is not None:
+            try:
+                import ray  # the optional cluster extra
+            except ImportError:
+                raise CollectError("--ray: Ray is not installed; expected pip install -e .[cluster]") from None
+            del ray  # imported to check the extra is there; the runner uses it
+        manifest = collect(args.out, samples=args.samples, workers=args.workers, options=options, config=config,
+                           ray_address=args.ray, progress=not args.quiet)
+    except (CollectError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    c = manifest["counts"]
+    print(f"{args.out}: {c.get('samples', 0)} samples in {manifest['episodes']} episodes "
+          f"(push {c.get('push', 0)}: labels {[c.get(f'push/label{k}', 0) for k in range(3)]}; "
+          f"grasp {c.get('grasp', 0)}: labels {[c.get(f'grasp/label{k}', 0) for k in range(3)]}); "
+          f"{'complete' if manifest['complete'] else 'not complete'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,215 @@
+"""One runner for long jobs (data collection, the task benchmark): jobs keyed by an integer id,
+each result appended durably to a JSON-lines log as it finishes, so that a rerun of the same
+command skips what is done, and a job that raises is recorded with its reason without stopping
+the run.
+
+A job is `task.run(job_id)` on a `Task`: a picklable object whose `setup()` runs once per worker
+process (a worker builds its one station there) and whose `run` depends on nothing but the job
+id, so that the results are the same on one worker, on two, or on a Ray cluster. Locally, jobs
+run in a pool of spawned processes (`workers`); with `ray_address` ("auto", an address, or
+"local" for a Ray instance started here) they run as Ray tasks. A worker process that dies
+(a segfault in a simulator, say) takes its in-flight jobs with it: they are retried once in a
+fresh pool, and recorded as crashed if they kill it again.
+
+Log lines: {"job": id, "ok": true, "result": ..., "wall_s": s} or {"job": id, "ok": false,
+"error": "ExceptionType: message", "wall_s": s}. A line cut short by a kill is ignored (and its
+job run again).
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import sys
+import time
+import traceback
+from collections import deque
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+from typing import Any, Protocol
+
+
+class Task(Protocol):
+    identity: str  # a description of what the task computes (its configuration): equal tasks, equal results
+
+    def setup(self) -> None: ...
+
+    def run(self, job_id: int) -> Any: ...
+
+
+class ResultLog:
+    """The append-only results file: one JSON line per finished job, flushed and fsynced."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+
+    def records(self) -> dict[int, dict[str, Any]]:
+        """The finished jobs' records by id (the last record of a job wins)."""
+        if not self.path.exists():
+            return {}
+        found: dict[int, dict[str, Any]] = {}
+        with open(self.path, "rb") as f:
+            for line in f:
+                try:
+                    record = json.loads(line)
+                except (json.JSONDecodeError, UnicodeDecodeError):
+                    continue  # a line cut short by a kill: its job runs again
+                if isinstance(record, dict) and isinstance(record.get("job"), int):
+                    found[record["job"]] = record
+        return found
+
+    def append(self, record: dict[str, Any]) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._end_with_newline()
+        with open(self.path, "a") as f:
+            f.write(json.dumps(record, separators=(",", ":")) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+
+    def _end_with_newline(self) -> None:
+        """After a kill mid-line, start the next record on a line of its own."""
+        if not self.path.exists() or self.path.stat().st_size == 0:
+            return
+        with open(self.path, "rb+") as f:
+            f.seek(-1, os.SEEK_END)
+            if f.read(1) != b"\n":
+                f.write(b"\n")
+
+
+# ------------------------------------------------------------------ the worker side
+_WORKER_TASK: Task | None = None
+
+
+def _init_worker(task: Task) -> None:
+    global _WORKER_TASK
+    _WORKER_TASK = task
+    task.setup()
+
+
+def _run_in_worker(job_id: int) -> dict[str, Any]:
+    return _execute(_WORKER_TASK, job_id)
+
+
+def _execute(task: Task, job_id: int) -> dict[str, Any]:
+    start = time.perf_counter()
+    try:
+        result = task.run(job_id)
+    except Exception as error:  # one job's failure is its record, not the run's end
+        last = traceback.extract_tb(error.__traceback__)[-1]
+        return {"job": job_id, "ok": False, "wall_s": time.perf_counter() - start,
+                "error": f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''} "
+                         f"(at {Path(last.filename).name}:{last.lineno})"}
+    return {"job": job_id, "ok": True, "result": result, "wall_s": time.perf_counter() - start}
+
+
+# ------------------------------------------------------------------ the driver side
+def run_jobs(task: Task, jobs: Iterable[int], log: ResultLog, *, workers: int = 1,
+             ray_address: str | None = None, on_record: Callable[[dict[str, Any]], None] | None = None,
+             stop: Callable[[], bool] | None = None) -> dict[int, dict[str, Any]]:
+    """Runs the jobs not yet in `log`, appending each record as it finishes, and calls
+    `on_record` with it; `stop()` (checked after each record) ends the run early, once the jobs
+    in flight have finished. Returns every record in the log."""
+    done = log.records()
+    todo = [j for j in jobs if j not in done]
+    if todo and not (stop is not None and stop()):
+        if ray_address is not None:
+            _run_ray(task, todo, log, ray_address, workers, on_record, stop)
+        else:
+            _run_local(task, todo, log, workers, on_record, stop)
+    return log.records()
+
+
+def _record(log: ResultLog, record: dict[str, Any], on_record) -> None:
+    log.append(record)
+    if on_record is not None:
+        on_record(record)
+
+
+def _run_local(task: Task, todo: list[int], log: ResultLog, workers: int, on_record, stop) -> None:
+    pending = deque(todo)
+    while pending:
+        suspects = _run_pool(task, pending, log, workers, on_record, stop)
+        # The jobs in flight when a worker died: each alone in a fresh worker, so that only the
+        # one that kills it again is recorded as crashed.
+        for job in suspects:
+            if _run_pool(task, deque([job]), log, 1, on_record, None):
+                _record(log, {"job": job, "ok": False, "wall_s": 0.0,
+                              "error": "WorkerDied: the worker process running it died (twice)"}, on_record)
+        if stop is not None and stop():
+            return
+
+
+def _run_pool(task: Task, pending: deque, log: ResultLog, workers: int, on_record, stop) -> list[int]:
+    """Runs jobs from `pending` (taken off as they are submitted) until it is empty or `stop()`;
+    returns the jobs in flight if a worker process died (their records are not written)."""
+    context = multiprocessing.get_context("spawn")  # a fresh interpreter: no forked Drake state
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker,
+                               initargs=(task,))
+    in_flight: dict = {}
+    try:
+        while True:
+            while pending and len(in_flight) < workers and not (stop is not None and stop()):
+                job = pending.popleft()
+                try:
+                    in_flight[pool.submit(_run_in_worker, job)] = job
+                except BrokenProcessPool:  # the pool broke since the last wait: not this job's doing
+                    pending.appendleft(job)
+                    raise
+            if not in_flight:
+                return []
+            finished, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+            for future in finished:
+                record = future.result()  # raises BrokenProcessPool if a worker died
+                del in_flight[future]
+                _record(log, record, on_record)
+    except BrokenProcessPool:
+        return sorted(in_flight.values())
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _run_ray(task: Task, todo: list[int], log: ResultLog, address: str, workers: int, on_record, stop) -> None:
+    import ray  # the optional `cluster` extra
+
+    if not ray.is_initialized():
+        if address == "local":
+            # Workers started here import what this process can (the tests' own modules too).
+            path = os.pathsep.join(p for p in sys.path if p)
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                     runtime_env={"env_vars": {"PYTHONPATH": path}})
+        else:
+            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+    remote = ray.remote(num_cpus=1, max_retries=1)(_ray_job)
+    task_ref = ray.put(task)
+    pending = list(todo)
+    in_flight: dict = {}
+    limit = max(workers, int(ray.cluster_resources().get("CPU", workers)))
+    while pending or in_flight:
+        while pending and len(in_flight) < limit and not (stop is not None and stop()):
+            job = pending.pop(0)
+            in_flight[remote.remote(task_ref, job)] = job
+        if not in_flight:
+            return
+        ready, _ = ray.wait(list(in_flight), num_returns=1)
+        for ref in ready:
+            job = in_flight.pop(ref)
+            try:
+                record = ray.get(ref)
+            except Exception as error:  # the Ray worker died: recorded, the run goes on
+                record = {"job": job, "ok": False, "wall_s": 0.0,
+                          "error": f"WorkerDied: {type(error).__name__}: {str(error).splitlines()[0][:200]}"}
+            _record(log, record, on_record)
+
+
+_RAY_TASKS: dict[str, Task] = {}
+
+
+def _ray_job(task: Task, job_id: int) -> dict[str, Any]:
+    """A Ray task: its worker process sets up each task (by its `identity`) once and keeps it."""
+    if task.identity not in _RAY_TASKS:
+        task.setup()
+        _RAY_TASKS[task.identity] = task
+    return _execute(_RAY_TASKS[task.identity], job_id)

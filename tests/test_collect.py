@@ -1,0 +1,116 @@
+"""Data collection: resumable after SIGKILL with the same samples, the same samples on Ray, a
+folder of another configuration refused, and a cache that re-renders exactly what was seen."""
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ge_drake.collect import CollectOptions, build_cache, collect
+from ge_drake.config import Config
+from ge_drake.dataset import EvaluatorSamples, is_validation_episode, read_dataset
+
+ARGS = ["--samples", "8", "--seed", "5", "--objects", "4,5", "--steps", "3", "--quiet"]
+OPTIONS = CollectOptions(seed=5, objects=(4, 5), steps=3)
+
+
+def run_collect(out: Path, *extra: str, workers: int = 1, **kwargs) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "ge_drake.collect", "--out", str(out), "--workers", str(workers),
+                             *ARGS, *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, **kwargs)
+
+
+def dataset_samples(out: Path) -> list:
+    """The dataset's episodes without their timings: what must not depend on how it was run."""
+    manifest, episodes = read_dataset(out)
+    return [json.dumps(e, sort_keys=True) for e in episodes]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    out = tmp_path_factory.mktemp("uninterrupted")
+    process = run_collect(out, workers=2)
+    _, stderr = process.communicate(timeout=600)
+    assert process.returncode == 0, stderr
+    return out
+
+
+def test_the_manifest_counts_the_dataset(uninterrupted):
+    manifest, episodes = read_dataset(uninterrupted)
+    c = manifest["counts"]
+    assert manifest["complete"] and c["samples"] >= 8 and c["samples"] == sum(len(e["samples"]) for e in episodes)
+    assert c["samples"] == c.get("grasp", 0) + c.get("push", 0)
+    assert sum(c.get(f"grasp/label{k}", 0) for k in range(3)) == c.get("grasp", 0)
+    assert manifest["configuration"]["options"]["objects"] == [4, 5] and manifest["code_commit"]
+
+
+def test_a_collector_killed_mid_run_and_restarted_ends_with_the_same_samples(uninterrupted, tmp_path):
+    out = tmp_path / "killed"
+    process = run_collect(out)
+    log = out / "episodes.jsonl"
+    deadline = time.time() + 300
+    while time.time() < deadline and not (log.exists() and log.read_text().count("\n") >= 1):
+        time.sleep(0.2)
+    os.killpg(process.pid, signal.SIGKILL)  # the collector and its worker processes
+    process.wait(timeout=60)
+    assert log.exists(), "killed before any episode finished"
+    finished_before = log.read_text().count("\n")
+    restarted = run_collect(out)
+    _, stderr = restarted.communicate(timeout=600)
+    assert restarted.returncode == 0, stderr
+    assert dataset_samples(out) == dataset_samples(uninterrupted)
+    assert finished_before >= 1
+
+
+def test_ray_gives_the_same_samples_as_the_process_pool(uninterrupted, tmp_path):
+    ray = pytest.importorskip("ray", reason="the cluster extra is not installed (pip install -e .[cluster])")
+    try:
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+                 runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}})
+        collect(tmp_path / "ray", samples=8, workers=2, options=OPTIONS, config=Config(), ray_address="auto",
+                progress=False)
+    finally:
+        ray.shutdown()
+    assert dataset_samples(tmp_path / "ray") == dataset_samples(uninterrupted)
+
+
+def test_continuing_a_folder_of_another_configuration_is_refused_and_changes_nothing(uninterrupted):
+    before = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in uninterrupted.iterdir() if p.is_file()}
+    result = subprocess.run([sys.executable, "-m", "ge_drake.collect", "--out", str(uninterrupted), "--workers", "1",
+                             *ARGS[:-1], "--steps", "4"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(uninterrupted) in lines[0] and "another configuration" in lines[0]
+    after = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in uninterrupted.iterdir() if p.is_file()}
+    assert after == before
+
+
+def test_the_cache_re_renders_exactly_what_was_seen_and_the_dataset_reads_it(uninterrupted):
+    result = build_cache(uninterrupted, workers=1, progress=False)
+    assert result["failed"] == 0 and result["mismatched"] == {}, result
+    manifest, episodes = read_dataset(uninterrupted)
+    assert result["samples"] == manifest["counts"]["samples"]
+    for primitive in ("grasp", "push"):
+        data = EvaluatorSamples(uninterrupted, primitive, split="all")
+        if not len(data):
+            continue
+        item = data[0]
+        assert item["heightmap"].shape == item["target_mask"].shape == item["action_mask"].shape == (1, 224, 224)
+        assert item["target_mask"].sum() > 10 and float(item["label"]) in (0.0, 1.0, 2.0)
+        assert item["action_mask"].max() == 1.0
+        train, val = (EvaluatorSamples(uninterrupted, primitive, split=s) for s in ("train", "val"))
+        assert len(train) + len(val) == len(data)
+        assert not set(train.episodes()) & set(val.episodes())
+
+
+def test_the_split_is_by_episode_and_deterministic():
+    val = [k for k in range(2000) if is_validation_episode(k)]
+    assert val == [k for k in range(2000) if is_validation_episode(k)]
+    assert 0.07 < len(val) / 2000 < 0.13

@@ -1,0 +1,73 @@
+"""The long-job runner: durable results, resume, a failing job recorded, a dying worker survived."""
+
+import json
+import os
+
+import pytest
+
+from ge_drake.runner import ResultLog, run_jobs
+
+
+class Squares:
+    """Job k: k squared; job 3 raises; job 5, with `die`, kills its worker process."""
+
+    identity = "squares"
+
+    def __init__(self, die: bool = False) -> None:
+        self.die = die
+
+    def setup(self) -> None:
+        self.ready = True
+
+    def run(self, job: int):
+        assert self.ready
+        if job == 3:
+            raise ValueError("three is not allowed")
+        if job == 5 and self.die:
+            os._exit(7)
+        return job * job
+
+
+def test_results_are_durable_a_failing_job_is_recorded_and_a_rerun_skips_finished_jobs(tmp_path):
+    log = ResultLog(tmp_path / "log.jsonl")
+    records = run_jobs(Squares(), range(6), log, workers=2)
+    assert {k: r.get("result") for k, r in records.items() if r["ok"]} == {0: 0, 1: 1, 2: 4, 4: 16, 5: 25}
+    assert not records[3]["ok"] and records[3]["error"].startswith("ValueError: three is not allowed")
+    seen = []
+    run_jobs(Squares(), range(8), log, workers=1, on_record=seen.append)
+    assert sorted(r["job"] for r in seen) == [6, 7]  # only the new ones ran
+
+
+def test_a_line_cut_short_by_a_kill_is_ignored_and_its_job_runs_again(tmp_path):
+    log = ResultLog(tmp_path / "log.jsonl")
+    run_jobs(Squares(), range(3), log, workers=1)
+    with open(log.path, "a") as f:
+        f.write('{"job": 9, "ok": tr')  # the record a SIGKILL interrupted
+    assert set(log.records()) == {0, 1, 2}
+    run_jobs(Squares(), [9], log, workers=1)
+    assert log.records()[9]["result"] == 81
+    assert all(json.loads(line) for line in log.path.read_text().splitlines()[:3])
+
+
+def test_a_worker_that_dies_takes_only_its_own_job_with_it(tmp_path):
+    log = ResultLog(tmp_path / "log.jsonl")
+    records = run_jobs(Squares(die=True), range(8), log, workers=2)
+    assert not records[5]["ok"] and records[5]["error"].startswith("WorkerDied")
+    assert all(records[k]["ok"] for k in (0, 1, 2, 4, 6, 7)) and records[7]["result"] == 49
+
+
+def test_stop_ends_the_run_once_the_jobs_in_flight_finish(tmp_path):
+    log = ResultLog(tmp_path / "log.jsonl")
+    records = run_jobs(Squares(), range(100), log, workers=1, stop=lambda: len(log.records()) >= 4)
+    assert len(records) == 4
+
+
+def test_ray_runs_the_same_jobs_with_the_same_results(tmp_path):
+    ray = pytest.importorskip("ray", reason="the cluster extra is not installed (pip install -e .[cluster])")
+    log = ResultLog(tmp_path / "ray.jsonl")
+    try:
+        records = run_jobs(Squares(), range(6), log, workers=2, ray_address="local")
+    finally:
+        ray.shutdown()
+    assert {k: r.get("result") for k, r in records.items() if r["ok"]} == {0: 0, 1: 1, 2: 4, 4: 16, 5: 25}
+    assert not records[3]["ok"]
