@@ -38,6 +38,7 @@ from __future__ import annotations
 import argparse
 import base64
 import hashlib
+import importlib.util
 import json
 import subprocess
 import sys
@@ -67,7 +68,7 @@ from .scene import SceneSpec, random_scene
 from .station import Station, StationCache, build_station, shape_counts
 
 FORMAT = "ge_drake.dataset/1"
-CAPACITY_EPISODES = 20000  # the pool is sized for the first this-many episodes' scenes
+CAPACITY_EPISODES = 5000  # the pool is sized for the first this-many episodes' scenes (a dataset of 8800 samples takes about 2000)
 
 
 @dataclass(frozen=True)
@@ -416,12 +417,8 @@ def main(argv: list[str] | None = None) -> int:
             raise CollectError(f"--seed: expected an integer from 0 to 1000000, got {args.seed}")
         options = CollectOptions(seed=args.seed, objects=parse_objects(args.objects), steps=args.steps)
         config = load_config(args.config)
-        if args.ray is not None:
-            try:
-                import ray  # the optional cluster extra
-            except ImportError:
-                raise CollectError("--ray: Ray is not installed; expected pip install -e .[cluster]") from None
-            del ray  # imported to check the extra is there; the runner uses it
+        if args.ray is not None and importlib.util.find_spec("ray") is None:
+            raise CollectError("--ray: Ray is not installed; expected pip install -e .[cluster]")
         manifest = collect(args.out, samples=args.samples, workers=args.workers, options=options, config=config,
                            ray_address=args.ray, progress=not args.quiet)
     except (CollectError, ValueError) as error:
