@@ -19,9 +19,13 @@ their directions), the exact checker removes every one whose gripper would strik
   to learn; the target-centred half keeps it common while the uniform half keeps the 0s and 1s
   of non-target grasps.
 
-The action is executed, the scene observed again once settled, and the action labelled. An
-episode ends when the target is lifted, leaves the camera's view, no candidate is left, or after
---steps actions.
+The action is executed, the scene observed again once settled, and the action labelled. A
+target's episode ends when it is lifted (or lifted with another block), leaves the camera's view,
+or no candidate is left. When the target was lifted, the scene goes on as the next episode, with
+another coloured object in view as the target (in a seeded order), until --steps actions in the
+scene: the drop and settle, half of what a sample costs, then serve about twice the samples.
+Each sample records its target; a job (an "episode" in the files) is one scene, and the
+training/validation split is by scene.
 
 Files in --out (the canonical dataset, small enough to commit; README "Training data"):
 - manifest.json: format version, the configuration and options, seeds, code commit, counts per
@@ -77,7 +81,7 @@ class CollectOptions:
 
     seed: int = 0
     objects: tuple[int, ...] = (10, 15, 20)
-    steps: int = 8  # actions per episode at most
+    steps: int = 12  # actions per scene at most
     push_fraction: float = 0.5
     target_grasp_fraction: float = 0.5
 
@@ -186,39 +190,45 @@ class CollectTask:
         station = self.cache.for_scene(spec)
         settle = prepare_scene(station, spec)[0]
         rng = np.random.default_rng([self.options.seed, job, 1])
-        samples, stop = [], "step_budget"
+        samples, stops, target_episode = [], [], 0
         spec = visible_target(station, spec, rng)
         obs = observe(station, spec)
         for step in range(self.options.steps):
             if mask_centre(obs.target_mask) is None:
-                stop = "target_out_of_view"
+                stops.append("target_out_of_view")
                 break
             state = scene_state(station)
             decision = draw_action(*checked_candidates(obs, station, rng), obs.target_mask, self.options, rng)
             if decision is None:
-                stop = "no_candidate_left"
+                stops.append("no_candidate_left")
                 break
             outcome = execute(station, spec, decision, obs.depth_heightmap_m)
             after = observe(station, spec)
             label = label_action(obs, after, outcome, self.config.labels)
-            samples.append({"step": step, "state": state, "observed": observation_fingerprint(obs),
+            samples.append({"step": step, "target_index": spec.target_index, "target_episode": target_episode,
+                            "state": state, "observed": observation_fingerprint(obs),
                             "action": {"primitive": decision.primitive, "pixel": list(decision.pixel),
                                        "angle_rad": decision.angle_rad, "sampler": decision.source},
                             "label": label.value, "evidence": label.to_json()["evidence"],
                             "outcome": {"outcome": outcome.outcome, "reason": outcome.reason,
                                         "held_objects": outcome.held_objects, "fell_back": outcome.fell_back}})
+            if outcome.reason.startswith("simulator_fault"):
+                stops.append("simulator_fault")
+                break
+            if outcome.lifted_target or outcome.stop_episode:
+                # This target's episode is over; the scene goes on with the next coloured object
+                # in view as the target (see the module docstring).
+                stops.append("target_lifted" if outcome.lifted_target else outcome.reason.split(":")[0])
+                spec = visible_target(station, spec, rng)
+                target_episode += 1
+                after = observe(station, spec)
             obs = after
-            if outcome.lifted_target:
-                stop = "target_lifted"
-                break
-            if outcome.stop_episode:
-                stop = outcome.reason.split(":")[0]
-                break
+        else:
+            stops.append("step_budget")
         return {"episode": job, "code_commit": self.commit, "seed": self.options.seed * 1_000_000 + job,
                 "n_objects": len(spec.objects),
-                "target_index": spec.target_index,
                 "objects": [{"shape": o.shape, "label": o.label, "rgb": list(o.rgb)} for o in spec.objects],
-                "settled": settle["settled"], "stop": stop, "samples": samples}
+                "settled": settle["settled"], "stops": stops, "samples": samples}
 
 
 # ------------------------------------------------------------------ the dataset on disk
@@ -396,7 +406,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--workers", type=int, default=2, help="worker processes, one station each")
     parser.add_argument("--seed", type=int, default=0, help="collection seed")
     parser.add_argument("--objects", default="10,15,20", help="object counts to draw each episode's from")
-    parser.add_argument("--steps", type=int, default=CollectOptions.steps, help="actions per episode at most")
+    parser.add_argument("--steps", type=int, default=CollectOptions.steps, help="actions per scene at most")
     parser.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
     parser.add_argument("--ray", default=None, metavar="ADDRESS",
                         help="run the episodes as Ray tasks: 'auto' (a running cluster), an address, or "

@@ -67,7 +67,7 @@ def scene_of_sample(episode: dict[str, Any], sample: dict[str, Any]) -> SceneSpe
     objects = tuple(ObjectSpec(o["shape"], o["label"], tuple(o["rgb"]), (0.0, 0.0, 0.1), (0.0, 0.0, 0.0))
                     for o in (episode["objects"][k] for k in indices))
     return SceneSpec("case", f"episode-{episode['episode']}-step-{sample['step']}", objects,
-                     indices.index(episode["target_index"]))
+                     indices.index(sample["target_index"]))
 
 
 def restore_state(station: Station, sample: dict[str, Any]) -> None:

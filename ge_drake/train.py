@@ -1,0 +1,278 @@
+"""python -m ge_drake.train: an evaluator trained on a collected dataset, on the CPU.
+
+    python -m ge_drake.train --data data/train --primitive grasp --arch fast --out models/evaluators/fast-grasp
+
+L1 loss on the label (0, 1, 2); the paper's optimiser by default (SGD, lr 1e-4, momentum 0.9,
+weight decay 2e-5; `--optimizer adam` is the alternative, to be chosen on measured evidence).
+The task is symmetric under the square's eight rotations and mirrorings, so each training sample
+is turned and mirrored at random, heightmap, masks and action together (exact on the grid).
+Validation on the dataset's validation scenes after every epoch (MAE per label; grasp AUC of
+label 2 against the rest, push AUC of label 1 against 0); a checkpoint after every epoch, from
+which the same command resumes; the weights of the best validation epoch are written as
+OUT/model.safetensors with OUT/card.json, and the learning curves as OUT/learning_curves.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Subset
+from tqdm import tqdm
+
+from .dataset import EvaluatorSamples, read_dataset
+from .evaluators.nets import ARCHITECTURES, FastEvaluator
+from .evaluators.weights import EvaluatorError, manifest_hash, save_weights
+from .io import atomic_write_bytes
+from .stats import auc
+
+matplotlib.use("Agg")
+from matplotlib import pyplot as plt  # noqa: E402  (after choosing the headless backend)
+
+torch.set_flush_denormal(True)
+
+
+@dataclass(frozen=True)
+class TrainOptions:
+    primitive: str
+    arch: str = "fast"
+    epochs: int = 30
+    batch: int = 16
+    lr: float = 1e-4
+    momentum: float = 0.9
+    weight_decay: float = 2e-5
+    optimizer: str = "sgd"
+    seed: int = 0
+    scene_fraction: float = 1.0  # of the training scenes (the learning curve's 25%, 50%, 100%)
+    augment: bool = True
+
+
+# ------------------------------------------------------------------ the dihedral augmentation
+def dihedral(batch: dict[str, torch.Tensor], k: int, mirror: bool) -> dict[str, torch.Tensor]:
+    """The batch with its world turned by k * 90 degrees about the workspace centre, then mirrored
+    in x (col) if `mirror`: maps, pixels and angles together. Pixel (row, col) is world (y, x):
+    a quarter turn takes (row, col) to (col, W - 1 - row) and an angle a to a + pi/2; the mirror
+    takes col to W - 1 - col and a to pi - a."""
+    out = dict(batch)
+    w = batch["heightmap"].shape[-1]
+    pixel, angle = batch["pixel"].clone(), batch["angle_rad"].clone()
+    maps = {key: batch[key] for key in ("heightmap", "target_mask", "action_mask")}
+    for _ in range(k % 4):
+        maps = {key: torch.flip(m.transpose(-1, -2), dims=[-1]) for key, m in maps.items()}
+        pixel = torch.stack([pixel[:, 1], w - 1 - pixel[:, 0]], 1)
+        angle = angle + math.pi / 2
+    if mirror:
+        maps = {key: torch.flip(m, dims=[-1]) for key, m in maps.items()}
+        pixel = torch.stack([pixel[:, 0], w - 1 - pixel[:, 1]], 1)
+        angle = math.pi - angle
+    out.update(maps, pixel=pixel, angle_rad=torch.remainder(angle, 2 * math.pi))
+    return out
+
+
+def forward(net: torch.nn.Module, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+    if isinstance(net, FastEvaluator):
+        return net(batch["heightmap"], batch["target_mask"], batch["pixel"], batch["angle_rad"],
+                   torch.arange(len(batch["pixel"])))
+    return net(batch["heightmap"], batch["target_mask"], batch["action_mask"])
+
+
+def metrics(primitive: str, values: np.ndarray, labels: np.ndarray) -> dict[str, float]:
+    """MAE per label and the primitive's AUC (grasp: 2 against the rest; push: 1 against 0)."""
+    out = {"mae": float(np.abs(values - labels).mean()) if len(labels) else float("nan")}
+    for k in range(3):
+        chosen = labels == k
+        out[f"mae_label{k}"] = float(np.abs(values[chosen] - k).mean()) if chosen.any() else float("nan")
+    if primitive == "grasp":
+        out["auc"] = auc(values, labels == 2)
+    else:
+        keep = labels <= 1
+        out["auc"] = auc(values[keep], labels[keep] == 1)
+    return out
+
+
+def predict(net: torch.nn.Module, data, batch: int = 32) -> np.ndarray:
+    net.eval()
+    values = []
+    with torch.inference_mode():
+        for b in DataLoader(data, batch_size=batch, shuffle=False, collate_fn=_collate):
+            values.append(forward(net, b).float().numpy())
+    return np.concatenate(values) if values else np.zeros(0)
+
+
+def _collate(items: list[dict[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key in items[0]:
+        values = [item[key] for item in items]
+        out[key] = torch.stack(values) if isinstance(values[0], torch.Tensor) else values
+    return out
+
+
+def training_subset(train: EvaluatorSamples, fraction: float, seed: int):
+    """The training samples of a seeded `fraction` of the training scenes (whole scenes)."""
+    if fraction >= 1.0:
+        return train
+    episodes = np.unique(train.episodes())
+    keep = set(np.random.default_rng(seed).permutation(episodes)[:max(1, int(round(fraction * len(episodes))))])
+    return Subset(train, [i for i, e in enumerate(train.episodes()) if e in keep])
+
+
+# ------------------------------------------------------------------ the loop
+def train(data_dir: Path, out: Path, options: TrainOptions, *, command: str = "", progress: bool = True,
+          train_data=None, val_data=None) -> dict[str, Any]:
+    """Trains (or resumes) and writes OUT; returns the card. `train_data`/`val_data` replace the
+    dataset's splits (tests)."""
+    if options.arch not in ARCHITECTURES:
+        raise ValueError(f"--arch: {options.arch!r}; expected one of {sorted(ARCHITECTURES)}")
+    out = Path(out)
+    train_set = train_data if train_data is not None else training_subset(
+        EvaluatorSamples(data_dir, options.primitive, "train"), options.scene_fraction, options.seed)
+    val_set = val_data if val_data is not None else EvaluatorSamples(data_dir, options.primitive, "val")
+    val_labels = np.array([float(val_set[i]["label"]) for i in range(len(val_set))])
+    torch.manual_seed(options.seed)
+    arguments = {"primitive": options.primitive}
+    net = ARCHITECTURES[options.arch](**arguments)
+    opt = (torch.optim.SGD(net.parameters(), lr=options.lr, momentum=options.momentum,
+                           weight_decay=options.weight_decay) if options.optimizer == "sgd"
+           else torch.optim.Adam(net.parameters(), lr=options.lr, weight_decay=options.weight_decay))
+    checkpoint = out / "checkpoint.pt"
+    history: list[dict[str, Any]] = []
+    best: dict[str, Any] | None = None
+    if checkpoint.exists():
+        state = torch.load(checkpoint, weights_only=False)
+        if state["options"] != asdict(options):
+            raise ValueError(f"{checkpoint}: made with other options {state['options']}; expected the same, "
+                             "or another --out")
+        net.load_state_dict(state["net"])
+        opt.load_state_dict(state["optimizer"])
+        history, best = state["history"], state["best"]
+        torch.set_rng_state(state["torch_rng"])
+    rng = np.random.default_rng([options.seed, len(history)])
+    started = time.perf_counter()
+    bar = tqdm(range(len(history), options.epochs), desc=f"{options.arch} {options.primitive}", disable=not progress)
+    for epoch in bar:
+        net.train()
+        losses = []
+        loader = DataLoader(train_set, batch_size=options.batch, shuffle=True, collate_fn=_collate,
+                            generator=torch.Generator().manual_seed(options.seed * 1000 + epoch))
+        for batch in loader:
+            if options.augment:
+                batch = dihedral(batch, int(rng.integers(4)), bool(rng.integers(2)))
+            loss = torch.nn.functional.l1_loss(forward(net, batch), batch["label"].float())
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            losses.append(float(loss.detach()))
+        values = predict(net, val_set)
+        figures = metrics(options.primitive, values, val_labels)
+        history.append({"epoch": epoch + 1, "train_l1": float(np.mean(losses)) if losses else float("nan"),
+                        **{f"val_{k}": v for k, v in figures.items()}, "wall_s": time.perf_counter() - started})
+        if best is None or _better(figures, best["metrics"]):
+            best = {"epoch": epoch + 1, "metrics": figures,
+                    "net": {k: v.detach().clone() for k, v in net.state_dict().items()}}
+        bar.set_postfix_str(f"loss {history[-1]['train_l1']:.3f} val mae {figures['mae']:.3f} "
+                            f"auc {figures['auc']:.3f}")
+        _save_checkpoint(checkpoint, net, opt, options, history, best)
+    bar.close()
+    net.load_state_dict(best["net"])
+    card = {"architecture": options.arch, "arguments": arguments, "primitive": options.primitive,
+            "dataset": str(data_dir), "dataset_manifest_sha256": manifest_hash(data_dir) if data_dir else None,
+            "training": asdict(options), "epochs": len(history), "best_epoch": best["epoch"],
+            "validation": best["metrics"], "history": history, "command": command,
+            "train_samples": len(train_set), "val_samples": len(val_set)}
+    save_weights(out, net, card)
+    plot_curves(history, out / "learning_curves.png", f"{options.arch} {options.primitive}")
+    return card
+
+
+def _better(a: dict[str, float], b: dict[str, float]) -> bool:
+    """Higher AUC wins; a lower MAE breaks a tie or an undefined AUC."""
+    if math.isfinite(a["auc"]) and math.isfinite(b["auc"]) and a["auc"] != b["auc"]:
+        return a["auc"] > b["auc"]
+    return a["mae"] < b["mae"]
+
+
+def _save_checkpoint(path: Path, net, opt, options: TrainOptions, history, best) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save({"net": net.state_dict(), "optimizer": opt.state_dict(), "options": asdict(options),
+                "history": history, "best": best, "torch_rng": torch.get_rng_state()}, tmp)
+    atomic_write_bytes(path, tmp.read_bytes())
+    tmp.unlink()
+
+
+def plot_curves(history: list[dict[str, Any]], path: Path, title: str) -> None:
+    epochs = [h["epoch"] for h in history]
+    figure, (left, right) = plt.subplots(1, 2, figsize=(9, 3.5))
+    left.plot(epochs, [h["train_l1"] for h in history], label="training L1")
+    left.plot(epochs, [h["val_mae"] for h in history], label="validation MAE")
+    left.set_xlabel("epoch")
+    left.legend()
+    right.plot(epochs, [h["val_auc"] for h in history], color="C2")
+    right.set_xlabel("epoch")
+    right.set_ylabel("validation AUC")
+    figure.suptitle(title)
+    figure.tight_layout()
+    tmp = path.with_name(path.name + ".tmp.png")
+    figure.savefig(tmp, dpi=100)
+    plt.close(figure)
+    atomic_write_bytes(path, tmp.read_bytes())
+    tmp.unlink()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m ge_drake.train", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--data", type=Path, required=True, help="a dataset folder (with its cache)")
+    parser.add_argument("--primitive", choices=("grasp", "push"), required=True)
+    parser.add_argument("--arch", choices=sorted(ARCHITECTURES), default="fast")
+    parser.add_argument("--out", type=Path, required=True, help="where the weights, card and curves go")
+    parser.add_argument("--epochs", type=int, default=TrainOptions.epochs)
+    parser.add_argument("--batch", type=int, default=TrainOptions.batch)
+    parser.add_argument("--lr", type=float, default=TrainOptions.lr)
+    parser.add_argument("--momentum", type=float, default=TrainOptions.momentum)
+    parser.add_argument("--weight-decay", type=float, default=TrainOptions.weight_decay)
+    parser.add_argument("--optimizer", choices=("sgd", "adam"), default="sgd")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--scene-fraction", type=float, default=1.0,
+                        help="train on this seeded fraction of the training scenes (learning curves)")
+    parser.add_argument("--no-augment", action="store_true", help="no rotations and mirrorings")
+    parser.add_argument("--quiet", action="store_true")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        for name in ("epochs", "batch"):
+            if getattr(args, name) < 1:
+                raise ValueError(f"--{name}: expected a positive integer, got {getattr(args, name)}")
+        for name in ("lr", "momentum", "weight_decay"):
+            value = getattr(args, name)
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"--{name.replace('_', '-')}: expected a finite number >= 0, got {value}")
+        if not 0 < args.scene_fraction <= 1:
+            raise ValueError(f"--scene-fraction: expected a number in (0, 1], got {args.scene_fraction}")
+        read_dataset(args.data)
+        options = TrainOptions(args.primitive, args.arch, args.epochs, args.batch, args.lr, args.momentum,
+                               args.weight_decay, args.optimizer, args.seed, args.scene_fraction, not args.no_augment)
+        card = train(args.data, args.out, options, command="python -m ge_drake.train " + " ".join(sys.argv[1:]),
+                     progress=not args.quiet)
+    except (ValueError, EvaluatorError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print(f"{args.out}: {card['architecture']} {card['primitive']}, best epoch {card['best_epoch']} of "
+          f"{card['epochs']}: {json.dumps({k: round(v, 4) for k, v in card['validation'].items()})}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
