@@ -245,7 +245,8 @@ def code_commit() -> str:
 
 
 def configuration_of(config: Config, options: CollectOptions) -> dict[str, Any]:
-    return {"config": config.to_dict(), "options": asdict(options)}
+    """As the manifest stores it (JSON: tuples are lists), so that it compares equal to itself."""
+    return json.loads(json.dumps({"config": config.to_dict(), "options": asdict(options)}))
 
 
 def dataset_episodes(records: dict[int, dict], samples: int) -> list[int]:
@@ -373,6 +374,10 @@ def collect(out: Path, *, samples: int, workers: int, options: CollectOptions, c
     log = ResultLog(out / "episodes.jsonl")
     records = log.records()
     started = time.perf_counter()
+    # A folder always holds its manifest, so that a continuation is checked against it even
+    # after a kill; it is rewritten every 20 scenes and at the end.
+    write_manifest(out, config, options, records, samples, 0.0)
+    last_written = [time.perf_counter(), len(records)]
     task = CollectTask(config, options, pool_capacity_for(options, config), code_commit())
     total = sum(len(r["result"]["samples"]) for r in records.values() if r["ok"])
     labels = Counter(s["label"] for r in records.values() if r["ok"] for s in r["result"]["samples"])
@@ -389,13 +394,17 @@ def collect(out: Path, *, samples: int, workers: int, options: CollectOptions, c
         bar.update(max(0, min(total, samples) - min(total - len(new), samples)))
         bar.set_postfix_str(f"{(total - initial) / max(minutes, 1e-9):.1f}/min labels 0:{labels[0]} "
                             f"1:{labels[1]} 2:{labels[2]} crashed:{sum(not r['ok'] for r in records.values())}")
+        if len(records) - last_written[1] >= 20:
+            now = time.perf_counter()
+            write_manifest(out, config, options, records, samples, now - last_written[0])
+            last_written[:] = [now, len(records)]
 
     # Jobs in order; stop submitting once the finished prefix holds the samples asked for.
     jobs = range(10 * samples + 10)
     run_jobs(task, jobs, log, workers=workers, ray_address=ray_address, on_record=on_record,
              stop=lambda: bool(dataset_episodes(records, samples)))
     bar.close()
-    return write_manifest(out, config, options, log.records(), samples, time.perf_counter() - started)
+    return write_manifest(out, config, options, log.records(), samples, time.perf_counter() - last_written[0])
 
 
 def build_parser() -> argparse.ArgumentParser:
