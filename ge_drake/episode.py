@@ -102,7 +102,11 @@ def run_episode(cache: StationCache, spec: SceneSpec, *, max_motions: int, out_d
             stop_reason = f"no_action: {decision.reason}"
             break
         outcome = executor(station, spec, decision)
-        record.actions.append(outcome.to_json())
+        action = outcome.to_json()
+        decision_log = getattr(policy, "last_log", None)  # what the decision did (GEPolicy)
+        if decision_log is not None:
+            action["decision"] = decision_log.to_json()
+        record.actions.append(action)
         record.executed.append(outcome)
         success = bool(outcome.lifted_target)
         record.result = {"success": success, "motions": len(record.actions)}

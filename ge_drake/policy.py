@@ -3,15 +3,21 @@
 `baseline_policy`: grasp the target at its mask centroid across its narrow axis. It stays a
 comparison row once the generators and evaluators exist. `sct_grasp_policy`: the nearest
 SCT-valid grasp on the target, model-checked by default (nothing unchecked goes on).
+`GEPolicy`: GE-Grasp itself, the generators' candidates, model-checked, scored by the evaluators
+and chosen by the conditional-greedy rule (`choose`).
 """
 
 from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal
 
 import numpy as np
 
 from .collision import ExactChecker, scene_from_station
 from .decisions import Decision, NoAction
-from .generators import SCTConfig, fallback_push, grasp_sct, push_sct, roi_pixels
+from .generators import SCTConfig, fallback_push, generate, grasp_sct, push_sct, roi_pixels
 from .perception import mask_centre
 
 MODEL_CHECKED_DEFAULT = True
@@ -133,3 +139,130 @@ def push_towards_target(obs, rng: np.random.Generator, workspace, before_m: floa
         if target_h - float(obs.depth_heightmap_m[row, col]) >= SCTConfig().push_height_diff_m:
             return Decision("push", (row, col), angle, source="towards_target")
     return None
+
+
+# ------------------------------------------------------------------ GE-Grasp: generators, evaluators, conditional greedy
+@dataclass(frozen=True)
+class GEConfig:
+    """The GE-Grasp decision (method_notes.md, Policy). `rule`: "paper" takes the best grasp when
+    its value reaches `grasp_threshold`, else the best candidate of either kind; "reference"
+    pushes whenever the best grasp is below it."""
+
+    rule: Literal["paper", "reference"] = "paper"
+    grasp_threshold: float = 1.0
+    failed_grasps_before_push: int = 2  # a push is forced after this many grasps that missed the target
+    model_checked: bool = True
+    clearance_m: float = MODEL_CHECK_CLEARANCE_M
+    sct: SCTConfig = field(default_factory=SCTConfig)
+
+
+@dataclass
+class StageCounts:
+    proposed: int = 0  # sampled by the generator (SCT-valid by construction, or the fallback push)
+    removed_by_exact: int = 0
+    scored: int = 0
+
+
+@dataclass
+class DecisionLog:
+    """What one decision did, for episode.json."""
+
+    grasp: StageCounts = field(default_factory=StageCounts)
+    push: StageCounts = field(default_factory=StageCounts)
+    sct_valid_grasps: int = 0  # over the whole region of interest, before sampling
+    sct_valid_pushes: int = 0
+    fallback_push: bool = False
+    best_grasp_value: float | None = None
+    best_push_value: float | None = None
+    rule: str = ""
+    chosen: dict[str, Any] | None = None
+    wall_s: dict[str, float] = field(default_factory=dict)  # generate, check, evaluate
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def choose(grasp_values: np.ndarray, push_values: np.ndarray, cfg: GEConfig, push_due: bool) -> tuple[str, int, str] | None:
+    """The conditional-greedy rule on scored candidates: (primitive, index, the rule that chose)
+    or None when there is nothing to choose from."""
+    best_grasp = float(np.max(grasp_values)) if len(grasp_values) else -np.inf
+    best_push = float(np.max(push_values)) if len(push_values) else -np.inf
+    if not len(grasp_values) and not len(push_values):
+        return None
+    if push_due and len(push_values):
+        return "push", int(np.argmax(push_values)), "forced_push_after_failed_grasps"
+    if len(grasp_values) and best_grasp >= cfg.grasp_threshold and not push_due:
+        return "grasp", int(np.argmax(grasp_values)), "best_grasp_at_or_above_threshold"
+    if cfg.rule == "reference" and len(push_values):
+        return "push", int(np.argmax(push_values)), "reference_push_below_threshold"
+    if best_push > best_grasp:
+        return "push", int(np.argmax(push_values)), "best_candidate_is_a_push"
+    return "grasp", int(np.argmax(grasp_values)), "best_candidate_is_a_grasp"
+
+
+def failed_grasps_in_a_row(actions: list[dict[str, Any]]) -> int:
+    """Grasps at the end of the episode so far that did not lift the target."""
+    count = 0
+    for action in reversed(actions):
+        if action["primitive"] != "grasp" or action.get("lifted_target"):
+            break
+        count += 1
+    return count
+
+
+class GEPolicy:
+    """GE-Grasp's decision: the generators' candidates, the model check (every candidate whose
+    gripper geometry would strike the scene removed before scoring), the evaluators' values and
+    the conditional-greedy rule. Called as a policy: (obs, station, spec, record) -> a Decision,
+    NoAction or None (no target in view); `last_log` holds the decision's `DecisionLog`.
+    Not yet here (issue 14): the edge rule."""
+
+    def __init__(self, grasp_evaluator, push_evaluator, cfg: GEConfig = GEConfig(), seed: int = 0) -> None:
+        self.grasp_evaluator, self.push_evaluator = grasp_evaluator, push_evaluator
+        self.cfg = cfg
+        self.rng = np.random.default_rng(seed)
+        self.last_log: DecisionLog | None = None
+
+    def __call__(self, obs, station, spec=None, record=None) -> Decision | NoAction | None:
+        centre = mask_centre(obs.target_mask)
+        self.last_log = log = DecisionLog()
+        if centre is None:
+            return None
+        ws = station.config.workspace
+        start = time.perf_counter()
+        generated = generate(obs.depth_heightmap_m, centre, self.rng, self.cfg.sct, workspace=ws)
+        grasps, pushes = generated.grasps, generated.pushes
+        log.sct_valid_grasps, log.sct_valid_pushes = generated.n_grasp_valid, generated.n_push_valid
+        log.fallback_push = generated.used_fallback_push
+        log.grasp.proposed, log.push.proposed = len(grasps), len(pushes)
+        log.wall_s["generate"] = time.perf_counter() - start
+        start = time.perf_counter()
+        if self.cfg.model_checked:
+            checker = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws,
+                                   clearance_m=self.cfg.clearance_m)
+            grasps = grasps.subset(np.flatnonzero(checker.check(grasps))) if len(grasps) else grasps
+            pushes = pushes.subset(np.flatnonzero(checker.check(pushes))) if len(pushes) else pushes
+        log.grasp.removed_by_exact = log.grasp.proposed - len(grasps)
+        log.push.removed_by_exact = log.push.proposed - len(pushes)
+        log.wall_s["check"] = time.perf_counter() - start
+        start = time.perf_counter()
+        grasp_values = self.grasp_evaluator(obs, grasps) if len(grasps) else np.zeros(0)
+        push_values = self.push_evaluator(obs, pushes) if len(pushes) else np.zeros(0)
+        log.grasp.scored, log.push.scored = len(grasp_values), len(push_values)
+        log.wall_s["evaluate"] = time.perf_counter() - start
+        log.best_grasp_value = float(grasp_values.max()) if len(grasp_values) else None
+        log.best_push_value = float(push_values.max()) if len(push_values) else None
+        actions = record.actions if record is not None else []
+        push_due = failed_grasps_in_a_row(actions) >= self.cfg.failed_grasps_before_push
+        chosen = choose(grasp_values, push_values, self.cfg, push_due)
+        if chosen is None:
+            log.rule = "nothing_left"
+            return NoAction("every candidate was removed by the model check" if self.cfg.model_checked
+                            else "the generators proposed no candidate")
+        primitive, k, log.rule = chosen
+        candidates, values = (grasps, grasp_values) if primitive == "grasp" else (pushes, push_values)
+        decision = Decision(primitive, tuple(int(v) for v in candidates.pixels[k]), float(candidates.angles_rad[k]),
+                            score=float(values[k]), source="ge")
+        log.chosen = {"primitive": primitive, "pixel": list(decision.pixel), "angle_rad": decision.angle_rad,
+                      "value": decision.score}
+        return decision

@@ -1,0 +1,75 @@
+"""The GE-Grasp decision: the conditional-greedy rule with scripted values, the forced push, and
+the model check before scoring, in the station."""
+
+import numpy as np
+import pytest
+
+from ge_drake.collision import ExactChecker, scene_from_station
+from ge_drake.decisions import Decision
+from ge_drake.episode import observe, prepare_scene
+from ge_drake.policy import GEConfig, GEPolicy, choose, failed_grasps_in_a_row
+from ge_drake.scene import random_scene
+from independent_check import descent_strikes
+
+PAPER, REFERENCE = GEConfig(), GEConfig(rule="reference")
+
+
+def test_the_best_grasp_at_or_above_one_is_taken():
+    assert choose(np.array([0.2, 1.0, 0.7]), np.array([1.9]), PAPER, False) == ("grasp", 1, "best_grasp_at_or_above_threshold")
+
+
+def test_below_one_the_best_candidate_of_either_kind_is_taken():
+    assert choose(np.array([0.2, 0.9]), np.array([0.4, 0.95]), PAPER, False)[:2] == ("push", 1)
+    assert choose(np.array([0.2, 0.9]), np.array([0.4, 0.5]), PAPER, False)[:2] == ("grasp", 1)
+    assert choose(np.array([]), np.array([0.1]), PAPER, False)[:2] == ("push", 0)
+    assert choose(np.array([0.3]), np.array([]), PAPER, False)[:2] == ("grasp", 0)
+    assert choose(np.array([]), np.array([]), PAPER, False) is None
+
+
+def test_the_reference_rule_pushes_whenever_the_best_grasp_is_below_one():
+    assert choose(np.array([0.9]), np.array([0.1]), REFERENCE, False)[:2] == ("push", 0)
+    assert choose(np.array([1.2]), np.array([0.1]), REFERENCE, False)[:2] == ("grasp", 0)
+
+
+def test_a_push_is_forced_after_two_grasps_that_missed_the_target():
+    missed = {"primitive": "grasp", "lifted_target": False}
+    push = {"primitive": "push", "lifted_target": False}
+    assert failed_grasps_in_a_row([missed, missed]) == 2
+    assert failed_grasps_in_a_row([missed, push, missed]) == 1
+    assert failed_grasps_in_a_row([]) == 0
+    assert choose(np.array([1.8]), np.array([0.1, 0.3]), PAPER, True) == ("push", 1, "forced_push_after_failed_grasps")
+    assert choose(np.array([1.8]), np.array([]), PAPER, True)[:2] == ("grasp", 0)  # no push to force
+
+
+class Scripted:
+    """An evaluator whose values the test sets: here, minus the distance to a point; it keeps
+    every batch it was given."""
+
+    def __init__(self, kind: str, point, scale: float = 0.01):
+        self.kind, self.point, self.scale, self.seen = kind, np.asarray(point), scale, []
+
+    def __call__(self, obs, candidates):
+        assert candidates.kind == self.kind
+        self.seen.append(candidates)
+        return 2.0 - self.scale * np.linalg.norm(candidates.pixels - self.point, axis=1)
+
+
+@pytest.mark.parametrize("n_objects, seed", [(10, 7000), (15, 7003)])
+def test_model_checked_mode_scores_no_candidate_the_exact_check_rejects(cache, n_objects, seed):
+    spec = random_scene(n_objects, seed)
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    grasps, pushes = Scripted("grasp", (112, 112)), Scripted("push", (0, 0))
+    policy = GEPolicy(grasps, pushes, GEConfig(), seed=1)
+    decision = policy(obs, station, spec, None)
+    log = policy.last_log
+    assert isinstance(decision, Decision) and log.rule
+    assert log.grasp.removed_by_exact + log.push.removed_by_exact > 0, "a scene where the check removes some"
+    checker = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, clearance_m=GEConfig().clearance_m)
+    for seen in grasps.seen + pushes.seen:
+        assert checker.check(seen).all()
+    assert log.grasp.scored == log.grasp.proposed - log.grasp.removed_by_exact
+    assert descent_strikes(station, decision, obs.depth_heightmap_m) == []
+    evaluator = grasps if decision.primitive == "grasp" else pushes
+    assert decision.score == pytest.approx(evaluator(obs, evaluator.seen[0]).max())
