@@ -25,7 +25,8 @@ from .blocks import SHAPES, BoxPiece, ConvexPiece, CylinderPiece, outward_hull_t
 from .config import DEFAULT_CONFIG, Workspace
 from .generators import Candidates
 from .gripper import RG2, RG2Geometry
-from .primitives import PrimitiveConfig, R_WT_top_down_matrix, grasp_tool_height_m, push_tool_height_m
+from .primitives import (PrimitiveConfig, R_WT_top_down_matrix, edge_push_geometry, grasp_tool_height_m,
+                         push_tool_height_m)
 
 TOUCH_TOLERANCE_M = 1e-4  # resting contact (a block on the table) is not a collision
 
@@ -193,7 +194,9 @@ class ExactChecker:
         self._p_TG_T = -np.asarray(rg2.p_GT)
 
     def _pose_G(self, pixel, z_T: float, angle_rad: float) -> tuple[np.ndarray, np.ndarray]:
-        xy = self.workspace.xy_of_pixel(*pixel)
+        return self._pose_G_at(self.workspace.xy_of_pixel(*pixel), z_T, angle_rad)
+
+    def _pose_G_at(self, xy: np.ndarray, z_T: float, angle_rad: float) -> tuple[np.ndarray, np.ndarray]:
         R = R_WT_top_down_matrix(angle_rad)
         return R, np.array([xy[0], xy[1], z_T]) + R @ self._p_TG_T
 
@@ -223,6 +226,13 @@ class ExactChecker:
         """The closed gripper's descent to the push height at the start touches nothing."""
         z_T = push_tool_height_m(float(self.depth[pixel]), self.primitives, self.rg2, self.workspace)
         R, p_WG = self._pose_G(pixel, z_T, angle_rad + np.pi / 2)
+        return self._descent_free(self._closed, R, p_WG)
+
+    def edge_push(self, pixel: tuple[int, int], angle_rad: float) -> bool:
+        """The edge rule's push (primitives.edge_push_geometry): the closed gripper's descent at
+        its start, outside the workspace, touches nothing."""
+        start, _, z_T = edge_push_geometry(pixel, angle_rad, self.depth, self.workspace, self.primitives, self.rg2)
+        R, p_WG = self._pose_G_at(start, z_T, angle_rad + np.pi / 2)
         return self._descent_free(self._closed, R, p_WG)
 
     def check(self, candidates: Candidates) -> np.ndarray:

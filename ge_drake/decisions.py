@@ -9,7 +9,7 @@ from typing import Literal
 
 @dataclass(frozen=True)
 class Decision:
-    primitive: Literal["grasp", "push"]
+    primitive: Literal["grasp", "push", "edge_push"]
     pixel: tuple[int, int]
     angle_rad: float
     score: float | None = None

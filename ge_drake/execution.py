@@ -427,7 +427,7 @@ def _judge(station: Station, plan: PrimitivePlan, outcome: ActionOutcome, height
     there) leaves the scene, as in the peer simulators (dropped in a bin); whatever else rose
     with it (resting on it, wedged beside it) is left to fall back and stays in play. Success
     is the target alone between the pads."""
-    if plan.primitive == "push":
+    if plan.primitive != "grasp":  # a push (or the edge rule's push) is done when it ran
         outcome.outcome, outcome.reason = "done", ""
         return
     closed_on_something = outcome.finger_pad_m is not None and outcome.finger_pad_m > GRASPED_MIN_PAD_M

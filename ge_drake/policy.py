@@ -151,6 +151,7 @@ class GEConfig:
     rule: Literal["paper", "reference"] = "paper"
     grasp_threshold: float = 1.0
     failed_grasps_before_push: int = 2  # a push is forced after this many grasps that missed the target
+    edge_margin_px: int = 45  # a push for a target centred this close to the map's edge pushes it back in
     model_checked: bool = True
     clearance_m: float = MODEL_CHECK_CLEARANCE_M
     sct: SCTConfig = field(default_factory=SCTConfig)
@@ -200,6 +201,19 @@ def choose(grasp_values: np.ndarray, push_values: np.ndarray, cfg: GEConfig, pus
     return "grasp", int(np.argmax(grasp_values)), "best_candidate_is_a_grasp"
 
 
+def edge_push(centre: tuple[int, int], depth_heightmap_m: np.ndarray, cells: int, margin_px: int) -> Decision | None:
+    """The edge rule: for a target centred within `margin_px` of the map's border, a push from
+    outside the nearest edge, straight in through the target's centre (primitives.plan_edge_push);
+    None when the target is farther in."""
+    row, col = centre
+    # Distance to each edge, with the inward direction (world angle: col is x, row is y).
+    edges = [(col, 0.0), (cells - 1 - col, np.pi), (row, np.pi / 2), (cells - 1 - row, -np.pi / 2)]
+    distance, angle = min(edges, key=lambda e: e[0])
+    if distance > margin_px:
+        return None
+    return Decision("edge_push", (int(row), int(col)), float(angle), source="ge_edge_rule")
+
+
 def failed_grasps_in_a_row(actions: list[dict[str, Any]]) -> int:
     """Grasps at the end of the episode so far that did not lift the target."""
     count = 0
@@ -215,7 +229,8 @@ class GEPolicy:
     gripper geometry would strike the scene removed before scoring), the evaluators' values and
     the conditional-greedy rule. Called as a policy: (obs, station, spec, record) -> a Decision,
     NoAction or None (no target in view); `last_log` holds the decision's `DecisionLog`.
-    Not yet here (issue 14): the edge rule."""
+    When a push is chosen and the target lies within `edge_margin_px` of the map's edge, the edge
+    rule's push replaces it (if the model check passes it)."""
 
     def __init__(self, grasp_evaluator, push_evaluator, cfg: GEConfig = GEConfig(), seed: int = 0) -> None:
         self.grasp_evaluator, self.push_evaluator = grasp_evaluator, push_evaluator
@@ -263,6 +278,10 @@ class GEPolicy:
         candidates, values = (grasps, grasp_values) if primitive == "grasp" else (pushes, push_values)
         decision = Decision(primitive, tuple(int(v) for v in candidates.pixels[k]), float(candidates.angles_rad[k]),
                             score=float(values[k]), source="ge")
+        if primitive == "push":
+            edge = edge_push(centre, obs.depth_heightmap_m, ws.cells, self.cfg.edge_margin_px)
+            if edge is not None and (not self.cfg.model_checked or checker.edge_push(edge.pixel, edge.angle_rad)):
+                decision, log.rule = edge, log.rule + "+edge_rule"
         log.chosen = {"primitive": primitive, "pixel": list(decision.pixel), "angle_rad": decision.angle_rad,
                       "value": decision.score}
         return decision

@@ -32,6 +32,11 @@ class PrimitiveConfig:
     # The descent counts as free space while the fingertips stay this far above the highest
     # heightmap cell within the gripper's reach (the fast setting moves that stretch kinematically).
     free_space_clearance_m: float = 0.03
+    # The edge rule's push (method_notes.md, Policy): from this far outside the workspace, with
+    # the fingertips this far below the target's top (and never lower than the last).
+    edge_push_outside_m: float = 0.10
+    edge_push_below_top_m: float = 0.02
+    edge_push_min_fingertip_m: float = 0.005
 
 
 @dataclass(frozen=True)
@@ -47,13 +52,15 @@ class GripperEvent:
     command: GripperCommand
 
 
-Primitive = Literal["grasp", "push"]
+Primitive = Literal["grasp", "push", "edge_push"]
 GripperCommand = Literal["open", "close"]
 # Each primitive's key poses in order, by role: the approach above the start, the end of the
 # descent, and the final lift's start and end.
 KEY_POSE_NAMES: dict[str, dict[str, str]] = {
     "grasp": {"approach": "pregrasp", "descended": "grasp", "lift_start": "grasp_closed", "lift_end": "lift"},
     "push": {"approach": "push_pre", "descended": "push_start", "lift_start": "push_end", "lift_end": "push_lift"},
+    "edge_push": {"approach": "push_pre", "descended": "push_start", "lift_start": "push_end",
+                  "lift_end": "push_lift"},
 }
 
 
@@ -161,6 +168,41 @@ def plan_push(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.nd
     start = pixel_to_world_xy(pixel, workspace)
     end = push_end_xy(start, angle_rad, cfg.push_length_m, workspace)
     z = push_tool_height_m(surface_height_m(depth_heightmap_m, pixel), cfg, rg2, workspace)
+    return _straight_push("push", pixel, angle_rad, start, end, z, depth_heightmap_m, workspace, cfg, rg2)
+
+
+def edge_push_geometry(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.ndarray,
+                       workspace: Workspace, cfg: PrimitiveConfig = PrimitiveConfig(),
+                       rg2: RG2Geometry = RG2) -> tuple[np.ndarray, np.ndarray, float]:
+    """The edge rule's push for a target centred at `pixel`, pushed along `angle_rad` (inward,
+    across the nearest edge): (start xy, end xy, T's height). It starts `edge_push_outside_m`
+    outside the workspace on the line through the target's centre, ends `push_length_m` past the
+    centre, with the fingertips `edge_push_below_top_m` below the target's top (method_notes.md)."""
+    centre = pixel_to_world_xy(pixel, workspace)
+    u = np.array([np.cos(angle_rad), np.sin(angle_rad)])
+    # How far back along -u the line through the centre leaves the workspace.
+    lo = np.array([workspace.x_min_m, workspace.y_min_m])
+    hi = np.array([workspace.x_max_m, workspace.y_max_m])
+    with np.errstate(divide="ignore"):
+        exits = np.where(u > 1e-9, (centre - lo) / u, np.where(u < -1e-9, (centre - hi) / u, np.inf))
+    back = float(np.min(exits)) + cfg.edge_push_outside_m
+    top = surface_height_m(depth_heightmap_m, pixel)
+    fingertip = max(top - cfg.edge_push_below_top_m, cfg.edge_push_min_fingertip_m)
+    z = workspace.table_top_z_m + fingertip + rg2.tool_above_fingertip_m
+    return centre - back * u, centre + cfg.push_length_m * u, z
+
+
+def plan_edge_push(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.ndarray,
+                   workspace: Workspace, cfg: PrimitiveConfig = PrimitiveConfig(),
+                   rg2: RG2Geometry = RG2) -> PrimitivePlan:
+    """The edge rule's push (see `edge_push_geometry`), as a push's key poses."""
+    start, end, z = edge_push_geometry(pixel, angle_rad, depth_heightmap_m, workspace, cfg, rg2)
+    return _straight_push("edge_push", pixel, angle_rad, start, end, z, depth_heightmap_m, workspace, cfg, rg2)
+
+
+def _straight_push(primitive: str, pixel, angle_rad: float, start: np.ndarray, end: np.ndarray, z: float,
+                   depth_heightmap_m: np.ndarray, workspace: Workspace, cfg: PrimitiveConfig,
+                   rg2: RG2Geometry) -> PrimitivePlan:
     R = R_WT_top_down(angle_rad + np.pi / 2)
     up = cfg.approach_height_m
     t_down = up / cfg.descend_speed_m_s
@@ -171,7 +213,7 @@ def plan_push(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.nd
              KeyPose("push_end", RigidTransform(R, [end[0], end[1], z]), t_end),
              KeyPose("push_lift", RigidTransform(R, [end[0], end[1], z + up]), t_lift))
     free = free_descent_s(start, z + up, t_down, 0.0, depth_heightmap_m, workspace, cfg, rg2)
-    return PrimitivePlan("push", tuple(pixel), float(angle_rad), poses,
+    return PrimitivePlan(primitive, tuple(pixel), float(angle_rad), poses,
                          (GripperEvent(0.0, "close"),), 0.0, t_lift, free)
 
 
@@ -192,7 +234,7 @@ def free_descent_s(xy: np.ndarray, z_top_m: float, t_down: float, opening_m: flo
     return float(np.clip(clear_drop / cfg.approach_height_m, 0.0, 1.0) * t_down)
 
 
-PLANNERS = {"grasp": plan_grasp, "push": plan_push}
+PLANNERS = {"grasp": plan_grasp, "push": plan_push, "edge_push": plan_edge_push}
 
 
 def planner_for(primitive: str):

@@ -89,7 +89,7 @@ def test_planners_are_looked_up_by_kind_and_key_poses_by_name():
     from ge_drake.primitives import planner_for
     ws = Workspace()
     flat = np.zeros((ws.cells, ws.cells), np.float32)
-    with pytest.raises(ValueError, match=r"unknown primitive 'poke'; expected one of \['grasp', 'push'\]"):
+    with pytest.raises(ValueError, match=r"unknown primitive 'poke'; expected one of \['edge_push', 'grasp', 'push'\]"):
         planner_for("poke")
     grasp = planner_for("grasp")((100, 100), 0.3, flat, ws)
     push = planner_for("push")((100, 100), 0.3, flat, ws)

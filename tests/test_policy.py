@@ -73,3 +73,36 @@ def test_model_checked_mode_scores_no_candidate_the_exact_check_rejects(cache, n
     assert descent_strikes(station, decision, obs.depth_heightmap_m) == []
     evaluator = grasps if decision.primitive == "grasp" else pushes
     assert decision.score == pytest.approx(evaluator(obs, evaluator.seen[0]).max())
+
+
+EDGES = {  # the target's centre 6 cm inside each edge, and the inward direction the rule must push
+    "x_min": ((-0.724 + 0.06, 0.0), (1.0, 0.0)),
+    "x_max": ((-0.276 - 0.06, 0.0), (-1.0, 0.0)),
+    "y_min": ((-0.5, -0.224 + 0.06), (0.0, 1.0)),
+    "y_max": ((-0.5, 0.224 - 0.06), (0.0, -1.0)),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("edge", sorted(EDGES))
+def test_the_edge_rule_pushes_a_target_near_each_edge_back_in(cache, edge):
+    from ge_drake.blocks import LABEL_COLORS
+    from ge_drake.execution import execute
+    from ge_drake.scene import ObjectSpec, SceneSpec
+    (x, y), inward = EDGES[edge]
+    spec = SceneSpec("case", f"edge-{edge}", (ObjectSpec("cube", "red", LABEL_COLORS["red"], (x, y, 0.0255),
+                                                         (0.0, 0.0, 0.0)),), 0)
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    flat = lambda kind, value: type("Flat", (), {"__call__": lambda self, o, c: np.full(len(c), value)})()
+    policy = GEPolicy(flat("grasp", 0.2), flat("push", 0.6), GEConfig(), seed=0)  # below 1.0: the push wins
+    decision = policy(obs, station, spec, None)
+    assert decision.primitive == "edge_push" and policy.last_log.rule.endswith("+edge_rule"), policy.last_log.rule
+    assert np.allclose([np.cos(decision.angle_rad), np.sin(decision.angle_rad)], inward, atol=1e-9)
+    before = station.object_poses()[0].translation()[:2]
+    outcome = execute(station, spec, decision, obs.depth_heightmap_m)
+    assert outcome.outcome == "done", outcome.reason
+    moved = station.object_poses()[0].translation()[:2] - before
+    assert moved @ np.asarray(inward) > 0.03, moved  # pushed back in, by several centimetres
+    assert station.config.workspace.contains_xy(*station.object_poses()[0].translation()[:2])
