@@ -17,7 +17,7 @@ import numpy as np
 
 from .collision import ExactChecker, scene_from_station
 from .decisions import Decision, NoAction
-from .generators import SCTConfig, fallback_push, generate, grasp_sct, push_sct, roi_pixels
+from .generators import Candidates, SCTConfig, fallback_push, generate, grasp_sct, push_sct, roi_pixels
 from .perception import mask_centre
 
 MODEL_CHECKED_DEFAULT = True
@@ -152,6 +152,13 @@ class GEConfig:
     grasp_threshold: float = 1.0
     failed_grasps_before_push: int = 2  # a push is forced after this many grasps that missed the target
     edge_margin_px: int = 45  # a push for a target centred this close to the map's edge pushes it back in
+    # The paper's ablations (Table I): without pushes; without grasps not centred on the target;
+    # candidates drawn uniformly over the region of interest instead of by the generators; a
+    # random choice among the candidates instead of the evaluators'.
+    pushes: bool = True
+    nontarget_grasps: bool = True
+    sampler: Literal["generators", "uniform"] = "generators"
+    choice: Literal["evaluators", "random"] = "evaluators"
     model_checked: bool = True
     clearance_m: float = MODEL_CHECK_CLEARANCE_M
     sct: SCTConfig = field(default_factory=SCTConfig)
@@ -201,6 +208,16 @@ def choose(grasp_values: np.ndarray, push_values: np.ndarray, cfg: GEConfig, pus
     return "grasp", int(np.argmax(grasp_values)), "best_candidate_is_a_grasp"
 
 
+def uniform_candidates(centre: tuple[int, int], n_grasps: int, n_pushes: int, cells: int, sct: SCTConfig,
+                       rng: np.random.Generator) -> tuple[Candidates, Candidates]:
+    """The random-sampler ablation: grasps at uniform pixels of the region of interest and
+    uniform angles, pushes at uniform pixels in a uniform direction, with no SCT at all."""
+    roi = roi_pixels(centre, sct.roi_size_px, cells)
+    g, p = roi[rng.integers(len(roi), size=n_grasps)], roi[rng.integers(len(roi), size=n_pushes)]
+    return (Candidates("grasp", g, rng.uniform(0, np.pi, n_grasps), np.ones(n_grasps, bool)),
+            Candidates("push", p, rng.uniform(-np.pi, np.pi, n_pushes), np.ones(n_pushes, bool)))
+
+
 def edge_push(centre: tuple[int, int], depth_heightmap_m: np.ndarray, cells: int, margin_px: int) -> Decision | None:
     """The edge rule: for a target centred within `margin_px` of the map's border, a push from
     outside the nearest edge, straight in through the target's centre (primitives.plan_edge_push);
@@ -247,6 +264,14 @@ class GEPolicy:
         start = time.perf_counter()
         generated = generate(obs.depth_heightmap_m, centre, self.rng, self.cfg.sct, workspace=ws)
         grasps, pushes = generated.grasps, generated.pushes
+        if self.cfg.sampler == "uniform":
+            grasps, pushes = uniform_candidates(centre, len(grasps) or self.cfg.sct.max_candidates,
+                                                len(pushes) or self.cfg.sct.max_candidates, ws.cells, self.cfg.sct,
+                                                self.rng)
+        if not self.cfg.nontarget_grasps:
+            grasps = grasps.subset(np.flatnonzero(obs.target_mask[grasps.pixels[:, 0], grasps.pixels[:, 1]]))
+        if not self.cfg.pushes:
+            pushes = pushes.subset(np.zeros(0, int))
         log.sct_valid_grasps, log.sct_valid_pushes = generated.n_grasp_valid, generated.n_push_valid
         log.fallback_push = generated.used_fallback_push
         log.grasp.proposed, log.push.proposed = len(grasps), len(pushes)
@@ -261,8 +286,14 @@ class GEPolicy:
         log.push.removed_by_exact = log.push.proposed - len(pushes)
         log.wall_s["check"] = time.perf_counter() - start
         start = time.perf_counter()
-        grasp_values = self.grasp_evaluator(obs, grasps) if len(grasps) else np.zeros(0)
-        push_values = self.push_evaluator(obs, pushes) if len(pushes) else np.zeros(0)
+        if self.cfg.choice == "random":  # no evaluators: every candidate alike, a random one chosen
+            grasp_values = self.rng.random(len(grasps)) * 0.5 if len(grasps) else np.zeros(0)
+            push_values = self.rng.random(len(pushes)) * 0.5 if len(pushes) else np.zeros(0)
+            if len(grasps) and len(pushes):  # a grasp or a push with equal odds
+                (grasp_values if self.rng.random() < 0.5 else push_values)[:] += 1.0
+        else:
+            grasp_values = self.grasp_evaluator(obs, grasps) if len(grasps) else np.zeros(0)
+            push_values = self.push_evaluator(obs, pushes) if len(pushes) else np.zeros(0)
         log.grasp.scored, log.push.scored = len(grasp_values), len(push_values)
         log.wall_s["evaluate"] = time.perf_counter() - start
         log.best_grasp_value = float(grasp_values.max()) if len(grasp_values) else None
@@ -285,3 +316,9 @@ class GEPolicy:
         log.chosen = {"primitive": primitive, "pixel": list(decision.pixel), "angle_rad": decision.angle_rad,
                       "value": decision.score}
         return decision
+
+
+ABLATIONS = {  # --policy NAME: the GEConfig changes of the paper's comparison rows
+    "ge": {}, "no_push": {"pushes": False}, "no_nontarget_grasp": {"nontarget_grasps": False},
+    "random_sampler": {"sampler": "uniform"}, "random_choice": {"choice": "random"},
+}

@@ -17,7 +17,9 @@ from .config import load_config
 from .episode import StationCache, run_episode
 from .execution import execute
 from .export import ExportError, export_episode
-from .policy import baseline_policy
+from .evaluators import EvaluatorError, load_evaluator
+from .models import MODELS_DIR
+from .policy import ABLATIONS, GEConfig, GEPolicy, baseline_policy, sct_grasp_policy
 from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, random_scene
 
 
@@ -44,6 +46,14 @@ def build_parser() -> argparse.ArgumentParser:
                             "(peer simulators load the same files at different offsets)")
     run = parser.add_argument_group("run")
     run.add_argument("--max-motions", type=int, default=5, help="action budget; 0 only settles and observes")
+    run.add_argument("--policy", choices=POLICIES, default="baseline",
+                     help="baseline (centroid grasp), sct (model-checked nearest SCT grasp), ge (GE-Grasp) or "
+                          "one of its ablations; ge and its ablations need --weights, but random_choice")
+    run.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS,
+                     help="evaluator weights: a folder holding grasp/ and push/ (model.safetensors, card.json)")
+    run.add_argument("--rule", choices=("paper", "reference"), default="paper",
+                     help="GE-Grasp's rule below a best grasp of 1.0: the best candidate (paper) or a push (reference)")
+    run.add_argument("--policy-seed", type=int, default=0, help="seed of the policy's candidate sampling")
     run.add_argument("--out", type=Path, default=None, help="write step_KK.npz and episode.json here")
     run.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
     run.add_argument("--export", type=Path, default=None,
@@ -52,6 +62,22 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--meshcat", action="store_true", help="show the station in Meshcat (localhost)")
     run.add_argument("--html", type=Path, default=None, help="save a Meshcat recording a browser can open offline")
     return parser
+
+
+POLICIES = ("baseline", "sct", *ABLATIONS)
+DEFAULT_WEIGHTS = MODELS_DIR / "evaluators" / "fast"
+
+
+def make_policy(name: str, weights: Path, rule: str, seed: int):
+    """The policy called `name` (see --policy); raises EvaluatorError for missing weights."""
+    if name == "baseline":
+        return baseline_policy
+    if name == "sct":
+        return sct_grasp_policy
+    cfg = GEConfig(rule=rule, **ABLATIONS[name])
+    if cfg.choice == "random":
+        return GEPolicy(None, None, cfg, seed=seed)
+    return GEPolicy(load_evaluator(weights / "grasp"), load_evaluator(weights / "push"), cfg, seed=seed)
 
 
 def scene_from_args(args: argparse.Namespace, config) -> SceneSpec:
@@ -106,7 +132,12 @@ def main(argv: list[str] | None = None) -> int:
     cache = StationCache(config, meshcat=meshcat)
     policy = executor = None
     if args.max_motions > 0:
-        policy, executor = baseline_policy, execute
+        try:
+            policy = make_policy(args.policy, args.weights, args.rule, args.policy_seed)
+        except EvaluatorError as error:
+            print(f"error: --weights: {error}", file=sys.stderr)
+            return 2
+        executor = execute
     if meshcat is not None:
         cache.for_scene(spec).visualizer.StartRecording()
     record = run_episode(cache, spec, max_motions=args.max_motions, out_dir=args.out,

@@ -106,3 +106,27 @@ def test_the_edge_rule_pushes_a_target_near_each_edge_back_in(cache, edge):
     moved = station.object_poses()[0].translation()[:2] - before
     assert moved @ np.asarray(inward) > 0.03, moved  # pushed back in, by several centimetres
     assert station.config.workspace.contains_xy(*station.object_poses()[0].translation()[:2])
+
+
+def test_run_episode_refuses_missing_weights_with_one_line(tmp_path):
+    import subprocess
+    import sys
+    result = subprocess.run([sys.executable, "-m", "ge_drake.run_episode", "--policy", "ge", "--weights",
+                             str(tmp_path / "none"), "--max-motions", "1"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--weights" in lines[0] and "card.json: not found" in lines[0]
+
+
+@pytest.mark.slow
+def test_the_random_choice_ablation_runs_an_episode_and_records_its_decisions(cache):
+    from ge_drake.episode import run_episode
+    from ge_drake.execution import execute
+    from ge_drake.run_episode import make_policy
+    policy = make_policy("random_choice", None, "paper", 0)
+    record = run_episode(cache, random_scene(10, 0), max_motions=2, out_dir=None, policy=policy, executor=execute)
+    assert record.actions and all("decision" in a for a in record.actions)
+    for action in record.actions:
+        d = action["decision"]
+        assert d["grasp"]["scored"] == d["grasp"]["proposed"] - d["grasp"]["removed_by_exact"]
+        assert d["chosen"]["primitive"] == action["primitive"] and set(d["wall_s"]) == {"generate", "check", "evaluate"}
