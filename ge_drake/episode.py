@@ -16,6 +16,7 @@ from pydrake.math import RigidTransform
 from .decisions import NoAction
 from .io import atomic_save_npz, atomic_write_json, pose_record
 from .perception import Observation, observe
+from .plots import decision_figure
 from .scene import SceneSpec
 from .station import Station, StationCache, load_scene, penetrations, settle
 
@@ -79,9 +80,10 @@ def prepare_scene(station: Station, spec: SceneSpec) -> tuple[dict[str, Any], li
 
 
 def run_episode(cache: StationCache, spec: SceneSpec, *, max_motions: int, out_dir: Path | None,
-                policy=None, executor=None) -> EpisodeRecord:
+                policy=None, executor=None, plots: bool = False) -> EpisodeRecord:
     """Settles the scene, then up to `max_motions` actions chosen by `policy` and carried out by
-    `executor`; writes step_KK.npz before every action and episode.json after each."""
+    `executor`; writes step_KK.npz before every action and episode.json after each, and with
+    `plots` step_KK.png of each decision (a policy that keeps `last_scored`, as GEPolicy does)."""
     wall_start = time.perf_counter()
     station = cache.for_scene(spec)
     settle_record, start_penetrations = prepare_scene(station, spec)
@@ -101,6 +103,11 @@ def run_episode(cache: StationCache, spec: SceneSpec, *, max_motions: int, out_d
         if isinstance(decision, NoAction):
             stop_reason = f"no_action: {decision.reason}"
             break
+        if plots and out_dir is not None:
+            decision_figure(obs.color_heightmap, obs.target_mask, getattr(policy, "last_scored", {}), decision,
+                            out_dir / f"step_{step:02d}.png",
+                            f"{spec.name} step {step}: {decision.primitive}"
+                            + (f", value {decision.score:.2f}" if decision.score is not None else ""))
         outcome = executor(station, spec, decision)
         action = outcome.to_json()
         decision_log = getattr(policy, "last_log", None)  # what the decision did (GEPolicy)

@@ -254,10 +254,12 @@ class GEPolicy:
         self.cfg = cfg
         self.rng = np.random.default_rng(seed)
         self.last_log: DecisionLog | None = None
+        self.last_scored: dict = {}  # the last decision's scored candidates, for plots
 
     def __call__(self, obs, station, spec=None, record=None) -> Decision | NoAction | None:
         centre = mask_centre(obs.target_mask)
         self.last_log = log = DecisionLog()
+        self.last_scored = {}
         if centre is None:
             return None
         ws = station.config.workspace
@@ -305,6 +307,8 @@ class GEPolicy:
             log.rule = "nothing_left"
             return NoAction("every candidate was removed by the model check" if self.cfg.model_checked
                             else "the generators proposed no candidate")
+        self.last_scored = {"grasp": (grasps.pixels, grasps.angles_rad, grasp_values),
+                            "push": (pushes.pixels, pushes.angles_rad, push_values)}
         primitive, k, log.rule = chosen
         candidates, values = (grasps, grasp_values) if primitive == "grasp" else (pushes, push_values)
         decision = Decision(primitive, tuple(int(v) for v in candidates.pixels[k]), float(candidates.angles_rad[k]),

@@ -54,6 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rule", choices=("paper", "reference"), default="paper",
                      help="GE-Grasp's rule below a best grasp of 1.0: the best candidate (paper) or a push (reference)")
     run.add_argument("--policy-seed", type=int, default=0, help="seed of the policy's candidate sampling")
+    run.add_argument("--plots", action="store_true",
+                     help="with --out: step_KK.png of each decision (the scored candidates coloured by value)")
     run.add_argument("--out", type=Path, default=None, help="write step_KK.npz and episode.json here")
     run.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
     run.add_argument("--export", type=Path, default=None,
@@ -119,6 +121,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.max_motions < 0:
         parser.error("--max-motions must be >= 0")
+    if args.plots and args.out is None:
+        parser.error("--plots needs --out (the folder the pictures go to)")
     try:
         config = load_config(args.config)
         spec = scene_from_args(args, config)
@@ -141,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     if meshcat is not None:
         cache.for_scene(spec).visualizer.StartRecording()
     record = run_episode(cache, spec, max_motions=args.max_motions, out_dir=args.out,
-                         policy=policy, executor=executor)
+                         policy=policy, executor=executor, plots=args.plots)
     if meshcat is not None:
         visualizer = cache.station.visualizer
         visualizer.StopRecording()

@@ -119,12 +119,14 @@ def test_run_episode_refuses_missing_weights_with_one_line(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_random_choice_ablation_runs_an_episode_and_records_its_decisions(cache):
+def test_the_random_choice_ablation_runs_an_episode_and_records_its_decisions(cache, tmp_path):
     from ge_drake.episode import run_episode
     from ge_drake.execution import execute
     from ge_drake.run_episode import make_policy
     policy = make_policy("random_choice", None, "paper", 0)
-    record = run_episode(cache, random_scene(10, 0), max_motions=2, out_dir=None, policy=policy, executor=execute)
+    record = run_episode(cache, random_scene(10, 0), max_motions=2, out_dir=tmp_path, policy=policy, executor=execute,
+                         plots=True)
+    assert (tmp_path / "step_00.png").stat().st_size > 10_000  # the decision's picture
     assert record.actions and all("decision" in a for a in record.actions)
     for action in record.actions:
         d = action["decision"]
