@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import argparse
 import base64
-import hashlib
 import importlib.util
 import json
 import subprocess
@@ -58,7 +57,7 @@ from tqdm import tqdm
 from .blocks import TARGET_COLORS
 from .collision import ExactChecker, scene_from_station
 from .config import Config, load_config
-from .dataset import RenderTask, config_of, read_dataset
+from .dataset import RenderTask, config_of, observation_fingerprint, read_dataset
 from .decisions import Decision
 from .episode import prepare_scene
 from .execution import execute
@@ -106,20 +105,12 @@ def pool_capacity_for(options: CollectOptions, config: Config) -> dict[str, int]
     return capacity
 
 
-def _digest(array: np.ndarray) -> str:
-    return hashlib.sha256(np.ascontiguousarray(array).tobytes()).hexdigest()[:16]
-
-
 def scene_state(station: Station) -> list[dict[str, Any]]:
     """Every object in the scene: its scene index and its floating joint's positions
     (qw qx qy qz x y z), exactly, as base64 of float64."""
     plant, context = station.plant, station.plant_context
     return [{"index": k, "q": base64.b64encode(plant.GetPositions(context, o.body.model_instance()).tobytes()).decode()}
             for k, o in enumerate(station.blocks.active) if o.in_scene]
-
-
-def observation_fingerprint(obs: Observation) -> dict[str, str]:
-    return {"depth": _digest(obs.depth_heightmap_m), "target_mask": _digest(obs.target_mask)}
 
 
 def checked_candidates(obs: Observation, station: Station, rng: np.random.Generator) -> tuple[Candidates, Candidates, bool]:

@@ -89,6 +89,11 @@ def _digest(array: np.ndarray) -> str:
     return hashlib.sha256(np.ascontiguousarray(array).tobytes()).hexdigest()[:16]
 
 
+def observation_fingerprint(obs: Observation) -> dict[str, str]:
+    """What a sample records of the observation it was chosen on, and its re-render must match."""
+    return {"depth": _digest(obs.depth_heightmap_m), "target_mask": _digest(obs.target_mask)}
+
+
 def cache_path(data_dir: Path, episode: int) -> Path:
     return Path(data_dir) / "cache" / f"episode_{episode:06d}.npz"
 
@@ -116,8 +121,7 @@ class RenderTask:
         depth, masks, mismatches = [], [], []
         for sample in episode["samples"]:
             obs = render_sample(self.cache, episode, sample)
-            seen = {"depth": _digest(obs.depth_heightmap_m), "target_mask": _digest(obs.target_mask)}
-            if seen != sample["observed"]:
+            if observation_fingerprint(obs) != sample["observed"]:
                 mismatches.append(sample["step"])
             depth.append(obs.depth_heightmap_m.astype(np.float16))
             masks.append(obs.target_mask)

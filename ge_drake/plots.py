@@ -9,7 +9,7 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 
-from .io import atomic_write_bytes
+from .io import atomic_save_figure
 
 matplotlib.use("Agg")
 from matplotlib import pyplot as plt  # noqa: E402  (after choosing the headless backend)
@@ -48,8 +48,5 @@ def decision_figure(color_heightmap: np.ndarray, target_mask: np.ndarray, scored
     axis.set_title(title, fontsize=9)
     axis.set_xlabel("col (x)")
     axis.set_ylabel("row (y)")
-    tmp = Path(path).with_name(Path(path).name + ".tmp.png")
-    figure.savefig(tmp, dpi=90)
+    atomic_save_figure(path, figure, dpi=90)
     plt.close(figure)
-    atomic_write_bytes(path, tmp.read_bytes())
-    tmp.unlink()

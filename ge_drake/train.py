@@ -15,6 +15,7 @@ OUT/model.safetensors with OUT/card.json, and the learning curves as OUT/learnin
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import math
 import sys
@@ -32,7 +33,7 @@ from tqdm import tqdm
 from .dataset import EvaluatorSamples, read_dataset
 from .evaluators.nets import ARCHITECTURES, FastEvaluator
 from .evaluators.weights import EvaluatorError, manifest_hash, save_weights
-from .io import atomic_write_bytes
+from .io import atomic_save_figure, atomic_write_bytes
 from .stats import auc
 
 matplotlib.use("Agg")
@@ -201,12 +202,10 @@ def _better(a: dict[str, float], b: dict[str, float]) -> bool:
 
 
 def _save_checkpoint(path: Path, net, opt, options: TrainOptions, history, best) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    path.parent.mkdir(parents=True, exist_ok=True)
+    buffer = io.BytesIO()
     torch.save({"net": net.state_dict(), "optimizer": opt.state_dict(), "options": asdict(options),
-                "history": history, "best": best, "torch_rng": torch.get_rng_state()}, tmp)
-    atomic_write_bytes(path, tmp.read_bytes())
-    tmp.unlink()
+                "history": history, "best": best, "torch_rng": torch.get_rng_state()}, buffer)
+    atomic_write_bytes(path, buffer.getvalue())
 
 
 def plot_curves(history: list[dict[str, Any]], path: Path, title: str) -> None:
@@ -221,11 +220,8 @@ def plot_curves(history: list[dict[str, Any]], path: Path, title: str) -> None:
     right.set_ylabel("validation AUC")
     figure.suptitle(title)
     figure.tight_layout()
-    tmp = path.with_name(path.name + ".tmp.png")
-    figure.savefig(tmp, dpi=100)
+    atomic_save_figure(path, figure, dpi=100)
     plt.close(figure)
-    atomic_write_bytes(path, tmp.read_bytes())
-    tmp.unlink()
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -14,7 +14,7 @@ from typing import Any
 
 import torch
 from safetensors import SafetensorError
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load_file, save
 
 from ..io import atomic_write_bytes, atomic_write_json
 from .nets import ARCHITECTURES, HEIGHT_SCALE_M
@@ -48,10 +48,7 @@ def save_weights(directory: Path, net: torch.nn.Module, card: dict[str, Any], *,
     directory.mkdir(parents=True, exist_ok=True)
     state = {k: (v.half() if half and v.is_floating_point() else v).contiguous()
              for k, v in net.state_dict().items()}
-    tmp = directory / f".{WEIGHTS_FILE}.tmp"
-    save_file(state, str(tmp))
-    atomic_write_bytes(directory / WEIGHTS_FILE, tmp.read_bytes())
-    tmp.unlink()
+    atomic_write_bytes(directory / WEIGHTS_FILE, save(state))
     atomic_write_json(directory / CARD_FILE, {"format": CARD_FORMAT, "height_scale_m": HEIGHT_SCALE_M,
                                               **card, "dtype": "float16" if half else "float32"})
 
