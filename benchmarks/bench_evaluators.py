@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ge_drake.benchmark import settled_scene
+from ge_drake.study import settled_scene
 from ge_drake.config import Config
 from ge_drake.evaluators import Evaluator
 from ge_drake.evaluators.nets import ARCHITECTURES

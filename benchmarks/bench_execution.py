@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ge_drake.benchmark import execution_benchmark_actions, load_rows, save_rows
+from ge_drake.study import execution_benchmark_actions, load_rows, save_rows
 from ge_drake.stats import summary
 from ge_drake.config import Config, SimConfig
 from ge_drake.episode import StationCache, prepare_scene

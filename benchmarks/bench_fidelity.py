@@ -28,7 +28,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ge_drake.activity import Sleeper
-from ge_drake.benchmark import (load_rows, load_skipped, merge_rows, merge_skipped, parse_shard, pose_rows,
+from ge_drake.study import (load_rows, load_skipped, merge_rows, merge_skipped, parse_shard, pose_rows,
                                 run_resumable, save_and_print_summary, save_rows, spec_at_poses, spec_with_pose_rows)
 from ge_drake.policy import push_towards_target, random_object_grasp
 from ge_drake.stats import summary, wilson_interval

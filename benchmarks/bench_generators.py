@@ -18,7 +18,7 @@ import numpy as np
 
 from ge_drake.collision import ExactChecker, scene_from_station
 from ge_drake.config import Config
-from ge_drake.benchmark import settled_scene
+from ge_drake.study import settled_scene
 from ge_drake.episode import StationCache
 from ge_drake.generators import SCTConfig, generate, grasp_sct, push_sct
 from ge_drake.scene import random_scene

@@ -23,7 +23,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 import ge_drake
-from ge_drake.benchmark import load_rows, save_and_print_summary, save_rows
+from ge_drake.study import load_rows, save_and_print_summary, save_rows
 from ge_drake.stats import wilson_interval
 from ge_drake.config import Config
 from ge_drake.episode import StationCache, run_episode

@@ -16,7 +16,7 @@ import argparse
 from pathlib import Path
 
 
-from ge_drake.benchmark import merge_rows, parse_shard, run_resumable, save_and_print_summary, spec_at_poses
+from ge_drake.study import merge_rows, parse_shard, run_resumable, save_and_print_summary, spec_at_poses
 from ge_drake.collision import ExactChecker, scene_from_station
 from ge_drake.config import Config
 from ge_drake.decisions import NoAction

@@ -20,7 +20,7 @@ import numpy as np
 from scipy import stats
 from tqdm import tqdm
 
-from ge_drake.benchmark import execution_benchmark_actions, load_rows, save_and_print_summary, save_rows, spec_at_poses
+from ge_drake.study import execution_benchmark_actions, load_rows, save_and_print_summary, save_rows, spec_at_poses
 from ge_drake.config import Config, load_config
 from ge_drake.episode import StationCache, prepare_scene
 from ge_drake.scene import random_scene

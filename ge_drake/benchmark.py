@@ -1,145 +1,416 @@
-"""Shared pieces of the benchmarks: resumable result files, scenes restarted from stored poses,
-and the execution benchmark's actions. Statistics are in `stats`, action choices in `policy`."""
+"""python -m ge_drake.benchmark: the task benchmark, how often a policy gets the target and in
+how many motions (method_notes.md, Metrics).
+
+    python -m ge_drake.benchmark run --protocol random --policy ge --policy baseline --trials 30 \
+        --workers 2 --out results/table1
+    python -m ge_drake.benchmark report results/table1
+
+Protocols (`--protocol`):
+- `random`: seeded random clutter of 10, 15 and 20 objects (`--objects` to choose), `--trials`
+  scenes each; trial t of n objects is `random_scene(n, RANDOM_SEED_BASE + 1000 n + t)`, the
+  same scenes for every policy (paired).
+- `gi`: the grasping-invisible coordination presets (`--cases-dir`, default
+  `../shared/peer_cases/gi_coordination`), `--trials` each. The simulation is deterministic,
+  so a trial varies what a physical rerun varies: every object's start pose is jittered by a
+  seeded +-`--jitter-mm` in the plane and +-`--jitter-deg` in yaw (trial 0 unjittered), and
+  the policy's sampling seed is the trial number.
+- `cases`: the project's own adversarial cases (ge_drake/cases), as `gi`.
+- `files`: the preset files given with `--files` (and `--target-index`), as `gi`.
+
+A trial ends with success (the target lifted alone), when the motion budget (`--budget`, 5) is
+spent, or earlier when the episode stops (target lifted with another block, target out of view,
+a simulator fault, no action left). Trials run on `runner.run_jobs`: one log per policy
+(`OUT/POLICY/trials.jsonl`), appended as each trial finishes; rerunning the command skips
+finished trials; a crashed trial is recorded with its reason; `--ray` runs them on a cluster.
+`OUT/summary.json` and `OUT/summary.md` hold the figures per policy and case: success rate with
+its 95% Wilson interval, motions per success and motions over all trials (failures counted at
+the budget), grasp success rate, pushes per trial, why trials failed.
+"""
 
 from __future__ import annotations
 
+import argparse
+import hashlib
 import json
-from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+import math
+import sys
+from collections import Counter
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import matplotlib
 import numpy as np
-from pydrake.math import RollPitchYaw
 from tqdm import tqdm
 
-from .episode import prepare_scene
+from .config import Config, load_config
+from .episode import StationCache, run_episode
+from .evaluators import EvaluatorError
 from .execution import execute
-from .generators import SCTConfig, roi_pixels
-from .io import atomic_write_json
-from .perception import Observation, mask_centre, observe
-from .policy import push_towards_target, random_object_grasp
-from .scene import ObjectSpec, SceneSpec
-from .station import Station, StationCache
+from .io import atomic_save_figure, atomic_write_json, atomic_write_text
+from .models import MODELS_DIR
+from .policy import POLICIES, make_policy
+from .runner import ResultLog, run_jobs
+from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, random_scene
+from .station import build_station, shape_counts
+from .stats import wilson_interval
+
+matplotlib.use("Agg")
+from matplotlib import pyplot as plt  # noqa: E402  (after choosing the headless backend)
+
+DEFAULT_WEIGHTS = MODELS_DIR / "evaluators" / "fast"
+DEFAULT_GI_DIR = Path(__file__).resolve().parents[2] / "shared" / "peer_cases" / "gi_coordination"
+RANDOM_SEED_BASE = 500_000  # far from the training data's scene seeds (collection seed * 1e6 + episode)
+TRIAL_STRIDE = 10_000  # job id = case index * TRIAL_STRIDE + trial
+FAILURES = ("budget_spent", "target_lifted_with_another", "target_out_of_workspace", "no_target_in_view",
+            "simulator_fault", "ik_failure", "no_action_left", "crashed")
 
 
-def load_rows(path: Path) -> list[dict[str, Any]]:
-    """Rows of an interrupted run, so that it resumes where it stopped."""
-    if not path.exists():
-        return []
-    return json.loads(path.read_text()).get("rows", [])
+class BenchmarkError(ValueError):
+    """A bad benchmark input; the message names it."""
 
 
-def load_skipped(path: Path) -> list[int]:
-    """The keys an interrupted run skipped (and recorded), so that it does not retry them."""
-    if not path.exists():
-        return []
-    return sorted(json.loads(path.read_text()).get("skipped", []))
-
-
-def save_rows(path: Path, rows: list[dict[str, Any]], **extra: Any) -> None:
-    atomic_write_json(path, {"rows": rows, **extra})
-
-
-def save_and_print_summary(path: Path, rows: list[dict[str, Any]], summary: dict[str, Any], **extra: Any) -> None:
-    """The finished run: rows and summary written together, the summary printed."""
-    save_rows(path, rows, **extra, summary=summary)
-    print(json.dumps(summary, indent=2))
-
-
-def parse_shard(text: str) -> tuple[int, int]:
-    """'i/n' -> (i, n): the shard that runs keys k with k % n == i."""
-    try:
-        i, n = (int(v) for v in text.split("/"))
-    except ValueError:
-        raise ValueError(f"--shard: expected i/n (two integers), got {text!r}") from None
-    if n < 1 or not 0 <= i < n:
-        raise ValueError(f"--shard: expected 0 <= i < n, got {text!r}")
-    return i, n
-
-
-def run_resumable(out: Path, keys: Iterable[int], key: str, run: Callable[[int], dict | None], *,
-                  desc: str) -> tuple[list[dict[str, Any]], list[int]]:
-    """Runs `run(k)` for each key not already in `out` (a row with row[key] == k, or a skipped k),
-    writing every row as it comes (atomically), so that an interrupted run resumes where it
-    stopped; `run` returns None to skip a key (recorded, not retried). Returns (rows, skipped)."""
-    rows, skipped = load_rows(out), load_skipped(out)
-    done = {r[key] for r in rows} | set(skipped)
-    for k in tqdm([k for k in keys if k not in done], desc=desc):
-        row = run(k)
-        if row is None:
-            skipped.append(k)
-        else:
-            rows.append(row)
-        save_rows(out, rows, skipped=skipped)
-    return rows, skipped
-
-
-def merge_skipped(paths) -> list[int]:
-    """The keys any of several shard files skipped."""
-    return sorted({k for path in paths for k in load_skipped(path)})
-
-
-def merge_rows(paths, key: str) -> list[dict[str, Any]]:
-    """The rows of several shard files, one per `key` (shards may overlap), sorted by it."""
-    by_key = {row[key]: row for path in paths for row in load_rows(path)}
-    return [by_key[k] for k in sorted(by_key)]
-
-
-def spec_at_poses(spec: SceneSpec, poses) -> SceneSpec:
-    """The same scene with every object placed at the given (settled) poses, not dropped."""
-    return spec_with_pose_rows(spec, [[*X.translation(), *RollPitchYaw(X.rotation()).vector()] for X in poses])
-
-
-def pose_rows(spec: SceneSpec) -> list[list[float]]:
-    """Each object's pose as [x, y, z, roll, pitch, yaw]: a start state a result file can hold."""
-    return [[*o.p_WO, *o.rpy_WO] for o in spec.objects]
-
-
-def spec_with_pose_rows(spec: SceneSpec, rows) -> SceneSpec:
-    """The same scene with its objects at the poses of `pose_rows`, not dropped."""
-    if len(rows) != len(spec.objects):
-        raise ValueError(f"{len(rows)} stored poses for a scene of {len(spec.objects)} objects")
-    objects = tuple(ObjectSpec(o.shape, o.label, o.rgb, tuple(float(v) for v in row[:3]),
-                               tuple(float(v) for v in row[3:]), o.source)
-                    for o, row in zip(spec.objects, rows))
-    return SceneSpec(spec.kind, spec.name, objects, spec.target_index, seed=spec.seed,
-                     description=spec.description, drop=False)
-
-
+# ------------------------------------------------------------------ what the trials are
 @dataclass(frozen=True)
-class SettledScene:
-    """A scene settled in the station and observed, with its target's region of interest."""
+class Protocol:
+    name: str
+    cases: tuple[str, ...]  # "objects10", or a preset file / case name
+    trials: int
+    budget: int = 5
+    jitter_mm: float = 2.0
+    jitter_deg: float = 2.0
+    target_index: int | None = None
 
-    station: Station
-    obs: Observation
-    centre: tuple[int, int]  # the target mask's centre (row, col)
-    roi: np.ndarray  # (N, 2) the region of interest's pixels, as roi_pixels gives them
+    def jobs(self) -> list[int]:
+        return [c * TRIAL_STRIDE + t for c in range(len(self.cases)) for t in range(self.trials)]
+
+    def scene(self, job: int, config: Config) -> SceneSpec:
+        case, trial = divmod(job, TRIAL_STRIDE)
+        name = self.cases[case]
+        if self.name == "random":
+            n = int(name.removeprefix("objects"))
+            return random_scene(n, RANDOM_SEED_BASE + 1000 * n + trial, workspace=config.workspace,
+                                scene=config.scene)
+        spec = (load_case(name, workspace=config.workspace) if self.name == "cases"
+                else load_preset(name, target_index=self.target_index, workspace=config.workspace))
+        return jittered(spec, trial, self.jitter_mm * 1e-3, math.radians(self.jitter_deg))
 
 
-def settled_scene(cache: StationCache, spec: SceneSpec, sct: SCTConfig = SCTConfig()) -> SettledScene | None:
-    """Loads and settles `spec`, observes it; None when its target ended out of the camera's view."""
-    station = cache.for_scene(spec)
-    prepare_scene(station, spec)
-    obs = observe(station, spec)
-    centre = mask_centre(obs.target_mask)
-    if centre is None:
+def jittered(spec: SceneSpec, trial: int, shift_m: float, yaw_rad: float) -> SceneSpec:
+    """The scene with each object moved by a seeded uniform +-shift_m in x and y and turned by
+    +-yaw_rad about z; trial 0 is the scene as given."""
+    if trial == 0 or (shift_m == 0 and yaw_rad == 0):
+        return spec
+    rng = np.random.default_rng([trial, int(hashlib.sha256(spec.name.encode()).hexdigest()[:8], 16)])
+    objects = []
+    for o in spec.objects:
+        dx, dy = rng.uniform(-shift_m, shift_m, 2)
+        roll, pitch, yaw = o.rpy_WO
+        objects.append(type(o)(o.shape, o.label, o.rgb, (o.p_WO[0] + dx, o.p_WO[1] + dy, o.p_WO[2]),
+                               (roll, pitch, yaw + rng.uniform(-yaw_rad, yaw_rad)), o.source))
+    return SceneSpec(spec.kind, f"{spec.name}/trial{trial}", tuple(objects), spec.target_index, seed=spec.seed,
+                     description=spec.description, drop=spec.drop)
+
+
+def failure_of(result: dict[str, Any], actions: list[dict[str, Any]], budget: int) -> str | None:
+    """Why a trial failed (one of FAILURES), None for a success."""
+    if result["success"]:
         return None
-    return SettledScene(station, obs, centre, roi_pixels(centre, sct.roi_size_px, station.config.workspace.cells))
+    reason = result.get("stop_reason") or ""
+    if "target_lifted_with_another" in reason:
+        return "target_lifted_with_another"
+    if "simulator_fault" in reason:
+        return "simulator_fault"
+    if actions and "ik_failed" in actions[-1].get("reason", "") and len(actions) < budget:
+        return "ik_failure"
+    if "no target in view" in reason:
+        target_left = any(a.get("target_left_workspace") for a in actions)
+        return "target_out_of_workspace" if target_left else "no_target_in_view"
+    if reason.startswith("no_action"):
+        return "no_action_left"
+    return "budget_spent"
 
 
-EXECUTION_BENCHMARK_ACTIONS = ("grasp", "push", "grasp", "push")
+def left_workspace(reason: str) -> list[int]:
+    """The objects an action's reason says left the workspace ('object_left_workspace: [3, 5]')."""
+    if not reason.startswith("object_left_workspace: "):
+        return []
+    return [int(v) for v in reason.split(": ", 1)[1].strip("[]").split(",") if v.strip()]
 
 
-def execution_benchmark_actions(station, spec: SceneSpec, rng: np.random.Generator) -> list:
-    """The execution benchmark's actions on a prepared scene, with the default fast settings:
-    grasps of a random visible block and pushes towards the target, alternating; the
-    ActionOutcome of each (an action with no candidate is left out)."""
-    outcomes = []
-    for kind in EXECUTION_BENCHMARK_ACTIONS:
-        obs = observe(station, spec)
-        decision = (random_object_grasp(obs, rng) if kind == "grasp"
-                    else push_towards_target(obs, rng, station.config.workspace))
-        if decision is not None:
-            outcomes.append(execute(station, spec, decision, obs.depth_heightmap_m))
-    return outcomes
+# ------------------------------------------------------------------ the runner's task
+@dataclass
+class TrialTask:
+    """One policy's trials of one protocol (job = case index * TRIAL_STRIDE + trial)."""
+
+    config: Config
+    protocol: Protocol
+    policy: str
+    weights: str
+    rule: str = "paper"
+    weights_digest: str = ""
+    capacity: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def identity(self) -> str:
+        return json.dumps({"config": self.config.to_dict(), "protocol": asdict(self.protocol), "policy": self.policy,
+                           "rule": self.rule, "weights": self.weights_digest}, sort_keys=True)
+
+    def setup(self) -> None:
+        self.cache = StationCache(self.config)
+        self.cache.station = build_station(self.config, capacity=self.capacity)
+
+    def run(self, job: int) -> dict[str, Any]:
+        spec = self.protocol.scene(job, self.config)
+        case, trial = divmod(job, TRIAL_STRIDE)
+        policy = make_policy(self.policy, Path(self.weights), self.rule, seed=trial)
+        record = run_episode(self.cache, spec, max_motions=self.protocol.budget, out_dir=None, policy=policy,
+                             executor=execute)
+        actions = [{k: a.get(k) for k in ("primitive", "outcome", "reason", "lifted_target", "lifted_object")}
+                   | {"rule": (a.get("decision") or {}).get("rule"),
+                      "value": ((a.get("decision") or {}).get("chosen") or {}).get("value"),
+                      "target_left_workspace": spec.target_index in left_workspace(a.get("reason", ""))}
+                   for a in record.actions]
+        result = record.result
+        return {"case": self.protocol.cases[case], "trial": trial, "scene": spec.name, "success": result["success"],
+                "motions": result["motions"], "stop_reason": result.get("stop_reason"),
+                "failure": failure_of(result, actions, self.protocol.budget), "actions": actions,
+                "settled": record.settle["settled"], "wall_s": result["wall_time_s"]}
+
+
+def pool_capacity(protocol: Protocol, config: Config) -> dict[str, int]:
+    """Blocks per shape for every trial's scene: one pool, so that a trial plays out the same in
+    any worker, fresh or not."""
+    capacity: dict[str, int] = {}
+    for job in protocol.jobs():
+        for shape, n in shape_counts(protocol.scene(job, config)).items():
+            capacity[shape] = max(capacity.get(shape, 0), n)
+    return capacity
+
+
+def weights_digest(weights: Path) -> str:
+    digest = hashlib.sha256()
+    for primitive in ("grasp", "push"):
+        path = Path(weights) / primitive / "model.safetensors"
+        digest.update(path.read_bytes() if path.is_file() else b"none")
+    return digest.hexdigest()[:16]
+
+
+# ------------------------------------------------------------------ the figures
+def figures(trials: list[dict[str, Any]], budget: int, crashed: int = 0) -> dict[str, Any]:
+    """SR with its Wilson interval, motions both ways, grasp success, pushes, failures."""
+    n = len(trials) + crashed
+    wins = [t for t in trials if t["success"]]
+    low, high = wilson_interval(len(wins), n)
+    grasps = [a for t in trials for a in t["actions"] if a["primitive"] == "grasp"]
+    failures = Counter(t["failure"] for t in trials if t["failure"])
+    if crashed:
+        failures["crashed"] += crashed
+    return {"trials": n, "successes": len(wins), "sr": len(wins) / n if n else float("nan"),
+            "sr_low": low, "sr_high": high,
+            "motions_per_success": float(np.mean([t["motions"] for t in wins])) if wins else float("nan"),
+            "motions_all": float(np.mean([t["motions"] if t["success"] else budget for t in trials] + [budget] * crashed))
+            if n else float("nan"),
+            "grasp_success": (sum(bool(a["lifted_target"]) for a in grasps) / len(grasps)) if grasps else float("nan"),
+            "pushes_per_trial": (sum(a["primitive"] != "grasp" for t in trials for a in t["actions"]) / len(trials))
+            if trials else float("nan"),
+            "failures": dict(sorted(failures.items()))}
+
+
+def summarise(out: Path) -> dict[str, Any]:
+    """Figures per policy, overall and per case, from the logs under `out`."""
+    run = json.loads((out / "run.json").read_text())
+    budget = run["protocol"]["budget"]
+    policies = {}
+    for policy in run["policies"]:
+        records = ResultLog(out / policy / "trials.jsonl").records()
+        trials = [r["result"] for r in records.values() if r["ok"]]
+        crashed = {job: r for job, r in records.items() if not r["ok"]}
+        cases = {}
+        for index, case in enumerate(run["protocol"]["cases"]):
+            mine = [t for t in trials if t["case"] == case]
+            crashed_here = sum(1 for job in crashed if job // TRIAL_STRIDE == index)
+            cases[case] = figures(mine, budget, crashed_here)
+        policies[policy] = {"all": figures(trials, budget, len(crashed)), "cases": cases,
+                            "crashed": {str(j): r["error"] for j, r in crashed.items()}}
+    return {"protocol": run["protocol"], "policies": policies, "weights": run.get("weights"),
+            "weights_digest": run.get("weights_digest")}
+
+
+def _pct(value: float) -> str:
+    return "n/a" if not math.isfinite(value) else f"{100 * value:.1f}"
+
+
+def markdown(summary: dict[str, Any]) -> str:
+    lines = ["| policy | case | trials | SR % [95% Wilson] | motions/success | motions, all | grasp success % "
+             "| pushes/trial | failures |", "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | --- |"]
+    for policy, block in summary["policies"].items():
+        rows = [("all", block["all"])] + (list(block["cases"].items()) if len(block["cases"]) > 1 else [])
+        for case, f in rows:
+            failures = ", ".join(f"{k} {v}" for k, v in f["failures"].items()) or "-"
+            lines.append(f"| {policy} | {Path(case).stem if case != 'all' else 'all'} | {f['trials']} | "
+                         f"{_pct(f['sr'])} [{_pct(f['sr_low'])}, {_pct(f['sr_high'])}] | "
+                         f"{f['motions_per_success']:.2f} | {f['motions_all']:.2f} | {_pct(f['grasp_success'])} | "
+                         f"{f['pushes_per_trial']:.2f} | {failures} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_summary(summary: dict[str, Any], out: Path) -> None:
+    """SR with its interval per policy and case; the motions histogram of successes per policy."""
+    policies = list(summary["policies"])
+    cases = list(summary["protocol"]["cases"]) + (["all"] if len(summary["protocol"]["cases"]) > 1 else [])
+    figure, ax = plt.subplots(figsize=(max(6, 0.9 * len(cases) * len(policies)), 3.8))
+    width = 0.8 / len(policies)
+    for i, policy in enumerate(policies):
+        block = summary["policies"][policy]
+        rows = [block["cases"][c] if c != "all" else block["all"] for c in cases]
+        x = np.arange(len(cases)) + i * width
+        sr = np.array([r["sr"] for r in rows]) * 100
+        err = np.array([[r["sr"] - r["sr_low"], r["sr_high"] - r["sr"]] for r in rows]).T * 100
+        ax.bar(x, sr, width, yerr=err, capsize=3, label=policy)
+    ax.set_xticks(np.arange(len(cases)) + 0.4 - width / 2, [Path(c).stem for c in cases], rotation=30, ha="right")
+    ax.set_ylabel("success rate % (95% Wilson)")
+    ax.set_ylim(0, 105)
+    ax.legend(fontsize=8)
+    figure.tight_layout()
+    atomic_save_figure(out / "success_rates.png", figure, dpi=100)
+    plt.close(figure)
+
+
+def write_summary(out: Path) -> dict[str, Any]:
+    summary = summarise(out)
+    atomic_write_json(out / "summary.json", summary)
+    atomic_write_text(out / "summary.md", markdown(summary))
+    plot_summary(summary, out)
+    return summary
+
+
+# ------------------------------------------------------------------ the command
+def protocol_from_args(args: argparse.Namespace) -> Protocol:
+    if args.trials < 1 or args.budget < 1:
+        raise BenchmarkError("--trials and --budget: expected positive integers")
+    common = {"trials": args.trials, "budget": args.budget, "jitter_mm": args.jitter_mm, "jitter_deg": args.jitter_deg}
+    if args.protocol == "random":
+        return Protocol("random", tuple(f"objects{n}" for n in parse_counts(args.objects)), **common)
+    if args.protocol == "cases":
+        return Protocol("cases", tuple(case_names()), **common)
+    if args.protocol == "gi":
+        folder = Path(args.cases_dir or DEFAULT_GI_DIR)
+        files = sorted(str(p) for p in folder.glob("*.txt")) if folder.is_dir() else []
+        if not files:
+            raise BenchmarkError(f"--cases-dir: {folder}: no preset files (*.txt); expected the grasping-invisible "
+                                 "coordination cases")
+        return Protocol("gi", tuple(files), **common)
+    if not args.files:
+        raise BenchmarkError("--files: expected one or more preset files for --protocol files")
+    missing = [f for f in args.files if not Path(f).is_file()]
+    if missing:
+        raise BenchmarkError(f"--files: {missing[0]}: not found; expected a preset file")
+    return Protocol("files", tuple(str(Path(f).resolve()) for f in args.files), target_index=args.target_index,
+                    **common)
+
+
+def parse_counts(text: str) -> tuple[int, ...]:
+    try:
+        counts = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise BenchmarkError(f"--objects: expected comma-separated integers, got {text!r}") from None
+    if not counts or any(not 1 <= n <= 40 for n in counts):
+        raise BenchmarkError(f"--objects: expected object counts in 1..40, got {text!r}")
+    return counts
+
+
+def run_main(args: argparse.Namespace) -> int:
+    config = load_config(args.config)
+    protocol = protocol_from_args(args)
+    for job in protocol.jobs()[:: max(1, protocol.trials)]:  # every case loads, before anything runs
+        protocol.scene(job, config)
+    policies = list(dict.fromkeys(args.policy or ["ge"]))
+    needs_weights = [p for p in policies if p not in ("baseline", "sct", "random_choice")]
+    for policy in needs_weights[:1]:
+        make_policy(policy, args.weights)  # a missing weights file is refused now, not in every trial
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    run = json.loads(json.dumps({"protocol": asdict(protocol), "policies": policies, "weights": str(args.weights),
+                                 "weights_digest": weights_digest(args.weights), "rule": args.rule,
+                                 "config": config.to_dict()}))  # as run.json will read back
+    previous = json.loads((out / "run.json").read_text()) if (out / "run.json").is_file() else None
+    if previous is not None and {k: previous.get(k) for k in ("protocol", "weights_digest", "rule", "config")} != \
+            {k: run[k] for k in ("protocol", "weights_digest", "rule", "config")}:
+        raise BenchmarkError(f"{out}: holds a run with another protocol, weights or configuration; expected the "
+                             "same command, or another --out")
+    if previous is not None:
+        run["policies"] = list(dict.fromkeys(previous["policies"] + policies))
+    atomic_write_json(out / "run.json", run)
+    capacity = pool_capacity(protocol, config)
+    for policy in policies:
+        task = TrialTask(config, protocol, policy, str(args.weights), args.rule, run["weights_digest"], capacity)
+        log = ResultLog(out / policy / "trials.jsonl")
+        done = log.records()
+        wins = [sum(1 for r in done.values() if r["ok"] and r["result"]["success"]), len(done)]
+        bar = tqdm(total=len(protocol.jobs()), initial=len(done), desc=policy, unit="trial", disable=args.quiet)
+
+        def on_record(record: dict, bar=bar, wins=wins) -> None:
+            wins[0] += bool(record["ok"] and record["result"]["success"])
+            wins[1] += 1
+            bar.set_postfix_str(f"SR {100 * wins[0] / wins[1]:.1f}% of {wins[1]}")
+            bar.update(1)
+
+        run_jobs(task, protocol.jobs(), log, workers=args.workers, ray_address=args.ray, on_record=on_record)
+        bar.close()
+        write_summary(out)
+    summary = write_summary(out)
+    print(markdown(summary), end="")
+    return 0
+
+
+def report_main(args: argparse.Namespace) -> int:
+    if not (args.dir / "run.json").is_file():
+        raise BenchmarkError(f"{args.dir}: no run.json; expected a folder written by python -m ge_drake.benchmark run")
+    print(markdown(write_summary(args.dir)), end="")
+    print(f"plots: {args.dir / 'success_rates.png'}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m ge_drake.benchmark", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = parser.add_subparsers(dest="command", required=True)
+    run = commands.add_parser("run", help="run (or resume) the trials of a protocol for one or more policies")
+    run.add_argument("--protocol", choices=("random", "gi", "cases", "files"), default="random")
+    run.add_argument("--policy", action="append", choices=POLICIES, help="a policy to run (repeat for more; default ge)")
+    run.add_argument("--trials", type=int, default=30, help="trials per case (random: scenes per object count)")
+    run.add_argument("--objects", default="10,15,20", help="random protocol: object counts")
+    run.add_argument("--budget", type=int, default=5, help="motions per trial")
+    run.add_argument("--cases-dir", type=Path, default=None, help="gi protocol: the folder of preset files")
+    run.add_argument("--files", nargs="*", default=None, help="files protocol: preset files")
+    run.add_argument("--target-index", type=int, default=None, help="files protocol: the target's object line")
+    run.add_argument("--jitter-mm", type=float, default=2.0, help="preset protocols: start-pose jitter per trial")
+    run.add_argument("--jitter-deg", type=float, default=2.0, help="preset protocols: start-yaw jitter per trial")
+    run.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS, help="evaluator weights (grasp/, push/)")
+    run.add_argument("--rule", choices=("paper", "reference"), default="paper")
+    run.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
+    run.add_argument("--workers", type=int, default=2, help="local worker processes (one station each)")
+    run.add_argument("--ray", default=None, metavar="ADDRESS", help="run the trials on a Ray cluster ('auto', an address)")
+    run.add_argument("--out", type=Path, required=True, help="the run's folder (resumed if it exists)")
+    run.add_argument("--quiet", action="store_true")
+    report = commands.add_parser("report", help="print a run's tables again and write its plots")
+    report.add_argument("dir", type=Path)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "run":
+            if args.workers < 1:
+                raise BenchmarkError(f"--workers: expected a positive integer, got {args.workers}")
+            return run_main(args)
+        return report_main(args)
+    except (BenchmarkError, SceneError, EvaluatorError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

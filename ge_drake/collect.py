@@ -30,7 +30,7 @@ training/validation split is by scene.
 Files in --out (the canonical dataset, small enough to commit; README "Training data"):
 - manifest.json: format version, the configuration and options, seeds, code commit, counts per
   primitive, label and object count; the episodes that make up the dataset (0..E-1, the fewest
-  holding --samples samples);
+  holding --samples samples, at least half of them grasps and half pushes);
 - episodes.jsonl: one line per finished episode (the runner's log), with its scene and its
   samples: the state before each action (every object in the scene: its index and its floating
   joint's 7 positions, base64 of float64, so that a re-render is exact), the action, the label
@@ -242,16 +242,18 @@ def configuration_of(config: Config, options: CollectOptions) -> dict[str, Any]:
 
 def dataset_episodes(records: dict[int, dict], samples: int) -> list[int]:
     """The dataset: episodes 0..E-1 for the smallest E whose finished episodes hold `samples`
-    samples (crashed episodes count as empty); [] if not there yet. A prefix, not whatever
-    finished first, so that the dataset does not depend on the number of workers."""
-    total, episodes = 0, []
+    samples, at least half of them grasps and half pushes (crashed episodes count as empty); []
+    if not there yet. A prefix, not whatever finished first, so that the dataset does not depend
+    on the number of workers; both halves, because each evaluator learns from its own primitive."""
+    each = (samples + 1) // 2
+    by_primitive, episodes = Counter(), []
     for job in range(len(records) + 1):
         if job not in records:
             return []
         episodes.append(job)
         if records[job]["ok"]:
-            total += len(records[job]["result"]["samples"])
-        if total >= samples:
+            by_primitive.update(s["action"]["primitive"] for s in records[job]["result"]["samples"])
+        if by_primitive["grasp"] >= each and by_primitive["push"] >= each:
             return episodes
     return []
 
@@ -402,7 +404,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m ge_drake.collect", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, required=True, help="the dataset folder (continued if it exists)")
-    parser.add_argument("--samples", type=int, default=8800, help="labelled samples to collect (pushes and grasps)")
+    parser.add_argument("--samples", type=int, default=8800, help="labelled samples to collect, at least half of them grasps and half pushes")
     parser.add_argument("--workers", type=int, default=2, help="worker processes, one station each")
     parser.add_argument("--seed", type=int, default=0, help="collection seed")
     parser.add_argument("--objects", default="10,15,20", help="object counts to draw each episode's from")

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .benchmark import merge_rows, merge_skipped, parse_shard, run_resumable, save_rows, settled_scene
+from .study import merge_rows, merge_skipped, parse_shard, run_resumable, save_rows, settled_scene
 from .collision import ExactChecker, scene_from_heightmap, scene_from_station
 from .config import load_config
 from .generators import SCTConfig, grasp_sct, push_sct

@@ -10,6 +10,7 @@ and chosen by the conditional-greedy rule (`choose`).
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
@@ -17,6 +18,7 @@ import numpy as np
 
 from .collision import ExactChecker, scene_from_station
 from .decisions import Decision, NoAction
+from .evaluators import load_evaluator
 from .generators import Candidates, SCTConfig, fallback_push, generate, grasp_sct, push_sct, roi_pixels
 from .perception import mask_centre
 
@@ -326,3 +328,20 @@ ABLATIONS = {  # --policy NAME: the GEConfig changes of the paper's comparison r
     "ge": {}, "no_push": {"pushes": False}, "no_nontarget_grasp": {"nontarget_grasps": False},
     "random_sampler": {"sampler": "uniform"}, "random_choice": {"choice": "random"},
 }
+
+
+POLICIES = ("baseline", "sct", *ABLATIONS)  # every policy a command can name
+
+
+def make_policy(name: str, weights: Path, rule: str = "paper", seed: int = 0):
+    """The policy called `name` (one of POLICIES); `weights` a folder holding grasp/ and push/
+    evaluators (unused by baseline, sct and random_choice). Raises EvaluatorError for missing or
+    broken weights."""
+    if name == "baseline":
+        return baseline_policy
+    if name == "sct":
+        return sct_grasp_policy
+    cfg = GEConfig(rule=rule, **ABLATIONS[name])
+    if cfg.choice == "random":
+        return GEPolicy(None, None, cfg, seed=seed)
+    return GEPolicy(load_evaluator(Path(weights) / "grasp"), load_evaluator(Path(weights) / "push"), cfg, seed=seed)

@@ -17,9 +17,9 @@ from .config import load_config
 from .episode import StationCache, run_episode
 from .execution import execute
 from .export import ExportError, export_episode
-from .evaluators import EvaluatorError, load_evaluator
+from .evaluators import EvaluatorError
 from .models import MODELS_DIR
-from .policy import ABLATIONS, GEConfig, GEPolicy, baseline_policy, sct_grasp_policy
+from .policy import POLICIES, make_policy
 from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, random_scene
 
 
@@ -66,20 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-POLICIES = ("baseline", "sct", *ABLATIONS)
 DEFAULT_WEIGHTS = MODELS_DIR / "evaluators" / "fast"
-
-
-def make_policy(name: str, weights: Path, rule: str, seed: int):
-    """The policy called `name` (see --policy); raises EvaluatorError for missing weights."""
-    if name == "baseline":
-        return baseline_policy
-    if name == "sct":
-        return sct_grasp_policy
-    cfg = GEConfig(rule=rule, **ABLATIONS[name])
-    if cfg.choice == "random":
-        return GEPolicy(None, None, cfg, seed=seed)
-    return GEPolicy(load_evaluator(weights / "grasp"), load_evaluator(weights / "push"), cfg, seed=seed)
 
 
 def scene_from_args(args: argparse.Namespace, config) -> SceneSpec:

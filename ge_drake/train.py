@@ -27,7 +27,7 @@ from typing import Any
 import matplotlib
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Subset
+from torch.utils.data import DataLoader, Subset, WeightedRandomSampler
 from tqdm import tqdm
 
 from .dataset import EvaluatorSamples, read_dataset
@@ -55,6 +55,8 @@ class TrainOptions:
     seed: int = 0
     scene_fraction: float = 1.0  # of the training scenes (the learning curve's 25%, 50%, 100%)
     augment: bool = True
+    balance: bool = False  # draw training samples label-balanced (each label equally often)
+    input_px: int = 224  # densenet only: the maps are resized to this before the network
 
 
 # ------------------------------------------------------------------ the dihedral augmentation
@@ -83,7 +85,10 @@ def forward(net: torch.nn.Module, batch: dict[str, torch.Tensor]) -> torch.Tenso
     if isinstance(net, FastEvaluator):
         return net(batch["heightmap"], batch["target_mask"], batch["pixel"], batch["angle_rad"],
                    torch.arange(len(batch["pixel"])))
-    return net(batch["heightmap"], batch["target_mask"], batch["action_mask"])
+    # bf16 autocast: these cores have AMX, and DenseNet-121 ran 2-3x faster than fp32 with it.
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        values = net(batch["heightmap"], batch["target_mask"], batch["action_mask"])
+    return values.float()
 
 
 def metrics(primitive: str, values: np.ndarray, labels: np.ndarray) -> dict[str, float]:
@@ -117,6 +122,23 @@ def _collate(items: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def labels_of(data) -> np.ndarray:
+    if isinstance(data, Subset):
+        return labels_of(data.dataset)[np.asarray(data.indices)]
+    if hasattr(data, "labels"):
+        return np.asarray(data.labels())
+    return np.array([int(data[i]["label"]) for i in range(len(data))])
+
+
+def balanced_sampler(data, generator: torch.Generator) -> WeightedRandomSampler:
+    """One epoch of len(data) draws with replacement, each label equally likely: under L1 a
+    rare label is otherwise learned as the common one (the median), as pushes were (README)."""
+    labels = labels_of(data)
+    frequency = np.bincount(labels, minlength=3).astype(float)
+    weights = 1.0 / frequency[labels]
+    return WeightedRandomSampler(torch.from_numpy(weights), len(labels), replacement=True, generator=generator)
+
+
 def training_subset(train: EvaluatorSamples, fraction: float, seed: int):
     """The training samples of a seeded `fraction` of the training scenes (whole scenes)."""
     if fraction >= 1.0:
@@ -140,6 +162,8 @@ def train(data_dir: Path, out: Path, options: TrainOptions, *, command: str = ""
     val_labels = np.array([float(val_set[i]["label"]) for i in range(len(val_set))])
     torch.manual_seed(options.seed)
     arguments = {"primitive": options.primitive}
+    if options.arch == "densenet":
+        arguments["input_px"] = options.input_px
     net = ARCHITECTURES[options.arch](**arguments)
     opt = (torch.optim.SGD(net.parameters(), lr=options.lr, momentum=options.momentum,
                            weight_decay=options.weight_decay) if options.optimizer == "sgd"
@@ -149,9 +173,9 @@ def train(data_dir: Path, out: Path, options: TrainOptions, *, command: str = ""
     best: dict[str, Any] | None = None
     if checkpoint.exists():
         state = torch.load(checkpoint, weights_only=False)
-        if state["options"] != asdict(options):
-            raise ValueError(f"{checkpoint}: made with other options {state['options']}; expected the same, "
-                             "or another --out")
+        if not same_run(state["options"], asdict(options)):
+            raise ValueError(f"{checkpoint}: made with other options {state['options']}; expected the same "
+                             "(only --epochs may grow), or another --out")
         net.load_state_dict(state["net"])
         opt.load_state_dict(state["optimizer"])
         history, best = state["history"], state["best"]
@@ -162,8 +186,13 @@ def train(data_dir: Path, out: Path, options: TrainOptions, *, command: str = ""
     for epoch in bar:
         net.train()
         losses = []
-        loader = DataLoader(train_set, batch_size=options.batch, shuffle=True, collate_fn=_collate,
-                            generator=torch.Generator().manual_seed(options.seed * 1000 + epoch))
+        generator = torch.Generator().manual_seed(options.seed * 1000 + epoch)
+        if options.balance:
+            loader = DataLoader(train_set, batch_size=options.batch, collate_fn=_collate,
+                                sampler=balanced_sampler(train_set, generator))
+        else:
+            loader = DataLoader(train_set, batch_size=options.batch, shuffle=True, collate_fn=_collate,
+                                generator=generator)
         for batch in loader:
             if options.augment:
                 batch = dihedral(batch, int(rng.integers(4)), bool(rng.integers(2)))
@@ -192,6 +221,13 @@ def train(data_dir: Path, out: Path, options: TrainOptions, *, command: str = ""
     save_weights(out, net, card)
     plot_curves(history, out / "learning_curves.png", f"{options.arch} {options.primitive}")
     return card
+
+
+def same_run(saved: dict[str, Any], asked: dict[str, Any]) -> bool:
+    """Whether a checkpoint's options are the asked ones, but for more epochs (a run extended)."""
+    saved = {**TrainOptions(primitive=asked["primitive"]).__dict__, **saved}  # options added since
+    return ({k: v for k, v in saved.items() if k != "epochs"} == {k: v for k, v in asked.items() if k != "epochs"}
+            and asked["epochs"] >= saved["epochs"])
 
 
 def _better(a: dict[str, float], b: dict[str, float]) -> bool:
@@ -241,6 +277,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--scene-fraction", type=float, default=1.0,
                         help="train on this seeded fraction of the training scenes (learning curves)")
     parser.add_argument("--no-augment", action="store_true", help="no rotations and mirrorings")
+    parser.add_argument("--balance", action="store_true",
+                        help="draw training samples label-balanced (each label equally often per epoch)")
+    parser.add_argument("--input-px", type=int, default=TrainOptions.input_px,
+                        help="densenet: resize the 224 px maps to this many pixels before the network")
+    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
     parser.add_argument("--quiet", action="store_true")
     return parser
 
@@ -255,11 +296,18 @@ def main(argv: list[str] | None = None) -> int:
             value = getattr(args, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"--{name.replace('_', '-')}: expected a finite number >= 0, got {value}")
+        if not 32 <= args.input_px <= 640:
+            raise ValueError(f"--input-px: expected 32..640 pixels, got {args.input_px}")
+        if args.threads < 0:
+            raise ValueError(f"--threads: expected an integer >= 0, got {args.threads}")
+        if args.threads:
+            torch.set_num_threads(args.threads)
         if not 0 < args.scene_fraction <= 1:
             raise ValueError(f"--scene-fraction: expected a number in (0, 1], got {args.scene_fraction}")
         read_dataset(args.data)
         options = TrainOptions(args.primitive, args.arch, args.epochs, args.batch, args.lr, args.momentum,
-                               args.weight_decay, args.optimizer, args.seed, args.scene_fraction, not args.no_augment)
+                               args.weight_decay, args.optimizer, args.seed, args.scene_fraction, not args.no_augment,
+                               args.balance, args.input_px)
         card = train(args.data, args.out, options, command="python -m ge_drake.train " + " ".join(sys.argv[1:]),
                      progress=not args.quiet)
     except (ValueError, EvaluatorError) as error:

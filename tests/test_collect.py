@@ -10,7 +10,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from ge_drake.collect import CollectOptions, build_cache, collect
@@ -47,6 +46,7 @@ def test_the_manifest_counts_the_dataset(uninterrupted):
     c = manifest["counts"]
     assert manifest["complete"] and c["samples"] >= 8 and c["samples"] == sum(len(e["samples"]) for e in episodes)
     assert c["samples"] == c.get("grasp", 0) + c.get("push", 0)
+    assert c.get("grasp", 0) >= 4 and c.get("push", 0) >= 4, "half the samples asked for are grasps, half pushes"
     assert sum(c.get(f"grasp/label{k}", 0) for k in range(3)) == c.get("grasp", 0)
     assert manifest["configuration"]["options"]["objects"] == [4, 5] and manifest["code_commit"]
 

@@ -2,16 +2,17 @@
 training, the weights' round trip and refusal of corrupt files."""
 
 import math
+from dataclasses import asdict
 
 import numpy as np
 import pytest
 import torch
 
-from ge_drake.evaluators import Evaluator, EvaluatorError, load_evaluator
-from ge_drake.evaluators.nets import DenseNetEvaluator, FastEvaluator
+from ge_drake.evaluators import EvaluatorError, load_evaluator
+from ge_drake.evaluators.nets import DenseNetEvaluator
 from ge_drake.generators import Candidates, grasp_mask
 from ge_drake.stats import auc
-from ge_drake.train import TrainOptions, dihedral, metrics, train
+from ge_drake.train import TrainOptions, balanced_sampler, dihedral, metrics, same_run, train
 
 CELLS = 224
 
@@ -132,3 +133,30 @@ def test_metrics_per_label_and_auc():
     assert m["auc"] == 1.0 and m["mae_label2"] == pytest.approx(0.1) and m["mae_label0"] == pytest.approx(0.15)
     assert metrics("push", values, labels)["auc"] == 1.0
     assert math.isnan(auc([0.1, 0.2], [1, 1]))
+
+
+def test_the_balanced_sampler_draws_each_label_about_equally_often():
+    """Pushes are 76% label 0: under L1 a net learns the median, 0, unless the draws are balanced."""
+    labels = [{"label": torch.tensor(float(k))} for k in [0] * 80 + [1] * 15 + [2] * 5]
+    drawn = np.array([int(labels[i]["label"]) for i in balanced_sampler(labels, torch.Generator().manual_seed(0))])
+    drawn = np.concatenate([drawn] + [np.array([int(labels[i]["label"]) for i in
+                                                balanced_sampler(labels, torch.Generator().manual_seed(s))])
+                                      for s in range(1, 30)])
+    share = np.bincount(drawn, minlength=3) / len(drawn)
+    assert np.all(np.abs(share - 1 / 3) < 0.04), share
+
+
+def test_a_run_may_be_extended_by_more_epochs_but_not_changed():
+    saved = asdict(TrainOptions("push", epochs=8))
+    assert same_run(saved, asdict(TrainOptions("push", epochs=12)))
+    assert not same_run(saved, asdict(TrainOptions("push", epochs=6)))
+    assert not same_run(saved, asdict(TrainOptions("push", epochs=12, balance=True)))
+    old = {k: v for k, v in saved.items() if k not in ("balance", "input_px")}  # a checkpoint from before them
+    assert same_run(old, asdict(TrainOptions("push", epochs=8)))
+
+
+def test_the_densenet_resizes_its_input_to_its_input_size():
+    net = DenseNetEvaluator(input_px=64).eval()
+    maps = torch.rand(2, 1, CELLS, CELLS)
+    with torch.inference_mode():
+        assert net(maps, maps, maps).shape == (2,)

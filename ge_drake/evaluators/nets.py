@@ -82,17 +82,20 @@ def densenet121_features(in_channels: int = 3, growth: int = 32, blocks=(6, 12, 
 class DenseNetEvaluator(nn.Module):
     architecture = "densenet"
 
-    def __init__(self, primitive: str = "grasp") -> None:
+    def __init__(self, primitive: str = "grasp", input_px: int = 224) -> None:
         super().__init__()
         self.primitive = primitive
+        self.input_px = input_px  # the maps are resized to this (area averaging) before the stems
         self.stems = nn.ModuleList([ResidualStem() for _ in range(3)])
         self.trunk, channels = densenet121_features(3)
         self.head = nn.Sequential(nn.BatchNorm2d(channels), nn.ReLU(), nn.Conv2d(channels, 128, 3, padding=1))
         self.value = nn.Linear(128, 1)
 
     def forward(self, heightmap: torch.Tensor, target_mask: torch.Tensor, action_mask: torch.Tensor) -> torch.Tensor:
-        x = torch.cat([stem(c) for stem, c in zip(self.stems, (heightmap / HEIGHT_SCALE_M, target_mask,
-                                                               action_mask))], 1)
+        maps = (heightmap / HEIGHT_SCALE_M, target_mask, action_mask)
+        if maps[0].shape[-1] != self.input_px:
+            maps = tuple(F.interpolate(m, size=(self.input_px, self.input_px), mode="area") for m in maps)
+        x = torch.cat([stem(c) for stem, c in zip(self.stems, maps)], 1)
         features = self.head(self.trunk(x))
         return self.value(torch.amax(features, dim=(2, 3)))[:, 0]
 

@@ -1,0 +1,82 @@
+"""GE-Grasp decision latency: generate + model check + evaluate, stage by stage, on seeded
+settled scenes of 10, 15 and 20 objects.
+
+    python benchmarks/bench_decisions.py --weights models/evaluators/fast \
+        --densenet-weights /tmp/densenet --out benchmarks/results/decision-latency.json
+
+Each scene is settled once and decided on `--decisions-per-scene` times with different policy
+seeds (the generators sample anew each time), so the figure covers 3 x `--scenes` x that many
+decisions. The stages are the policy's own timers (`DecisionLog.wall_s`); "total" is their sum,
+which is what a decision costs beside observing. The `densenet` evaluator replaces only the
+evaluate stage, on the same candidates (the same seeds), over fewer decisions (it is slow).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ge_drake.study import settled_scene
+from ge_drake.config import Config
+from ge_drake.evaluators import load_evaluator
+from ge_drake.io import atomic_write_json
+from ge_drake.policy import GEPolicy
+from ge_drake.scene import random_scene
+from ge_drake.station import StationCache
+from ge_drake.stats import summary
+
+STAGES = ("generate", "check", "evaluate")
+
+
+def decide(policy: GEPolicy, scene) -> dict[str, float]:
+    policy(scene.obs, scene.station)
+    log = policy.last_log
+    times = {stage: log.wall_s.get(stage, 0.0) for stage in STAGES}
+    times["total"] = sum(times.values())
+    times["scored"] = log.grasp.scored + log.push.scored
+    return times
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--weights", type=Path, required=True, help="the default (fast) evaluators: grasp/, push/")
+    parser.add_argument("--densenet-weights", type=Path, default=None)
+    parser.add_argument("--scenes", type=int, default=6, help="scenes per object count")
+    parser.add_argument("--decisions-per-scene", type=int, default=3)
+    parser.add_argument("--densenet-decisions", type=int, default=9)
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    torch.set_num_threads(2)
+    cache = StationCache(Config())
+    fast = GEPolicy(load_evaluator(args.weights / "grasp"), load_evaluator(args.weights / "push"))
+    dense = (GEPolicy(load_evaluator(args.densenet_weights / "grasp"), load_evaluator(args.densenet_weights / "push"))
+             if args.densenet_weights else None)
+    rows = {"fast": [], "densenet": []}
+    started = time.perf_counter()
+    for n_objects in (10, 15, 20):
+        for k in range(args.scenes):
+            scene = settled_scene(cache, random_scene(n_objects, 7000 + 100 * n_objects + k))
+            if scene is None:
+                continue
+            for seed in range(args.decisions_per_scene):
+                fast.rng = np.random.default_rng(seed)
+                rows["fast"].append({"objects": n_objects, "scene": k, "seed": seed, **decide(fast, scene)})
+                if dense is not None and len(rows["densenet"]) < args.densenet_decisions and seed == 0:
+                    dense.rng = np.random.default_rng(seed)
+                    rows["densenet"].append({"objects": n_objects, "scene": k, "seed": seed, **decide(dense, scene)})
+            print(n_objects, k, {key: round(v, 3) for key, v in rows["fast"][-1].items() if key in STAGES + ("total",)},
+                  flush=True)
+    figures = {arch: {stage: summary([r[stage] for r in decisions]) for stage in STAGES + ("total", "scored")}
+               for arch, decisions in rows.items() if decisions}
+    for arch, stages in figures.items():
+        print(arch, {stage: f"p50 {s['p50']:.3f} p95 {s['p95']:.3f}" for stage, s in stages.items()})
+    atomic_write_json(args.out, {"threads": 2, "decisions": {k: len(v) for k, v in rows.items()},
+                                 "wall_s": time.perf_counter() - started, "figures": figures, "rows": rows})
+
+
+if __name__ == "__main__":
+    main()

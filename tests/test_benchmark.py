@@ -1,0 +1,95 @@
+"""The task benchmark: trials run, resume, and their figures are counted the way the paper's
+metrics say (method_notes.md, Metrics)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from ge_drake.benchmark import Protocol, failure_of, figures, jittered, left_workspace
+from ge_drake.config import Config
+from ge_drake.scene import case_names, load_case
+
+
+def trial(success, motions, failure=None, actions=()):
+    return {"success": success, "motions": motions, "failure": failure, "actions": list(actions)}
+
+
+def grasp(lifted):
+    return {"primitive": "grasp", "lifted_target": lifted}
+
+
+def test_figures_count_both_motion_conventions_and_wilson_intervals():
+    trials = [trial(True, 1, actions=[grasp(True)]), trial(True, 3, actions=[grasp(False), {"primitive": "push",
+                                                                                         "lifted_target": False},
+                                                                         grasp(True)]),
+              trial(False, 5, "budget_spent", actions=[grasp(False)] * 5)]
+    f = figures(trials, budget=5, crashed=1)
+    assert f["trials"] == 4 and f["successes"] == 2 and f["sr"] == 0.5
+    assert f["sr_low"] < 0.5 < f["sr_high"]
+    assert f["motions_per_success"] == 2.0
+    assert f["motions_all"] == (1 + 3 + 5 + 5) / 4  # the crashed trial counts at the budget too
+    assert f["grasp_success"] == pytest.approx(2 / 8)  # 8 grasps, 2 lifted the target
+    assert f["failures"] == {"budget_spent": 1, "crashed": 1}
+
+
+def test_failures_are_named_from_the_episode_record():
+    assert failure_of({"success": True}, [], 5) is None
+    assert failure_of({"success": False, "stop_reason": "stopped: target_lifted_with_another: [2, 4]"}, [], 5) \
+        == "target_lifted_with_another"
+    assert failure_of({"success": False, "stop_reason": "no_action: the policy found no target in view"},
+                      [{"target_left_workspace": True}], 5) == "target_out_of_workspace"
+    assert failure_of({"success": False, "stop_reason": "no_action: the policy found no target in view"},
+                      [{"target_left_workspace": False}], 5) == "no_target_in_view"
+    assert failure_of({"success": False, "stop_reason": None}, [{"reason": ""}] * 5, 5) == "budget_spent"
+    assert left_workspace("object_left_workspace: [3, 12]") == [3, 12] and left_workspace("") == []
+
+
+def test_trial_zero_is_the_scene_as_given_and_later_trials_are_jittered_within_bounds():
+    spec = load_case(case_names()[0])
+    assert jittered(spec, 0, 0.002, 0.03) is spec
+    moved = jittered(spec, 3, 0.002, 0.03)
+    assert moved.target_index == spec.target_index and len(moved.objects) == len(spec.objects)
+    for a, b in zip(spec.objects, moved.objects):
+        assert max(abs(a.p_WO[0] - b.p_WO[0]), abs(a.p_WO[1] - b.p_WO[1])) <= 0.002 and a.p_WO[2] == b.p_WO[2]
+        assert abs(a.rpy_WO[2] - b.rpy_WO[2]) <= 0.03
+    assert jittered(spec, 3, 0.002, 0.03).objects == moved.objects  # seeded
+
+
+def test_random_protocol_trials_are_the_same_scenes_for_every_policy():
+    protocol = Protocol("random", ("objects10", "objects20"), trials=3)
+    assert protocol.jobs() == [0, 1, 2, 10000, 10001, 10002]
+    a, b = protocol.scene(10001, Config()), protocol.scene(10001, Config())
+    assert len(a.objects) == 20 and a.objects == b.objects
+
+
+def test_a_small_run_resumes_and_reports(tmp_path):
+    """Two baseline trials of 4 objects, one motion each; rerun: nothing runs again."""
+    command = [sys.executable, "-m", "ge_drake.benchmark", "run", "--protocol", "random", "--objects", "4",
+               "--trials", "2", "--budget", "1", "--policy", "baseline", "--workers", "1", "--quiet",
+               "--out", str(tmp_path)]
+    first = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert first.returncode == 0, first.stderr
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    block = summary["policies"]["baseline"]["all"]
+    assert block["trials"] == 2 and 0 <= block["successes"] <= 2
+    assert (tmp_path / "success_rates.png").stat().st_size > 1000
+    lines = (tmp_path / "baseline" / "trials.jsonl").read_text().splitlines()
+    again = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0 and (tmp_path / "baseline" / "trials.jsonl").read_text().splitlines() == lines
+    report = subprocess.run([sys.executable, "-m", "ge_drake.benchmark", "report", str(tmp_path)],
+                            capture_output=True, text=True, timeout=120)
+    assert report.returncode == 0 and "| baseline | all | 2 |" in report.stdout
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--objects", "abc"], "--objects"), (["--trials", "0"], "--trials"),
+    (["--protocol", "files"], "--files"), (["--protocol", "gi", "--cases-dir", "/nonexistent"], "--cases-dir"),
+    (["--policy", "ge", "--weights", "/nonexistent"], "not found"),
+])
+def test_bad_input_is_refused_with_one_line(tmp_path, args, message):
+    result = subprocess.run([sys.executable, "-m", "ge_drake.benchmark", "run", "--out", str(tmp_path / "o"), *args],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and message in result.stderr and len(result.stderr.strip().splitlines()) == 1, \
+        result.stderr
