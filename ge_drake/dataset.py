@@ -19,7 +19,6 @@ import base64
 import hashlib
 import json
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -131,14 +130,15 @@ class RenderTask:
 
 
 # ------------------------------------------------------------------ the torch Dataset
-@lru_cache(maxsize=64)
-def _cached_episode(path: str) -> dict[str, np.ndarray]:
+def _load_episode(path: Path) -> dict[str, np.ndarray]:
     with np.load(path) as data:
         return {k: data[k] for k in data.files}
 
 
 class EvaluatorSamples(torch.utils.data.Dataset):
-    """One primitive's samples of a dataset, from its cache, as the evaluators read them."""
+    """One primitive's samples of a dataset, from its cache, as the evaluators read them. The
+    maps are read into memory once (float16 heights, boolean masks: about 150 kB a sample), so
+    that an epoch's shuffled reads do not decompress an episode file per sample."""
 
     def __init__(self, data_dir: Path, primitive: str, split: str = "train",
                  validation_fraction: float = VALIDATION_FRACTION) -> None:
@@ -162,6 +162,21 @@ class EvaluatorSamples(torch.utils.data.Dataset):
         if missing:
             raise ValueError(f"{self.data_dir / 'cache'}: {len(missing)} episode(s) not rendered (first "
                              f"{missing[0]}); expected python -m ge_drake.collect cache --data {self.data_dir}")
+        self.heightmaps, self.target_masks = self._read_maps()
+
+    def _read_maps(self) -> tuple[np.ndarray, np.ndarray]:
+        cells = self.config.workspace.cells
+        heights = np.zeros((len(self.items), cells, cells), np.float16)
+        targets = np.zeros((len(self.items), cells, cells), bool)
+        by_episode: dict[int, list[int]] = {}
+        for i, (episode, _, _) in enumerate(self.items):
+            by_episode.setdefault(episode, []).append(i)
+        for episode, indices in by_episode.items():
+            arrays = _load_episode(cache_path(self.data_dir, episode))
+            positions = [self.items[i][1] for i in indices]
+            heights[indices] = arrays["depth_heightmap_m"][positions]
+            targets[indices] = arrays["target_mask"][positions]
+        return heights, targets
 
     def __len__(self) -> int:
         return len(self.items)
@@ -173,14 +188,13 @@ class EvaluatorSamples(torch.utils.data.Dataset):
         return np.array([e for e, _, _ in self.items], dtype=np.int64)
 
     def __getitem__(self, i: int) -> dict[str, Any]:
-        episode, position, sample = self.items[i]
-        arrays = _cached_episode(str(cache_path(self.data_dir, episode)))
+        episode, _, sample = self.items[i]
         cells = self.config.workspace.cells
         action = sample["action"]
         draw = grasp_mask if action["primitive"] == "grasp" else push_mask
         mask = draw(tuple(action["pixel"]), action["angle_rad"], cells, workspace=self.config.workspace)
-        return {"heightmap": torch.from_numpy(arrays["depth_heightmap_m"][position].astype(np.float32))[None],
-                "target_mask": torch.from_numpy(arrays["target_mask"][position].astype(np.float32))[None],
+        return {"heightmap": torch.from_numpy(self.heightmaps[i].astype(np.float32))[None],
+                "target_mask": torch.from_numpy(self.target_masks[i].astype(np.float32))[None],
                 "action_mask": torch.from_numpy(mask.astype(np.float32))[None],
                 "label": torch.tensor(float(sample["label"])),
                 "pixel": torch.tensor(action["pixel"]), "angle_rad": torch.tensor(action["angle_rad"]),
