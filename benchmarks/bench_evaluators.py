@@ -1,6 +1,7 @@
 """Evaluator latency: one observation with 100 grasp and 300 push candidates, scored by the
-`fast` evaluators (one network per primitive) and by the `densenet` ones, random weights (the
-time does not depend on the values), on this machine's two cores.
+`fast` evaluators (one network per primitive) and by the `densenet` ones at each input size of
+`--densenet-px` (the maps resized before the network), random weights (the time does not depend
+on the values), on this machine's two cores.
 
     python benchmarks/bench_evaluators.py --repeats 20 --out benchmarks/results/evaluator-latency.json
 
@@ -38,6 +39,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--archs", default="fast,densenet")
+    parser.add_argument("--densenet-px", default="112,224", help="densenet input sizes to time")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     torch.set_num_threads(2)
@@ -45,8 +47,13 @@ def main() -> None:
     generated = generate(scene.obs.depth_heightmap_m, scene.centre, np.random.default_rng(0))
     grasps, pushes = padded(generated.grasps, 100), padded(generated.pushes, 300)
     rows = {}
-    for arch in args.archs.split(","):
-        evaluators = {p: Evaluator(ARCHITECTURES[arch](primitive=p), {"primitive": p}) for p in ("grasp", "push")}
+    variants = [(arch, {}) for arch in args.archs.split(",") if arch != "densenet"]
+    if "densenet" in args.archs.split(","):
+        variants += [("densenet", {"input_px": int(px)}) for px in args.densenet_px.split(",")]
+    for arch, arguments in variants:
+        name = arch + (f"@{arguments['input_px']}px" if arguments else "")
+        evaluators = {p: Evaluator(ARCHITECTURES[arch](primitive=p, **arguments), {"primitive": p})
+                      for p in ("grasp", "push")}
         times = {"grasp": [], "push": [], "both": []}
         repeats = args.repeats if arch == "fast" else max(2, args.repeats // 10)
         for r in range(repeats + 1):
@@ -59,8 +66,8 @@ def main() -> None:
                 times["grasp"].append(middle - start)
                 times["push"].append(end - middle)
                 times["both"].append(end - start)
-        rows[arch] = {k: summary(v) for k, v in times.items()}
-        print(arch, {k: round(v["p50"], 4) for k, v in rows[arch].items()})
+        rows[name] = {k: summary(v) for k, v in times.items()}
+        print(name, {k: round(v["p50"], 4) for k, v in rows[name].items()}, flush=True)
     atomic_write_json(args.out, {"candidates": {"grasp": 100, "push": 300}, "threads": 2, "results": rows})
 
 

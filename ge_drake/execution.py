@@ -29,7 +29,7 @@ from .decisions import Decision
 from .io import pose_record
 from .perception import observe
 from .gripper import RG2
-from .primitives import Primitive, PrimitiveConfig, PrimitivePlan, planner_for, retime_after_grip
+from .primitives import KEY_POSE_NAMES, Primitive, PrimitiveConfig, PrimitivePlan, planner_for, retime_after_grip
 from .station import (FINGER_KP, Q_HOME, Station, arm_collisions_at, copy_scene_positions, geometry_context,
                       hold_arm, move_arm_simulated, park, settle)
 
@@ -243,7 +243,7 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
     times = log.sample_times() - t0
     outcome.joint_trajectory = np.vstack([_kinematic_descent(station, plan, t_free, q_start, q_free),
                                           np.column_stack([times, log.data()[:6].T])])
-    outcome.key_pose_collisions = _key_pose_collisions(station, snapshot, outcome)
+    outcome.key_pose_collisions = _key_pose_collisions(station, snapshot, outcome, held)
     outcome.finger_pad_m = float(np.mean(station.finger_q()))
     _judge(station, plan, outcome, heights_before, target_index, held)
     if cfg.simulate_free_space:
@@ -351,13 +351,30 @@ def _scene_snapshot(station: Station):
     return copy_scene_positions(station, station.scratch_context)
 
 
-def _key_pose_collisions(station: Station, snapshot, outcome: ActionOutcome) -> list[str]:
+AFTER_CONTACT_ROLES = ("lift_start", "lift_end")  # key poses met after the fingers have moved blocks
+
+
+def _key_pose_collisions(station: Station, snapshot, outcome: ActionOutcome, held: list[int]) -> list[str]:
+    """Arm and housing overlaps at each key pose of the executed joints: the poses before
+    contact against the scene as the action found it; the poses after contact (a push's end, a
+    grasp's close and lift) against the scene as the action left it, less what the gripper
+    holds (it moves with the hand), since the fingers moved what was there (a push's end pose
+    lies where the pushed block stood). Call with the station at the end of the plan, `held`
+    the scene indices between the pads; `snapshot` is overwritten."""
     t, q = outcome.joint_trajectory[:, 0], outcome.joint_trajectory[:, 1:]
-    hits = []
-    for pose in outcome.key_poses:
-        qk = np.array([np.interp(pose["t"], t, q[:, j]) for j in range(6)])
-        hits += [f"{pose['name']}: {name}" for name in arm_collisions_at(station, snapshot, qk)]
-    return hits
+    after_names = {KEY_POSE_NAMES[outcome.primitive][role] for role in AFTER_CONTACT_ROLES}
+
+    def hits_at(poses, scene) -> list[str]:
+        found = []
+        for pose in poses:
+            qk = np.array([np.interp(pose["t"], t, q[:, j]) for j in range(6)])
+            found += [f"{pose['name']}: {name}" for name in arm_collisions_at(station, scene, qk)]
+        return found
+
+    in_hand = tuple(station.blocks.active[k].body.scoped_name().get_full() + ":" for k in held)
+    hits = hits_at([p for p in outcome.key_poses if p["name"] not in after_names], snapshot)
+    after = hits_at([p for p in outcome.key_poses if p["name"] in after_names], _scene_snapshot(station))
+    return hits + [h for h in after if not h.split(": ", 1)[1].startswith(in_hand)]
 
 
 DESCENT_WATCH_PERIOD_S = 0.01

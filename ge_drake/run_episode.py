@@ -46,11 +46,12 @@ def build_parser() -> argparse.ArgumentParser:
                             "(peer simulators load the same files at different offsets)")
     run = parser.add_argument_group("run")
     run.add_argument("--max-motions", type=int, default=5, help="action budget; 0 only settles and observes")
-    run.add_argument("--policy", choices=POLICIES, default="baseline",
-                     help="baseline (centroid grasp), sct (model-checked nearest SCT grasp), ge (GE-Grasp) or "
-                          "one of its ablations; ge and its ablations need --weights, but random_choice")
+    run.add_argument("--policy", choices=POLICIES, default="ge",
+                     help="ge (GE-Grasp: generators, model check, evaluators, conditional greedy), one of its "
+                          "ablations, baseline (centroid grasp) or sct (model-checked nearest SCT grasp)")
     run.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS,
-                     help="evaluator weights: a folder holding grasp/ and push/ (model.safetensors, card.json)")
+                     help="evaluator weights: a folder holding grasp/ and push/ (model.safetensors, card.json); "
+                          "default: the shipped ones")
     run.add_argument("--rule", choices=("paper", "reference"), default="paper",
                      help="GE-Grasp's rule below a best grasp of 1.0: the best candidate (paper) or a push (reference)")
     run.add_argument("--policy-seed", type=int, default=0, help="seed of the policy's candidate sampling")

@@ -219,7 +219,7 @@ def train(data_dir: Path, out: Path, options: TrainOptions, *, command: str = ""
             "validation": best["metrics"], "history": history, "command": command,
             "train_samples": len(train_set), "val_samples": len(val_set)}
     save_weights(out, net, card)
-    plot_curves(history, out / "learning_curves.png", f"{options.arch} {options.primitive}")
+    plot_curves(history, out / "learning_curves.png", f"{options.arch} {options.primitive}", options.balance)
     return card
 
 
@@ -244,10 +244,11 @@ def _save_checkpoint(path: Path, net, opt, options: TrainOptions, history, best)
     atomic_write_bytes(path, buffer.getvalue())
 
 
-def plot_curves(history: list[dict[str, Any]], path: Path, title: str) -> None:
+def plot_curves(history: list[dict[str, Any]], path: Path, title: str, balanced: bool = False) -> None:
     epochs = [h["epoch"] for h in history]
     figure, (left, right) = plt.subplots(1, 2, figsize=(9, 3.5))
-    left.plot(epochs, [h["train_l1"] for h in history], label="training L1")
+    left.plot(epochs, [h["train_l1"] for h in history],
+              label="training L1 (label-balanced draws)" if balanced else "training L1")
     left.plot(epochs, [h["val_mae"] for h in history], label="validation MAE")
     left.set_xlabel("epoch")
     left.legend()

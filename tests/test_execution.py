@@ -260,12 +260,19 @@ def test_an_episode_whose_policy_finds_no_target_ends_cleanly_with_its_reason(ca
 
 
 @pytest.mark.slow
-def test_run_episode_with_no_arguments_completes_and_writes_its_files(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "ge_drake.run_episode", "--out", str(tmp_path)],
-                            capture_output=True, text=True, timeout=600)
+def test_run_episode_on_its_defaults_runs_ge_grasp_succeeds_and_its_export_passes_check(tmp_path):
+    """The quick start's episode: GE-Grasp with the shipped weights (every action carries its
+    decision), a success, files for every step, and an export that `export check` accepts (the
+    baseline's grasp at seed 0 once put the gripper housing inside a block)."""
+    result = subprocess.run([sys.executable, "-m", "ge_drake.run_episode", "--out", str(tmp_path),
+                             "--export", str(tmp_path / "export")], capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
-    assert "random-10-seed0" in result.stdout and "motion" in result.stdout
+    assert "random-10-seed0" in result.stdout and "SUCCESS" in result.stdout, result.stdout
+    checked = subprocess.run([sys.executable, "-m", "ge_drake.export", "check", str(tmp_path / "export")],
+                             capture_output=True, text=True, timeout=300)
+    assert checked.returncode == 0, checked.stdout + checked.stderr
     record = json.loads((tmp_path / "episode.json").read_text())
+    assert record["result"]["success"] and all(a["decision"]["rule"] for a in record["actions"])
     assert record["result"]["motions"] == len(record["actions"]) >= 1
     for action in record["actions"]:
         assert {"primitive", "pixel", "angle_rad", "outcome", "reason", "sim_time_s",
