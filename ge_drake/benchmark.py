@@ -211,7 +211,9 @@ def figures(trials: list[dict[str, Any]], budget: int, crashed: int = 0) -> dict
             "motions_per_success": float(np.mean([t["motions"] for t in wins])) if wins else float("nan"),
             "motions_all": float(np.mean([t["motions"] if t["success"] else budget for t in trials] + [budget] * crashed))
             if n else float("nan"),
-            "grasp_success": (sum(bool(a["lifted_target"]) for a in grasps) / len(grasps)) if grasps else float("nan"),
+            # Grasps that lifted one object alone (the target or another), of all grasps.
+            "grasp_success": (sum(a.get("outcome") == "success" for a in grasps) / len(grasps)) if grasps
+            else float("nan"),
             "pushes_per_trial": (sum(a["primitive"] != "grasp" for t in trials for a in t["actions"]) / len(trials))
             if trials else float("nan"),
             "failures": dict(sorted(failures.items()))}
@@ -242,7 +244,7 @@ def _pct(value: float) -> str:
 
 
 def markdown(summary: dict[str, Any]) -> str:
-    lines = ["| policy | case | trials | SR % [95% Wilson] | motions/success | motions, all | grasp success % "
+    lines = ["| policy | case | trials | SR % [95% Wilson] | motions/success | motions, all | grasps lifting one object % "
              "| pushes/trial | failures |", "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | --- |"]
     for policy, block in summary["policies"].items():
         rows = [("all", block["all"])] + (list(block["cases"].items()) if len(block["cases"]) > 1 else [])

@@ -31,6 +31,7 @@ from torch.utils.data import DataLoader, Subset, WeightedRandomSampler
 from tqdm import tqdm
 
 from .dataset import EvaluatorSamples, read_dataset
+from .evaluators.calibration import apply_calibration, fit_calibration
 from .evaluators.nets import ARCHITECTURES, FastEvaluator
 from .evaluators.weights import EvaluatorError, manifest_hash, save_weights
 from .io import atomic_save_figure, atomic_write_bytes
@@ -213,10 +214,15 @@ def train(data_dir: Path, out: Path, options: TrainOptions, *, command: str = ""
         _save_checkpoint(checkpoint, net, opt, options, history, best)
     bar.close()
     net.load_state_dict(best["net"])
+    # The map from raw value to expected label on the training split's frequencies (calibration.py).
+    calibration = fit_calibration(predict(net, train_set), labels_of(train_set))
     card = {"architecture": options.arch, "arguments": arguments, "primitive": options.primitive,
             "dataset": str(data_dir), "dataset_manifest_sha256": manifest_hash(data_dir) if data_dir else None,
             "training": asdict(options), "epochs": len(history), "best_epoch": best["epoch"],
             "validation": best["metrics"], "history": history, "command": command,
+            "calibration": calibration,
+            "validation_calibrated": metrics(options.primitive, apply_calibration(predict(net, val_set), calibration),
+                                             val_labels),
             "train_samples": len(train_set), "val_samples": len(val_set)}
     save_weights(out, net, card)
     plot_curves(history, out / "learning_curves.png", f"{options.arch} {options.primitive}", options.balance)

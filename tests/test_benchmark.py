@@ -17,7 +17,7 @@ def trial(success, motions, failure=None, actions=()):
 
 
 def grasp(lifted):
-    return {"primitive": "grasp", "lifted_target": lifted}
+    return {"primitive": "grasp", "lifted_target": lifted, "outcome": "success" if lifted else "failed"}
 
 
 def test_figures_count_both_motion_conventions_and_wilson_intervals():
@@ -30,7 +30,7 @@ def test_figures_count_both_motion_conventions_and_wilson_intervals():
     assert f["sr_low"] < 0.5 < f["sr_high"]
     assert f["motions_per_success"] == 2.0
     assert f["motions_all"] == (1 + 3 + 5 + 5) / 4  # the crashed trial counts at the budget too
-    assert f["grasp_success"] == pytest.approx(2 / 8)  # 8 grasps, 2 lifted the target
+    assert f["grasp_success"] == pytest.approx(2 / 8)  # 8 grasps, 2 lifted an object alone
     assert f["failures"] == {"budget_spent": 1, "crashed": 1}
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from ge_drake.evaluators import EvaluatorError, load_evaluator
+from ge_drake.evaluators import EvaluatorError, apply_calibration, fit_calibration, load_evaluator
 from ge_drake.evaluators.nets import DenseNetEvaluator
 from ge_drake.generators import Candidates, grasp_mask
 from ge_drake.stats import auc
@@ -160,3 +160,30 @@ def test_the_densenet_resizes_its_input_to_its_input_size():
     maps = torch.rand(2, 1, CELLS, CELLS)
     with torch.inference_mode():
         assert net(maps, maps, maps).shape == (2,)
+
+
+def test_calibration_is_monotone_and_gives_the_expected_label():
+    """A raw score whose label-1 frequency rises with it: the map keeps the order and returns the
+    frequency (within sampling error), so that push and grasp values share one scale."""
+    rng = np.random.default_rng(0)
+    raw = rng.uniform(-1, 2, 4000)
+    chance = np.clip(raw / 2 + 0.25, 0, 1)
+    labels = (rng.random(4000) < chance).astype(float)
+    calibration = fit_calibration(raw, labels)
+    assert np.all(np.diff(calibration["value"]) >= 0) and np.all(np.diff(calibration["raw"]) > 0)
+    probe = np.array([-0.5, 0.25, 0.75, 1.25])
+    assert np.allclose(apply_calibration(probe, calibration), np.clip(probe / 2 + 0.25, 0, 1), atol=0.08)
+    assert np.array_equal(apply_calibration(probe, None), probe.astype(np.float32))
+
+
+def test_the_evaluator_returns_calibrated_values(trained):
+    out, card = trained
+    evaluator = load_evaluator(out)
+    sample = synthetic_samples(1, 11)[0]
+    candidates = Candidates("grasp", np.array([[100, 100], [120, 90], [60, 60]]), np.array([0.3, 1.2, 2.0]),
+                            np.ones(3, bool))
+    with torch.inference_mode():
+        raw = evaluator.net(sample["heightmap"][None], sample["target_mask"][None],
+                            torch.from_numpy(candidates.pixels), torch.from_numpy(candidates.angles_rad).float())
+    assert card["calibration"]["raw"] and "validation_calibrated" in card
+    assert np.allclose(evaluator(Obs(sample), candidates), apply_calibration(raw.numpy(), card["calibration"]), atol=1e-5)

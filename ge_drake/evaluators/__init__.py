@@ -18,10 +18,11 @@ import numpy as np
 import torch
 
 from ..generators import Candidates, grasp_mask, push_mask
+from .calibration import apply_calibration, fit_calibration
 from .nets import ARCHITECTURES, DenseNetEvaluator, FastEvaluator
 from .weights import EvaluatorError, load_weights, save_weights
 
-__all__ = ["ARCHITECTURES", "DenseNetEvaluator", "Evaluator", "EvaluatorError", "FastEvaluator", "load_evaluator",
+__all__ = ["ARCHITECTURES", "DenseNetEvaluator", "apply_calibration", "fit_calibration", "Evaluator", "EvaluatorError", "FastEvaluator", "load_evaluator",
            "save_weights"]
 
 # fp32 timings on these CPUs swung 5-20x until denormals were flushed.
@@ -36,7 +37,8 @@ class Evaluator:
         self.primitive = card["primitive"]
 
     def __call__(self, obs, candidates: Candidates) -> np.ndarray:
-        """Values (N,) float32 of `candidates` (all of this evaluator's primitive) seen in `obs`."""
+        """Values (N,) float32 of `candidates` (all of this evaluator's primitive) seen in `obs`:
+        the network's, through the card's calibration map when it has one (calibration.py)."""
         if candidates.kind != self.primitive:
             raise ValueError(f"a {self.primitive} evaluator got {candidates.kind} candidates")
         if len(candidates) == 0:
@@ -50,7 +52,7 @@ class Evaluator:
             else:
                 values = torch.cat([self._densenet(heightmap, target, candidates, start)
                                     for start in range(0, len(candidates), DENSENET_CHUNK)])
-        return values.float().numpy()
+        return apply_calibration(values.float().numpy(), self.card.get("calibration"))
 
     def _densenet(self, heightmap, target, candidates: Candidates, start: int) -> torch.Tensor:
         draw = grasp_mask if self.primitive == "grasp" else push_mask
