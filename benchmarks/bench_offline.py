@@ -5,7 +5,8 @@
         --out benchmarks/results/offline-metrics.json
 
 Each `--weights NAME=DIR` names a folder holding `grasp/` and `push/` evaluators (card.json +
-model.safetensors). For each primitive and each set, on the validation scenes: MAE over all
+model.safetensors). For each primitive and each set, on the validation scenes, of the values the
+policy sees (through the card's calibration map; `NAME raw` rows: the network's own): MAE over all
 samples and per label; grasp AUC of label 2 against the rest; push AUC of label 1 against 0.
 Every figure has a 95% percentile bootstrap interval that resamples whole validation scenes
 (the samples of one scene are not independent). Two reference rows: `trivial`, the training
@@ -23,6 +24,7 @@ import numpy as np
 import torch
 
 from ge_drake.dataset import EvaluatorSamples
+from ge_drake.evaluators.calibration import apply_calibration
 from ge_drake.evaluators.weights import load_weights, save_weights
 from ge_drake.io import atomic_write_json
 from ge_drake.stats import bootstrap_interval
@@ -76,10 +78,15 @@ def main() -> None:
             net, card = load_weights(Path(directory) / primitive)
             cards[name] = {k: card.get(k) for k in ("architecture", "arguments", "training", "epochs", "best_epoch",
                                                     "train_samples", "command")}
-            rows[name] = figures_with_intervals(primitive, predict(net, val), labels, scenes, args.bootstrap)
+            calibration = card.get("calibration")
+            raw = predict(net, val)
+            rows[name] = figures_with_intervals(primitive, apply_calibration(raw, calibration), labels, scenes,
+                                                args.bootstrap)
+            if calibration:
+                rows[f"{name} raw"] = figures_with_intervals(primitive, raw, labels, scenes, args.bootstrap)
             if not args.no_fp16:
-                rows[f"{name} fp16"] = figures_with_intervals(primitive, predict(half_rounded(Path(directory) / primitive), val),
-                                                              labels, scenes, args.bootstrap)
+                half = apply_calibration(predict(half_rounded(Path(directory) / primitive), val), calibration)
+                rows[f"{name} fp16"] = figures_with_intervals(primitive, half, labels, scenes, args.bootstrap)
             print(primitive, name, {k: round(v["value"], 3) for k, v in rows[name].items()}, flush=True)
         report["primitives"][primitive] = {"val_samples": len(val), "val_scenes": int(len(np.unique(scenes))),
                                            "val_labels": np.bincount(val.labels(), minlength=3).tolist(),

@@ -327,6 +327,8 @@ class GEPolicy:
 ABLATIONS = {  # --policy NAME: the GEConfig changes of the paper's comparison rows
     "ge": {}, "no_push": {"pushes": False}, "no_nontarget_grasp": {"nontarget_grasps": False},
     "random_sampler": {"sampler": "uniform"}, "random_choice": {"choice": "random"},
+    # The paper had no model check: GE-Grasp with the SCT's verdicts alone, to measure what it costs.
+    "ge_unchecked": {"model_checked": False},
 }
 
 
