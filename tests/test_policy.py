@@ -6,6 +6,7 @@ import pytest
 
 from ge_drake.collision import ExactChecker, scene_from_station
 from ge_drake.decisions import Decision
+from ge_drake.generators import fallback_push
 from ge_drake.episode import observe, prepare_scene
 from ge_drake.policy import GEConfig, GEPolicy, choose, failed_grasps_in_a_row
 from ge_drake.scene import random_scene
@@ -132,3 +133,24 @@ def test_the_random_choice_ablation_runs_an_episode_and_records_its_decisions(ca
         d = action["decision"]
         assert d["grasp"]["scored"] == d["grasp"]["proposed"] - d["grasp"]["removed_by_exact"]
         assert d["chosen"]["primitive"] == action["primitive"] and set(d["wall_s"]) == {"generate", "check", "evaluate"}
+
+
+class MapOnly:
+    """An observation reduced to what the decision reads: the depth heightmap and target mask."""
+
+    def __init__(self, depth, target):
+        self.depth_heightmap_m, self.target_mask = depth, target
+
+
+def test_with_no_valid_push_start_the_fallback_push_is_scored_and_chosen(cache):
+    """Everything as tall as the target: no SCT push start anywhere, so the one candidate push is
+    the fixed fallback, 25 px towards the map's centre; scripted values that make a push win."""
+    depth = np.full((224, 224), 0.05, np.float32)
+    target = np.zeros((224, 224), bool)
+    target[106:119, 54:67] = True  # centred at (112, 60)
+    station = cache.for_scene(random_scene(4, 0))
+    policy = GEPolicy(Scripted("grasp", (0, 0), scale=1.0), Scripted("push", (112, 85)),
+                      GEConfig(model_checked=False))
+    decision = policy(MapOnly(depth, target), station)
+    assert policy.last_log.fallback_push and policy.last_log.push.scored == 1
+    assert decision.primitive == "push" and decision.pixel == tuple(fallback_push((112, 60), 224).pixels[0])
