@@ -8,7 +8,8 @@ how many motions (method_notes.md, Metrics).
 Protocols (`--protocol`):
 - `random`: seeded random clutter of 10, 15 and 20 objects (`--objects` to choose), `--trials`
   scenes each; trial t of n objects is `random_scene(n, RANDOM_SEED_BASE + 1000 n + t)`, the
-  same scenes for every policy (paired).
+  same scenes for every policy (paired). A drawn target buried after the drop is replaced by
+  another coloured block in view (seeded; `target_redrawn` in the trial's record).
 - `gi`: the grasping-invisible coordination presets (`--cases-dir`, default
   `../shared/peer_cases/gi_coordination`), `--trials` each. The simulation is deterministic,
   so a trial varies what a physical rerun varies: every object's start pose is jittered by a
@@ -44,7 +45,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .config import Config, load_config
-from .episode import StationCache, run_episode
+from .episode import StationCache, prepare_scene, run_episode
 from .evaluators import EvaluatorError
 from .execution import execute
 from .io import atomic_save_figure, atomic_write_json, atomic_write_text
@@ -54,6 +55,7 @@ from .runner import ResultLog, run_jobs
 from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, random_scene
 from .station import build_station, shape_counts
 from .stats import wilson_interval
+from .study import visible_target
 
 matplotlib.use("Agg")
 from matplotlib import pyplot as plt  # noqa: E402  (after choosing the headless backend)
@@ -163,16 +165,27 @@ class TrialTask:
     def run(self, job: int) -> dict[str, Any]:
         spec = self.protocol.scene(job, self.config)
         case, trial = divmod(job, TRIAL_STRIDE)
+        drawn = spec.target_index
+        if self.protocol.name == "random":
+            # A random scene's drawn target can end buried after the drop: the trial's target is
+            # then another coloured block the camera sees (seeded), as in data collection. The
+            # episode drops and settles the scene again, to the same state (same drop, same pool).
+            station = self.cache.for_scene(spec)
+            prepare_scene(station, spec)
+            spec = visible_target(station, spec, np.random.default_rng([trial, 1]))
         policy = make_policy(self.policy, Path(self.weights), self.rule, seed=trial)
         record = run_episode(self.cache, spec, max_motions=self.protocol.budget, out_dir=None, policy=policy,
                              executor=execute)
-        actions = [{k: a.get(k) for k in ("primitive", "outcome", "reason", "lifted_target", "lifted_object")}
+        actions = [{k: a.get(k) for k in ("primitive", "outcome", "reason", "lifted_target", "lifted_object",
+                                          "struck_on_descent")}
                    | {"rule": (a.get("decision") or {}).get("rule"),
                       "value": ((a.get("decision") or {}).get("chosen") or {}).get("value"),
                       "target_left_workspace": spec.target_index in left_workspace(a.get("reason", ""))}
                    for a in record.actions]
         result = record.result
-        return {"case": self.protocol.cases[case], "trial": trial, "scene": spec.name, "success": result["success"],
+        return {"case": self.protocol.cases[case], "trial": trial, "scene": spec.name,
+                "target_index": spec.target_index, "target_redrawn": spec.target_index != drawn,
+                "success": result["success"],
                 "motions": result["motions"], "stop_reason": result.get("stop_reason"),
                 "failure": failure_of(result, actions, self.protocol.budget), "actions": actions,
                 "settled": record.settle["settled"], "wall_s": result["wall_time_s"]}
@@ -216,6 +229,8 @@ def figures(trials: list[dict[str, Any]], budget: int, crashed: int = 0) -> dict
             else float("nan"),
             "pushes_per_trial": (sum(a["primitive"] != "grasp" for t in trials for a in t["actions"]) / len(trials))
             if trials else float("nan"),
+            # Grasps whose fingers touched a block on the way down (what the model check prevents).
+            "strikes_on_descent": sum(bool(a.get("struck_on_descent")) for a in grasps),
             "failures": dict(sorted(failures.items()))}
 
 
@@ -245,7 +260,7 @@ def _pct(value: float) -> str:
 
 def markdown(summary: dict[str, Any]) -> str:
     lines = ["| policy | case | trials | SR % [95% Wilson] | motions/success | motions, all | grasps lifting one object % "
-             "| pushes/trial | failures |", "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | --- |"]
+             "| pushes/trial | strikes on descent | failures |", "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | --- |"]
     for policy, block in summary["policies"].items():
         rows = [("all", block["all"])] + (list(block["cases"].items()) if len(block["cases"]) > 1 else [])
         for case, f in rows:
@@ -253,7 +268,7 @@ def markdown(summary: dict[str, Any]) -> str:
             lines.append(f"| {policy} | {Path(case).stem if case != 'all' else 'all'} | {f['trials']} | "
                          f"{_pct(f['sr'])} [{_pct(f['sr_low'])}, {_pct(f['sr_high'])}] | "
                          f"{f['motions_per_success']:.2f} | {f['motions_all']:.2f} | {_pct(f['grasp_success'])} | "
-                         f"{f['pushes_per_trial']:.2f} | {failures} |")
+                         f"{f['pushes_per_trial']:.2f} | {f.get('strikes_on_descent', 0)} | {failures} |")
     return "\n".join(lines) + "\n"
 
 

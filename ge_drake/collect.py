@@ -47,14 +47,13 @@ import subprocess
 import sys
 import time
 from collections import Counter
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
-from .blocks import TARGET_COLORS
 from .collision import ExactChecker, scene_from_station
 from .config import Config, load_config
 from .dataset import RenderTask, config_of, observation_fingerprint, read_dataset
@@ -69,6 +68,7 @@ from .policy import MODEL_CHECK_CLEARANCE_M
 from .runner import ResultLog, run_jobs
 from .scene import SceneSpec, random_scene
 from .station import Station, StationCache, build_station, shape_counts
+from .study import visible_target
 
 FORMAT = "ge_drake.dataset/1"
 CAPACITY_EPISODES = 5000  # the pool is sized for the first this-many episodes' scenes (a dataset of 8800 samples takes about 2000)
@@ -143,20 +143,6 @@ def draw_action(grasps: Candidates, pushes: Candidates, fallback: bool, target_m
     else:
         k, source = int(rng.integers(len(grasps))), "any_grasp"
     return Decision("grasp", tuple(int(v) for v in grasps.pixels[k]), float(grasps.angles_rad[k]), source=source)
-
-
-def visible_target(station: Station, spec: SceneSpec, rng: np.random.Generator) -> SceneSpec:
-    """The scene with its target in view: the drawn one if the camera sees it once settled, else
-    another coloured object that it sees (in a seeded random order), so that a buried target
-    does not waste the scene's drop and settle; unchanged if none is in view."""
-    if mask_centre(observe(station, spec).target_mask) is not None:
-        return spec
-    coloured = [k for k, o in enumerate(spec.objects) if o.label in TARGET_COLORS and k != spec.target_index]
-    for k in rng.permutation(coloured):
-        candidate = replace(spec, target_index=int(k))
-        if mask_centre(observe(station, candidate).target_mask) is not None:
-            return candidate
-    return spec
 
 
 @dataclass

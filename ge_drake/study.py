@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +13,7 @@ import numpy as np
 from pydrake.math import RollPitchYaw
 from tqdm import tqdm
 
+from .blocks import TARGET_COLORS
 from .episode import prepare_scene
 from .execution import execute
 from .generators import SCTConfig, roi_pixels
@@ -143,3 +144,17 @@ def execution_benchmark_actions(station, spec: SceneSpec, rng: np.random.Generat
         if decision is not None:
             outcomes.append(execute(station, spec, decision, obs.depth_heightmap_m))
     return outcomes
+
+
+def visible_target(station: Station, spec: SceneSpec, rng: np.random.Generator) -> SceneSpec:
+    """The scene with its target in view: the drawn one if the camera sees it once settled, else
+    another coloured object that it sees (in a seeded random order), so that a buried target
+    does not waste the scene's drop and settle; unchanged if none is in view."""
+    if mask_centre(observe(station, spec).target_mask) is not None:
+        return spec
+    coloured = [k for k, o in enumerate(spec.objects) if o.label in TARGET_COLORS and k != spec.target_index]
+    for k in rng.permutation(coloured):
+        candidate = replace(spec, target_index=int(k))
+        if mask_centre(observe(station, candidate).target_mask) is not None:
+            return candidate
+    return spec

@@ -5,10 +5,15 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from ge_drake.benchmark import Protocol, failure_of, figures, jittered, left_workspace
 from ge_drake.config import Config
+from ge_drake.episode import observe, prepare_scene
+from ge_drake.perception import mask_centre
+from ge_drake.station import StationCache
+from ge_drake.study import visible_target
 from ge_drake.scene import case_names, load_case
 
 
@@ -32,6 +37,9 @@ def test_figures_count_both_motion_conventions_and_wilson_intervals():
     assert f["motions_all"] == (1 + 3 + 5 + 5) / 4  # the crashed trial counts at the budget too
     assert f["grasp_success"] == pytest.approx(2 / 8)  # 8 grasps, 2 lifted an object alone
     assert f["failures"] == {"budget_spent": 1, "crashed": 1}
+    assert f["strikes_on_descent"] == 0
+    trials[2]["actions"][0] = {**grasp(False), "struck_on_descent": True}
+    assert figures(trials, budget=5)["strikes_on_descent"] == 1
 
 
 def test_failures_are_named_from_the_episode_record():
@@ -93,3 +101,14 @@ def test_bad_input_is_refused_with_one_line(tmp_path, args, message):
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and message in result.stderr and len(result.stderr.strip().splitlines()) == 1, \
         result.stderr
+
+
+def test_a_random_trial_whose_drawn_target_ends_buried_gets_one_in_view():
+    """Seed 520007 (trial 7 of the 20-object protocol) buries its drawn target in the drop."""
+    spec = Protocol("random", ("objects20",), trials=8).scene(7, Config())
+    station = StationCache(Config()).for_scene(spec)
+    prepare_scene(station, spec)
+    assert mask_centre(observe(station, spec).target_mask) is None
+    chosen = visible_target(station, spec, np.random.default_rng([7, 1]))
+    assert chosen.target_index != spec.target_index
+    assert mask_centre(observe(station, chosen).target_mask) is not None
