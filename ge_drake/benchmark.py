@@ -49,18 +49,16 @@ from .episode import StationCache, prepare_scene, run_episode
 from .evaluators import EvaluatorError
 from .execution import execute
 from .io import atomic_save_figure, atomic_write_json, atomic_write_text
-from .models import MODELS_DIR
-from .policy import POLICIES, make_policy
+from .policy import DEFAULT_WEIGHTS, POLICIES, make_policy
 from .runner import ResultLog, run_jobs
-from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, random_scene
-from .station import build_station, shape_counts
+from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, parse_object_counts, random_scene
+from .station import build_station, capacity_for
 from .stats import wilson_interval
 from .study import visible_target
 
 matplotlib.use("Agg")
 from matplotlib import pyplot as plt  # noqa: E402  (after choosing the headless backend)
 
-DEFAULT_WEIGHTS = MODELS_DIR / "evaluators" / "fast"
 DEFAULT_GI_DIR = Path(__file__).resolve().parents[2] / "shared" / "peer_cases" / "gi_coordination"
 RANDOM_SEED_BASE = 500_000  # far from the training data's scene seeds (collection seed * 1e6 + episode)
 TRIAL_STRIDE = 10_000  # job id = case index * TRIAL_STRIDE + trial
@@ -194,11 +192,7 @@ class TrialTask:
 def pool_capacity(protocol: Protocol, config: Config) -> dict[str, int]:
     """Blocks per shape for every trial's scene: one pool, so that a trial plays out the same in
     any worker, fresh or not."""
-    capacity: dict[str, int] = {}
-    for job in protocol.jobs():
-        for shape, n in shape_counts(protocol.scene(job, config)).items():
-            capacity[shape] = max(capacity.get(shape, 0), n)
-    return capacity
+    return capacity_for(protocol.scene(job, config) for job in protocol.jobs())
 
 
 def weights_digest(weights: Path) -> str:
@@ -308,7 +302,7 @@ def protocol_from_args(args: argparse.Namespace) -> Protocol:
         raise BenchmarkError("--trials and --budget: expected positive integers")
     common = {"trials": args.trials, "budget": args.budget, "jitter_mm": args.jitter_mm, "jitter_deg": args.jitter_deg}
     if args.protocol == "random":
-        return Protocol("random", tuple(f"objects{n}" for n in parse_counts(args.objects)), **common)
+        return Protocol("random", tuple(f"objects{n}" for n in parse_object_counts(args.objects)), **common)
     if args.protocol == "cases":
         return Protocol("cases", tuple(case_names()), **common)
     if args.protocol == "gi":
@@ -325,16 +319,6 @@ def protocol_from_args(args: argparse.Namespace) -> Protocol:
         raise BenchmarkError(f"--files: {missing[0]}: not found; expected a preset file")
     return Protocol("files", tuple(str(Path(f).resolve()) for f in args.files), target_index=args.target_index,
                     **common)
-
-
-def parse_counts(text: str) -> tuple[int, ...]:
-    try:
-        counts = tuple(int(v) for v in text.split(","))
-    except ValueError:
-        raise BenchmarkError(f"--objects: expected comma-separated integers, got {text!r}") from None
-    if not counts or any(not 1 <= n <= 40 for n in counts):
-        raise BenchmarkError(f"--objects: expected object counts in 1..40, got {text!r}")
-    return counts
 
 
 def run_main(args: argparse.Namespace) -> int:

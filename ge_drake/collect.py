@@ -66,8 +66,8 @@ from .labels import label_action
 from .perception import Observation, mask_centre, observe
 from .policy import MODEL_CHECK_CLEARANCE_M
 from .runner import ResultLog, run_jobs
-from .scene import SceneSpec, random_scene
-from .station import Station, StationCache, build_station, shape_counts
+from .scene import SceneSpec, parse_object_counts, random_scene
+from .station import Station, StationCache, build_station, capacity_for
 from .study import visible_target
 
 FORMAT = "ge_drake.dataset/1"
@@ -98,11 +98,7 @@ def episode_scene(options: CollectOptions, job: int, config: Config) -> SceneSpe
 def pool_capacity_for(options: CollectOptions, config: Config) -> dict[str, int]:
     """Blocks per shape for every scene of the first CAPACITY_EPISODES episodes: one pool for the
     whole collection, so that a scene plays out the same in every worker, fresh or not."""
-    capacity: dict[str, int] = {}
-    for job in range(CAPACITY_EPISODES):
-        for shape, n in shape_counts(episode_scene(options, job, config)).items():
-            capacity[shape] = max(capacity.get(shape, 0), n)
-    return capacity
+    return capacity_for(episode_scene(options, job, config) for job in range(CAPACITY_EPISODES))
 
 
 def scene_state(station: Station) -> list[dict[str, Any]]:
@@ -332,16 +328,6 @@ def cache_main(argv: list[str]) -> int:
 
 
 # ------------------------------------------------------------------ the command
-def parse_objects(text: str) -> tuple[int, ...]:
-    try:
-        values = tuple(int(v) for v in text.split(","))
-    except ValueError:
-        raise CollectError(f"--objects: expected comma-separated integers such as 10,15,20, got {text!r}") from None
-    if not values or any(not 1 <= v <= 40 for v in values):
-        raise CollectError(f"--objects: expected object counts from 1 to 40, got {text!r}")
-    return values
-
-
 def collect(out: Path, *, samples: int, workers: int, options: CollectOptions, config: Config,
             ray_address: str | None = None, progress: bool = True) -> dict[str, Any]:
     """Runs (or continues) a collection into `out`; returns the manifest."""
@@ -413,7 +399,7 @@ def main(argv: list[str] | None = None) -> int:
             raise CollectError("--samples, --workers and --steps: expected positive integers")
         if args.seed < 0 or args.seed > 10**6:
             raise CollectError(f"--seed: expected an integer from 0 to 1000000, got {args.seed}")
-        options = CollectOptions(seed=args.seed, objects=parse_objects(args.objects), steps=args.steps)
+        options = CollectOptions(seed=args.seed, objects=parse_object_counts(args.objects), steps=args.steps)
         config = load_config(args.config)
         if args.ray is not None and importlib.util.find_spec("ray") is None:
             raise CollectError("--ray: Ray is not installed; expected pip install -e .[cluster]")

@@ -19,6 +19,7 @@ import numpy as np
 from .collision import ExactChecker, scene_from_station
 from .decisions import Decision, NoAction
 from .evaluators import load_evaluator
+from .models import MODELS_DIR
 from .generators import Candidates, SCTConfig, fallback_push, generate, grasp_sct, push_sct, roi_pixels
 from .perception import mask_centre
 
@@ -333,6 +334,7 @@ ABLATIONS = {  # --policy NAME: the GEConfig changes of the paper's comparison r
 
 
 POLICIES = ("baseline", "sct", *ABLATIONS)  # every policy a command can name
+DEFAULT_WEIGHTS = MODELS_DIR / "evaluators" / "fast"  # the shipped evaluators: grasp/, push/
 
 
 def make_policy(name: str, weights: Path, rule: str = "paper", seed: int = 0):

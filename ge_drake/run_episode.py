@@ -18,8 +18,7 @@ from .episode import StationCache, run_episode
 from .execution import execute
 from .export import ExportError, export_episode
 from .evaluators import EvaluatorError
-from .models import MODELS_DIR
-from .policy import POLICIES, make_policy
+from .policy import DEFAULT_WEIGHTS, POLICIES, make_policy
 from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, random_scene
 
 
@@ -65,9 +64,6 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--meshcat", action="store_true", help="show the station in Meshcat (localhost)")
     run.add_argument("--html", type=Path, default=None, help="save a Meshcat recording a browser can open offline")
     return parser
-
-
-DEFAULT_WEIGHTS = MODELS_DIR / "evaluators" / "fast"
 
 
 def scene_from_args(args: argparse.Namespace, config) -> SceneSpec:

@@ -36,6 +36,21 @@ class SceneError(ValueError):
         self.where = where
 
 
+OBJECT_COUNT_RANGE = (1, 40)  # objects in a random scene, as commands accept them
+
+
+def parse_object_counts(text: str, where: str = "--objects") -> tuple[int, ...]:
+    """'10,15,20' -> (10, 15, 20); a SceneError naming `where` otherwise."""
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise SceneError(where, f"expected comma-separated integers such as 10,15,20, got {text!r}") from None
+    low, high = OBJECT_COUNT_RANGE
+    if not values or any(not low <= v <= high for v in values):
+        raise SceneError(where, f"expected object counts from {low} to {high}, got {text!r}")
+    return values
+
+
 @dataclass(frozen=True)
 class ObjectSpec:
     """One block. X_WO is the pose of the shape frame O (bounding-box centre) in W."""

@@ -17,7 +17,7 @@ from .arm import FREE_SPACE_JOINT_SPEED_RAD_S, hold_arm, move_arm_simulated, too
 from .build import StationCache, build_station
 from .model import (ARM_JOINTS, ARM_KD, ARM_KP, DIFF_IK_TIME_STEP_S, FINGER_KD, FINGER_KP, PARK_DEPTH_M, Q_HOME,
                     X_WB, add_ur5e_with_tool, make_control_plant)
-from .pool import PoolTooSmall, load_scene, park, park_all, pool_capacity, set_colour, shape_counts
+from .pool import PoolTooSmall, capacity_for, load_scene, park, park_all, pool_capacity, set_colour, shape_counts
 from .queries import (CameraImages, Penetration, SettleReport, arm_collisions_at, penetrations, render,
                       render_label_of, settle)
 from .state import (BlockPool, CameraModel, PooledObject, Station, copy_scene_positions, drop_perception_geometry,
@@ -46,6 +46,7 @@ __all__ = [
     "add_ur5e_with_tool",
     "arm_collisions_at",
     "build_station",
+    "capacity_for",
     "copy_scene_positions",
     "drop_perception_geometry",
     "geometry_context",

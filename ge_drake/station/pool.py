@@ -36,6 +36,15 @@ def shape_counts(spec: SceneSpec) -> dict[str, int]:
     return counts
 
 
+def capacity_for(specs) -> dict[str, int]:
+    """Blocks per shape that hold every scene of `specs` (an iterable of SceneSpec)."""
+    capacity: dict[str, int] = {}
+    for spec in specs:
+        for shape, n in shape_counts(spec).items():
+            capacity[shape] = max(capacity.get(shape, 0), n)
+    return capacity
+
+
 
 def park(station: Station, obj: PooledObject) -> None:
     """Takes a block out of the scene: under the table, at rest, locked."""
