@@ -42,6 +42,7 @@ from typing import Any
 
 import matplotlib
 import numpy as np
+from pydrake.geometry import Meshcat
 from tqdm import tqdm
 
 from .config import Config, load_config
@@ -49,7 +50,7 @@ from .episode import StationCache, prepare_scene, run_episode
 from .evaluators import EvaluatorError
 from .execution import execute
 from .io import atomic_save_figure, atomic_write_json, atomic_write_text
-from .policy import DEFAULT_WEIGHTS, POLICIES, make_policy
+from .policy import DEFAULT_WEIGHTS, POLICIES, make_policy, policy_settings
 from .runner import ResultLog, run_jobs
 from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, parse_object_counts, random_scene
 from .station import build_station, capacity_for
@@ -150,6 +151,7 @@ class TrialTask:
     rule: str = "paper"
     weights_digest: str = ""
     capacity: dict[str, int] = field(default_factory=dict)
+    record_failures: str | None = None  # a folder: a Meshcat HTML recording of each failed trial goes there
 
     @property
     def identity(self) -> str:
@@ -157,8 +159,10 @@ class TrialTask:
                            "rule": self.rule, "weights": self.weights_digest}, sort_keys=True)
 
     def setup(self) -> None:
-        self.cache = StationCache(self.config)
-        self.cache.station = build_station(self.config, capacity=self.capacity)
+        # Recording needs a Meshcat in the diagram; it only publishes, so the physics is the same.
+        meshcat = Meshcat() if self.record_failures else None
+        self.cache = StationCache(self.config, meshcat=meshcat)
+        self.cache.station = build_station(self.config, capacity=self.capacity, meshcat=meshcat)
 
     def run(self, job: int) -> dict[str, Any]:
         spec = self.protocol.scene(job, self.config)
@@ -172,8 +176,18 @@ class TrialTask:
             prepare_scene(station, spec)
             spec = visible_target(station, spec, np.random.default_rng([trial, 1]))
         policy = make_policy(self.policy, Path(self.weights), self.rule, seed=trial)
+        visualizer = self.cache.station.visualizer if self.record_failures else None
+        if visualizer is not None:
+            visualizer.DeleteRecording()
+            visualizer.StartRecording()
         record = run_episode(self.cache, spec, max_motions=self.protocol.budget, out_dir=None, policy=policy,
                              executor=execute)
+        recording = None
+        if visualizer is not None:
+            visualizer.StopRecording()
+            if not record.result["success"]:
+                recording = self._save_recording(Path(self.protocol.cases[case]).stem, trial)
+            visualizer.DeleteRecording()
         actions = [{k: a.get(k) for k in ("primitive", "outcome", "reason", "lifted_target", "lifted_object",
                                           "struck_on_descent")}
                    | {"rule": (a.get("decision") or {}).get("rule"),
@@ -186,7 +200,16 @@ class TrialTask:
                 "success": result["success"],
                 "motions": result["motions"], "stop_reason": result.get("stop_reason"),
                 "failure": failure_of(result, actions, self.protocol.budget), "actions": actions,
-                "settled": record.settle["settled"], "wall_s": result["wall_time_s"]}
+                "settled": record.settle["settled"], "wall_s": result["wall_time_s"], "recording": recording}
+
+    def _save_recording(self, case: str, trial: int) -> str:
+        """The trial's Meshcat recording as one HTML file a browser opens offline; its name."""
+        self.cache.station.visualizer.PublishRecording()
+        name = f"{case}_trial{trial:03d}.html"
+        folder = Path(self.record_failures)
+        folder.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(folder / name, self.cache.station.meshcat.StaticHtml())
+        return name
 
 
 def pool_capacity(protocol: Protocol, config: Config) -> dict[str, int]:
@@ -228,6 +251,20 @@ def figures(trials: list[dict[str, Any]], budget: int, crashed: int = 0) -> dict
             "failures": dict(sorted(failures.items()))}
 
 
+def memory_of(records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Each worker process's resident memory after its first and its last trial (records in the
+    order they finished), and the largest growth: a worker that leaks shows it here."""
+    workers: dict[int, list[float]] = {}
+    for record in records:
+        worker = record.get("worker") or {}
+        if worker.get("rss_mb") is not None:
+            workers.setdefault(worker["pid"], []).append(float(worker["rss_mb"]))
+    rows = [{"pid": pid, "trials": len(rss), "rss_first_mb": rss[0], "rss_last_mb": rss[-1],
+             "growth_mb": rss[-1] - rss[0]} for pid, rss in workers.items()]
+    return {"workers": rows, "max_trials_per_worker": max((r["trials"] for r in rows), default=0),
+            "max_growth_mb": max((r["growth_mb"] for r in rows), default=float("nan"))}
+
+
 def summarise(out: Path) -> dict[str, Any]:
     """Figures per policy, overall and per case, from the logs under `out`."""
     run = json.loads((out / "run.json").read_text())
@@ -243,9 +280,19 @@ def summarise(out: Path) -> dict[str, Any]:
             crashed_here = sum(1 for job in crashed if job // TRIAL_STRIDE == index)
             cases[case] = figures(mine, budget, crashed_here)
         policies[policy] = {"all": figures(trials, budget, len(crashed)), "cases": cases,
-                            "crashed": {str(j): r["error"] for j, r in crashed.items()}}
+                            "crashed": {str(j): r["error"] for j, r in crashed.items()},
+                            "memory": memory_of(list(records.values())),
+                            "wall_s": sum(r.get("wall_s", 0.0) for r in records.values()),
+                            "motions_histogram": motions_histogram(trials, budget)}
     return {"protocol": run["protocol"], "policies": policies, "weights": run.get("weights"),
             "weights_digest": run.get("weights_digest")}
+
+
+def motions_histogram(trials: list[dict[str, Any]], budget: int) -> dict[str, int]:
+    """Successful trials by their number of motions ("1" .. budget), and the failures."""
+    counts = Counter(str(t["motions"]) for t in trials if t["success"])
+    return {**{str(m): counts.get(str(m), 0) for m in range(1, budget + 1)},
+            "failed": sum(1 for t in trials if not t["success"])}
 
 
 def _pct(value: float) -> str:
@@ -263,11 +310,19 @@ def markdown(summary: dict[str, Any]) -> str:
                          f"{_pct(f['sr'])} [{_pct(f['sr_low'])}, {_pct(f['sr_high'])}] | "
                          f"{f['motions_per_success']:.2f} | {f['motions_all']:.2f} | {_pct(f['grasp_success'])} | "
                          f"{f['pushes_per_trial']:.2f} | {f.get('strikes_on_descent', 0)} | {failures} |")
+    lines.append("")
+    for policy, block in summary["policies"].items():
+        memory = block.get("memory") or {}
+        workers = ", ".join(f"{w['rss_first_mb']:.0f} -> {w['rss_last_mb']:.0f} MB over {w['trials']}"
+                            for w in memory.get("workers", []))
+        if workers:
+            lines.append(f"- {policy}: worker memory (RSS after the first and the last trial) {workers}; "
+                         f"trial compute {block.get('wall_s', 0.0) / 3600:.2f} h")
     return "\n".join(lines) + "\n"
 
 
 def plot_summary(summary: dict[str, Any], out: Path) -> None:
-    """SR with its interval per policy and case; the motions histogram of successes per policy."""
+    """SR with its 95% Wilson interval per policy and case."""
     policies = list(summary["policies"])
     cases = list(summary["protocol"]["cases"]) + (["all"] if len(summary["protocol"]["cases"]) > 1 else [])
     figure, ax = plt.subplots(figsize=(max(6, 0.9 * len(cases) * len(policies)), 3.8))
@@ -288,11 +343,32 @@ def plot_summary(summary: dict[str, Any], out: Path) -> None:
     plt.close(figure)
 
 
+def plot_motions(summary: dict[str, Any], out: Path) -> None:
+    """How many motions each policy's trials took: successes by motions, then the failures."""
+    policies = list(summary["policies"])
+    bins = list(next(iter(summary["policies"].values()))["motions_histogram"]) if policies else []
+    figure, ax = plt.subplots(figsize=(max(6, 0.6 * len(bins) * len(policies)), 3.6))
+    width = 0.8 / max(1, len(policies))
+    for i, policy in enumerate(policies):
+        histogram = summary["policies"][policy]["motions_histogram"]
+        total = max(1, sum(histogram.values()))
+        ax.bar(np.arange(len(bins)) + i * width, [100 * histogram[b] / total for b in bins], width, label=policy)
+    ax.set_xticks(np.arange(len(bins)) + 0.4 - width / 2, [f"{b} motion{'s' * (b != '1')}" if b != "failed"
+                                                           else "failed" for b in bins])
+    ax.set_ylabel("% of trials")
+    ax.set_title("motions to lift the target")
+    ax.legend(fontsize=8)
+    figure.tight_layout()
+    atomic_save_figure(out / "motions_histogram.png", figure, dpi=100)
+    plt.close(figure)
+
+
 def write_summary(out: Path) -> dict[str, Any]:
     summary = summarise(out)
     atomic_write_json(out / "summary.json", summary)
     atomic_write_text(out / "summary.md", markdown(summary))
     plot_summary(summary, out)
+    plot_motions(summary, out)
     return summary
 
 
@@ -340,12 +416,20 @@ def run_main(args: argparse.Namespace) -> int:
             {k: run[k] for k in ("protocol", "weights_digest", "rule", "config")}:
         raise BenchmarkError(f"{out}: holds a run with another protocol, weights or configuration; expected the "
                              "same command, or another --out")
+    run["policy_settings"] = {p: policy_settings(p, args.rule) for p in policies}
     if previous is not None:
+        stale = [p for p in policies if p in previous.get("policy_settings", {})
+                 and previous["policy_settings"][p] != json.loads(json.dumps(run["policy_settings"][p]))]
+        if stale:
+            raise BenchmarkError(f"{out}: its {stale[0]} trials ran with other policy settings than this version's; "
+                                 "expected another --out")
         run["policies"] = list(dict.fromkeys(previous["policies"] + policies))
+        run["policy_settings"] = previous.get("policy_settings", {}) | run["policy_settings"]
     atomic_write_json(out / "run.json", run)
     capacity = pool_capacity(protocol, config)
     for policy in policies:
-        task = TrialTask(config, protocol, policy, str(args.weights), args.rule, run["weights_digest"], capacity)
+        task = TrialTask(config, protocol, policy, str(args.weights), args.rule, run["weights_digest"], capacity,
+                         str(out / policy / "failures") if args.record_failures else None)
         log = ResultLog(out / policy / "trials.jsonl")
         done = log.records()
         wins = [sum(1 for r in done.values() if r["ok"] and r["result"]["success"]), len(done)]
@@ -369,7 +453,7 @@ def report_main(args: argparse.Namespace) -> int:
     if not (args.dir / "run.json").is_file():
         raise BenchmarkError(f"{args.dir}: no run.json; expected a folder written by python -m ge_drake.benchmark run")
     print(markdown(write_summary(args.dir)), end="")
-    print(f"plots: {args.dir / 'success_rates.png'}")
+    print(f"plots: {args.dir / 'success_rates.png'}, {args.dir / 'motions_histogram.png'}")
     return 0
 
 
@@ -394,6 +478,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--workers", type=int, default=2, help="local worker processes (one station each)")
     run.add_argument("--ray", default=None, metavar="ADDRESS", help="run the trials on a Ray cluster ('auto', an address)")
     run.add_argument("--out", type=Path, required=True, help="the run's folder (resumed if it exists)")
+    run.add_argument("--record-failures", action="store_true",
+                     help="keep a Meshcat HTML recording of each failed trial (OUT/POLICY/failures/CASE_trialNNN.html)")
     run.add_argument("--quiet", action="store_true")
     report = commands.add_parser("report", help="print a run's tables again and write its plots")
     report.add_argument("dir", type=Path)

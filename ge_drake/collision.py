@@ -184,14 +184,22 @@ class ExactChecker:
         self._block_manager = fcl.DynamicAABBTreeCollisionManager()
         self._block_manager.registerObjects([o for o, b in zip(scene.objects, scene.is_block) if b])
         self._block_manager.setup()
-        lift = primitives.approach_height_m
-        self._open = _SweptParts(rg2, rg2.max_opening_m, lift, clearance_m)
-        self._closed = _SweptParts(rg2, 0.0, lift, clearance_m)
-        finger = rg2.finger_box(+1, rg2.max_opening_m)
-        self._closing = fcl.CollisionObject(
-            fcl.Box(rg2.max_opening_m, rg2.finger_width_m, rg2.finger_length_m), fcl.Transform())
-        self._closing_offset_G = np.array([0.0, 0.0, finger.p_GBo[2]])
+        self._lift_m, self._clearance_m = primitives.approach_height_m, clearance_m
+        self._open_at: dict[float, tuple[_SweptParts, fcl.CollisionObject]] = {}  # per pre-grasp opening
+        self._closed = _SweptParts(rg2, 0.0, self._lift_m, clearance_m)
+        self._closing_offset_G = np.array([0.0, 0.0, rg2.finger_box(+1, rg2.max_opening_m).p_GBo[2]])
         self._p_TG_T = -np.asarray(rg2.p_GT)
+
+    def _open_parts(self, opening_m: float) -> tuple[_SweptParts, fcl.CollisionObject]:
+        """The open gripper's swept parts and its closing region (the box between the pads) at
+        a pre-grasp opening, made once per opening."""
+        key = round(opening_m, 6)
+        if key not in self._open_at:
+            rg2 = self.rg2
+            closing = fcl.CollisionObject(fcl.Box(opening_m, rg2.finger_width_m, rg2.finger_length_m),
+                                          fcl.Transform())
+            self._open_at[key] = (_SweptParts(rg2, opening_m, self._lift_m, self._clearance_m), closing)
+        return self._open_at[key]
 
     def _pose_G(self, pixel, z_T: float, angle_rad: float) -> tuple[np.ndarray, np.ndarray]:
         return self._pose_G_at(self.workspace.xy_of_pixel(*pixel), z_T, angle_rad)
@@ -214,13 +222,27 @@ class ExactChecker:
                 return False
         return True
 
-    def grasp(self, pixel: tuple[int, int], angle_rad: float) -> tuple[bool, bool]:
-        """(the open gripper's descent touches nothing, the closing region meets a block)."""
+    def grasp(self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None) -> tuple[bool, bool]:
+        """(the open gripper's descent touches nothing, the closing region meets a block), the
+        fingers open to `opening_m` (the full stroke by default)."""
+        parts, closing = self._open_parts(self.rg2.opening_or_max(opening_m))
         z_T = grasp_tool_height_m(float(self.depth[pixel]), self.primitives, self.workspace)
         R, p_WG = self._pose_G(pixel, z_T, angle_rad)
-        free = self._descent_free(self._open, R, p_WG)
-        closes = self._hits(self._block_manager, self._closing, R, p_WG + R @ self._closing_offset_G)
+        free = self._descent_free(parts, R, p_WG)
+        closes = self._hits(self._block_manager, closing, R, p_WG + R @ self._closing_offset_G)
         return free, closes
+
+    def widest_safe_openings(self, candidates: Candidates, openings_m: tuple[float, ...]) -> np.ndarray:
+        """(N,) the widest opening of `openings_m` (widest first), no wider than the candidate's
+        own, at which its grasp passes the exact check; NaN where none does."""
+        out = np.full(len(candidates), np.nan)
+        for k, (pixel, angle) in enumerate(zip(candidates.pixels, candidates.angles_rad)):
+            own = candidates.opening_m(k) or self.rg2.max_opening_m
+            for opening in (w for w in openings_m if w <= own + 1e-9):
+                if all(self.grasp(tuple(pixel), float(angle), opening)):
+                    out[k] = opening
+                    break
+        return out
 
     def push(self, pixel: tuple[int, int], angle_rad: float) -> bool:
         """The closed gripper's descent to the push height at the start touches nothing."""
@@ -243,6 +265,7 @@ class ExactChecker:
                         dtype=bool)
 
     def check_grasps(self, candidates: Candidates) -> GraspVerdicts:
-        out = [self.grasp(tuple(p), a) for p, a in zip(candidates.pixels, candidates.angles_rad)]
+        out = [self.grasp(tuple(p), a, candidates.opening_m(k))
+               for k, (p, a) in enumerate(zip(candidates.pixels, candidates.angles_rad))]
         arr = np.array(out, dtype=bool).reshape(-1, 2)
         return GraspVerdicts(arr[:, 0], arr[:, 1])

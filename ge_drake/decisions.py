@@ -14,6 +14,7 @@ class Decision:
     angle_rad: float
     score: float | None = None
     source: str = "baseline"
+    opening_m: float | None = None  # a grasp's pre-grasp opening; None: the RG2's full stroke
 
 
 @dataclass(frozen=True)

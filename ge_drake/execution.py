@@ -154,9 +154,8 @@ def _pose_trajectory(plan: PrimitivePlan, t0: float) -> PiecewisePose:
 
 
 def _gripper_schedule(plan: PrimitivePlan, t0: float) -> GripperSchedule:
-    openings = {"open": RG2.max_opening_m, "close": 0.0}
     return GripperSchedule(tuple(t0 + e.t for e in plan.gripper_events),
-                           tuple(openings[e.command] for e in plan.gripper_events))
+                           tuple(e.opening_m if e.command == "open" else 0.0 for e in plan.gripper_events))
 
 
 def _touching_pairs(station: Station) -> set[tuple[int, int]]:
@@ -177,8 +176,9 @@ def _touching_pairs(station: Station) -> set[tuple[int, int]]:
 
 def make_plan(decision: Decision, depth_heightmap_m: np.ndarray, station: Station,
               cfg: ExecutionConfig) -> PrimitivePlan:
+    extra = {"opening_m": decision.opening_m} if decision.primitive == "grasp" else {}
     return planner_for(decision.primitive)(decision.pixel, decision.angle_rad, depth_heightmap_m, station.config.workspace,
-                   cfg.primitives)
+                   cfg.primitives, **extra)
 
 
 def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
@@ -186,7 +186,7 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
     wall_start = time.perf_counter()
     outcome = ActionOutcome(plan.primitive, plan.pixel, plan.angle_rad, "failed", "")
     outcome.key_poses = _key_pose_records(plan)
-    outcome.gripper_events = [{"t": e.t, "command": e.command} for e in plan.gripper_events]
+    outcome.gripper_events = [{"t": e.t, "command": e.command, "opening_m": e.opening_m} for e in plan.gripper_events]
     q_start = solve_ik(station, plan.key_pose_in_role("approach").X_WT)
     if q_start is None:
         outcome.reason = "ik_failed: first key pose unreachable"
@@ -326,7 +326,7 @@ def _close_until_grip(station: Station, sleeper: Sleeper, plan: PrimitivePlan, t
     controller = station.gripper_controller
     controller_context = controller.GetMyMutableContextFromRoot(station.context)
     t_close = next(e.t for e in plan.gripper_events if e.command == "close")
-    t_closed = t0 + t_close + RG2.max_opening_m / RG2.finger_speed_m_s
+    t_closed = t0 + t_close + plan.initial_opening_m / RG2.finger_speed_m_s
 
     def gripped() -> bool:
         t = station.context.get_time()

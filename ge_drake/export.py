@@ -262,7 +262,7 @@ def urscript_text(name: str, t, q, events: list[dict], period: float) -> str:
     for k, (tk, qk) in enumerate(zip(t, q)):
         while pending and pending[0]["t"] <= tk + 1e-9:
             event = pending.pop(0)
-            width = 1000 * (RG2.max_opening_m if event["command"] == "open" else 0.0)
+            width = 1000 * (event.get("opening_m", RG2.max_opening_m) if event["command"] == "open" else 0.0)
             lines.append(f"  ge_rg2_set_width({width:.1f}, {force:.1f})  # t = {event['t']:.3f} s")
         lines.append(f"  servoj([{', '.join(f'{v:.6f}' for v in qk)}], t={period:.4f}, "
                      "lookahead_time=0.1, gain=300)")
@@ -328,7 +328,8 @@ def export_episode(station, record, out_dir: Path, *, rate_hz: int = 500) -> Pat
                                  "max_smoothing_deviation_rad": smoothing,
                                  "files": {"csv": f"{name}.csv", "urscript": f"{name}.script",
                                            "ros2": f"{name}.yaml"},
-                                 "gripper_events": [{"t": float(e["t"]), "command": e["command"]} for e in events],
+                                 "gripper_events": [{"t": float(e["t"]), "command": e["command"],
+                                                     "opening_m": float(e.get("opening_m", 0.0))} for e in events],
                                  "key_poses": key_poses})
     for path, text in files.items():
         atomic_write_text(path, text)

@@ -56,12 +56,20 @@ class Candidates:
     pixels: np.ndarray
     angles_rad: np.ndarray
     valid: np.ndarray
+    openings_m: np.ndarray | None = None  # grasps: the pre-grasp opening (N,); None: the full stroke
 
     def __len__(self) -> int:
         return len(self.pixels)
 
     def subset(self, index: np.ndarray) -> "Candidates":
-        return Candidates(self.kind, self.pixels[index], self.angles_rad[index], self.valid[index])
+        openings = None if self.openings_m is None else self.openings_m[index]
+        return Candidates(self.kind, self.pixels[index], self.angles_rad[index], self.valid[index], openings)
+
+    def opening_m(self, k: int) -> float | None:
+        return None if self.openings_m is None else float(self.openings_m[k])
+
+    def with_openings(self, openings_m: np.ndarray) -> "Candidates":
+        return Candidates(self.kind, self.pixels, self.angles_rad, self.valid, np.asarray(openings_m, float))
 
 
 def roi_pixels(centre: tuple[int, int], size_px: int, cells: int) -> np.ndarray:
@@ -77,17 +85,20 @@ def grasp_angles_rad(cfg: SCTConfig) -> np.ndarray:
     return np.arange(cfg.n_orientations) * np.pi / cfg.n_orientations
 
 
-def finger_rows_px(cfg: SCTConfig, rg2: RG2Geometry, workspace: Workspace) -> tuple[int, int]:
+def finger_rows_px(cfg: SCTConfig, rg2: RG2Geometry, workspace: Workspace,
+                   opening_m: float | None = None) -> tuple[int, int]:
     if cfg.finger_offsets == "reference":
         return REFERENCE_FINGER_ROWS_PX
-    return rg2.finger_zone_offsets_px(workspace.resolution_m)
+    return rg2.finger_zone_offsets_px(workspace.resolution_m, opening_m)
 
 
-def grasp_sample_offsets(cfg: SCTConfig, rg2: RG2Geometry, workspace: Workspace) -> np.ndarray:
+def grasp_sample_offsets(cfg: SCTConfig, rg2: RG2Geometry, workspace: Workspace,
+                         opening_m: float | None = None) -> np.ndarray:
     """(n_orientations, 15, 2) float pixel offsets (d_row, d_col): 3 centre-strip samples, then
-    6 for one finger (two rows of 3), then 6 for the other."""
+    6 for one finger (two rows of 3), then 6 for the other (fingers open to `opening_m`, the
+    full stroke by default)."""
     across = np.array(rg2.across_offsets_px(workspace.resolution_m), float)
-    rows = finger_rows_px(cfg, rg2, workspace)
+    rows = finger_rows_px(cfg, rg2, workspace, opening_m)
     along_across = [(0.0, a) for a in across]
     for side in (+1, -1):
         along_across += [(side * r, a) for r in rows for a in across]
@@ -111,11 +122,27 @@ def _sample(depth_heightmap_m: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 def grasp_sct(depth_heightmap_m: np.ndarray, pixels: np.ndarray, cfg: SCTConfig = SCTConfig(),
-              rg2: RG2Geometry = RG2, workspace: Workspace = DEFAULT_CONFIG.workspace) -> Candidates:
+              rg2: RG2Geometry = RG2, workspace: Workspace = DEFAULT_CONFIG.workspace,
+              openings_m: tuple[float, ...] | None = None) -> Candidates:
     """Every pixel of a rectangular block of pixels (the ROI, row-major as `roi_pixels` gives
     it) x every orientation. Valid when, for both fingers,
-    min(centre strip) - max(finger zone) > grasp_height_diff_m."""
-    offsets = np.rint(grasp_sample_offsets(cfg, rg2, workspace)).astype(np.int64)  # (K, 15, 2)
+    min(centre strip) - max(finger zone) > grasp_height_diff_m.
+
+    `openings_m` (widest first): the test at each pre-grasp opening; a candidate is valid when
+    it passes at one, and carries the widest at which it does (`Candidates.openings_m`). None:
+    the paper's test, at the full stroke."""
+    if openings_m is None:
+        return _grasp_sct_at(depth_heightmap_m, pixels, cfg, rg2, workspace, None)
+    tests = [_grasp_sct_at(depth_heightmap_m, pixels, cfg, rg2, workspace, w) for w in openings_m]
+    passed = np.stack([t.valid for t in tests])  # (openings, N)
+    widest = np.argmax(passed, axis=0)  # the first (widest) opening that passes; 0 when none does
+    return Candidates("grasp", tests[0].pixels, tests[0].angles_rad, passed.any(axis=0),
+                              np.asarray(openings_m, float)[widest])
+
+
+def _grasp_sct_at(depth_heightmap_m: np.ndarray, pixels: np.ndarray, cfg: SCTConfig, rg2: RG2Geometry,
+                  workspace: Workspace, opening_m: float | None) -> Candidates:
+    offsets = np.rint(grasp_sample_offsets(cfg, rg2, workspace, opening_m)).astype(np.int64)  # (K, 15, 2)
     r0, c0 = pixels.min(axis=0)
     r1, c1 = pixels.max(axis=0) + 1
     if (r1 - r0) * (c1 - c0) != len(pixels):
@@ -209,9 +236,11 @@ class Generated:
 
 def generate(depth_heightmap_m: np.ndarray, target_centre: tuple[int, int], rng: np.random.Generator,
              cfg: SCTConfig = SCTConfig(), rg2: RG2Geometry = RG2,
-             workspace: Workspace = DEFAULT_CONFIG.workspace) -> Generated:
+             workspace: Workspace = DEFAULT_CONFIG.workspace,
+             openings_m: tuple[float, ...] | None = None) -> Generated:
+    """The sampled candidates of one decision; `openings_m` as in `grasp_sct`."""
     pixels = roi_pixels(target_centre, cfg.roi_size_px, workspace.cells)
-    grasps = grasp_sct(depth_heightmap_m, pixels, cfg, rg2, workspace)
+    grasps = grasp_sct(depth_heightmap_m, pixels, cfg, rg2, workspace, openings_m)
     pushes = push_sct(depth_heightmap_m, pixels, target_centre, cfg, rg2, workspace)
     sampled_grasps = quadrant_sample(grasps, target_centre, cfg.per_quadrant, rng)
     if cfg.sampling == "reference":

@@ -42,6 +42,11 @@ class RG2Geometry:
     body_mass_kg: float = 0.65
     tool_above_fingertip_m: float = 0.010  # grasp point T sits this far above the fingertips
     finger_speed_m_s: float = 0.275  # rate of change of the opening: the 110 mm stroke in 0.4 s
+    # Pre-grasp openings an adaptive grasp may use, widest first (GEConfig.adaptive_opening):
+    # in dense clutter a fully open hand finds no room beside a block, a narrower one often does.
+    # The narrowest leaves 10 mm a side around the blocks' widest grasped extent (50 mm).
+    min_pregrasp_opening_m: float = 0.070
+    pregrasp_opening_step_m: float = 0.020
 
     # --- derived lengths (metres, frame G) ---
     @property
@@ -56,6 +61,20 @@ class RG2Geometry:
     def p_GT(self) -> np.ndarray:
         """Grasp point T in G."""
         return np.array([0.0, 0.0, self.fingertip_z_m - self.tool_above_fingertip_m])
+
+    @property
+    def pregrasp_openings_m(self) -> tuple[float, ...]:
+        """The adaptive grasp's openings, widest (the full stroke) first."""
+        n = int(np.floor((self.max_opening_m - self.min_pregrasp_opening_m) / self.pregrasp_opening_step_m + 1e-9))
+        return tuple(round(self.max_opening_m - k * self.pregrasp_opening_step_m, 6) for k in range(n + 1))
+
+    def opening_or_max(self, opening_m: float | None) -> float:
+        """A grasp's pre-grasp opening: the one given, or the full stroke; refused outside it."""
+        if opening_m is None:
+            return self.max_opening_m
+        if not 0.0 < opening_m <= self.max_opening_m + 1e-9:
+            raise ValueError(f"grasp opening {opening_m!r} m: expected a value in (0, {self.max_opening_m}]")
+        return float(opening_m)
 
     @property
     def max_finger_travel_m(self) -> float:
@@ -89,10 +108,11 @@ class RG2Geometry:
                 self.finger_box(-1, opening_m)]
 
     # --- derived heightmap quantities (cells) ---
-    def finger_zone_offsets_px(self, resolution_m: float) -> tuple[int, int]:
+    def finger_zone_offsets_px(self, resolution_m: float, opening_m: float | None = None) -> tuple[int, int]:
         """Distances from the grasp centre, along the jaw axis, of the two sample rows of each
-        finger zone: the open finger's inner face and outer face."""
-        inner = self.max_opening_m / 2
+        finger zone: the open finger's inner face and outer face (at the full stroke unless
+        `opening_m` is given)."""
+        inner = self.opening_or_max(opening_m) / 2
         outer = inner + self.finger_thickness_m
         return int(round(inner / resolution_m)), int(round(outer / resolution_m))
 

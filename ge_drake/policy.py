@@ -20,6 +20,7 @@ from .collision import ExactChecker, scene_from_station
 from .decisions import Decision, NoAction
 from .evaluators import load_evaluator
 from .models import MODELS_DIR
+from .gripper import RG2
 from .generators import Candidates, SCTConfig, fallback_push, generate, grasp_sct, push_sct, roi_pixels
 from .perception import mask_centre
 
@@ -164,7 +165,15 @@ class GEConfig:
     choice: Literal["evaluators", "random"] = "evaluators"
     model_checked: bool = True
     clearance_m: float = MODEL_CHECK_CLEARANCE_M
+    # A grasp opens only as wide as the scene allows (RG2.pregrasp_openings_m, widest first): the
+    # SCT runs at each opening and the model check takes the widest that is free. False: the
+    # paper's grasps, always at the full stroke.
+    adaptive_opening: bool = True
     sct: SCTConfig = field(default_factory=SCTConfig)
+
+    @property
+    def openings_m(self) -> tuple[float, ...] | None:
+        return RG2.pregrasp_openings_m if self.adaptive_opening else None
 
 
 @dataclass
@@ -267,7 +276,8 @@ class GEPolicy:
             return None
         ws = station.config.workspace
         start = time.perf_counter()
-        generated = generate(obs.depth_heightmap_m, centre, self.rng, self.cfg.sct, workspace=ws)
+        generated = generate(obs.depth_heightmap_m, centre, self.rng, self.cfg.sct, workspace=ws,
+                             openings_m=self.cfg.openings_m)
         grasps, pushes = generated.grasps, generated.pushes
         if self.cfg.sampler == "uniform":
             grasps, pushes = uniform_candidates(centre, len(grasps) or self.cfg.sct.max_candidates,
@@ -285,7 +295,12 @@ class GEPolicy:
         if self.cfg.model_checked:
             checker = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws,
                                    clearance_m=self.cfg.clearance_m)
-            grasps = grasps.subset(np.flatnonzero(checker.check(grasps))) if len(grasps) else grasps
+            if self.cfg.openings_m is not None and len(grasps):
+                openings = checker.widest_safe_openings(grasps, self.cfg.openings_m)
+                keep = np.flatnonzero(np.isfinite(openings))
+                grasps = grasps.with_openings(openings).subset(keep)
+            elif len(grasps):
+                grasps = grasps.subset(np.flatnonzero(checker.check(grasps)))
             pushes = pushes.subset(np.flatnonzero(checker.check(pushes))) if len(pushes) else pushes
         log.grasp.removed_by_exact = log.grasp.proposed - len(grasps)
         log.push.removed_by_exact = log.push.proposed - len(pushes)
@@ -315,13 +330,14 @@ class GEPolicy:
         primitive, k, log.rule = chosen
         candidates, values = (grasps, grasp_values) if primitive == "grasp" else (pushes, push_values)
         decision = Decision(primitive, tuple(int(v) for v in candidates.pixels[k]), float(candidates.angles_rad[k]),
-                            score=float(values[k]), source="ge")
+                            score=float(values[k]), source="ge",
+                            opening_m=candidates.opening_m(k) if primitive == "grasp" else None)
         if primitive == "push":
             edge = edge_push(centre, obs.depth_heightmap_m, ws.cells, self.cfg.edge_margin_px)
             if edge is not None and (not self.cfg.model_checked or checker.edge_push(edge.pixel, edge.angle_rad)):
                 decision, log.rule = edge, log.rule + "+edge_rule"
         log.chosen = {"primitive": primitive, "pixel": list(decision.pixel), "angle_rad": decision.angle_rad,
-                      "value": decision.score}
+                      "value": decision.score, "opening_m": decision.opening_m}
         return decision
 
 
@@ -330,11 +346,21 @@ ABLATIONS = {  # --policy NAME: the GEConfig changes of the paper's comparison r
     "random_sampler": {"sampler": "uniform"}, "random_choice": {"choice": "random"},
     # The paper had no model check: GE-Grasp with the SCT's verdicts alone, to measure what it costs.
     "ge_unchecked": {"model_checked": False},
+    # Grasps always fully open, as in the paper: what the adaptive opening adds.
+    "ge_full_stroke": {"adaptive_opening": False},
 }
 
 
 POLICIES = ("baseline", "sct", *ABLATIONS)  # every policy a command can name
 DEFAULT_WEIGHTS = MODELS_DIR / "evaluators" / "fast"  # the shipped evaluators: grasp/, push/
+
+
+def policy_settings(name: str, rule: str = "paper") -> dict[str, Any]:
+    """What decides a policy's choices besides its weights, as plain data: a benchmark's record
+    of what its trials ran (a changed default makes earlier trials of that policy stale)."""
+    if name in ("baseline", "sct"):
+        return {"policy": name, "model_checked": name == "sct", "clearance_m": MODEL_CHECK_CLEARANCE_M}
+    return {"policy": name, **asdict(GEConfig(rule=rule, **ABLATIONS[name]))}
 
 
 def make_policy(name: str, weights: Path, rule: str = "paper", seed: int = 0):

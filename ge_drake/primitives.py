@@ -50,6 +50,7 @@ class KeyPose:
 class GripperEvent:
     t: float
     command: GripperCommand
+    opening_m: float = 0.0  # the pad opening commanded (0 for a close)
 
 
 Primitive = Literal["grasp", "push", "edge_push"]
@@ -116,26 +117,28 @@ def grasp_tool_height_m(surface_m: float, cfg: PrimitiveConfig, workspace: Works
 
 def plan_grasp(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.ndarray,
                workspace: Workspace, cfg: PrimitiveConfig = PrimitiveConfig(),
-               rg2: RG2Geometry = RG2) -> PrimitivePlan:
-    """Approach 15 cm above, open, descend, close, lift back 15 cm. The times of `grasp_closed`
-    and `lift` assume the fingers close all the way; execution moves them earlier when the RG2
-    detects a grip, as the real gripper's grip command returns (`retime_after_grip`)."""
+               rg2: RG2Geometry = RG2, opening_m: float | None = None) -> PrimitivePlan:
+    """Approach 15 cm above, open (to `opening_m`, the full stroke by default), descend, close,
+    lift back 15 cm. The times of `grasp_closed` and `lift` assume the fingers close all the
+    way; execution moves them earlier when the RG2 detects a grip, as the real gripper's grip
+    command returns (`retime_after_grip`)."""
+    opening = rg2.opening_or_max(opening_m)
     xy = pixel_to_world_xy(pixel, workspace)
     z = grasp_tool_height_m(surface_height_m(depth_heightmap_m, pixel), cfg, workspace)
     R = R_WT_top_down(angle_rad)
     up = cfg.approach_height_m
     t_down = up / cfg.descend_speed_m_s
     t_close = t_down
-    t_closed = t_close + rg2.max_opening_m / rg2.finger_speed_m_s + cfg.settle_after_close_s
+    t_closed = t_close + opening / rg2.finger_speed_m_s + cfg.settle_after_close_s
     t_lift = t_closed + up / cfg.lift_speed_m_s
     poses = (KeyPose("pregrasp", RigidTransform(R, [xy[0], xy[1], z + up]), 0.0),
              KeyPose("grasp", RigidTransform(R, [xy[0], xy[1], z]), t_down),
              KeyPose("grasp_closed", RigidTransform(R, [xy[0], xy[1], z]), t_closed),
              KeyPose("lift", RigidTransform(R, [xy[0], xy[1], z + up]), t_lift))
-    free = free_descent_s(xy, z + up, t_down, rg2.max_opening_m, depth_heightmap_m, workspace, cfg, rg2)
+    free = free_descent_s(xy, z + up, t_down, opening, depth_heightmap_m, workspace, cfg, rg2)
     return PrimitivePlan("grasp", tuple(pixel), float(angle_rad), poses,
-                         (GripperEvent(0.0, "open"), GripperEvent(t_close, "close")),
-                         rg2.max_opening_m, t_lift, free)
+                         (GripperEvent(0.0, "open", opening), GripperEvent(t_close, "close")),
+                         opening, t_lift, free)
 
 
 def retime_after_grip(plan: PrimitivePlan, t_grip: float, cfg: PrimitiveConfig = PrimitiveConfig()) -> PrimitivePlan:

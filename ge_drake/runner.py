@@ -102,7 +102,18 @@ def _execute(task: Task, job_id: int) -> dict[str, Any]:
         return {"job": job_id, "ok": False, "wall_s": time.perf_counter() - start,
                 "error": f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''} "
                          f"(at {Path(last.filename).name}:{last.lineno})"}
-    return {"job": job_id, "ok": True, "result": result, "wall_s": time.perf_counter() - start}
+    return {"job": job_id, "ok": True, "result": result, "wall_s": time.perf_counter() - start,
+            "worker": {"pid": os.getpid(), "rss_mb": resident_mb()}}
+
+
+def resident_mb() -> float | None:
+    """The process's resident set size now (MB), None where /proc is not there: each record
+    carries it, so that a run shows whether a worker's memory stays flat."""
+    try:
+        pages = int(Path("/proc/self/statm").read_text().split()[1])
+    except (OSError, IndexError, ValueError):
+        return None
+    return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
 # ------------------------------------------------------------------ the driver side

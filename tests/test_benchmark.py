@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from ge_drake.benchmark import Protocol, failure_of, figures, jittered, left_workspace
+from ge_drake.benchmark import DEFAULT_GI_DIR as GI_DIR, Protocol, failure_of, figures, jittered, left_workspace
 from ge_drake.config import Config
 from ge_drake.episode import observe, prepare_scene
 from ge_drake.perception import mask_centre
@@ -112,3 +112,67 @@ def test_a_random_trial_whose_drawn_target_ends_buried_gets_one_in_view():
     chosen = visible_target(station, spec, np.random.default_rng([7, 1]))
     assert chosen.target_index != spec.target_index
     assert mask_centre(observe(station, chosen).target_mask) is not None
+
+
+def test_wilson_interval_against_hand_computed_values():
+    """Wilson score interval, z = 1.96: values worked by hand (and method_notes' 240-trial figure)."""
+    from ge_drake.stats import wilson_interval
+    assert wilson_interval(2, 4) == pytest.approx((0.15004, 0.84996), abs=1e-4)
+    assert wilson_interval(95, 100) == pytest.approx((0.88825, 0.97846), abs=1e-4)
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.27753), abs=1e-4)
+    assert wilson_interval(228, 240) == pytest.approx((0.915, 0.971), abs=5e-4)  # "about [91.5, 97.1]"
+
+
+def test_worker_memory_is_summarised_per_process_first_and_last_trial():
+    from ge_drake.benchmark import memory_of, motions_histogram
+    records = [{"worker": {"pid": 1, "rss_mb": 600.0}}, {"worker": {"pid": 2, "rss_mb": 610.0}},
+               {"worker": {"pid": 1, "rss_mb": 630.0}}, {"ok": False}, {"worker": {"pid": 1, "rss_mb": 640.0}}]
+    memory = memory_of(records)
+    assert memory["max_growth_mb"] == 40.0 and memory["max_trials_per_worker"] == 3
+    assert {w["pid"]: (w["rss_first_mb"], w["rss_last_mb"]) for w in memory["workers"]} == {1: (600.0, 640.0),
+                                                                                            2: (610.0, 610.0)}
+    trials = [trial(True, 1), trial(True, 3), trial(True, 1), trial(False, 5, "budget_spent")]
+    assert motions_histogram(trials, 5) == {"1": 2, "2": 0, "3": 1, "4": 0, "5": 0, "failed": 1}
+
+
+def recorded_command_types(html: str) -> list[bytes]:
+    """The Meshcat commands embedded in a StaticHtml page (msgpack, base64): their type strings."""
+    import base64
+    import re
+    payloads = re.findall(r'data:application/octet-binary;base64,([A-Za-z0-9+/=]+)', html)
+    return [re.search(rb"type.([a-z_]+)", base64.b64decode(p)[:40]).group(1) for p in payloads]
+
+
+@pytest.mark.skipif(not GI_DIR.is_dir(), reason=f"the peer cases are not here ({GI_DIR})")
+def test_a_failed_trial_keeps_a_meshcat_recording(tmp_path):
+    """One baseline motion on a grasping-invisible case cannot lift the target: the trial fails
+    and its recording (with the animation) is kept beside the log."""
+    preset = sorted(GI_DIR.glob("*.txt"))[0]
+    result = subprocess.run([sys.executable, "-m", "ge_drake.benchmark", "run", "--protocol", "files", "--files",
+                             str(preset), "--trials", "1", "--budget", "1", "--policy", "baseline", "--workers", "1",
+                             "--quiet", "--record-failures", "--out", str(tmp_path)],
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    (record,) = [json.loads(line) for line in (tmp_path / "baseline" / "trials.jsonl").read_text().splitlines()]
+    assert not record["result"]["success"] and record["result"]["recording"] == f"{preset.stem}_trial000.html"
+    html = (tmp_path / "baseline" / "failures" / record["result"]["recording"]).read_text()
+    types = recorded_command_types(html)
+    assert b"set_animation" in types and types.count(b"set_object") > 10
+    summary = json.loads((tmp_path / "summary.json").read_text())["policies"]["baseline"]
+    assert summary["memory"]["workers"][0]["rss_last_mb"] > 100 and summary["motions_histogram"]["failed"] == 1
+    assert (tmp_path / "motions_histogram.png").stat().st_size > 1000
+
+
+def test_a_run_refuses_trials_made_with_other_policy_settings(tmp_path):
+    """A policy whose settings changed since its trials ran is refused, not mixed in."""
+    from ge_drake.policy import policy_settings
+    command = [sys.executable, "-m", "ge_drake.benchmark", "run", "--protocol", "random", "--objects", "4",
+               "--trials", "1", "--budget", "1", "--policy", "baseline", "--workers", "1", "--quiet",
+               "--out", str(tmp_path)]
+    assert subprocess.run(command, capture_output=True, text=True, timeout=600).returncode == 0
+    run = json.loads((tmp_path / "run.json").read_text())
+    assert run["policy_settings"]["baseline"] == policy_settings("baseline")
+    run["policy_settings"]["baseline"]["clearance_m"] = 0.5
+    (tmp_path / "run.json").write_text(json.dumps(run))
+    again = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 2 and "other policy settings" in again.stderr and "Traceback" not in again.stderr

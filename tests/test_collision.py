@@ -180,3 +180,26 @@ def test_sct_rejects_an_obstacle_under_either_finger_at_every_orientation_and_th
     assert not wrong, wrong
 
 
+
+
+def test_the_exact_check_finds_the_widest_opening_that_clears_the_neighbours():
+    """The block of the ladder test in the generators, as true boxes: the fully open fingers'
+    descent hits a neighbour, 90 mm still does (fingers 45-58 mm out, neighbours from 52 mm),
+    70 mm passes; with no neighbours the full stroke passes."""
+    from ge_drake.generators import Candidates
+    from ge_drake.gripper import RG2
+    ws = DEFAULT_CONFIG.workspace
+    centre = ws.xy_of_pixel(112, 112)
+    block = ((0.05, 0.05, 0.05), (centre[0], centre[1], 0.025))
+    neighbours = [((0.046, 0.05, 0.05), (centre[0] + s * 0.075, centre[1], 0.025)) for s in (-1, 1)]
+    depth = np.zeros((ws.cells, ws.cells))
+    depth[100:125, 100:125] = 0.05
+    grasp_x = Candidates("grasp", np.array([[112, 112]]), np.array([0.0]), np.array([True]))
+    crowded = ExactChecker(scene_from_boxes([block, *neighbours], ws), depth, workspace=ws)
+    assert crowded.grasp((112, 112), 0.0) == (False, True)
+    assert crowded.grasp((112, 112), 0.0, RG2.min_pregrasp_opening_m) == (True, True)
+    assert crowded.widest_safe_openings(grasp_x, RG2.pregrasp_openings_m)[0] == pytest.approx(0.07)
+    alone = ExactChecker(scene_from_boxes([block], ws), depth, workspace=ws)
+    assert alone.widest_safe_openings(grasp_x, RG2.pregrasp_openings_m)[0] == pytest.approx(RG2.max_opening_m)
+    too_narrow = grasp_x.with_openings(np.array([0.04]))  # narrower than the block: the fingers land on it
+    assert not alone.check_grasps(too_narrow).descent_free[0]

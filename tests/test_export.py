@@ -242,3 +242,26 @@ def test_check_rejects_a_missing_column(exported, tmp_path):
             del row[12]
     error = corrupt(exported[0], tmp_path, edit)
     assert "action_00.csv" in error and "row 1" in error and "qd5" in error
+
+
+def test_an_adaptive_grasp_plans_and_exports_its_own_opening():
+    """A grasp opened to 70 mm: the plan opens to 70 mm, closes sooner (the pads travel 40 mm
+    less), and the URScript tells the RG2 70 mm, not the full stroke."""
+    from ge_drake.config import DEFAULT_CONFIG
+    from ge_drake.export import urscript_text
+    from ge_drake.gripper import RG2
+    from ge_drake.primitives import plan_grasp
+    ws = DEFAULT_CONFIG.workspace
+    depth = np.zeros((ws.cells, ws.cells))
+    depth[100:125, 100:125] = 0.05
+    full = plan_grasp((112, 112), 0.0, depth, ws)
+    narrow = plan_grasp((112, 112), 0.0, depth, ws, opening_m=0.07)
+    assert full.initial_opening_m == RG2.max_opening_m and narrow.initial_opening_m == 0.07
+    assert [e.opening_m for e in narrow.gripper_events] == [0.07, 0.0]
+    saved = full.key_pose("grasp_closed").t - narrow.key_pose("grasp_closed").t
+    assert saved == pytest.approx(0.04 / RG2.finger_speed_m_s)
+    events = [{"t": e.t, "command": e.command, "opening_m": e.opening_m} for e in narrow.gripper_events]
+    script = urscript_text("a", np.array([0.0, 1.0]), np.zeros((2, 6)), events, 0.002)
+    assert "ge_rg2_set_width(70.0," in script and "ge_rg2_set_width(110.0," not in script
+    with pytest.raises(ValueError, match="opening"):
+        plan_grasp((112, 112), 0.0, depth, ws, opening_m=0.2)

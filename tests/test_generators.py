@@ -1,6 +1,7 @@
 """The SCT generators: offsets from the gripper model, sampling, masks, speed-independent facts."""
 
 import numpy as np
+import pytest
 
 from ge_drake.config import DEFAULT_CONFIG
 from ge_drake.generators import (SCTConfig, fallback_push, generate, grasp_mask, grasp_sample_offsets,
@@ -101,3 +102,26 @@ def test_sct_options_refuse_a_typo_instead_of_taking_the_default():
         SCTConfig(finger_offsets="referense")
     with pytest.raises(ValueError, match=r"SCTConfig.sampling: 'papr' is not one of \['paper', 'reference'\]"):
         SCTConfig(sampling="papr")
+
+
+def test_the_sct_at_each_opening_finds_the_grasp_a_fully_open_hand_has_no_room_for():
+    """A 50 mm block with neighbours 26 mm from its sides: the fully open fingers' zones (56-68 mm
+    out) and the 90 mm ones (44-58 mm) fall on the neighbours, the 70 mm ones (36-48 mm) between.
+    The ladder's verdict is the widest opening that passes."""
+    from ge_drake.generators import grasp_sct, roi_pixels, SCTConfig
+    from ge_drake.gripper import RG2
+    ws = DEFAULT_CONFIG.workspace
+    depth = np.zeros((ws.cells, ws.cells))
+    depth[100:125, 100:125] = 0.05  # the block, 50 mm square, centre (112, 112)
+    depth[100:125, 64:87] = 0.05  # neighbours along x (columns), from 50 mm out
+    depth[100:125, 138:161] = 0.05
+    pixels = roi_pixels((112, 112), 1, ws.cells)
+    paper = grasp_sct(depth, pixels, SCTConfig(), workspace=ws)
+    ladder = grasp_sct(depth, pixels, SCTConfig(), workspace=ws, openings_m=RG2.pregrasp_openings_m)
+    across_x = int(np.argmin(np.abs(paper.angles_rad)))  # jaw axis along x: towards the neighbours
+    assert not paper.valid[across_x] and paper.openings_m is None
+    assert ladder.valid[across_x] and ladder.openings_m[across_x] == pytest.approx(RG2.min_pregrasp_opening_m)
+    along_y = int(np.argmin(np.abs(paper.angles_rad - np.pi / 2)))  # jaw axis along y: open table
+    assert paper.valid[along_y] and ladder.openings_m[along_y] == pytest.approx(RG2.max_opening_m)
+    assert RG2.pregrasp_openings_m[0] == RG2.max_opening_m and list(RG2.pregrasp_openings_m) == sorted(
+        RG2.pregrasp_openings_m, reverse=True)
