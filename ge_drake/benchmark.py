@@ -31,6 +31,7 @@ the budget), grasp success rate, pushes per trial, why trials failed.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import json
 import math
@@ -397,6 +398,12 @@ def protocol_from_args(args: argparse.Namespace) -> Protocol:
                     **common)
 
 
+def _what_was_run(run: dict[str, Any]) -> dict[str, Any]:
+    """The parts of run.json that trials depend on; the number of trials is not one of them."""
+    return {"protocol": {k: v for k, v in run["protocol"].items() if k != "trials"},
+            **{k: run.get(k) for k in ("weights_digest", "rule", "config")}}
+
+
 def run_main(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     protocol = protocol_from_args(args)
@@ -412,10 +419,11 @@ def run_main(args: argparse.Namespace) -> int:
                                  "weights_digest": weights_digest(args.weights), "rule": args.rule,
                                  "config": config.to_dict()}))  # as run.json will read back
     previous = json.loads((out / "run.json").read_text()) if (out / "run.json").is_file() else None
-    if previous is not None and {k: previous.get(k) for k in ("protocol", "weights_digest", "rule", "config")} != \
-            {k: run[k] for k in ("protocol", "weights_digest", "rule", "config")}:
+    if previous is not None and _what_was_run(previous) != _what_was_run(run):
         raise BenchmarkError(f"{out}: holds a run with another protocol, weights or configuration; expected the "
-                             "same command, or another --out")
+                             "same command (--trials may grow), or another --out")
+    if previous is not None:  # more trials extend a run (trial t is the same scene at any --trials)
+        run["protocol"]["trials"] = max(run["protocol"]["trials"], previous["protocol"]["trials"])
     run["policy_settings"] = {p: policy_settings(p, args.rule) for p in policies}
     if previous is not None:
         stale = [p for p in policies if p in previous.get("policy_settings", {})
@@ -426,7 +434,8 @@ def run_main(args: argparse.Namespace) -> int:
         run["policies"] = list(dict.fromkeys(previous["policies"] + policies))
         run["policy_settings"] = previous.get("policy_settings", {}) | run["policy_settings"]
     atomic_write_json(out / "run.json", run)
-    capacity = pool_capacity(protocol, config)
+    # The pool of the run's largest extent: an extended run's trials play out as they did.
+    capacity = pool_capacity(dataclasses.replace(protocol, trials=run["protocol"]["trials"]), config)
     for policy in policies:
         task = TrialTask(config, protocol, policy, str(args.weights), args.rule, run["weights_digest"], capacity,
                          str(out / policy / "failures") if args.record_failures else None)

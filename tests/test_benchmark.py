@@ -176,3 +176,19 @@ def test_a_run_refuses_trials_made_with_other_policy_settings(tmp_path):
     (tmp_path / "run.json").write_text(json.dumps(run))
     again = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert again.returncode == 2 and "other policy settings" in again.stderr and "Traceback" not in again.stderr
+
+
+def test_a_run_extends_to_more_trials_and_refuses_another_protocol(tmp_path):
+    """--trials 1 then --trials 2 on the same folder: only the new trial runs; another budget is refused."""
+    def command(trials, budget="1"):
+        return [sys.executable, "-m", "ge_drake.benchmark", "run", "--protocol", "random", "--objects", "4",
+                "--trials", trials, "--budget", budget, "--policy", "baseline", "--workers", "1", "--quiet",
+                "--out", str(tmp_path)]
+    assert subprocess.run(command("1"), capture_output=True, text=True, timeout=600).returncode == 0
+    first = (tmp_path / "baseline" / "trials.jsonl").read_text().splitlines()
+    assert subprocess.run(command("2"), capture_output=True, text=True, timeout=600).returncode == 0
+    lines = (tmp_path / "baseline" / "trials.jsonl").read_text().splitlines()
+    assert len(lines) == 2 and lines[0] == first[0] and json.loads(lines[1])["result"]["trial"] == 1
+    assert json.loads((tmp_path / "run.json").read_text())["protocol"]["trials"] == 2
+    refused = subprocess.run(command("2", budget="3"), capture_output=True, text=True, timeout=600)
+    assert refused.returncode == 2 and "another protocol" in refused.stderr
