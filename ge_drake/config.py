@@ -19,6 +19,7 @@ import numpy as np
 import yaml
 
 from .blocks import SHAPES
+from .inputs import InputError, one_line, read_text
 
 ContactModel = Literal["hydroelastic_with_fallback", "hydroelastic", "point"]
 DiscreteContactApproximation = Literal["lagged", "similar", "sap", "tamsi"]
@@ -250,9 +251,45 @@ def _typed(hint: Any, default: Any, value: Any, where: str) -> Any:
     raise TypeError(f"{where}: no loader for the type {hint!r}")
 
 
+# Where a value can be wrong although finite: the ranges a configuration file may set (section.key:
+# low, high). Outside them the plant asserts, the simulation hangs or the camera sees nothing.
+RANGES: dict[str, tuple[float, float]] = {
+    "sim.time_step_s": (1e-4, 0.02), "sim.settle_window_s": (0.01, 5.0), "sim.settle_translation_tol_m": (1e-6, 0.05),
+    "sim.settle_rotation_tol_rad": (1e-5, 1.0), "sim.settle_time_cap_s": (0.01, 60.0), "sim.pool_per_shape": (1, 40),
+    "sim.object_hydroelastic_modulus_pa": (1e4, 1e10), "sim.object_dissipation_s_per_m": (0.0, 100.0),
+    "sim.friction": (0.0, 5.0), "sim.block_density_kg_m3": (10.0, 20000.0),
+    "sleep.check_period_s": (1e-3, 1.0), "sleep.robot_margin_m": (0.0, 0.5), "sleep.contact_margin_m": (0.0, 0.1),
+    "sleep.lookahead_checks": (0.0, 100.0), "sleep.rest_checks": (1, 100),
+    "camera.height_above_table_m": (0.2, 2.0), "camera.width_px": (16, 4096), "camera.height_px": (16, 4096),
+    "camera.fov_y_rad": (0.1, 3.0), "camera.near_m": (0.001, 1.0), "camera.far_m": (0.5, 10.0),
+    "workspace.size_m": (0.1, 2.0), "workspace.resolution_m": (0.0005, 0.02), "workspace.table_margin_m": (0.0, 1.0),
+    "workspace.table_thickness_m": (0.005, 0.5), "workspace.x_min_m": (-2.0, 2.0), "workspace.y_min_m": (-2.0, 2.0),
+    "workspace.table_top_z_m": (-0.5, 0.5),
+    "scene.drop_height_m": (0.0, 0.4), "scene.drop_inset_m": (0.0, 0.2),
+    "perception.min_class_pixels": (1, 10000),
+    "labels.occlusion_growth": (0.0, 10.0), "labels.ring_px": (1, 100), "labels.ring_min_height_m": (0.0, 0.5),
+    "labels.ring_max_height_m": (0.0, 1.0), "labels.crowdedness_drop": (0.0, 1.0),
+}
+
+
+def _check_ranges(config: "Config", where: str) -> None:
+    for key, (low, high) in RANGES.items():
+        section, name = key.split(".")
+        value = getattr(getattr(config, section), name)
+        if not low <= value <= high:
+            raise InputError(f"{where}: {key}", f"{value!r} is out of range", f"a value from {low:g} to {high:g}")
+    ws = config.workspace
+    if ws.size_m / ws.resolution_m > 2048:
+        raise InputError(f"{where}: workspace", f"{ws.size_m / ws.resolution_m:.0f} cells a side",
+                         "at most 2048 (size_m / resolution_m)")
+
+
 def config_from_dict(data: Any, where: str) -> Config:
-    """A Config from plain data (a parsed YAML file, a stored manifest), type-checked."""
-    return _from_plain(Config, data, where)
+    """A Config from plain data (a parsed YAML file, a stored manifest), type-checked and
+    range-checked."""
+    config = _from_plain(Config, data, where)
+    _check_ranges(config, where)
+    return config
 
 
 def load_config(path: str | Path | None) -> Config:
@@ -260,10 +297,15 @@ def load_config(path: str | Path | None) -> Config:
     if path is None:
         return Config()
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path}: configuration file not found")
-    data = yaml.safe_load(path.read_text()) or {}
-    return _from_plain(Config, data, str(path))
+    text = read_text(path, "a YAML configuration file")
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
+        raise InputError(where, f"not valid YAML ({one_line(getattr(error, 'problem', None) or error)})",
+                         "a mapping of configuration sections") from None
+    return config_from_dict(data if data is not None else {}, str(path))
 
 
 DEFAULT_CONFIG = Config()

@@ -25,17 +25,21 @@ from pathlib import Path
 
 import numpy as np
 
-from .study import merge_rows, merge_skipped, parse_shard, run_resumable, save_rows, settled_scene
+from .study import merge_rows, merge_skipped, parse_shard, read_report, run_resumable, save_rows, settled_scene
 from .collision import ExactChecker, scene_from_heightmap, scene_from_station
 from .config import load_config
+from .inputs import SEED_RANGE, InputError, integer_in_range, one_line, output_file
 from .generators import SCTConfig, grasp_sct, push_sct
-from .scene import random_scene
+from .scene import parse_object_counts, random_scene
 from .station import StationCache
 from .stats import wilson_interval
 
 KINDS = ("grasp", "push")
 COUNT_KEYS = ("n_candidates", "sct_accept", "exact_accept", "both_accept",
               "sct_accept_exact_reject", "sct_reject_exact_accept")
+
+
+SCENES_RANGE = (1, 100_000)
 
 
 def counts(sct: np.ndarray, exact: np.ndarray) -> dict[str, int]:
@@ -127,16 +131,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", type=Path, default=None)
     args = parser.parse_args(argv)
     try:
-        object_counts = [int(v) for v in args.objects.split(",")]
+        object_counts = list(parse_object_counts(args.objects))
+        integer_in_range(args.scenes, SCENES_RANGE, "--scenes")
+        integer_in_range(args.seed, SEED_RANGE, "--seed")
         i, n = parse_shard(args.shard)
+        if not args.merge and i >= args.scenes:
+            raise InputError("--shard", f"{args.shard} holds none of the {args.scenes} scenes",
+                             "a shard index below --scenes")
+        output_file(args.out, "--out")
+        read_report(args.out)  # a foreign file at --out is refused, not overwritten
         config = load_config(args.config)
+        if args.merge:
+            rows = merge_rows(args.merge, "scene")
+            skipped = merge_skipped(args.merge)
     except ValueError as error:
-        print(f"error: {error}", file=sys.stderr)
+        print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
-    if args.merge:
-        rows = merge_rows(args.merge, "scene")
-        skipped = merge_skipped(args.merge)
-    else:
+    if not args.merge:
         cache = StationCache(config)
         rows, skipped = run_resumable(
             args.out, (k for k in range(args.scenes) if k % n == i), "scene",

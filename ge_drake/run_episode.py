@@ -19,6 +19,8 @@ from .execution import execute
 from .export import ExportError, export_episode
 from .evaluators import EvaluatorError
 from .policy import DEFAULT_WEIGHTS, POLICIES, make_policy
+from .inputs import (MAX_MOTIONS_RANGE, SEED_RANGE, InputError, integer_in_range, one_line, output_file,
+                     output_folder)
 from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, random_scene
 
 
@@ -63,7 +65,21 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--export-rate", type=int, default=500, choices=[500, 125], help="export sample rate (Hz)")
     run.add_argument("--meshcat", action="store_true", help="show the station in Meshcat (localhost)")
     run.add_argument("--html", type=Path, default=None, help="save a Meshcat recording a browser can open offline")
+    run.add_argument("--check-inputs", action="store_true",
+                     help="check the scene, configuration, weights and output paths, print the scene, and exit")
     return parser
+
+
+def check_args(args: argparse.Namespace) -> None:
+    """The arguments a parser cannot check by type: ranges and output paths, before anything runs."""
+    integer_in_range(args.max_motions, MAX_MOTIONS_RANGE, "--max-motions")
+    integer_in_range(args.seed, SEED_RANGE, "--seed")
+    integer_in_range(args.policy_seed, SEED_RANGE, "--policy-seed")
+    if args.plots and args.out is None:
+        raise InputError("--plots", "needs --out", "--out FOLDER for the pictures")
+    output_folder(args.out, "--out")
+    output_folder(args.export, "--export")
+    output_file(args.html, "--html")
 
 
 def scene_from_args(args: argparse.Namespace, config) -> SceneSpec:
@@ -103,29 +119,29 @@ def summary_line(spec: SceneSpec, record) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.max_motions < 0:
-        parser.error("--max-motions must be >= 0")
-    if args.plots and args.out is None:
-        parser.error("--plots needs --out (the folder the pictures go to)")
     try:
+        check_args(args)
         config = load_config(args.config)
         spec = scene_from_args(args, config)
     except (SceneError, ValueError) as error:
-        print(f"error: {error}", file=sys.stderr)
+        print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
-    meshcat = None
-    if args.meshcat or args.html:
-        meshcat = Meshcat()
-        print(f"meshcat: {meshcat.web_url()}")
-    cache = StationCache(config, meshcat=meshcat)
     policy = executor = None
     if args.max_motions > 0:
         try:
             policy = make_policy(args.policy, args.weights, args.rule, args.policy_seed)
         except EvaluatorError as error:
-            print(f"error: --weights: {error}", file=sys.stderr)
+            print(f"error: --weights: {one_line(error)}", file=sys.stderr)
             return 2
         executor = execute
+    if args.check_inputs:
+        print(f"inputs ok: {spec.name}: {len(spec.objects)} objects, target {spec.target.label} {spec.target.shape}")
+        return 0
+    meshcat = None
+    if args.meshcat or args.html:
+        meshcat = Meshcat()
+        print(f"meshcat: {meshcat.web_url()}")
+    cache = StationCache(config, meshcat=meshcat)
     if meshcat is not None:
         cache.for_scene(spec).visualizer.StartRecording()
     record = run_episode(cache, spec, max_motions=args.max_motions, out_dir=args.out,

@@ -23,20 +23,18 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from .blocks import LABEL_COLORS, SHAPE_BY_PEER_MESH, SHAPES, TARGET_COLORS
 from .config import DEFAULT_CONFIG, SceneConfig, Workspace
+from .inputs import (ANGLE_LIMIT_DEG, ANGLE_LIMIT_RAD, OBJECT_COUNT_RANGE, SCENE_Z_RANGE_M, InputError, number,
+                     read_text)
 
 CASES_DIR = Path(__file__).resolve().parent / "cases"
 PARKED_BELOW_Z_M = -0.05  # vpg preset lines below this are parked objects, not scene objects
 
 
-class SceneError(ValueError):
+class SceneError(InputError):
     """A scene input is malformed; the message starts with the file:line or the name."""
 
-    def __init__(self, where: str, message: str):
-        super().__init__(f"{where}: {message}")
-        self.where = where
-
-
-OBJECT_COUNT_RANGE = (1, 40)  # objects in a random scene, as commands accept them
+    def __init__(self, where: str, message: str, expected: str | None = None):
+        super().__init__(where, message, expected)
 
 
 def parse_object_counts(text: str, where: str = "--objects") -> tuple[int, ...]:
@@ -44,10 +42,10 @@ def parse_object_counts(text: str, where: str = "--objects") -> tuple[int, ...]:
     try:
         values = tuple(int(v) for v in text.split(","))
     except ValueError:
-        raise SceneError(where, f"expected comma-separated integers such as 10,15,20, got {text!r}") from None
+        raise SceneError(where, f"{text!r} is not a list of integers", "comma-separated integers such as 10,15,20") from None
     low, high = OBJECT_COUNT_RANGE
     if not values or any(not low <= v <= high for v in values):
-        raise SceneError(where, f"expected object counts from {low} to {high}, got {text!r}")
+        raise SceneError(where, f"{text!r} is out of range", f"object counts from {low} to {high}")
     return values
 
 
@@ -101,8 +99,9 @@ def random_scene(n_objects: int, seed: int, *, target: str | None = None,
     shape drawn from the random set, uniform in the workspace inset by `drop_inset_m`, uniform
     random Euler angles, dropped from `drop_height_m`. The station drops them in waves of blocks
     that cannot touch in the air, each wave over the blocks already down (`SceneSpec.drop`)."""
-    if n_objects < 1:
-        raise SceneError("--objects", f"need at least 1 object, got {n_objects}")
+    low, high = OBJECT_COUNT_RANGE
+    if not low <= n_objects <= high:
+        raise SceneError("--objects", f"{n_objects} objects is out of range", f"from {low} to {high}")
     colours = list(TARGET_COLORS)
     if target is not None and target not in TARGET_COLORS:
         raise SceneError("--target", f"unknown colour {target!r}; expected one of {colours}")
@@ -142,9 +141,18 @@ def _peer_pose(shape: str, numbers: list[float]) -> tuple[tuple[float, ...], tup
 
 def _parse_floats(tokens: list[str], where: str, what: str) -> list[float]:
     try:
-        return [float(t) for t in tokens]
+        values = [float(t) for t in tokens]
     except ValueError:
-        raise SceneError(where, f"expected {len(tokens)} numbers ({what}), got {' '.join(tokens)!r}") from None
+        raise SceneError(where, f"not all numbers: {' '.join(tokens)!r}", f"{len(tokens)} numbers ({what})") from None
+    if not all(np.isfinite(values)):
+        raise SceneError(where, f"a value is not finite: {' '.join(tokens)!r}", f"{len(tokens)} finite numbers ({what})")
+    return values
+
+
+def _check_angles(angles: tuple[float, ...] | list[float], where: str, limit: float, unit: str) -> None:
+    if any(abs(a) > limit for a in angles):
+        raise SceneError(where, f"angle {max(angles, key=abs):g} {unit} is out of range",
+                         f"angles within +-{limit:.4g} {unit}")
 
 
 def _shape_of_mesh(token: str, where: str) -> str:
@@ -162,8 +170,12 @@ def _check_in_workspace(p: tuple[float, ...], where: str, workspace: Workspace) 
 
 
 def _check_height(p: tuple[float, ...], where: str) -> None:
-    if p[2] > 0.5:
-        raise SceneError(where, f"object at z={p[2]:.4f} m is above the camera's working range (z <= 0.5)")
+    low, high = SCENE_Z_RANGE_M
+    if p[2] > high:
+        raise SceneError(where, f"object at z={p[2]:.4g} m is above the camera's working range", f"z <= {high} m")
+    if p[2] < low:
+        raise SceneError(where, f"object at z={p[2]:.4g} m is inside or below the table",
+                         f"z >= {low} m (the table top is z = 0)")
 
 
 def _preset_format(lines: list[tuple[int, list[str]]], path: Path) -> str:
@@ -190,9 +202,8 @@ def load_preset(path: str | Path, *, target: str | None = None, target_index: in
     left out, each with a note (`SceneSpec.notes`, written to episode.json). The target must be
     in view."""
     path = Path(path)
-    if not path.is_file():
-        raise SceneError(str(path), "preset file not found")
-    lines = [(n, line.split()) for n, line in enumerate(path.read_text().splitlines(), start=1)
+    text = read_text(path, "a preset file (label mesh x y z a b c, or mesh r g b x y z a b c)")
+    lines = [(n, line.split()) for n, line in enumerate(text.splitlines(), start=1)
              if line.strip() and not line.lstrip().startswith("#")]
     if not lines:
         raise SceneError(str(path), "preset file has no object lines")
@@ -217,6 +228,7 @@ def load_preset(path: str | Path, *, target: str | None = None, target_index: in
             label = "custom"
         shape = _shape_of_mesh(mesh, where)
         values = _parse_floats(numbers, where, "x y z a b c")
+        _check_angles(values[3:], where, ANGLE_LIMIT_RAD, "rad")
         if fmt == "visual-pushing-grasping" and values[2] < PARKED_BELOW_Z_M:
             notes.append(f"{where}: parked object (z={values[2]:.3f}) skipped")
             if target_index == k:
@@ -276,10 +288,9 @@ def load_case(name_or_path: str | Path, *, workspace: Workspace = DEFAULT_CONFIG
         path = CASES_DIR / f"{name_or_path}.yaml"
         if not path.is_file():
             raise SceneError(str(name_or_path), f"unknown case; expected one of {case_names()}")
-    if not path.is_file():
-        raise SceneError(str(path), "scene file not found")
+    text = read_text(path, "a YAML scene file")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(text)
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         line = f":{mark.line + 1}" if mark is not None else ""
@@ -309,26 +320,29 @@ def _case_object(entry: Any, where: str, workspace: Workspace) -> ObjectSpec:
     if unknown:
         raise SceneError(where, f"unknown key(s) {sorted(unknown)}; expected some of {sorted(_CASE_KEYS)}")
     shape = entry.get("shape")
-    if shape not in SHAPES:
+    if not isinstance(shape, str) or shape not in SHAPES:
         raise SceneError(where, f"unknown shape {shape!r}; expected one of {sorted(SHAPES)}")
     colour = entry.get("color", "block")
-    if colour not in LABEL_COLORS:
+    if not isinstance(colour, str) or colour not in LABEL_COLORS:
         raise SceneError(where, f"unknown color {colour!r}; expected one of {sorted(LABEL_COLORS)}")
     rpy_deg = entry.get("rpy_deg", [0.0, 0.0, 0.0])
     if not (isinstance(rpy_deg, list) and len(rpy_deg) == 3):
-        raise SceneError(where, f"rpy_deg must be a list of 3 numbers (degrees), got {rpy_deg!r}")
-    rpy = tuple(float(np.deg2rad(float(v))) for v in rpy_deg)
+        raise SceneError(where, f"rpy_deg is {rpy_deg!r}", "a list of 3 numbers (degrees)")
+    degrees = [number(v, f"{where}.rpy_deg[{k}]", "a finite angle in degrees") for k, v in enumerate(rpy_deg)]
+    _check_angles(degrees, f"{where}.rpy_deg", ANGLE_LIMIT_DEG, "deg")
+    rpy = tuple(float(np.deg2rad(v)) for v in degrees)
     if "xyz" in entry:
         p = entry["xyz"]
         if not (isinstance(p, list) and len(p) == 3):
-            raise SceneError(where, f"xyz must be a list of 3 numbers (metres), got {p!r}")
-        p_WO = tuple(float(v) for v in p)
+            raise SceneError(where, f"xyz is {p!r}", "a list of 3 numbers (metres)")
+        p_WO = tuple(number(v, f"{where}.xyz[{k}]", "a finite position in metres") for k, v in enumerate(p))
     elif "xy" in entry:
         p = entry["xy"]
         if not (isinstance(p, list) and len(p) == 2):
-            raise SceneError(where, f"xy must be a list of 2 numbers (metres), got {p!r}")
+            raise SceneError(where, f"xy is {p!r}", "a list of 2 numbers (metres)")
+        xy = [number(v, f"{where}.xy[{k}]", "a finite position in metres") for k, v in enumerate(p)]
         z = resting_z_m(shape, RollPitchYaw(*rpy).ToRotationMatrix(), workspace.table_top_z_m)
-        p_WO = (float(p[0]), float(p[1]), z)
+        p_WO = (xy[0], xy[1], z)
     else:
         raise SceneError(where, "needs a position: xy (resting on the table) or xyz")
     _check_in_workspace(p_WO, where, workspace)

@@ -17,6 +17,7 @@ from .blocks import TARGET_COLORS
 from .episode import prepare_scene
 from .execution import execute
 from .generators import SCTConfig, roi_pixels
+from .inputs import InputError, read_text
 from .io import atomic_write_json
 from .perception import Observation, mask_centre, observe
 from .policy import push_towards_target, random_object_grasp
@@ -24,18 +25,34 @@ from .scene import ObjectSpec, SceneSpec
 from .station import Station, StationCache
 
 
+def read_report(path: Path, must_exist: bool = False) -> dict[str, Any]:
+    """A study's results file ({"rows": [...], "skipped": [...], ...}); {} when there is none
+    yet (unless `must_exist`). Anything else is refused, naming the file: resuming onto it
+    would overwrite it."""
+    path = Path(path)
+    if not path.exists() and not must_exist:
+        return {}
+    expected = 'a results file this command wrote (JSON: {"rows": [...]})'
+    text = read_text(path, expected)
+    try:
+        report = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise InputError(f"{path}:{error.lineno}", f"not valid JSON ({error.msg})", expected) from None
+    if not isinstance(report, dict) or not isinstance(report.get("rows", []), list) \
+            or not all(isinstance(r, dict) for r in report.get("rows", [])) \
+            or not all(isinstance(k, int) for k in report.get("skipped", [])):
+        raise InputError(str(path), "is not a results file", expected)
+    return report
+
+
 def load_rows(path: Path) -> list[dict[str, Any]]:
     """Rows of an interrupted run, so that it resumes where it stopped."""
-    if not path.exists():
-        return []
-    return json.loads(path.read_text()).get("rows", [])
+    return read_report(path).get("rows", [])
 
 
 def load_skipped(path: Path) -> list[int]:
     """The keys an interrupted run skipped (and recorded), so that it does not retry them."""
-    if not path.exists():
-        return []
-    return sorted(json.loads(path.read_text()).get("skipped", []))
+    return sorted(read_report(path).get("skipped", []))
 
 
 def save_rows(path: Path, rows: list[dict[str, Any]], **extra: Any) -> None:
@@ -53,9 +70,9 @@ def parse_shard(text: str) -> tuple[int, int]:
     try:
         i, n = (int(v) for v in text.split("/"))
     except ValueError:
-        raise ValueError(f"--shard: expected i/n (two integers), got {text!r}") from None
+        raise InputError("--shard", f"{text!r} is not i/n", "two integers such as 0/2") from None
     if n < 1 or not 0 <= i < n:
-        raise ValueError(f"--shard: expected 0 <= i < n, got {text!r}")
+        raise InputError("--shard", f"{text!r} is out of range", "0 <= i < n")
     return i, n
 
 
@@ -78,12 +95,18 @@ def run_resumable(out: Path, keys: Iterable[int], key: str, run: Callable[[int],
 
 def merge_skipped(paths) -> list[int]:
     """The keys any of several shard files skipped."""
-    return sorted({k for path in paths for k in load_skipped(path)})
+    return sorted({k for path in paths for k in read_report(path, must_exist=True).get("skipped", [])})
 
 
 def merge_rows(paths, key: str) -> list[dict[str, Any]]:
-    """The rows of several shard files, one per `key` (shards may overlap), sorted by it."""
-    by_key = {row[key]: row for path in paths for row in load_rows(path)}
+    """The rows of several shard files, one per `key` (shards may overlap), sorted by it; a
+    missing or foreign file is refused."""
+    by_key = {}
+    for path in paths:
+        for row in read_report(path, must_exist=True).get("rows", []):
+            if key not in row:
+                raise InputError(str(path), f"a row has no {key!r}", f"rows of this command's results")
+            by_key[row[key]] = row
     return [by_key[k] for k in sorted(by_key)]
 
 

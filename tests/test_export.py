@@ -265,3 +265,118 @@ def test_an_adaptive_grasp_plans_and_exports_its_own_opening():
     assert "ge_rg2_set_width(70.0," in script and "ge_rg2_set_width(110.0," not in script
     with pytest.raises(ValueError, match="opening"):
         plan_grasp((112, 112), 0.0, depth, ws, opening_m=0.2)
+
+
+def copy_export(directory, tmp_path):
+    target = tmp_path / "copy"
+    shutil.copytree(directory, target)
+    return target
+
+
+def refused(directory) -> str:
+    with pytest.raises(ExportError) as error:
+        check_dir(directory)
+    return str(error.value)
+
+
+def edit_text(path, edit):
+    path.write_text(edit(path.read_text()))
+
+
+def test_check_passes_the_export_as_written_and_names_the_three_files_agreeing(exported):
+    for directory in exported:
+        assert all("CSV, URScript and ROS 2 YAML agree" in line for line in check_dir(directory))
+
+
+@pytest.mark.parametrize("corruption, message", [
+    ("nan_joint", "row 51: q2 is nan"),
+    ("csv_cut_short", "cut short"),
+    ("script_differs", "servoj differs from the CSV's row 101"),
+    ("script_drops_a_sample", "servoj samples"),
+    ("script_wrong_width", "RG2 width"),
+    ("yaml_garbage", "not valid YAML"),
+    ("yaml_differs", "points[20]: differs from the CSV's row 22"),
+    ("yaml_binary", "not UTF-8"),
+    ("index_list", "holds a list"),
+    ("index_bad_rate", "rate_hz"),
+    ("index_nan_key_pose", "X_BF"),
+    ("index_missing_file", "listed in index.json but missing"),
+    ("index_path_escape", "files"),
+    ("index_garbage", "not valid JSON"),
+])
+def test_check_refuses_every_hand_corrupted_file(exported, tmp_path, corruption, message):
+    """Each fault a controller must never receive, made by hand in one file of a good export."""
+    d = copy_export(exported[0], tmp_path)
+    csv_path, script, ros2, index = d / "action_00.csv", d / "action_00.script", d / "action_00.yaml", d / "index.json"
+
+    def csv_rows(edit):
+        rows = list(csv.reader(open(csv_path)))
+        edit(rows)
+        with open(csv_path, "w", newline="") as f:
+            csv.writer(f, lineterminator="\n").writerows(rows)
+
+    def index_edit(edit):
+        data = json.loads(index.read_text())
+        index.write_text(json.dumps(edit(data)))
+
+    if corruption == "nan_joint":
+        csv_rows(lambda rows: rows[50].__setitem__(3, "nan"))
+    elif corruption == "csv_cut_short":
+        csv_rows(lambda rows: rows.__delitem__(slice(len(rows) // 2, None)))
+    elif corruption == "script_differs":
+        lines = script.read_text().splitlines()
+        servo = [k for k, line in enumerate(lines) if "servoj(" in line][99]
+        head, rest = lines[servo].split("[", 1)
+        values, tail = rest.split("]", 1)
+        shifted = [float(v) for v in values.split(",")]
+        shifted[2] += 0.001  # 1 mrad on the elbow: the script no longer says what the CSV says
+        lines[servo] = f"{head}[{', '.join(f'{v:.6f}' for v in shifted)}]{tail}"
+        script.write_text("\n".join(lines) + "\n")
+    elif corruption == "script_drops_a_sample":
+        lines = script.read_text().splitlines()
+        servo = [k for k, line in enumerate(lines) if "servoj(" in line][10]
+        script.write_text("\n".join(lines[:servo] + lines[servo + 1:]) + "\n")
+    elif corruption == "script_wrong_width":
+        edit_text(script, lambda s: s.replace("ge_rg2_set_width(0.0,", "ge_rg2_set_width(55.0,", 1)
+                  if "ge_rg2_set_width(0.0," in s else s.replace("ge_rg2_set_width(110.0,", "ge_rg2_set_width(55.0,", 1))
+    elif corruption == "yaml_garbage":
+        ros2.write_text("{[: garbage\n")
+    elif corruption == "yaml_differs":
+        lines = ros2.read_text().splitlines()
+        k = [i for i, line in enumerate(lines) if line.strip() == "- positions:"][20]
+        value = float(lines[k + 1].split("- ")[1])
+        lines[k + 1] = lines[k + 1].split("- ")[0] + f"- {value + 1e-4}"
+        ros2.write_text("\n".join(lines) + "\n")
+    elif corruption == "yaml_binary":
+        ros2.write_bytes(b"\xff\xfe\x00garbage")
+    elif corruption == "index_list":
+        index.write_text("[1, 2, 3]")
+    elif corruption == "index_bad_rate":
+        index_edit(lambda data: {**data, "rate_hz": 250})
+    elif corruption == "index_nan_key_pose":
+        def nan_pose(data):
+            data["actions"][0]["key_poses"][0]["X_BF"][0][3] = float("nan")
+            return data
+        index_edit(nan_pose)
+    elif corruption == "index_missing_file":
+        ros2.unlink()
+    elif corruption == "index_path_escape":
+        def escape(data):
+            data["actions"][0]["files"]["csv"] = "../../etc/passwd"
+            return data
+        index_edit(escape)
+    elif corruption == "index_garbage":
+        index.write_text("{not json")
+    assert message in refused(d)
+
+
+def test_replay_refuses_what_check_refuses_first(exported, tmp_path):
+    d = copy_export(exported[0], tmp_path)
+    rows = list(csv.reader(open(d / "action_00.csv")))
+    rows[5][1] = "nan"
+    with open(d / "action_00.csv", "w", newline="") as f:
+        csv.writer(f, lineterminator="\n").writerows(rows)
+    result = subprocess.run([sys.executable, "-m", "ge_drake.export", "replay", str(d)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 2 and "q0 is nan" in result.stderr and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
