@@ -50,6 +50,8 @@ from .config import Config, load_config
 from .episode import StationCache, prepare_scene, run_episode
 from .evaluators import EvaluatorError
 from .execution import execute
+from .inputs import (MAX_MOTIONS_RANGE, OneLineParser, in_range, integer_in_range, number, one_line, output_folder,
+                     read_text)
 from .io import atomic_save_figure, atomic_write_json, atomic_write_text
 from .policy import DEFAULT_WEIGHTS, POLICIES, make_policy, policy_settings
 from .runner import ResultLog, run_jobs
@@ -268,7 +270,7 @@ def memory_of(records: list[dict[str, Any]]) -> dict[str, Any]:
 
 def summarise(out: Path) -> dict[str, Any]:
     """Figures per policy, overall and per case, from the logs under `out`."""
-    run = json.loads((out / "run.json").read_text())
+    run = read_run(out)
     budget = run["protocol"]["budget"]
     policies = {}
     for policy in run["policies"]:
@@ -375,8 +377,10 @@ def write_summary(out: Path) -> dict[str, Any]:
 
 # ------------------------------------------------------------------ the command
 def protocol_from_args(args: argparse.Namespace) -> Protocol:
-    if args.trials < 1 or args.budget < 1:
-        raise BenchmarkError("--trials and --budget: expected positive integers")
+    integer_in_range(args.trials, (1, TRIAL_STRIDE - 1), "--trials")
+    integer_in_range(args.budget, (1, MAX_MOTIONS_RANGE[1]), "--budget")
+    in_range(number(args.jitter_mm, "--jitter-mm"), 0.0, 20.0, "--jitter-mm", " mm")
+    in_range(number(args.jitter_deg, "--jitter-deg"), 0.0, 30.0, "--jitter-deg", " deg")
     common = {"trials": args.trials, "budget": args.budget, "jitter_mm": args.jitter_mm, "jitter_deg": args.jitter_deg}
     if args.protocol == "random":
         return Protocol("random", tuple(f"objects{n}" for n in parse_object_counts(args.objects)), **common)
@@ -398,6 +402,21 @@ def protocol_from_args(args: argparse.Namespace) -> Protocol:
                     **common)
 
 
+def read_run(out: Path) -> dict[str, Any]:
+    """OUT/run.json, refused with its name when it is not one this command wrote."""
+    path = out / "run.json"
+    expected = "the run.json python -m ge_drake.benchmark run writes"
+    text = read_text(path, expected)
+    try:
+        run = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise BenchmarkError(f"{path}:{error.lineno}: not valid JSON ({error.msg}); expected {expected}") from None
+    if not isinstance(run, dict) or not isinstance(run.get("protocol"), dict) \
+            or not isinstance(run.get("policies"), list) or "trials" not in run["protocol"]:
+        raise BenchmarkError(f"{path}: is not a benchmark run; expected {expected}")
+    return run
+
+
 def _what_was_run(run: dict[str, Any]) -> dict[str, Any]:
     """The parts of run.json that trials depend on; the number of trials is not one of them."""
     return {"protocol": {k: v for k, v in run["protocol"].items() if k != "trials"},
@@ -413,12 +432,14 @@ def run_main(args: argparse.Namespace) -> int:
     needs_weights = [p for p in policies if p not in ("baseline", "sct", "random_choice")]
     for policy in needs_weights[:1]:
         make_policy(policy, args.weights)  # a missing weights file is refused now, not in every trial
-    out = args.out
+    out = output_folder(args.out, "--out")
+    if (out / "run.json").exists():
+        read_run(out)  # a foreign or broken run.json is refused before anything runs
     out.mkdir(parents=True, exist_ok=True)
     run = json.loads(json.dumps({"protocol": asdict(protocol), "policies": policies, "weights": str(args.weights),
                                  "weights_digest": weights_digest(args.weights), "rule": args.rule,
                                  "config": config.to_dict()}))  # as run.json will read back
-    previous = json.loads((out / "run.json").read_text()) if (out / "run.json").is_file() else None
+    previous = read_run(out) if (out / "run.json").is_file() else None
     if previous is not None and _what_was_run(previous) != _what_was_run(run):
         raise BenchmarkError(f"{out}: holds a run with another protocol, weights or configuration; expected the "
                              "same command (--trials may grow), or another --out")
@@ -467,7 +488,7 @@ def report_main(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m ge_drake.benchmark", description=__doc__,
+    parser = OneLineParser(prog="python -m ge_drake.benchmark", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("run", help="run (or resume) the trials of a protocol for one or more policies")
@@ -499,12 +520,11 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.command == "run":
-            if args.workers < 1:
-                raise BenchmarkError(f"--workers: expected a positive integer, got {args.workers}")
+            integer_in_range(args.workers, (1, 256), "--workers")
             return run_main(args)
         return report_main(args)
     except (BenchmarkError, SceneError, EvaluatorError, ValueError) as error:
-        print(f"error: {error}", file=sys.stderr)
+        print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
 
 

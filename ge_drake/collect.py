@@ -54,6 +54,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from .inputs import OneLineParser, one_line, output_folder
 from .collision import ExactChecker, scene_from_station
 from .config import Config, load_config
 from .dataset import RenderTask, config_of, observation_fingerprint, read_dataset
@@ -308,7 +309,7 @@ def build_cache(data_dir: Path, *, workers: int = 1, progress: bool = True) -> d
 
 
 def cache_main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="python -m ge_drake.collect cache",
+    parser = OneLineParser(prog="python -m ge_drake.collect cache",
                                      description="Re-render every sample's observation of a dataset into "
                                                  "DATA/cache, checking each against its collection fingerprint.")
     parser.add_argument("--data", type=Path, required=True, help="the dataset folder")
@@ -373,7 +374,7 @@ def collect(out: Path, *, samples: int, workers: int, options: CollectOptions, c
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m ge_drake.collect", description=__doc__,
+    parser = OneLineParser(prog="python -m ge_drake.collect", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, required=True, help="the dataset folder (continued if it exists)")
     parser.add_argument("--samples", type=int, default=8800, help="labelled samples to collect, at least half of them grasps and half pushes")
@@ -400,13 +401,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.seed < 0 or args.seed > 10**6:
             raise CollectError(f"--seed: expected an integer from 0 to 1000000, got {args.seed}")
         options = CollectOptions(seed=args.seed, objects=parse_object_counts(args.objects), steps=args.steps)
+        output_folder(args.out, "--out")
         config = load_config(args.config)
         if args.ray is not None and importlib.util.find_spec("ray") is None:
             raise CollectError("--ray: Ray is not installed; expected pip install -e .[cluster]")
         manifest = collect(args.out, samples=args.samples, workers=args.workers, options=options, config=config,
                            ray_address=args.ray, progress=not args.quiet)
     except (CollectError, ValueError) as error:
-        print(f"error: {error}", file=sys.stderr)
+        print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
     c = manifest["counts"]
     print(f"{args.out}: {c.get('samples', 0)} samples in {manifest['episodes']} episodes "

@@ -28,7 +28,7 @@ import numpy as np
 from .study import merge_rows, merge_skipped, parse_shard, read_report, run_resumable, save_rows, settled_scene
 from .collision import ExactChecker, scene_from_heightmap, scene_from_station
 from .config import load_config
-from .inputs import SEED_RANGE, InputError, integer_in_range, one_line, output_file
+from .inputs import OneLineParser, SEED_RANGE, InputError, integer_in_range, one_line, output_file
 from .generators import SCTConfig, grasp_sct, push_sct
 from .scene import parse_object_counts, random_scene
 from .station import StationCache
@@ -120,7 +120,7 @@ def print_table(report: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m ge_drake.crosscheck", description=__doc__,
+    parser = OneLineParser(prog="python -m ge_drake.crosscheck", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenes", type=int, default=10, help="number of seeded scenes")
     parser.add_argument("--objects", default="10,15,20", help="object counts, cycled over the scenes")

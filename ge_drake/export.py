@@ -37,7 +37,6 @@ events and key poses move with it (index.json: `retimed`, `duration_executed_s`,
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import json
@@ -52,6 +51,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import PrismaticJoint, SpatialInertia
 from pydrake.trajectories import PiecewisePolynomial
 
+from .inputs import OneLineParser
 from .gripper import RG2
 from .io import atomic_write_json, atomic_write_text
 from .blocks import LABEL_COLORS
@@ -642,7 +642,7 @@ def replay_dir(directory: Path) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m ge_drake.export",
+    parser = OneLineParser(prog="python -m ge_drake.export",
                                      description="Check or replay an exported UR5e action set.")
     sub = parser.add_subparsers(dest="command", required=True)
     for name, text in (("check", "validate every file against the UR5e's limits"),

@@ -9,6 +9,7 @@ and the commands print it as `error: ...` with exit code 2, before any simulatio
 
 from __future__ import annotations
 
+import argparse
 import math
 import os
 import tempfile
@@ -140,3 +141,12 @@ def output_file(path: Path | None, flag: str) -> Path | None:
         raise InputError(flag, f"{path} is not writable", expected)
     _writable_folder(path.parent, path, flag, expected)
     return path
+
+
+# ------------------------------------------------------------------ the commands' parser
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with the project's refusal: one line on stderr, exit 2 (argparse's own prints
+    the usage too, two lines or more); --help is unchanged."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"error: {one_line(message)}; see {self.prog} --help\n")

@@ -19,13 +19,13 @@ from .execution import execute
 from .export import ExportError, export_episode
 from .evaluators import EvaluatorError
 from .policy import DEFAULT_WEIGHTS, POLICIES, make_policy
-from .inputs import (MAX_MOTIONS_RANGE, SEED_RANGE, InputError, integer_in_range, one_line, output_file,
+from .inputs import (MAX_MOTIONS_RANGE, SEED_RANGE, InputError, OneLineParser, integer_in_range, one_line, output_file,
                      output_folder)
 from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, random_scene
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="python -m ge_drake.run_episode",
         description="Run one GE-Grasp episode in the Drake station (UR5e + RG2 over toy-block "
                     "clutter) and optionally record it.",

@@ -23,8 +23,8 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from .blocks import LABEL_COLORS, SHAPE_BY_PEER_MESH, SHAPES, TARGET_COLORS
 from .config import DEFAULT_CONFIG, SceneConfig, Workspace
-from .inputs import (ANGLE_LIMIT_DEG, ANGLE_LIMIT_RAD, OBJECT_COUNT_RANGE, SCENE_Z_RANGE_M, InputError, number,
-                     read_text)
+from .inputs import (ANGLE_LIMIT_DEG, ANGLE_LIMIT_RAD, OBJECT_COUNT_RANGE, SCENE_Z_RANGE_M, InputError, read_text)
+from .inputs import number as finite_number
 
 CASES_DIR = Path(__file__).resolve().parent / "cases"
 PARKED_BELOW_Z_M = -0.05  # vpg preset lines below this are parked objects, not scene objects
@@ -328,19 +328,19 @@ def _case_object(entry: Any, where: str, workspace: Workspace) -> ObjectSpec:
     rpy_deg = entry.get("rpy_deg", [0.0, 0.0, 0.0])
     if not (isinstance(rpy_deg, list) and len(rpy_deg) == 3):
         raise SceneError(where, f"rpy_deg is {rpy_deg!r}", "a list of 3 numbers (degrees)")
-    degrees = [number(v, f"{where}.rpy_deg[{k}]", "a finite angle in degrees") for k, v in enumerate(rpy_deg)]
+    degrees = [finite_number(v, f"{where}.rpy_deg[{k}]", "a finite angle in degrees") for k, v in enumerate(rpy_deg)]
     _check_angles(degrees, f"{where}.rpy_deg", ANGLE_LIMIT_DEG, "deg")
     rpy = tuple(float(np.deg2rad(v)) for v in degrees)
     if "xyz" in entry:
         p = entry["xyz"]
         if not (isinstance(p, list) and len(p) == 3):
             raise SceneError(where, f"xyz is {p!r}", "a list of 3 numbers (metres)")
-        p_WO = tuple(number(v, f"{where}.xyz[{k}]", "a finite position in metres") for k, v in enumerate(p))
+        p_WO = tuple(finite_number(v, f"{where}.xyz[{k}]", "a finite position in metres") for k, v in enumerate(p))
     elif "xy" in entry:
         p = entry["xy"]
         if not (isinstance(p, list) and len(p) == 2):
             raise SceneError(where, f"xy is {p!r}", "a list of 2 numbers (metres)")
-        xy = [number(v, f"{where}.xy[{k}]", "a finite position in metres") for k, v in enumerate(p)]
+        xy = [finite_number(v, f"{where}.xy[{k}]", "a finite position in metres") for k, v in enumerate(p)]
         z = resting_z_m(shape, RollPitchYaw(*rpy).ToRotationMatrix(), workspace.table_top_z_m)
         p_WO = (xy[0], xy[1], z)
     else:

@@ -105,7 +105,7 @@ def merge_rows(paths, key: str) -> list[dict[str, Any]]:
     for path in paths:
         for row in read_report(path, must_exist=True).get("rows", []):
             if key not in row:
-                raise InputError(str(path), f"a row has no {key!r}", f"rows of this command's results")
+                raise InputError(str(path), f"a row has no {key!r}", "rows of this command's results")
             by_key[row[key]] = row
     return [by_key[k] for k in sorted(by_key)]
 

@@ -30,6 +30,7 @@ import torch
 from torch.utils.data import DataLoader, Subset, WeightedRandomSampler
 from tqdm import tqdm
 
+from .inputs import OneLineParser, one_line, output_folder
 from .dataset import EvaluatorSamples, read_dataset
 from .evaluators.calibration import apply_calibration, fit_calibration
 from .evaluators.nets import ARCHITECTURES, FastEvaluator
@@ -268,7 +269,7 @@ def plot_curves(history: list[dict[str, Any]], path: Path, title: str, balanced:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m ge_drake.train", description=__doc__,
+    parser = OneLineParser(prog="python -m ge_drake.train", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", type=Path, required=True, help="a dataset folder (with its cache)")
     parser.add_argument("--primitive", choices=("grasp", "push"), required=True)
@@ -312,13 +313,14 @@ def main(argv: list[str] | None = None) -> int:
         if not 0 < args.scene_fraction <= 1:
             raise ValueError(f"--scene-fraction: expected a number in (0, 1], got {args.scene_fraction}")
         read_dataset(args.data)
+        output_folder(args.out, "--out")
         options = TrainOptions(args.primitive, args.arch, args.epochs, args.batch, args.lr, args.momentum,
                                args.weight_decay, args.optimizer, args.seed, args.scene_fraction, not args.no_augment,
                                args.balance, args.input_px)
         card = train(args.data, args.out, options, command="python -m ge_drake.train " + " ".join(sys.argv[1:]),
                      progress=not args.quiet)
     except (ValueError, EvaluatorError) as error:
-        print(f"error: {error}", file=sys.stderr)
+        print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
     print(f"{args.out}: {card['architecture']} {card['primitive']}, best epoch {card['best_epoch']} of "
           f"{card['epochs']}: {json.dumps({k: round(v, 4) for k, v in card['validation'].items()})}")
