@@ -8,10 +8,13 @@ correction of `shared/peer_cases/README.md`, apply to these shapes unchanged. No
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import ConvexHull
+
+from .meshes import MESH_PREFIX, load_mesh_pieces, parse_mesh_shape_name
 
 
 @dataclass(frozen=True)
@@ -46,6 +49,18 @@ class BlockShape:
     peer_prerotate_y90: bool  # the frame correction the peer preset files need
     pieces: tuple[Piece, ...]
     extent_m: tuple[float, float, float]  # bounding box in O
+    visual_obj: str | None = None  # a mesh object's visual (an OBJ file in O, metres); None: the pieces
+
+    @property
+    def is_mesh(self) -> bool:
+        return self.name.startswith(MESH_PREFIX)
+
+    @property
+    def sdf_name(self) -> str:
+        """The model's and link's name in its SDF (a mesh's name holds a path)."""
+        if not self.is_mesh:
+            return self.name
+        return "mesh_" + hashlib.sha256(self.name.encode()).hexdigest()[:12]
 
     def vertices_O(self) -> np.ndarray:
         """Corner/sample points of every piece in O (N x 3), for resting heights and hulls."""
@@ -163,8 +178,37 @@ def _make_shapes() -> dict[str, BlockShape]:
     return {shape.name: shape for shape in shapes}
 
 
-SHAPES: dict[str, BlockShape] = _make_shapes()
-SHAPE_BY_PEER_MESH: dict[str, str] = {s.peer_mesh: s.name for s in SHAPES.values()}
+def mesh_block_shape(name: str) -> BlockShape:
+    """The shape of a mesh object (`meshes.mesh_shape_name`): its cached convex pieces."""
+    path, scale = parse_mesh_shape_name(name)
+    made = load_mesh_pieces(path, scale)
+    pieces = tuple(ConvexPiece(tuple(tuple(float(c) for c in v) for v in p)) for p in made.pieces)
+    return BlockShape(name, path.name, False, pieces, tuple(made.extent_m), str(made.visual_obj))
+
+
+class ShapeRegistry(dict):
+    """The eight blocks by name, and any mesh object (`mesh:PATH@SCALE`), made on first use:
+    a worker process that meets a mesh name in a scene builds its shape from the cache."""
+
+    def __missing__(self, name):
+        if isinstance(name, str) and name.startswith(MESH_PREFIX):
+            shape = mesh_block_shape(name)
+            self[name] = shape
+            return shape
+        raise KeyError(name)
+
+    def __contains__(self, name) -> bool:
+        if dict.__contains__(self, name):
+            return True
+        if isinstance(name, str) and name.startswith(MESH_PREFIX):
+            self[name]  # a mesh that cannot be loaded raises its InputError here
+            return True
+        return False
+
+
+BLOCK_SHAPES: dict[str, BlockShape] = _make_shapes()
+SHAPES: ShapeRegistry = ShapeRegistry(BLOCK_SHAPES)
+SHAPE_BY_PEER_MESH: dict[str, str] = {s.peer_mesh: s.name for s in BLOCK_SHAPES.values()}
 
 # The paper's colours (0-255). Grey blocks are distractors; the seven others are targets.
 GREY_RGB = (184, 179, 168)

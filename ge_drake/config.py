@@ -18,12 +18,12 @@ from typing import Any, Literal
 import numpy as np
 import yaml
 
-from .blocks import SHAPES
+from .blocks import BLOCK_SHAPES
 from .inputs import InputError, one_line, read_text
 
 ContactModel = Literal["hydroelastic_with_fallback", "hydroelastic", "point"]
 DiscreteContactApproximation = Literal["lagged", "similar", "sap", "tamsi"]
-ShapeName = Literal[tuple(SHAPES)]  # the block shapes of ge_drake.blocks
+ShapeName = Literal[tuple(BLOCK_SHAPES)]  # the block shapes of ge_drake.blocks
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,10 @@ from pydrake.geometry import Box, Convex, Cylinder, InMemoryMesh
 from pydrake.common import MemoryFile
 from pydrake.multibody.tree import CalcSpatialInertia, SpatialInertia
 
-from .blocks import SHAPES, BlockShape, BoxPiece, ConvexPiece, CylinderPiece, outward_hull_triangles
+from .blocks import BLOCK_SHAPES, SHAPES, BlockShape, BoxPiece, ConvexPiece, CylinderPiece, outward_hull_triangles
 from .config import DEFAULT_CONFIG, SimConfig
 from .gripper import RG2, RG2Geometry
+from .io import atomic_write_text
 
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
 UR5E_URDF = MODELS_DIR / "ur5e" / "ur5e.urdf"
@@ -25,7 +26,17 @@ RG2_SDF = MODELS_DIR / "rg2" / "rg2.sdf"
 
 
 def block_sdf_path(shape_name: str) -> Path:
-    return MODELS_DIR / "blocks" / f"{shape_name}.sdf"
+    """A block's committed SDF; a mesh object's, made in its cache folder on first use."""
+    if shape_name in BLOCK_SHAPES:
+        return MODELS_DIR / "blocks" / f"{shape_name}.sdf"
+    shape = SHAPES[shape_name]
+    folder = Path(shape.visual_obj).parent
+    path = folder / "model.sdf"
+    if not path.is_file():
+        for file, text in block_files(shape, folder=folder).items():
+            file.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(file, text)
+    return path
 
 
 def _fmt(values) -> str:
@@ -63,7 +74,7 @@ def _hull_obj_text(vertices: np.ndarray) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _piece_geometry(shape: BlockShape, k: int, piece, files: dict[Path, str]):
+def _piece_geometry(shape: BlockShape, k: int, piece, files: dict[Path, str], folder: Path):
     """SDF <geometry> text for the collision and for the visual, pose in O, the Drake shape
     (for the inertia) and the hydroelastic resolution hint of one piece."""
     if isinstance(piece, BoxPiece):
@@ -77,25 +88,28 @@ def _piece_geometry(shape: BlockShape, k: int, piece, files: dict[Path, str]):
                     f"</length></cylinder>")
         return geometry, geometry, piece.p_OPo, Cylinder(piece.radius, piece.length), 0.006
     assert isinstance(piece, ConvexPiece)
-    geometry = _convex_obj(shape, k, np.asarray(piece.vertices), files)
-    rel = f"pieces/{shape.name}_{k}.obj"
-    drake_shape = Convex(InMemoryMesh(mesh_file=MemoryFile(files[MODELS_DIR / "blocks" / rel], ".obj", rel)))
+    geometry = _convex_obj(shape, k, np.asarray(piece.vertices), files, folder)
+    rel = f"pieces/{shape.sdf_name}_{k}.obj"
+    drake_shape = Convex(InMemoryMesh(mesh_file=MemoryFile(files[folder / rel], ".obj", rel)))
     return geometry, geometry, (0, 0, 0), drake_shape, None
 
 
-def _convex_obj(shape: BlockShape, k: int, vertices: np.ndarray, files: dict[Path, str]) -> str:
-    rel = f"pieces/{shape.name}_{k}.obj"
-    files[MODELS_DIR / "blocks" / rel] = _hull_obj_text(vertices)
+def _convex_obj(shape: BlockShape, k: int, vertices: np.ndarray, files: dict[Path, str], folder: Path) -> str:
+    rel = f"pieces/{shape.sdf_name}_{k}.obj"
+    files[folder / rel] = _hull_obj_text(vertices)
     return f"<mesh><uri>{rel}</uri><drake:declare_convex/></mesh>"
 
 
-def block_files(shape: BlockShape, sim: SimConfig = DEFAULT_CONFIG.sim) -> dict[Path, str]:
-    """The SDF of one block (and the OBJ of each convex piece), keyed by path."""
+def block_files(shape: BlockShape, sim: SimConfig = DEFAULT_CONFIG.sim, folder: Path | None = None) -> dict[Path, str]:
+    """The SDF of one block (and the OBJ of each convex piece), keyed by path (in `folder`,
+    models/blocks by default). A mesh object's visual is its mesh, not its pieces; its mass
+    is its pieces' volume at the blocks' density (`SimConfig.block_density_kg_m3`)."""
+    folder = MODELS_DIR / "blocks" if folder is None else folder
     files: dict[Path, str] = {}
     collisions, visuals = [], []
     M_OOo = SpatialInertia.Zero()  # about O, expressed in O
     for k, piece in enumerate(shape.pieces):
-        collision, visual, p_OPo, drake_shape, hint = _piece_geometry(shape, k, piece, files)
+        collision, visual, p_OPo, drake_shape, hint = _piece_geometry(shape, k, piece, files, folder)
         pose = f"<pose>{_fmt(p_OPo)} 0 0 0</pose>"
         collisions.append(f"<collision name='piece_{k}'>{pose}<geometry>{collision}</geometry>"
                           f"{_proximity(sim, compliant=True, resolution_hint=hint)}</collision>")
@@ -103,6 +117,9 @@ def block_files(shape: BlockShape, sim: SimConfig = DEFAULT_CONFIG.sim) -> dict[
                        "<material><diffuse>0.72 0.7 0.66 1</diffuse></material></visual>")
         M_PPo = CalcSpatialInertia(drake_shape, sim.block_density_kg_m3)
         M_OOo += M_PPo.Shift(-np.asarray(p_OPo, dtype=float))
+    if shape.visual_obj is not None:
+        visuals = [f"<visual name='mesh'><pose>0 0 0 0 0 0</pose><geometry><mesh><uri>{Path(shape.visual_obj).name}"
+                   "</uri></mesh></geometry><material><diffuse>0.72 0.7 0.66 1</diffuse></material></visual>"]
     mass = M_OOo.get_mass()
     p_OScm = M_OOo.get_com()
     m = M_OOo.Shift(p_OScm).CalcRotationalInertia().CopyToFullMatrix3()
@@ -112,10 +129,10 @@ def block_files(shape: BlockShape, sim: SimConfig = DEFAULT_CONFIG.sim) -> dict[
                 "</inertia></inertial>")
     sdf = ("<?xml version='1.0'?>\n"
            "<!-- generated by ge_drake.models from ge_drake.blocks; do not edit -->\n"
-           f"<sdf version='1.9' xmlns:drake='http://drake.mit.edu'><model name='{shape.name}'>"
-           f"<link name='{shape.name}'>{inertial}\n" + "\n".join(collisions + visuals) +
+           f"<sdf version='1.9' xmlns:drake='http://drake.mit.edu'><model name='{shape.sdf_name}'>"
+           f"<link name='{shape.sdf_name}'>{inertial}\n" + "\n".join(collisions + visuals) +
            "\n</link></model></sdf>\n")
-    files[block_sdf_path(shape.name)] = sdf
+    files[folder / f"{shape.sdf_name}.sdf" if not shape.is_mesh else folder / "model.sdf"] = sdf
     return files
 
 
@@ -173,7 +190,7 @@ def rg2_sdf_text(rg2: RG2Geometry = RG2, sim: SimConfig = DEFAULT_CONFIG.sim) ->
 
 def all_model_files() -> dict[Path, str]:
     files = {RG2_SDF: rg2_sdf_text()}
-    for shape in SHAPES.values():
+    for shape in BLOCK_SHAPES.values():
         files.update(block_files(shape))
     return files
 

@@ -21,7 +21,8 @@ import numpy as np
 import yaml
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from .blocks import LABEL_COLORS, SHAPE_BY_PEER_MESH, SHAPES, TARGET_COLORS
+from .blocks import BLOCK_SHAPES, LABEL_COLORS, SHAPE_BY_PEER_MESH, SHAPES, TARGET_COLORS
+from .meshes import mesh_shape_name
 from .config import DEFAULT_CONFIG, SceneConfig, Workspace
 from .inputs import (ANGLE_LIMIT_DEG, ANGLE_LIMIT_RAD, OBJECT_COUNT_RANGE, SCENE_Z_RANGE_M, InputError, read_text)
 from .inputs import number as finite_number
@@ -94,11 +95,15 @@ def bounding_radius_m(shape_name: str) -> float:
 # ------------------------------------------------------------------ random clutter
 def random_scene(n_objects: int, seed: int, *, target: str | None = None,
                  workspace: Workspace = DEFAULT_CONFIG.workspace,
-                 scene: SceneConfig = DEFAULT_CONFIG.scene) -> SceneSpec:
+                 scene: SceneConfig = DEFAULT_CONFIG.scene, meshes: tuple[str, ...] = (),
+                 mesh_fraction: float = 0.5, target_is_mesh: bool = False) -> SceneSpec:
     """The paper's random clutter: the seven target colours first, grey blocks after, each a
     shape drawn from the random set, uniform in the workspace inset by `drop_inset_m`, uniform
     random Euler angles, dropped from `drop_height_m`. The station drops them in waves of blocks
-    that cannot touch in the air, each wave over the blocks already down (`SceneSpec.drop`)."""
+    that cannot touch in the air, each wave over the blocks already down (`SceneSpec.drop`).
+
+    `meshes` (mesh objects, `mesh_folder`): a seeded `mesh_fraction` of the objects are drawn
+    from them instead of the blocks; with `target_is_mesh` the target is a coloured mesh."""
     low, high = OBJECT_COUNT_RANGE
     if not low <= n_objects <= high:
         raise SceneError("--objects", f"{n_objects} objects is out of range", f"from {low} to {high}")
@@ -112,8 +117,16 @@ def random_scene(n_objects: int, seed: int, *, target: str | None = None,
     objects = []
     lo = np.array([workspace.x_min_m, workspace.y_min_m]) + scene.drop_inset_m
     hi = np.array([workspace.x_max_m, workspace.y_max_m]) - scene.drop_inset_m
+    mesh_slots = set()
+    if meshes:
+        n_mesh = max(1, int(round(mesh_fraction * n_objects)))
+        mesh_slots = {int(k) for k in np.random.default_rng([seed, 7]).permutation(n_objects)[:n_mesh]}
+        if target_is_mesh and not mesh_slots & set(range(min(n_objects, len(colours)))):
+            mesh_slots = (mesh_slots - {max(mesh_slots)}) | {0}  # a coloured mesh to be the target
     for i, label in enumerate(labels):
         shape = scene.random_shapes[int(rng.integers(len(scene.random_shapes)))]
+        if i in mesh_slots:
+            shape = meshes[int(np.random.default_rng([seed, 11, i]).integers(len(meshes)))]
         xy = rng.uniform(lo, hi)
         rpy = rng.uniform(-np.pi, np.pi, size=3)
         # z is the drop height; the station raises it over blocks already dropped.
@@ -121,6 +134,9 @@ def random_scene(n_objects: int, seed: int, *, target: str | None = None,
         objects.append(ObjectSpec(shape, label, LABEL_COLORS[label], (float(xy[0]), float(xy[1]), float(z)),
                                   tuple(float(a) for a in rpy), source=f"random[{i}]"))
     target_label = target if target is not None else colours[int(rng.integers(min(n_objects, len(colours))))]
+    if target_is_mesh and meshes:
+        coloured_meshes = sorted(i for i in mesh_slots if i < min(n_objects, len(colours)))
+        target_label = labels[coloured_meshes[int(np.random.default_rng([seed, 13]).integers(len(coloured_meshes)))]]
     target_index = next(i for i, o in enumerate(objects) if o.label == target_label)
     return SceneSpec("random", f"random-{n_objects}-seed{seed}", tuple(objects), target_index,
                      seed=seed, drop=True)
@@ -155,11 +171,56 @@ def _check_angles(angles: tuple[float, ...] | list[float], where: str, limit: fl
                          f"angles within +-{limit:.4g} {unit}")
 
 
-def _shape_of_mesh(token: str, where: str) -> str:
+def _shape_of_mesh(token: str, where: str, folder: Path | None = None) -> str:
+    """A preset's mesh token: a peer block mesh's name (1.obj .. 8.obj, any folder), or an OBJ
+    file (absolute, or relative to the preset's folder) with an optional scale, PATH.obj@SCALE
+    (the file's units times SCALE are metres; default 1)."""
     name = Path(token).name
-    if name not in SHAPE_BY_PEER_MESH:
-        raise SceneError(where, f"unknown mesh {token!r}; expected one of {sorted(SHAPE_BY_PEER_MESH)}")
-    return SHAPE_BY_PEER_MESH[name]
+    if name in SHAPE_BY_PEER_MESH:
+        return SHAPE_BY_PEER_MESH[name]
+    file, _, scale_text = token.partition("@")
+    expected = f"one of the block meshes {sorted(SHAPE_BY_PEER_MESH)} or an OBJ file, PATH.obj[@SCALE]"
+    if not file.lower().endswith(".obj"):
+        raise SceneError(where, f"unknown mesh {token!r}", expected)
+    path = Path(file) if Path(file).is_absolute() or folder is None else folder / file
+    if not path.is_file():
+        raise SceneError(where, f"unknown mesh {token!r}: {path} is not a file", expected)
+    scale = finite_number(scale_text or 1.0, f"{where}: {token}", "a positive scale after @") if scale_text else 1.0
+    return mesh_object(path, scale, where)
+
+
+def mesh_object(path: Path, scale: float, where: str) -> str:
+    """The shape name of a mesh object, its convex pieces made (or read from the cache) now:
+    a mesh that cannot be used is refused where it is named, before any simulation."""
+    if not scale > 0:
+        raise SceneError(where, f"scale {scale:g}", "a positive scale (the file's units times it are metres)")
+    name = mesh_shape_name(path, scale)
+    try:
+        SHAPES[name]
+    except InputError as error:
+        raise SceneError(where, str(error)) from None
+    return name
+
+
+def mesh_folder(folder: str | Path, where: str = "--mesh-dir") -> tuple[str, ...]:
+    """The mesh objects of a folder: each *.obj at the scale `meshes.yaml` gives it (a mapping
+    file name -> scale, optional; default 1)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise SceneError(where, f"{folder} is not a folder", "a folder of OBJ files (and an optional meshes.yaml)")
+    scales = {}
+    if (folder / "meshes.yaml").is_file():
+        try:
+            scales = yaml.safe_load(read_text(folder / "meshes.yaml", "meshes.yaml: file name -> scale")) or {}
+        except yaml.YAMLError:
+            raise SceneError(str(folder / "meshes.yaml"), "not valid YAML", "a mapping of file name to scale") from None
+        if not isinstance(scales, dict):
+            raise SceneError(str(folder / "meshes.yaml"), "is not a mapping", "file name: scale")
+    files = sorted(folder.glob("*.obj"))
+    if not files:
+        raise SceneError(where, f"{folder} holds no .obj files", "a folder of OBJ files")
+    return tuple(mesh_object(f, finite_number(scales.get(f.name, 1.0), f"{folder / 'meshes.yaml'}: {f.name}",
+                                                 "a positive scale"), f"{where}: {f.name}") for f in files)
 
 
 def _check_in_workspace(p: tuple[float, ...], where: str, workspace: Workspace) -> None:
@@ -226,7 +287,7 @@ def load_preset(path: str | Path, *, target: str | None = None, target_index: in
                 raise SceneError(where, f"colour {rgb01} is outside 0-1")
             rgb = tuple(int(round(255 * c)) for c in rgb01)
             label = "custom"
-        shape = _shape_of_mesh(mesh, where)
+        shape = _shape_of_mesh(mesh, where, path.parent)
         values = _parse_floats(numbers, where, "x y z a b c")
         _check_angles(values[3:], where, ANGLE_LIMIT_RAD, "rad")
         if fmt == "visual-pushing-grasping" and values[2] < PARKED_BELOW_Z_M:
@@ -310,7 +371,7 @@ def load_case(name_or_path: str | Path, *, workspace: Workspace = DEFAULT_CONFIG
                      description=str(data.get("description", "")).strip())
 
 
-_CASE_KEYS = {"shape", "color", "xy", "xyz", "rpy_deg", "target"}
+_CASE_KEYS = {"shape", "mesh", "scale", "color", "xy", "xyz", "rpy_deg", "target"}
 
 
 def _case_object(entry: Any, where: str, workspace: Workspace) -> ObjectSpec:
@@ -319,9 +380,21 @@ def _case_object(entry: Any, where: str, workspace: Workspace) -> ObjectSpec:
     unknown = set(entry) - _CASE_KEYS
     if unknown:
         raise SceneError(where, f"unknown key(s) {sorted(unknown)}; expected some of {sorted(_CASE_KEYS)}")
-    shape = entry.get("shape")
-    if not isinstance(shape, str) or shape not in SHAPES:
-        raise SceneError(where, f"unknown shape {shape!r}; expected one of {sorted(SHAPES)}")
+    if ("shape" in entry) == ("mesh" in entry):
+        raise SceneError(where, "names both or neither of shape and mesh", "shape: BLOCK, or mesh: FILE.obj (and scale)")
+    if "mesh" in entry:
+        mesh = entry["mesh"]
+        if not isinstance(mesh, str) or not mesh.lower().endswith(".obj"):
+            raise SceneError(f"{where}.mesh", f"{mesh!r}", "an OBJ file, absolute or relative to the scene file")
+        path = Path(mesh) if Path(mesh).is_absolute() else Path(where.split(": ")[0]).parent / mesh
+        if not path.is_file():
+            raise SceneError(f"{where}.mesh", f"{path} is not a file", "an OBJ file")
+        shape = mesh_object(path, finite_number(entry.get("scale", 1.0), f"{where}.scale", "a positive scale"),
+                            f"{where}.mesh")
+    else:
+        shape = entry.get("shape")
+        if not isinstance(shape, str) or shape not in BLOCK_SHAPES:
+            raise SceneError(where, f"unknown shape {shape!r}; expected one of {sorted(BLOCK_SHAPES)}")
     colour = entry.get("color", "block")
     if not isinstance(colour, str) or colour not in LABEL_COLORS:
         raise SceneError(where, f"unknown color {colour!r}; expected one of {sorted(LABEL_COLORS)}")

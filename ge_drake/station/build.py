@@ -19,7 +19,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, StateInterpolatorWithDiscreteDerivative
 
-from ..blocks import SHAPES
+from ..blocks import BLOCK_SHAPES
 from ..config import DEFAULT_CONFIG, Config
 from ..control import ArmCommandSelector, PoseTrajectorySource, RG2Controller, RollingResistance
 from ..gripper import RG2
@@ -38,8 +38,9 @@ def build_station(config: Config = DEFAULT_CONFIG, *, meshcat: Meshcat | None = 
     """Builds the one diagram. Costly (and VTK leaks a little per build): build once per process.
     `capacity`: pooled blocks per shape (default `config.sim.pool_per_shape` of each shape random
     scenes use, one of the others: a parked block still costs about 0.01 ms per step)."""
-    capacity = {name: max(config.sim.pool_per_shape if name in config.scene.random_shapes else 1,
-                          (capacity or {}).get(name, 0)) for name in SHAPES}
+    names = [*BLOCK_SHAPES, *(n for n in (capacity or {}) if n not in BLOCK_SHAPES)]  # blocks, then meshes
+    capacity = {name: max((config.sim.pool_per_shape if name in config.scene.random_shapes else 1)
+                          if name in BLOCK_SHAPES else 0, (capacity or {}).get(name, 0)) for name in names}
     builder = DiagramBuilder()
     plant_config = MultibodyPlantConfig(
         time_step=config.sim.time_step_s,
@@ -125,9 +126,9 @@ class StationCache:
         needed = shape_counts(spec)
         if self.station is not None:
             capacity = pool_capacity(self.station)
-            if all(n <= capacity[s] for s, n in needed.items()):
+            if all(n <= capacity.get(s, 0) for s, n in needed.items()):
                 return self.station
-            needed = {s: max(n, capacity[s]) for s, n in {**capacity, **needed}.items()}
+            needed = {s: max(n, capacity.get(s, 0)) for s, n in {**capacity, **needed}.items()}
             self.rebuilds += 1
         self.station = build_station(self.config, meshcat=self.meshcat, capacity=needed)
         return self.station

@@ -98,11 +98,11 @@ def add_pool_bodies(plant: MultibodyPlant, capacity: dict[str, int]) -> dict[str
     parser.SetAutoRenaming(True)
     pool: dict[str, list[tuple]] = {}
     slot = 0
-    for name in SHAPES:
+    for name in capacity:  # the blocks, and any mesh objects the scenes need
         pool[name] = []
         for _ in range(capacity[name]):
             model = parser.AddModels(str(block_sdf_path(name)))[0]
-            body = plant.GetBodyByName(name, model)
+            body = plant.GetBodyByName(SHAPES[name].sdf_name, model)
             row, col = divmod(slot, 20)
             X_WO_parked = RigidTransform([-3.0 + 0.3 * col, -3.0 + 0.3 * row, PARK_DEPTH_M])
             pool[name].append((body, X_WO_parked))

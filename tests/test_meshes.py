@@ -1,0 +1,155 @@
+"""Any mesh as an object: five everyday, non-convex meshes nobody here modelled
+(tests/data/meshes, from pybullet_data) are decomposed once and cached, settle on the table,
+show in the heightmap at their true height, and are grasped by the baseline in isolation."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ge_drake.blocks import LABEL_COLORS, SHAPES
+from ge_drake.config import Config
+from ge_drake.episode import observe, prepare_scene, run_episode
+from ge_drake.execution import execute
+from ge_drake.meshes import load_mesh_pieces, mesh_shape_name, read_obj
+from ge_drake.policy import baseline_policy
+from ge_drake.scene import ObjectSpec, SceneSpec, load_case, load_preset, mesh_folder, random_scene, resting_z_m
+from ge_drake.station import StationCache
+
+MESH_DIR = Path(__file__).parent / "data" / "meshes"
+SCALES = {"mug": 0.6, "bunny": 0.04, "duck": 0.04, "teddy": 0.07, "shape_sorter": 0.15}
+# Each mesh's start orientation (roll, pitch, yaw, degrees): upright as its file has it.
+UPRIGHT_DEG = {"mug": (0, 0, 0), "bunny": (90, 0, 0), "duck": (90, 0, 0), "teddy": (90, 0, 0),
+               "shape_sorter": (0, 0, 0)}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def mesh_cache(tmp_path_factory):
+    """A cache of this module's own (the first load decomposes), shared with the subprocesses."""
+    folder = tmp_path_factory.mktemp("ge_drake_cache")
+    before = os.environ.get("GE_DRAKE_CACHE")
+    os.environ["GE_DRAKE_CACHE"] = str(folder)
+    yield folder
+    if before is None:
+        os.environ.pop("GE_DRAKE_CACHE")
+    else:
+        os.environ["GE_DRAKE_CACHE"] = before
+
+
+@pytest.fixture(scope="module")
+def cache():
+    return StationCache(Config())
+
+
+def single(name: str, yaw_deg: float = 0.0, xy=(-0.5, 0.0)) -> SceneSpec:
+    shape = mesh_shape_name(MESH_DIR / f"{name}.obj", SCALES[name])
+    roll, pitch, yaw = np.deg2rad(UPRIGHT_DEG[name]) + np.deg2rad([0, 0, yaw_deg])
+    from pydrake.math import RollPitchYaw
+    z = resting_z_m(shape, RollPitchYaw(roll, pitch, yaw).ToRotationMatrix()) + 0.002
+    obj = ObjectSpec(shape, "red", LABEL_COLORS["red"], (xy[0], xy[1], z), (float(roll), float(pitch), float(yaw)))
+    return SceneSpec("case", f"{name}-alone-yaw{yaw_deg:g}", (obj,), 0)
+
+
+def test_the_decomposition_is_made_once_and_the_cached_load_takes_under_a_tenth():
+    first = load_mesh_pieces(MESH_DIR / "mug.obj", SCALES["mug"])
+    second = load_mesh_pieces(MESH_DIR / "mug.obj", SCALES["mug"])
+    assert first.method == "coacd" and 2 <= len(first.pieces) <= 12
+    assert second.seconds < 0.1 * first.seconds, (first.seconds, second.seconds)
+    assert all(np.array_equal(a, b) for a, b in zip(first.pieces, second.pieces))
+
+
+@pytest.mark.parametrize("name", sorted(SCALES))
+def test_each_mesh_is_non_convex_and_its_pieces_fill_its_box(name):
+    made = load_mesh_pieces(MESH_DIR / f"{name}.obj", SCALES[name])
+    assert made.method == "coacd", "these five are not convex: the hull alone would fill their hollows"
+    pieces = np.vstack(made.pieces)
+    extent = np.asarray(made.extent_m)
+    assert np.all(pieces.max(axis=0) - pieces.min(axis=0) >= 0.9 * extent)  # the pieces span the mesh
+    assert np.all(np.abs(pieces).max(axis=0) <= extent / 2 + 1e-3)  # and stay inside its box
+    assert 0.03 <= extent.max() <= 0.1
+
+
+def test_a_cube_mesh_is_its_own_hull(tmp_path):
+    """A convex OBJ needs no decomposition: one piece, its hull."""
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    faces = [(1, 3, 4, 2), (5, 6, 8, 7), (1, 2, 6, 5), (3, 7, 8, 4), (1, 5, 7, 3), (2, 4, 8, 6)]
+    path = tmp_path / "box.obj"
+    path.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners) + "".join(
+        "f " + " ".join(map(str, f)) + "\n" for f in faces))
+    made = load_mesh_pieces(path, 0.04)
+    assert made.method == "convex_hull" and len(made.pieces) == 1
+    assert np.allclose(made.extent_m, 0.04)
+    assert read_obj(path)[1].shape == (12, 3)
+
+
+@pytest.mark.parametrize("name", sorted(SCALES))
+def test_each_mesh_settles_and_shows_at_its_true_height(cache, name):
+    spec = single(name)
+    station = cache.for_scene(spec)
+    settle, _ = prepare_scene(station, spec)
+    assert settle["settled"], settle
+    X_WO = station.object_poses()[0]
+    p_WV = X_WO.multiply(SHAPES[spec.objects[0].shape].vertices_O().T)
+    true_top = float(p_WV[2].max())
+    assert abs(float(p_WV[2].min())) < 0.004, "resting on the table"
+    obs = observe(station, spec)
+    seen_top = float(obs.depth_heightmap_m[obs.target_mask].max())
+    assert abs(seen_top - true_top) <= 0.002, (seen_top, true_top)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(SCALES))
+def test_the_baseline_grasps_each_mesh_alone_at_least_four_times_in_five(cache, name):
+    wins = 0
+    for trial, yaw in enumerate((0, 37, 74, 111, 148)):
+        spec = single(name, yaw_deg=yaw, xy=(-0.5 + 0.01 * trial, 0.01 * trial))
+        record = run_episode(cache, spec, max_motions=1, out_dir=None, policy=baseline_policy, executor=execute)
+        wins += bool(record.result["success"])
+    assert wins >= 4, f"{name}: {wins} of 5"
+
+
+def test_presets_and_case_files_name_meshes_with_a_scale(tmp_path):
+    preset = tmp_path / "mugs.txt"
+    preset.write_text(f"red {MESH_DIR / 'mug.obj'}@0.6 -0.5 0.0 0.03 0 0 0\nblock 4.obj -0.6 0.05 0.026 0 0 0\n")
+    spec = load_preset(preset)
+    assert spec.target.shape == mesh_shape_name(MESH_DIR / "mug.obj", 0.6) and spec.objects[1].shape == "cube"
+    case = MESH_DIR / "case.yaml"
+    try:
+        case.write_text("objects:\n  - {mesh: duck.obj, scale: 0.04, color: red, xy: [-0.5, 0.0], target: true}\n")
+        assert load_case(case).target.shape == mesh_shape_name(MESH_DIR / "duck.obj", 0.04)
+    finally:
+        case.unlink()
+    bad = tmp_path / "bad.txt"
+    bad.write_text("red fork.obj -0.5 0.0 0.03 0 0 0\n")
+    with pytest.raises(ValueError, match="unknown mesh 'fork.obj'"):
+        load_preset(bad)
+
+
+def test_random_clutter_draws_half_its_objects_from_a_mesh_folder_and_can_aim_at_one():
+    meshes = mesh_folder(MESH_DIR)
+    assert len(meshes) == 5
+    for seed in range(5):
+        spec = random_scene(10, seed, meshes=meshes, target_is_mesh=True)
+        kinds = [o.shape.startswith("mesh:") for o in spec.objects]
+        assert sum(kinds) == 5 and kinds[spec.target_index] and spec.target.label != "block"
+    assert random_scene(10, 3).objects == random_scene(10, 3, meshes=()).objects  # blocks alone: unchanged
+
+
+def test_the_exact_checker_sees_a_mesh_through_its_pieces(cache):
+    from ge_drake.collision import ExactChecker, scene_from_station
+    spec = single("mug")
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    checker = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=station.config.workspace)
+    rows, cols = np.nonzero(obs.target_mask)
+    centre = (int(np.median(rows)), int(np.median(cols)))
+    closes = [checker.grasp(centre, a)[1] for a in np.linspace(0, np.pi, 8, endpoint=False)]
+    assert any(closes)  # the pads' closing region meets the mug's pieces
+    start = time.perf_counter()
+    far = (centre[0], min(centre[1] + 80, 223))
+    assert not checker.grasp(far, 0.0)[1] and time.perf_counter() - start < 1.0
