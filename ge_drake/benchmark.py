@@ -17,6 +17,9 @@ Protocols (`--protocol`):
   the policy's sampling seed is the trial number.
 - `cases`: the project's own adversarial cases (ge_drake/cases), as `gi`.
 - `files`: the preset files given with `--files` (and `--target-index`), as `gi`.
+- `novel`: seeded clutter of 10 objects (`--objects`), half of them blocks and half meshes from
+  `--mesh-dir` (each *.obj at the scale its meshes.yaml gives), the target a coloured mesh:
+  objects nobody trained on (the shipped evaluators saw blocks only).
 
 A trial ends with success (the target lifted alone), when the motion budget (`--budget`, 5) is
 spent, or earlier when the episode stops (target lifted with another block, target out of view,
@@ -55,7 +58,8 @@ from .inputs import (MAX_MOTIONS_RANGE, OneLineParser, in_range, integer_in_rang
 from .io import atomic_save_figure, atomic_write_json, atomic_write_text
 from .policy import DEFAULT_WEIGHTS, POLICIES, make_policy, policy_settings
 from .runner import ResultLog, run_jobs
-from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, parse_object_counts, random_scene
+from .scene import (SceneError, SceneSpec, case_names, load_case, load_preset, mesh_folder, parse_object_counts,
+                    random_scene)
 from .station import build_station, capacity_for
 from .stats import wilson_interval
 from .study import visible_target
@@ -65,6 +69,7 @@ from matplotlib import pyplot as plt  # noqa: E402  (after choosing the headless
 
 DEFAULT_GI_DIR = Path(__file__).resolve().parents[2] / "shared" / "peer_cases" / "gi_coordination"
 RANDOM_SEED_BASE = 500_000  # far from the training data's scene seeds (collection seed * 1e6 + episode)
+NOVEL_SEED_BASE = 600_000
 TRIAL_STRIDE = 10_000  # job id = case index * TRIAL_STRIDE + trial
 FAILURES = ("budget_spent", "target_lifted_with_another", "target_out_of_workspace", "no_target_in_view",
             "simulator_fault", "ik_failure", "no_action_left", "crashed")
@@ -84,6 +89,7 @@ class Protocol:
     jitter_mm: float = 2.0
     jitter_deg: float = 2.0
     target_index: int | None = None
+    meshes: tuple[str, ...] = ()  # the novel protocol's mesh objects
 
     def jobs(self) -> list[int]:
         return [c * TRIAL_STRIDE + t for c in range(len(self.cases)) for t in range(self.trials)]
@@ -91,8 +97,11 @@ class Protocol:
     def scene(self, job: int, config: Config) -> SceneSpec:
         case, trial = divmod(job, TRIAL_STRIDE)
         name = self.cases[case]
-        if self.name == "random":
+        if self.name in ("random", "novel"):
             n = int(name.removeprefix("objects"))
+            if self.name == "novel":
+                return random_scene(n, NOVEL_SEED_BASE + 1000 * n + trial, workspace=config.workspace,
+                                    scene=config.scene, meshes=self.meshes, target_is_mesh=True)
             return random_scene(n, RANDOM_SEED_BASE + 1000 * n + trial, workspace=config.workspace,
                                 scene=config.scene)
         spec = (load_case(name, workspace=config.workspace) if self.name == "cases"
@@ -171,7 +180,7 @@ class TrialTask:
         spec = self.protocol.scene(job, self.config)
         case, trial = divmod(job, TRIAL_STRIDE)
         drawn = spec.target_index
-        if self.protocol.name == "random":
+        if self.protocol.name in ("random", "novel"):
             # A random scene's drawn target can end buried after the drop: the trial's target is
             # then another coloured block the camera sees (seeded), as in data collection. The
             # episode drops and settles the scene again, to the same state (same drop, same pool).
@@ -384,6 +393,11 @@ def protocol_from_args(args: argparse.Namespace) -> Protocol:
     common = {"trials": args.trials, "budget": args.budget, "jitter_mm": args.jitter_mm, "jitter_deg": args.jitter_deg}
     if args.protocol == "random":
         return Protocol("random", tuple(f"objects{n}" for n in parse_object_counts(args.objects)), **common)
+    if args.protocol == "novel":
+        if args.mesh_dir is None:
+            raise BenchmarkError("--mesh-dir: needed by --protocol novel; expected a folder of OBJ files")
+        counts = parse_object_counts(args.objects if args.objects != "10,15,20" else "10")
+        return Protocol("novel", tuple(f"objects{n}" for n in counts), meshes=mesh_folder(args.mesh_dir), **common)
     if args.protocol == "cases":
         return Protocol("cases", tuple(case_names()), **common)
     if args.protocol == "gi":
@@ -492,13 +506,15 @@ def build_parser() -> argparse.ArgumentParser:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("run", help="run (or resume) the trials of a protocol for one or more policies")
-    run.add_argument("--protocol", choices=("random", "gi", "cases", "files"), default="random")
+    run.add_argument("--protocol", choices=("random", "gi", "cases", "files", "novel"), default="random")
     run.add_argument("--policy", action="append", choices=POLICIES, help="a policy to run (repeat for more; default ge)")
     run.add_argument("--trials", type=int, default=30, help="trials per case (random: scenes per object count)")
     run.add_argument("--objects", default="10,15,20", help="random protocol: object counts")
     run.add_argument("--budget", type=int, default=5, help="motions per trial")
     run.add_argument("--cases-dir", type=Path, default=None, help="gi protocol: the folder of preset files")
     run.add_argument("--files", nargs="*", default=None, help="files protocol: preset files")
+    run.add_argument("--mesh-dir", type=Path, default=None,
+                     help="novel protocol: a folder of OBJ meshes (scales in its meshes.yaml)")
     run.add_argument("--target-index", type=int, default=None, help="files protocol: the target's object line")
     run.add_argument("--jitter-mm", type=float, default=2.0, help="preset protocols: start-pose jitter per trial")
     run.add_argument("--jitter-deg", type=float, default=2.0, help="preset protocols: start-yaw jitter per trial")

@@ -186,6 +186,14 @@ def mesh_block_shape(name: str) -> BlockShape:
     return BlockShape(name, path.name, False, pieces, tuple(made.extent_m), str(made.visual_obj))
 
 
+def shape_label(name: str) -> str:
+    """A shape as a person reads it: a block's name, a mesh's file name and scale."""
+    if not name.startswith(MESH_PREFIX):
+        return name
+    path, scale = parse_mesh_shape_name(name)
+    return f"{path.name}@{scale:g}"
+
+
 class ShapeRegistry(dict):
     """The eight blocks by name, and any mesh object (`mesh:PATH@SCALE`), made on first use:
     a worker process that meets a mesh name in a scene builds its shape from the cache."""

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from pydrake.geometry import Meshcat
 
-from .blocks import TARGET_COLORS
+from .blocks import TARGET_COLORS, shape_label
 from .config import load_config
 from .episode import StationCache, run_episode
 from .execution import execute
@@ -21,7 +21,7 @@ from .evaluators import EvaluatorError
 from .policy import DEFAULT_WEIGHTS, POLICIES, make_policy
 from .inputs import (MAX_MOTIONS_RANGE, SEED_RANGE, InputError, OneLineParser, integer_in_range, one_line, output_file,
                      output_folder)
-from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, random_scene
+from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, mesh_folder, random_scene
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,6 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
                             f"{', '.join(case_names())}) or 'case FILE.yaml'")
     scene.add_argument("--objects", type=int, default=10, help="objects in a random scene")
     scene.add_argument("--seed", type=int, default=0, help="random-scene seed")
+    scene.add_argument("--mesh-dir", type=Path, default=None,
+                       help="random scenes: draw half the objects from this folder of OBJ meshes (scales in its "
+                            "meshes.yaml: file name -> scale to metres)")
     scene.add_argument("--target", choices=sorted(TARGET_COLORS), default=None,
                        help="target colour (default: drawn from the seed for random scenes, the "
                             "file's one coloured object for presets)")
@@ -89,8 +92,9 @@ def scene_from_args(args: argparse.Namespace, config) -> SceneSpec:
     if kind == "random":
         if rest:
             raise SceneError("--scene", "'random' takes no argument; use --objects and --seed")
+        meshes = mesh_folder(args.mesh_dir) if args.mesh_dir is not None else ()
         return random_scene(args.objects, args.seed, target=args.target,
-                            workspace=config.workspace, scene=config.scene)
+                            workspace=config.workspace, scene=config.scene, meshes=meshes)
     if kind == "preset":
         if len(rest) != 1:
             raise SceneError("--scene", "expected 'preset FILE'")
@@ -109,7 +113,7 @@ def summary_line(spec: SceneSpec, record) -> str:
     result = record.result
     settle = record.settle
     actions = ", ".join(f"{a['primitive']}:{a['outcome']}" for a in record.actions) or "none"
-    return (f"{spec.name}: target {spec.target.label} {spec.target.shape}; "
+    return (f"{spec.name}: target {spec.target.label} {shape_label(spec.target.shape)}; "
             f"{'SUCCESS' if result['success'] else 'no success'} after {result['motions']} motion(s) "
             f"[{actions}]; settled={settle['settled']} in {settle['sim_time_s']:.2f} s sim; "
             f"wall {result['wall_time_s']:.1f} s"
@@ -135,7 +139,8 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         executor = execute
     if args.check_inputs:
-        print(f"inputs ok: {spec.name}: {len(spec.objects)} objects, target {spec.target.label} {spec.target.shape}")
+        print(f"inputs ok: {spec.name}: {len(spec.objects)} objects, target {spec.target.label} "
+              f"{shape_label(spec.target.shape)}")
         return 0
     meshcat = None
     if args.meshcat or args.html:

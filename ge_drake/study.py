@@ -175,7 +175,10 @@ def visible_target(station: Station, spec: SceneSpec, rng: np.random.Generator) 
     does not waste the scene's drop and settle; unchanged if none is in view."""
     if mask_centre(observe(station, spec).target_mask) is not None:
         return spec
-    coloured = [k for k, o in enumerate(spec.objects) if o.label in TARGET_COLORS and k != spec.target_index]
+    # Of the same kind as the drawn one: a mesh target (the novel protocol) stays a mesh.
+    kind = spec.target.shape.startswith("mesh:")
+    coloured = [k for k, o in enumerate(spec.objects)
+                if o.label in TARGET_COLORS and k != spec.target_index and o.shape.startswith("mesh:") == kind]
     for k in rng.permutation(coloured):
         candidate = replace(spec, target_index=int(k))
         if mask_centre(observe(station, candidate).target_mask) is not None:

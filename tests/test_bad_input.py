@@ -81,6 +81,18 @@ FILES = {  # name -> content (str or bytes), written once into the corpus folder
     "report_garbage.json": "{not json",
     "report_list.json": "[1, 2, 3]",
     "run_json_garbage/run.json": "{\"protocol\": ",
+    "garbage.obj": "v 0 0 0\nv 1 0 0\nf 1 2 9\n",
+    "flat.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n",
+    "cube.obj": "".join(f"v {x} {y} {z}\n" for x in (0, 1) for y in (0, 1) for z in (0, 1))
+                + "f 1 3 4 2\nf 5 6 8 7\nf 1 2 6 5\nf 3 7 8 4\nf 1 5 7 3\nf 2 4 8 6\n",
+    "mesh_missing.txt": gi("red nothing_here.obj -0.5 0.0 0.026 0 0 0"),
+    "mesh_garbage.txt": gi("red garbage.obj -0.5 0.0 0.026 0 0 0"),
+    "mesh_flat.txt": gi("red flat.obj@0.05 -0.5 0.0 0.026 0 0 0"),
+    "mesh_huge.txt": gi("red cube.obj@10 -0.5 0.0 0.026 0 0 0"),
+    "mesh_negative_scale.txt": gi("red cube.obj@-0.04 -0.5 0.0 0.026 0 0 0"),
+    "mesh_text_scale.txt": gi("red cube.obj@big -0.5 0.0 0.026 0 0 0"),
+    "empty_mesh_dir/readme.txt": "no meshes here\n",
+    "case_shape_and_mesh.yaml": case_with("{shape: cube, mesh: cube.obj, color: red, xy: [-0.5, 0.0], target: true}"),
 }
 
 # (command, arguments, pattern in the stderr line). {name} is a corpus file, {out} a fresh
@@ -121,6 +133,16 @@ CORPUS = [
     ("run_episode", "--scene case {case_not_mapping.yaml} --out {out}", r"case_not_mapping\.yaml: expected a mapping"),
     ("run_episode", "--scene case no_such_case --out {out}", r"no_such_case: unknown case"),
     ("run_episode", "--scene bogus --out {out}", r"--scene: unknown scene kind 'bogus'"),
+    ("run_episode", "--scene preset {mesh_missing.txt} --out {out}", r"mesh_missing\.txt:1: unknown mesh 'nothing_here\.obj'"),
+    ("run_episode", "--scene preset {mesh_garbage.txt} --out {out}", r"garbage\.obj:3: malformed 'f' line"),
+    ("run_episode", "--scene preset {mesh_flat.txt} --out {out}", r"flat\.obj: its vertices are flat"),
+    ("run_episode", "--scene preset {mesh_huge.txt} --out {out}", r"cube\.obj@10: the scaled mesh is 10000\.0 mm across"),
+    ("run_episode", "--scene preset {mesh_negative_scale.txt} --out {out}", r"mesh_negative_scale\.txt:1: scale -0\.04"),
+    ("run_episode", "--scene preset {mesh_text_scale.txt} --out {out}", r"cube\.obj@big: 'big' is not a number"),
+    ("run_episode", "--scene case {case_shape_and_mesh.yaml} --out {out}", r"names both or neither of shape and mesh"),
+    ("run_episode", "--mesh-dir {dir}/no_meshes --out {out}", r"--mesh-dir: .*no_meshes is not a folder"),
+    ("run_episode", "--mesh-dir {empty_mesh_dir} --out {out}", r"--mesh-dir: .*holds no \.obj files"),
+    ("benchmark", "run --protocol novel --out {out}", r"--mesh-dir: needed by --protocol novel"),
     ("run_episode", "--scene random extra --out {out}", r"--scene: 'random' takes no argument"),
     # run_episode: numbers
     ("run_episode", "--objects 500 --out {out}", r"--objects: 500 objects is out of range"),

@@ -192,3 +192,15 @@ def test_a_run_extends_to_more_trials_and_refuses_another_protocol(tmp_path):
     assert json.loads((tmp_path / "run.json").read_text())["protocol"]["trials"] == 2
     refused = subprocess.run(command("2", budget="3"), capture_output=True, text=True, timeout=600)
     assert refused.returncode == 2 and "another protocol" in refused.stderr
+
+
+def test_the_novel_protocol_mixes_blocks_and_meshes_and_aims_at_a_mesh():
+    from pathlib import Path
+    from ge_drake.scene import mesh_folder
+    meshes = mesh_folder(Path(__file__).parent / "data" / "meshes")
+    protocol = Protocol("novel", ("objects10",), trials=4, meshes=meshes)
+    for job in protocol.jobs():
+        spec = protocol.scene(job, Config())
+        assert len(spec.objects) == 10 and sum(o.shape.startswith("mesh:") for o in spec.objects) == 5
+        assert spec.target.shape.startswith("mesh:") and spec.target.label != "block"
+    assert protocol.scene(2, Config()).objects == protocol.scene(2, Config()).objects  # paired across policies
