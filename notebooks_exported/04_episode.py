@@ -1,0 +1,75 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#   kernelspec:
+#     display_name: Python 3
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 04 One GE-Grasp episode, step by step
+#
+# GE-Grasp (generators, model check, evaluators, conditional-greedy rule) in a seeded clutter
+# until it lifts the target or spends its budget. Each step: the heightmap it saw, the action it
+# chose, the value and the rule that chose it. The whole episode is also kept as a Meshcat
+# recording (HTML, opens offline in a browser).
+
+# %%
+import json
+
+import matplotlib.pyplot as plt
+import numpy as np
+from pydrake.geometry import Meshcat
+
+from _common import QUICK, figures_dir, save
+from ge_drake.config import Config
+from ge_drake.episode import run_episode
+from ge_drake.execution import execute
+from ge_drake.policy import DEFAULT_WEIGHTS, make_policy
+from ge_drake.scene import random_scene
+from ge_drake.station import StationCache
+
+FIGURES = figures_dir("04_episode")
+meshcat = Meshcat()
+cache = StationCache(Config(), meshcat=meshcat)
+spec = random_scene(10 if QUICK else 15, seed=2)
+policy = make_policy("ge", DEFAULT_WEIGHTS)
+cache.for_scene(spec).visualizer.StartRecording()
+record = run_episode(cache, spec, max_motions=2 if QUICK else 5, out_dir=FIGURES / "episode", policy=policy,
+                     executor=execute)
+cache.station.visualizer.StopRecording()
+cache.station.visualizer.PublishRecording()
+(FIGURES / "episode.html").write_text(meshcat.StaticHtml())
+print(f"recording: {FIGURES / 'episode.html'}; success {record.result['success']} in {record.result['motions']} motions")
+
+# %% [markdown]
+# Each step's heightmap (`step_KK.npz`, what the decision saw) with the action taken.
+
+# %%
+episode = json.loads((FIGURES / "episode" / "episode.json").read_text())
+steps = sorted((FIGURES / "episode").glob("step_*.npz"))
+figure, axes = plt.subplots(1, max(1, len(steps)), figsize=(4.5 * max(1, len(steps)), 4.6), squeeze=False)
+for axis, path, action in zip(axes[0], steps, episode["actions"] + [None] * len(steps)):
+    step = np.load(path)
+    axis.imshow(step["color_heightmap"], origin="lower")
+    axis.contour(step["target_mask"].astype(float), levels=[0.5], colors="white")
+    if action is not None:
+        row, col = action["pixel"]
+        angle = action["angle_rad"]
+        if action["primitive"] == "grasp":
+            axis.plot([col - 14 * np.cos(angle), col + 14 * np.cos(angle)],
+                      [row - 14 * np.sin(angle), row + 14 * np.sin(angle)], color="red", linewidth=3)
+        else:
+            axis.arrow(col, row, 25 * np.cos(angle), 25 * np.sin(angle), color="red", width=1.2, head_width=5)
+        chosen = (action.get("decision") or {}).get("chosen") or {}
+        value = chosen.get("value")
+        axis.set_title(f"{path.stem}: {action['primitive']} -> {action['outcome']}\n"
+                       f"value {value:.2f}, {(action.get('decision') or {}).get('rule', '')}" if value is not None
+                       else f"{path.stem}: {action['primitive']} -> {action['outcome']}", fontsize=8)
+    else:
+        axis.set_title(f"{path.stem}: after the episode ({'target lifted' if record.result['success'] else 'budget spent'})",
+                       fontsize=8)
+    axis.set_xticks([])
+    axis.set_yticks([])
+save(figure, FIGURES, "steps.png")
