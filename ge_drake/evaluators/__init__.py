@@ -65,6 +65,17 @@ class Evaluator:
             return self.net(heightmap.expand(n, -1, -1, -1), target.expand(n, -1, -1, -1), masks)
 
 
+_LOADED: dict[tuple, Evaluator] = {}
+
+
 def load_evaluator(directory: str | Path) -> Evaluator:
-    net, card = load_weights(Path(directory))
-    return Evaluator(net, card)
+    """The evaluator in `directory`, loaded once per process and weights file (an Evaluator only
+    reads its network): a benchmark worker that loaded the weights anew for every trial grew by
+    about 0.4 MB a trial (allocator fragmentation), flat when it keeps one."""
+    directory = Path(directory).resolve()
+    files = [directory / name for name in ("model.safetensors", "card.json")]
+    key = (str(directory), *((f.stat().st_mtime_ns, f.stat().st_size) if f.is_file() else None for f in files))
+    if key not in _LOADED:
+        net, card = load_weights(directory)
+        _LOADED[key] = Evaluator(net, card)
+    return _LOADED[key]
