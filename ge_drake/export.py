@@ -40,6 +40,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -505,7 +506,6 @@ def check_urscript(path: Path, t: np.ndarray, q: np.ndarray, events: list[dict],
     """The URScript parsed: one function; movej to the first sample; one servoj per CSV sample,
     at the CSV's joint values and the sample period; the RG2 widths of the gripper events, in
     order, each before the sample it falls on."""
-    import re
     try:
         lines = path.read_text(encoding="utf-8").splitlines()
     except UnicodeDecodeError:

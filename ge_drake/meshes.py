@@ -21,6 +21,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import coacd
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
@@ -161,8 +162,6 @@ def _make_pieces(path: Path, scale: float, folder: Path) -> None:
 
 
 def _coacd_pieces(vertices: np.ndarray, triangles: np.ndarray) -> list[np.ndarray]:
-    import coacd  # the mesh extra's decomposer: imported only when a non-convex mesh is first met
-
     coacd.set_log_level("error")
     parts = coacd.run_coacd(coacd.Mesh(vertices, triangles), threshold=COACD_THRESHOLD,
                             max_convex_hull=COACD_MAX_PIECES, seed=0, **COACD_SEARCH)
