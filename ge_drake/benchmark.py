@@ -337,7 +337,7 @@ def plot_summary(summary: dict[str, Any], out: Path) -> None:
     """SR with its 95% Wilson interval per policy and case."""
     policies = list(summary["policies"])
     cases = list(summary["protocol"]["cases"]) + (["all"] if len(summary["protocol"]["cases"]) > 1 else [])
-    figure, ax = plt.subplots(figsize=(max(6, 0.9 * len(cases) * len(policies)), 3.8))
+    figure, ax = plt.subplots(figsize=(min(14, max(6, 0.5 * len(cases) * len(policies))), 3.8))
     width = 0.8 / len(policies)
     for i, policy in enumerate(policies):
         block = summary["policies"][policy]
@@ -359,7 +359,7 @@ def plot_motions(summary: dict[str, Any], out: Path) -> None:
     """How many motions each policy's trials took: successes by motions, then the failures."""
     policies = list(summary["policies"])
     bins = list(next(iter(summary["policies"].values()))["motions_histogram"]) if policies else []
-    figure, ax = plt.subplots(figsize=(max(6, 0.6 * len(bins) * len(policies)), 3.6))
+    figure, ax = plt.subplots(figsize=(min(12, max(6, 0.3 * len(bins) * len(policies))), 3.6))
     width = 0.8 / max(1, len(policies))
     for i, policy in enumerate(policies):
         histogram = summary["policies"][policy]["motions_histogram"]
