@@ -18,6 +18,7 @@ job run again).
 
 from __future__ import annotations
 
+import ctypes
 import json
 import multiprocessing
 import os
@@ -102,8 +103,27 @@ def _execute(task: Task, job_id: int) -> dict[str, Any]:
         return {"job": job_id, "ok": False, "wall_s": time.perf_counter() - start,
                 "error": f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''} "
                          f"(at {Path(last.filename).name}:{last.lineno})"}
+    release_free_memory()
     return {"job": job_id, "ok": True, "result": result, "wall_s": time.perf_counter() - start,
             "worker": {"pid": os.getpid(), "rss_mb": resident_mb()}}
+
+
+def _libc():
+    try:
+        return ctypes.CDLL("libc.so.6")
+    except OSError:  # not glibc (macOS, musl): nothing to trim
+        return None
+
+
+_LIBC = _libc() if sys.platform.startswith("linux") else None
+
+
+def release_free_memory() -> None:
+    """Hands the allocator's free pages back to the system after each job: torch's varying
+    candidate batches left a GE-Grasp worker's heap fragmented, growing by tens of MB over tens
+    of trials though nothing stayed alive (glibc's malloc_trim; a no-op elsewhere)."""
+    if _LIBC is not None and hasattr(_LIBC, "malloc_trim"):
+        _LIBC.malloc_trim(0)
 
 
 def resident_mb() -> float | None:
