@@ -18,7 +18,7 @@ from pydrake.multibody.inverse_kinematics import (DifferentialInverseKinematicsI
 
 from pydrake.systems.analysis import Simulator
 
-from ge_drake.blocks import LABEL_COLORS, SHAPES
+from ge_drake.blocks import BLOCK_SHAPES, LABEL_COLORS
 from ge_drake.episode import observe, prepare_scene, run_episode
 from ge_drake.execution import Decision, execute, solve_ik
 from ge_drake.policy import baseline_policy
@@ -28,7 +28,7 @@ from ge_drake.primitives import PrimitiveConfig, plan_grasp
 from ge_drake.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
 from ge_drake.station import DIFF_IK_TIME_STEP_S, Q_HOME
 
-RESTING = {name: RotationMatrix() for name in SHAPES}
+RESTING = {name: RotationMatrix() for name in BLOCK_SHAPES}
 RESTING["tile"] = RotationMatrix.MakeYRotation(np.pi / 2)
 
 
@@ -43,7 +43,7 @@ def lone_block(shape: str, x: float, y: float, yaw: float) -> SceneSpec:
 def test_isolated_blocks_of_every_shape_are_lifted_by_a_centre_grasp(cache):
     rng = np.random.default_rng(11)
     results = []
-    for shape in SHAPES:
+    for shape in BLOCK_SHAPES:
         for _ in range(3):
             x, y = rng.uniform(-0.62, -0.38), rng.uniform(-0.12, 0.12)
             spec = lone_block(shape, x, y, rng.uniform(-np.pi, np.pi))

@@ -4,18 +4,18 @@ import numpy as np
 import pytest
 from pydrake.math import RollPitchYaw, RotationMatrix
 
-from ge_drake.blocks import LABEL_COLORS, SHAPES
+from ge_drake.blocks import BLOCK_SHAPES, LABEL_COLORS
 from ge_drake.episode import prepare_scene
 from ge_drake.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
 
 # Each shape on the face it rests on (the tile's frame stands it on edge).
-RESTING = {name: RotationMatrix() for name in SHAPES}
+RESTING = {name: RotationMatrix() for name in BLOCK_SHAPES}
 RESTING["tile"] = RotationMatrix.MakeYRotation(np.pi / 2)
 
 
 def test_every_shape_settles_at_its_expected_height(cache):
     objects = []
-    for i, name in enumerate(SHAPES):
+    for i, name in enumerate(BLOCK_SHAPES):
         R = RESTING[name]
         x, y = -0.62 + 0.12 * (i % 4), -0.1 + 0.2 * (i // 4)
         objects.append(ObjectSpec(name, "red" if i == 0 else "block", LABEL_COLORS["block"],
