@@ -178,6 +178,7 @@ CORPUS = [
     ("run_episode", "--html {file}/recording.html", r"--html: .* is a file, not a folder"),
     ("run_episode", "--html {ro}/recording.html", r"--html: .* is not writable"),
     ("run_episode", "--export {file}", r"--export: .* is an existing file"),
+    ("run_episode", "--export {file}/below", r"--export: .* is a file, not a folder"),
     ("run_episode", "--export {ro}", r"--export: .* is not writable"),
     # crosscheck
     ("crosscheck", "--scenes 0 --out {out}/report.json", r"--scenes: 0 is out of range"),
