@@ -70,6 +70,7 @@ from matplotlib import pyplot as plt  # noqa: E402  (after choosing the headless
 DEFAULT_GI_DIR = Path(__file__).resolve().parents[2] / "shared" / "peer_cases" / "gi_coordination"
 RANDOM_SEED_BASE = 500_000  # far from the training data's scene seeds (collection seed * 1e6 + episode)
 NOVEL_SEED_BASE = 600_000
+DEFAULT_OBJECTS = {"random": "10,15,20", "novel": "10"}  # --objects when not given
 TRIAL_STRIDE = 10_000  # job id = case index * TRIAL_STRIDE + trial
 FAILURES = ("budget_spent", "target_lifted_with_another", "target_out_of_workspace", "no_target_in_view",
             "simulator_fault", "ik_failure", "no_action_left", "crashed")
@@ -99,11 +100,10 @@ class Protocol:
         name = self.cases[case]
         if self.name in ("random", "novel"):
             n = int(name.removeprefix("objects"))
-            if self.name == "novel":
-                return random_scene(n, NOVEL_SEED_BASE + 1000 * n + trial, workspace=config.workspace,
-                                    scene=config.scene, meshes=self.meshes, target_is_mesh=True)
-            return random_scene(n, RANDOM_SEED_BASE + 1000 * n + trial, workspace=config.workspace,
-                                scene=config.scene)
+            novel = self.name == "novel"
+            return random_scene(n, (NOVEL_SEED_BASE if novel else RANDOM_SEED_BASE) + 1000 * n + trial,
+                                workspace=config.workspace, scene=config.scene, meshes=self.meshes,
+                                target_is_mesh=novel)
         spec = (load_case(name, workspace=config.workspace) if self.name == "cases"
                 else load_preset(name, target_index=self.target_index, workspace=config.workspace))
         return jittered(spec, trial, self.jitter_mm * 1e-3, math.radians(self.jitter_deg))
@@ -391,13 +391,14 @@ def protocol_from_args(args: argparse.Namespace) -> Protocol:
     in_range(number(args.jitter_mm, "--jitter-mm"), 0.0, 20.0, "--jitter-mm", " mm")
     in_range(number(args.jitter_deg, "--jitter-deg"), 0.0, 30.0, "--jitter-deg", " deg")
     common = {"trials": args.trials, "budget": args.budget, "jitter_mm": args.jitter_mm, "jitter_deg": args.jitter_deg}
-    if args.protocol == "random":
-        return Protocol("random", tuple(f"objects{n}" for n in parse_object_counts(args.objects)), **common)
-    if args.protocol == "novel":
+    if args.protocol in ("random", "novel"):
+        counts = parse_object_counts(args.objects or DEFAULT_OBJECTS[args.protocol])
+        cases = tuple(f"objects{n}" for n in counts)
+        if args.protocol == "random":
+            return Protocol("random", cases, **common)
         if args.mesh_dir is None:
             raise BenchmarkError("--mesh-dir: needed by --protocol novel; expected a folder of OBJ files")
-        counts = parse_object_counts(args.objects if args.objects != "10,15,20" else "10")
-        return Protocol("novel", tuple(f"objects{n}" for n in counts), meshes=mesh_folder(args.mesh_dir), **common)
+        return Protocol("novel", cases, meshes=mesh_folder(args.mesh_dir), **common)
     if args.protocol == "cases":
         return Protocol("cases", tuple(case_names()), **common)
     if args.protocol == "gi":
@@ -431,9 +432,15 @@ def read_run(out: Path) -> dict[str, Any]:
     return run
 
 
+# A protocol field a run.json lacks was added after it was written: it ran with the default.
+_PROTOCOL_DEFAULTS = json.loads(json.dumps({f.name: f.default for f in dataclasses.fields(Protocol)
+                                            if f.default is not dataclasses.MISSING}))
+
+
 def _what_was_run(run: dict[str, Any]) -> dict[str, Any]:
     """The parts of run.json that trials depend on; the number of trials is not one of them."""
-    return {"protocol": {k: v for k, v in run["protocol"].items() if k != "trials"},
+    protocol = _PROTOCOL_DEFAULTS | run["protocol"]
+    return {"protocol": {k: v for k, v in protocol.items() if k != "trials"},
             **{k: run.get(k) for k in ("weights_digest", "rule", "config")}}
 
 
@@ -447,27 +454,27 @@ def run_main(args: argparse.Namespace) -> int:
     for policy in needs_weights[:1]:
         make_policy(policy, args.weights)  # a missing weights file is refused now, not in every trial
     out = output_folder(args.out, "--out")
-    if (out / "run.json").exists():
-        read_run(out)  # a foreign or broken run.json is refused before anything runs
-    out.mkdir(parents=True, exist_ok=True)
+    # A foreign or broken run.json is refused here, before anything runs or is written.
+    previous = read_run(out) if (out / "run.json").is_file() else None
     run = json.loads(json.dumps({"protocol": asdict(protocol), "policies": policies, "weights": str(args.weights),
                                  "weights_digest": weights_digest(args.weights), "rule": args.rule,
-                                 "config": config.to_dict()}))  # as run.json will read back
-    previous = read_run(out) if (out / "run.json").is_file() else None
-    if previous is not None and _what_was_run(previous) != _what_was_run(run):
-        raise BenchmarkError(f"{out}: holds a run with another protocol, weights or configuration; expected the "
-                             "same command (--trials may grow), or another --out")
-    if previous is not None:  # more trials extend a run (trial t is the same scene at any --trials)
-        run["protocol"]["trials"] = max(run["protocol"]["trials"], previous["protocol"]["trials"])
-    run["policy_settings"] = {p: policy_settings(p, args.rule) for p in policies}
+                                 "config": config.to_dict(),
+                                 "policy_settings": {p: policy_settings(p, args.rule) for p in policies}}))
+    # (as run.json will read back)
     if previous is not None:
+        if _what_was_run(previous) != _what_was_run(run):
+            raise BenchmarkError(f"{out}: holds a run with another protocol, weights or configuration; expected the "
+                                 "same command (--trials may grow), or another --out")
         stale = [p for p in policies if p in previous.get("policy_settings", {})
-                 and previous["policy_settings"][p] != json.loads(json.dumps(run["policy_settings"][p]))]
+                 and previous["policy_settings"][p] != run["policy_settings"][p]]
         if stale:
             raise BenchmarkError(f"{out}: its {stale[0]} trials ran with other policy settings than this version's; "
                                  "expected another --out")
+        # More trials extend a run (trial t is the same scene at any --trials).
+        run["protocol"]["trials"] = max(run["protocol"]["trials"], previous["protocol"]["trials"])
         run["policies"] = list(dict.fromkeys(previous["policies"] + policies))
         run["policy_settings"] = previous.get("policy_settings", {}) | run["policy_settings"]
+    out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "run.json", run)
     # The pool of the run's largest extent: an extended run's trials play out as they did.
     capacity = pool_capacity(dataclasses.replace(protocol, trials=run["protocol"]["trials"]), config)
@@ -509,7 +516,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--protocol", choices=("random", "gi", "cases", "files", "novel"), default="random")
     run.add_argument("--policy", action="append", choices=POLICIES, help="a policy to run (repeat for more; default ge)")
     run.add_argument("--trials", type=int, default=30, help="trials per case (random: scenes per object count)")
-    run.add_argument("--objects", default="10,15,20", help="random protocol: object counts")
+    run.add_argument("--objects", default=None,
+                     help=f"random and novel protocols: object counts (default {DEFAULT_OBJECTS['random']} and "
+                          f"{DEFAULT_OBJECTS['novel']})")
     run.add_argument("--budget", type=int, default=5, help="motions per trial")
     run.add_argument("--cases-dir", type=Path, default=None, help="gi protocol: the folder of preset files")
     run.add_argument("--files", nargs="*", default=None, help="files protocol: preset files")

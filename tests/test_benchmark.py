@@ -204,3 +204,18 @@ def test_the_novel_protocol_mixes_blocks_and_meshes_and_aims_at_a_mesh():
         assert len(spec.objects) == 10 and sum(o.shape.startswith("mesh:") for o in spec.objects) == 5
         assert spec.target.shape.startswith("mesh:") and spec.target.label != "block"
     assert protocol.scene(2, Config()).objects == protocol.scene(2, Config()).objects  # paired across policies
+
+
+def test_a_run_written_before_a_protocol_field_existed_resumes(tmp_path):
+    """Table I's run.json predates `Protocol.meshes`: its exact command resumes it, runs nothing."""
+    command = [sys.executable, "-m", "ge_drake.benchmark", "run", "--protocol", "random", "--objects", "4",
+               "--trials", "1", "--budget", "1", "--policy", "baseline", "--workers", "1", "--quiet",
+               "--out", str(tmp_path)]
+    assert subprocess.run(command, capture_output=True, text=True, timeout=600).returncode == 0
+    run = json.loads((tmp_path / "run.json").read_text())
+    del run["protocol"]["meshes"]
+    (tmp_path / "run.json").write_text(json.dumps(run))
+    lines = (tmp_path / "baseline" / "trials.jsonl").read_text()
+    again = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    assert (tmp_path / "baseline" / "trials.jsonl").read_text() == lines
