@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from .meshes import MESH_PREFIX, load_mesh_pieces, parse_mesh_shape_name
+from .meshes import is_mesh_shape, load_mesh_pieces, parse_mesh_shape_name
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,7 @@ class BlockShape:
 
     @property
     def is_mesh(self) -> bool:
-        return self.name.startswith(MESH_PREFIX)
+        return is_mesh_shape(self.name)
 
     @property
     def sdf_name(self) -> str:
@@ -188,7 +188,7 @@ def mesh_block_shape(name: str) -> BlockShape:
 
 def shape_label(name: str) -> str:
     """A shape as a person reads it: a block's name, a mesh's file name and scale."""
-    if not name.startswith(MESH_PREFIX):
+    if not is_mesh_shape(name):
         return name
     path, scale = parse_mesh_shape_name(name)
     return f"{path.name}@{scale:g}"
@@ -199,7 +199,7 @@ class ShapeRegistry(dict):
     a worker process that meets a mesh name in a scene builds its shape from the cache."""
 
     def __missing__(self, name):
-        if isinstance(name, str) and name.startswith(MESH_PREFIX):
+        if is_mesh_shape(name):
             shape = mesh_block_shape(name)
             self[name] = shape
             return shape
@@ -208,7 +208,7 @@ class ShapeRegistry(dict):
     def __contains__(self, name) -> bool:
         if dict.__contains__(self, name):
             return True
-        if isinstance(name, str) and name.startswith(MESH_PREFIX):
+        if is_mesh_shape(name):
             self[name]  # a mesh that cannot be loaded raises its InputError here
             return True
         return False

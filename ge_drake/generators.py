@@ -137,7 +137,7 @@ def grasp_sct(depth_heightmap_m: np.ndarray, pixels: np.ndarray, cfg: SCTConfig 
     passed = np.stack([t.valid for t in tests])  # (openings, N)
     widest = np.argmax(passed, axis=0)  # the first (widest) opening that passes; 0 when none does
     return Candidates("grasp", tests[0].pixels, tests[0].angles_rad, passed.any(axis=0),
-                              np.asarray(openings_m, float)[widest])
+                      np.asarray(openings_m, float)[widest])
 
 
 def _grasp_sct_at(depth_heightmap_m: np.ndarray, pixels: np.ndarray, cfg: SCTConfig, rg2: RG2Geometry,

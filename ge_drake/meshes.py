@@ -57,6 +57,11 @@ def mesh_shape_name(path: str | Path, scale: float = 1.0) -> str:
     return f"{MESH_PREFIX}{Path(path).resolve()}@{float(scale):g}"
 
 
+def is_mesh_shape(name: object) -> bool:
+    """Whether a shape name names a mesh object (else one of the blocks)."""
+    return isinstance(name, str) and name.startswith(MESH_PREFIX)
+
+
 def parse_mesh_shape_name(name: str) -> tuple[Path, float]:
     body = name[len(MESH_PREFIX):]
     path, _, scale = body.rpartition("@")
@@ -68,10 +73,11 @@ def cache_root() -> Path:
 
 
 # ------------------------------------------------------------------ reading OBJ
-def read_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """(vertices (N, 3), triangles (M, 3)) of an OBJ file; polygons are fanned into triangles,
-    texture and normal indices dropped, negative (relative) indices resolved."""
-    text = read_text(path, "an OBJ mesh file")
+def read_obj(path: Path, text: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (N, 3), triangles (M, 3)) of an OBJ file (its `text` if already read); polygons
+    are fanned into triangles, texture and normal indices dropped, negative (relative) indices
+    resolved."""
+    text = read_text(path, "an OBJ mesh file") if text is None else text
     vertices, triangles = [], []
     for number, line in enumerate(text.splitlines(), start=1):
         fields = line.split()
@@ -113,12 +119,13 @@ def load_mesh_pieces(path: str | Path, scale: float = 1.0) -> MeshPieces:
     path = Path(path).resolve()
     if not (np.isfinite(scale) and scale > 0):
         raise InputError(f"{path}@{scale}", "the scale is not a positive number", "a scale such as 0.001 (mm to m)")
-    data = read_text(path, "an OBJ mesh file").encode()
+    text = read_text(path, "an OBJ mesh file")
+    data = text.encode()
     recipe = f"|{scale!r}|{COACD_THRESHOLD}|{COACD_MAX_PIECES}|{sorted(COACD_SEARCH.items())}|{DECOMPOSITION_VERSION}"
     key = hashlib.sha256(data + recipe.encode())
     folder = cache_root() / f"{path.stem}-{key.hexdigest()[:16]}"
     if not (folder / "pieces.npz").is_file():
-        _make_pieces(path, scale, folder)
+        _make_pieces(path, text, scale, folder)
     stored = np.load(folder / "pieces.npz")
     meta = json.loads((folder / "meta.json").read_text())
     pieces = tuple(stored[f"piece_{k}"] for k in range(meta["pieces"]))
@@ -126,8 +133,8 @@ def load_mesh_pieces(path: str | Path, scale: float = 1.0) -> MeshPieces:
                       time.perf_counter() - start)
 
 
-def _make_pieces(path: Path, scale: float, folder: Path) -> None:
-    vertices, triangles = read_obj(path)
+def _make_pieces(path: Path, text: str, scale: float, folder: Path) -> None:
+    vertices, triangles = read_obj(path, text)
     vertices = vertices * scale
     low, high = vertices.min(axis=0), vertices.max(axis=0)
     vertices = vertices - (low + high) / 2  # O: the bounding box's centre

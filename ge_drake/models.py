@@ -31,7 +31,7 @@ def block_sdf_path(shape_name: str) -> Path:
         return MODELS_DIR / "blocks" / f"{shape_name}.sdf"
     shape = SHAPES[shape_name]
     folder = Path(shape.visual_obj).parent
-    path = folder / "model.sdf"
+    path = folder / f"{shape.sdf_name}.sdf"
     if not path.is_file():
         for file, text in block_files(shape, folder=folder).items():
             file.parent.mkdir(parents=True, exist_ok=True)
@@ -132,7 +132,7 @@ def block_files(shape: BlockShape, sim: SimConfig = DEFAULT_CONFIG.sim, folder: 
            f"<sdf version='1.9' xmlns:drake='http://drake.mit.edu'><model name='{shape.sdf_name}'>"
            f"<link name='{shape.sdf_name}'>{inertial}\n" + "\n".join(collisions + visuals) +
            "\n</link></model></sdf>\n")
-    files[folder / f"{shape.sdf_name}.sdf" if not shape.is_mesh else folder / "model.sdf"] = sdf
+    files[folder / f"{shape.sdf_name}.sdf"] = sdf
     return files
 
 

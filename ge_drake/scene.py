@@ -185,7 +185,7 @@ def _shape_of_mesh(token: str, where: str, folder: Path | None = None) -> str:
     path = Path(file) if Path(file).is_absolute() or folder is None else folder / file
     if not path.is_file():
         raise SceneError(where, f"unknown mesh {token!r}: {path} is not a file", expected)
-    scale = finite_number(scale_text or 1.0, f"{where}: {token}", "a positive scale after @") if scale_text else 1.0
+    scale = finite_number(scale_text, f"{where}: {token}", "a positive scale after @") if scale_text else 1.0
     return mesh_object(path, scale, where)
 
 
@@ -362,7 +362,7 @@ def load_case(name_or_path: str | Path, *, workspace: Workspace = DEFAULT_CONFIG
     targets = []
     for i, entry in enumerate(data["objects"]):
         where = f"{path}: objects[{i}]"
-        objects.append(_case_object(entry, where, workspace))
+        objects.append(_case_object(entry, where, workspace, path.parent))
         if isinstance(entry, dict) and entry.get("target", False):
             targets.append(i)
     if len(targets) != 1:
@@ -374,7 +374,8 @@ def load_case(name_or_path: str | Path, *, workspace: Workspace = DEFAULT_CONFIG
 _CASE_KEYS = {"shape", "mesh", "scale", "color", "xy", "xyz", "rpy_deg", "target"}
 
 
-def _case_object(entry: Any, where: str, workspace: Workspace) -> ObjectSpec:
+def _case_object(entry: Any, where: str, workspace: Workspace, folder: Path) -> ObjectSpec:
+    """One object of a scene file; `folder` is the file's (a mesh's path is relative to it)."""
     if not isinstance(entry, dict):
         raise SceneError(where, "expected a mapping with shape, color and xy or xyz")
     unknown = set(entry) - _CASE_KEYS
@@ -386,7 +387,7 @@ def _case_object(entry: Any, where: str, workspace: Workspace) -> ObjectSpec:
         mesh = entry["mesh"]
         if not isinstance(mesh, str) or not mesh.lower().endswith(".obj"):
             raise SceneError(f"{where}.mesh", f"{mesh!r}", "an OBJ file, absolute or relative to the scene file")
-        path = Path(mesh) if Path(mesh).is_absolute() else Path(where.split(": ")[0]).parent / mesh
+        path = Path(mesh) if Path(mesh).is_absolute() else folder / mesh
         if not path.is_file():
             raise SceneError(f"{where}.mesh", f"{path} is not a file", "an OBJ file")
         shape = mesh_object(path, finite_number(entry.get("scale", 1.0), f"{where}.scale", "a positive scale"),

@@ -18,6 +18,7 @@ from .episode import prepare_scene
 from .execution import execute
 from .generators import SCTConfig, roi_pixels
 from .inputs import InputError, read_text
+from .meshes import is_mesh_shape
 from .io import atomic_write_json
 from .perception import Observation, mask_centre, observe
 from .policy import push_towards_target, random_object_grasp
@@ -176,9 +177,9 @@ def visible_target(station: Station, spec: SceneSpec, rng: np.random.Generator) 
     if mask_centre(observe(station, spec).target_mask) is not None:
         return spec
     # Of the same kind as the drawn one: a mesh target (the novel protocol) stays a mesh.
-    kind = spec.target.shape.startswith("mesh:")
+    kind = is_mesh_shape(spec.target.shape)
     coloured = [k for k, o in enumerate(spec.objects)
-                if o.label in TARGET_COLORS and k != spec.target_index and o.shape.startswith("mesh:") == kind]
+                if o.label in TARGET_COLORS and k != spec.target_index and is_mesh_shape(o.shape) == kind]
     for k in rng.permutation(coloured):
         candidate = replace(spec, target_index=int(k))
         if mask_centre(observe(station, candidate).target_mask) is not None:
