@@ -29,17 +29,29 @@ from .primitives import (PrimitiveConfig, R_WT_top_down_matrix, edge_push_geomet
                          push_tool_height_m)
 
 TOUCH_TOLERANCE_M = 1e-4  # resting contact (a block on the table) is not a collision
+TABLE = -1  # the table's owner index in an FclScene
 
 
 @dataclass
 class FclScene:
-    """A broadphase manager over the scene's geometry; `is_block[i]` says whether object i is a
-    block (True) or the table (False)."""
+    """A broadphase manager over the scene's geometry; `owners[i]` is the scene object that
+    FCL object i belongs to (its index in the scene's object list; TABLE for the table), so that
+    a query can say which blocks it met (`owner_by_geometry`: FCL names a contact's parts by
+    their geometry)."""
 
     manager: fcl.DynamicAABBTreeCollisionManager
     objects: list
-    is_block: list
+    owners: list[int]
+    geometries: list  # kept: the owner map is keyed by their ids
     top_z_m: float  # the highest point of any block: parts swept above it cannot touch one
+
+    @property
+    def is_block(self) -> list[bool]:
+        return [owner != TABLE for owner in self.owners]
+
+    @property
+    def owner_by_geometry(self) -> dict[int, int]:
+        return {id(g): owner for g, owner in zip(self.geometries, self.owners)}
 
 
 def _fcl_transform(X: RigidTransform) -> fcl.Transform:
@@ -65,50 +77,53 @@ def _block_geometries(shape_name: str) -> list[tuple[object, RigidTransform]]:
     return out
 
 
-def _table(workspace: Workspace) -> fcl.CollisionObject:
+def _table(workspace: Workspace) -> tuple[object, fcl.Transform, int]:
     size = workspace.table_size_m
     cx, cy = workspace.center_xy_m
     # Top face sunk by the touch tolerance: blocks resting on the table do not "collide" with it.
     z = workspace.table_top_z_m - workspace.table_thickness_m / 2 - TOUCH_TOLERANCE_M
-    return fcl.CollisionObject(fcl.Box(size, size, workspace.table_thickness_m), fcl.Transform(np.array([cx, cy, z])))
+    return fcl.Box(size, size, workspace.table_thickness_m), fcl.Transform(np.array([cx, cy, z])), TABLE
 
 
-def _scene(objects: list, is_block: list, top_z_m: float) -> FclScene:
+def _scene(parts: list[tuple[object, fcl.Transform, int]], top_z_m: float) -> FclScene:
+    """`parts`: (geometry, pose, owner) of each FCL object."""
+    objects = [fcl.CollisionObject(geometry, X) for geometry, X, _ in parts]
     manager = fcl.DynamicAABBTreeCollisionManager()
     manager.registerObjects(objects)
     manager.setup()
-    return FclScene(manager, objects, is_block, top_z_m)
+    return FclScene(manager, objects, [owner for *_, owner in parts], [g for g, *_ in parts], top_z_m)
 
 
 def scene_from_poses(shapes: list[str], poses: list[RigidTransform],
-                     workspace: Workspace = DEFAULT_CONFIG.workspace) -> FclScene:
-    """The blocks (shape names) at their true poses X_WO, and the table."""
-    objects, is_block = [_table(workspace)], [False]
+                     workspace: Workspace = DEFAULT_CONFIG.workspace, ids: list[int] | None = None) -> FclScene:
+    """The blocks (shape names) at their true poses X_WO, and the table; `ids` names each
+    block's scene object (default its position in `shapes`)."""
+    ids = list(range(len(shapes))) if ids is None else ids
+    parts = [_table(workspace)]
     top = workspace.table_top_z_m
-    for shape, X_WO in zip(shapes, poses):
-        for geometry, X_OP in _block_geometries(shape):
-            objects.append(fcl.CollisionObject(geometry, _fcl_transform(X_WO @ X_OP)))
-            is_block.append(True)
+    for shape, X_WO, owner in zip(shapes, poses, ids):
+        parts += [(geometry, _fcl_transform(X_WO @ X_OP), owner) for geometry, X_OP in _block_geometries(shape)]
         top = max(top, float((X_WO.multiply(SHAPES[shape].vertices_O().T))[2].max()))
-    return _scene(objects, is_block, top)
+    return _scene(parts, top)
 
 
 def scene_from_boxes(boxes: list[tuple[tuple[float, float, float], tuple[float, float, float]]],
                      workspace: Workspace = DEFAULT_CONFIG.workspace) -> FclScene:
     """Hand-built scenes: axis-aligned boxes given as (size, centre) in W (m), and the table."""
-    objects, is_block = [_table(workspace)], [False]
+    parts = [_table(workspace)]
     top = workspace.table_top_z_m
-    for size, centre in boxes:
-        objects.append(fcl.CollisionObject(fcl.Box(*size), fcl.Transform(np.asarray(centre, float))))
-        is_block.append(True)
+    for k, (size, centre) in enumerate(boxes):
+        parts.append((fcl.Box(*size), fcl.Transform(np.asarray(centre, float)), k))
         top = max(top, centre[2] + size[2] / 2)
-    return _scene(objects, is_block, top)
+    return _scene(parts, top)
 
 
 def scene_from_station(station) -> FclScene:
-    shapes = [o.shape for o in station.blocks.active if o.in_scene]
-    poses = [X for o, X in zip(station.blocks.active, station.object_poses()) if o.in_scene]
-    return scene_from_poses(shapes, poses, station.config.workspace)
+    """The blocks now in the scene, each owned by its scene object index (`blocks.active[k]`)."""
+    ids = [k for k, o in enumerate(station.blocks.active) if o.in_scene]
+    poses = station.object_poses()
+    return scene_from_poses([station.blocks.active[k].shape for k in ids], [poses[k] for k in ids],
+                            station.config.workspace, ids)
 
 
 def scene_from_heightmap(depth_heightmap_m: np.ndarray, workspace: Workspace = DEFAULT_CONFIG.workspace,
@@ -118,7 +133,7 @@ def scene_from_heightmap(depth_heightmap_m: np.ndarray, workspace: Workspace = D
     table. Every gripper part is wider than a cell, so it cannot sit inside a column without
     crossing one of its faces: the surface test is exact here."""
     rows, cols = np.nonzero(depth_heightmap_m > min_height_m)
-    objects, is_block = [_table(workspace)], [False]
+    parts = [_table(workspace)]
     if len(rows):
         res = workspace.resolution_m
         x = workspace.x_min_m + cols * res
@@ -135,10 +150,9 @@ def scene_from_heightmap(depth_heightmap_m: np.ndarray, workspace: Workspace = D
         mesh.beginModel(len(rows) * 8, len(triangles))
         mesh.addSubModel(corners.reshape(-1, 3), triangles)
         mesh.endModel()
-        objects.append(fcl.CollisionObject(mesh, fcl.Transform()))
-        is_block.append(True)
+        parts.append((mesh, fcl.Transform(), 0))  # the camera cannot tell the blocks apart: all are object 0
     top = workspace.table_top_z_m + float(depth_heightmap_m.max(initial=0.0))
-    return _scene(objects, is_block, top)
+    return _scene(parts, top)
 
 
 @dataclass(frozen=True)
@@ -171,12 +185,17 @@ class _SweptParts:
 class ExactChecker:
     """Exact checks of candidates against one FclScene. `clearance_m` > 0 grows the gripper's
     swept parts sideways by that much: a safety margin for the arm's tracking error (the
-    crosscheck uses 0, the exact geometry)."""
+    crosscheck uses 0, the exact geometry). `target`: the scene object a grasp must hold alone;
+    a grasp whose closing region meets it and another block fails (the pads would lift both).
+    None: any block in the closing region will do."""
 
     def __init__(self, scene: FclScene, depth_heightmap_m: np.ndarray, *, rg2: RG2Geometry = RG2,
                  workspace: Workspace = DEFAULT_CONFIG.workspace,
-                 primitives: PrimitiveConfig = PrimitiveConfig(), clearance_m: float = 0.0) -> None:
+                 primitives: PrimitiveConfig = PrimitiveConfig(), clearance_m: float = 0.0,
+                 target: int | None = None) -> None:
         self.scene = scene
+        self.target = target
+        self._owner_by_geometry = scene.owner_by_geometry
         self.depth = depth_heightmap_m
         self.rg2 = rg2
         self.workspace = workspace
@@ -214,23 +233,55 @@ class ExactChecker:
         manager.collide(obj, data, fcl.defaultCollisionCallback)
         return data.result.is_collision
 
-    def _descent_free(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray) -> bool:
+    def _owners_met(self, manager, obj, R: np.ndarray, p: np.ndarray) -> set[int]:
+        """The scene objects (owners) that `obj` at (R, p) touches."""
+        obj.setTransform(fcl.Transform(R, p))
+        data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=100_000, enable_contact=True))
+        manager.collide(obj, data, fcl.defaultCollisionCallback)
+        owner = self._owner_by_geometry
+        return {owner[id(g)] for c in data.result.contacts for g in (c.o1, c.o2) if id(g) in owner}
+
+    def _swept_near(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray):
+        """(part, its centre) for the parts whose sweep reaches down to the blocks or the table."""
         for obj, offset, bottom in zip(parts.objects, parts.offsets_G, parts.bottoms_G):
             if p_WG[2] - bottom > self.scene.top_z_m + TOUCH_TOLERANCE_M:
                 continue  # wholly above every block and the table: no query needed
-            if self._hits(self.scene.manager, obj, R, p_WG + R @ offset):
-                return False
-        return True
+            yield obj, p_WG + R @ offset
 
-    def grasp(self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None) -> tuple[bool, bool]:
-        """(the open gripper's descent touches nothing, the closing region meets a block), the
-        fingers open to `opening_m` (the full stroke by default)."""
+    def _descent_free(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray) -> bool:
+        return not any(self._hits(self.scene.manager, obj, R, p) for obj, p in self._swept_near(parts, R, p_WG))
+
+    def _grasp_pose(self, pixel, angle_rad: float, opening_m: float | None):
         parts, closing = self._open_parts(self.rg2.opening_or_max(opening_m))
         z_T = grasp_tool_height_m(float(self.depth[pixel]), self.primitives, self.workspace)
         R, p_WG = self._pose_G(pixel, z_T, angle_rad)
+        return parts, closing, R, p_WG
+
+    def grasp(self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None) -> tuple[bool, bool]:
+        """(the open gripper's descent touches nothing, the closing region meets a block it can
+        hold: with a `target`, not the target beside another block), the fingers open to
+        `opening_m` (the full stroke by default)."""
+        parts, closing, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m)
         free = self._descent_free(parts, R, p_WG)
-        closes = self._hits(self._block_manager, closing, R, p_WG + R @ self._closing_offset_G)
+        p_close = p_WG + R @ self._closing_offset_G
+        closes = self._hits(self._block_manager, closing, R, p_close)
+        if closes and free and self.target is not None:
+            met = self._owners_met(self._block_manager, closing, R, p_close)
+            closes = not (self.target in met and len(met) > 1)
         return free, closes
+
+    def closing_owners(self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None) -> set[int]:
+        """The blocks (scene objects) in the grasp's closing region: what the pads would close on."""
+        _, closing, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m)
+        return self._owners_met(self._block_manager, closing, R, p_WG + R @ self._closing_offset_G)
+
+    def descent_blockers(self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None) -> set[int]:
+        """What the open gripper's descent strikes: the blocks' scene objects, TABLE for the table."""
+        parts, _, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m)
+        met: set[int] = set()
+        for obj, p in self._swept_near(parts, R, p_WG):
+            met |= self._owners_met(self.scene.manager, obj, R, p)
+        return met
 
     def widest_safe_openings(self, candidates: Candidates, openings_m: tuple[float, ...]) -> np.ndarray:
         """(N,) the widest opening of `openings_m` (widest first), no wider than the candidate's

@@ -68,6 +68,24 @@ class Candidates:
     def opening_m(self, k: int) -> float | None:
         return None if self.openings_m is None else float(self.openings_m[k])
 
+    def concat(self, other: "Candidates") -> "Candidates":
+        """These candidates, then `other`'s (of the same kind). Both or neither must carry
+        openings, unless one side is empty."""
+        if not len(other):
+            return self
+        if not len(self):
+            return other
+
+        def openings(c: "Candidates") -> np.ndarray:
+            return np.full(len(c), np.nan) if c.openings_m is None else c.openings_m
+        both = None if self.openings_m is None and other.openings_m is None else np.concatenate(
+            [openings(self), openings(other)])
+        if both is not None and np.isnan(both).any():
+            raise ValueError("Candidates.concat: one side has openings and the other not")
+        return Candidates(self.kind, np.vstack([self.pixels.reshape(-1, 2), other.pixels.reshape(-1, 2)]).astype(int),
+                          np.concatenate([self.angles_rad, other.angles_rad]),
+                          np.concatenate([self.valid, other.valid]), both)
+
     def with_openings(self, openings_m: np.ndarray) -> "Candidates":
         return Candidates(self.kind, self.pixels, self.angles_rad, self.valid, np.asarray(openings_m, float))
 

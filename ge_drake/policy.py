@@ -16,7 +16,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .collision import ExactChecker, scene_from_station
+from .collision import TABLE, ExactChecker, scene_from_station
 from .decisions import Decision, NoAction
 from .evaluators import load_evaluator
 from .models import MODELS_DIR
@@ -28,6 +28,7 @@ MODEL_CHECKED_DEFAULT = True
 # Sideways clearance the model check demands of the fingers' descent: the simulated arm tracks
 # its key poses within a few millimetres, so a zero-clearance pass can still graze a block.
 MODEL_CHECK_CLEARANCE_M = 0.003
+BLOCKER_RULE = "grasp_lifts_blocker"  # the decision rule of a grasp chosen by `blocker_grasp`
 
 
 def narrow_axis_angle_rad(mask: np.ndarray) -> float:
@@ -169,6 +170,21 @@ class GEConfig:
     # SCT runs at each opening and the model check takes the widest that is free. False: the
     # paper's grasps, always at the full stroke.
     adaptive_opening: bool = True
+    # The model check knows the scene's objects, not only its geometry. A grasp whose pads would
+    # close on the target beside another block lifts both (a failure): removed like a strike.
+    exclusive_target_grasps: bool = True
+    # With no target grasp left, the check's record of what blocks them: the target's grasps
+    # probed (`blocker_probes` pixels near its centre x `blocker_angles`), each blocker weighted
+    # by the probes it alone blocks. The non-target grasp (value at least `blocker_min_value`)
+    # that lifts the heaviest blocker is chosen before any push or other grasp.
+    blocker_aware: bool = True
+    # The same probes, where the model check passes them (widest free opening, pads on the
+    # target alone), join the grasp candidates: the SCT samples the whole region of interest
+    # and can miss the few free grasps a crowded target has.
+    probe_target_grasps: bool = True
+    blocker_probes: int = 9
+    blocker_angles: int = 8
+    blocker_min_value: float = 0.3
     sct: SCTConfig = field(default_factory=SCTConfig)
 
     @property
@@ -180,6 +196,7 @@ class GEConfig:
 class StageCounts:
     proposed: int = 0  # sampled by the generator (SCT-valid by construction, or the fallback push)
     removed_by_exact: int = 0
+    probed: int = 0  # grasps: the target's own probes that passed the model check and were added
     scored: int = 0
 
 
@@ -243,11 +260,88 @@ def edge_push(centre: tuple[int, int], depth_heightmap_m: np.ndarray, cells: int
     return Decision("edge_push", (int(row), int(col)), float(angle), source="ge_edge_rule")
 
 
+def probe_pixels(target_mask: np.ndarray, centre: tuple[int, int], n: int) -> np.ndarray:
+    """(n, 2) target pixels for probing its grasps: the centre, then pixels spread over the
+    mask (a stride through them ordered by distance to the centre)."""
+    rows, cols = np.nonzero(target_mask)
+    pixels = np.column_stack([rows, cols])
+    order = np.argsort(np.linalg.norm(pixels - np.asarray(centre), axis=1), kind="stable")
+    picks = order[np.linspace(0, len(order) - 1, min(n, len(order))).round().astype(int)] if len(order) else order
+    return np.vstack([np.asarray(centre)[None], pixels[picks]])[:n]
+
+
+def probe_grasps(target_mask: np.ndarray, centre: tuple[int, int], cfg: GEConfig) -> Candidates:
+    """The target's grasp probes: `blocker_probes` target pixels x `blocker_angles` jaw angles."""
+    pixels = probe_pixels(target_mask, centre, cfg.blocker_probes)
+    angles = np.arange(cfg.blocker_angles) * np.pi / cfg.blocker_angles
+    pixels, angles = np.repeat(pixels, len(angles), axis=0), np.tile(angles, len(pixels))
+    return Candidates("grasp", pixels.astype(int), angles, np.ones(len(angles), bool))
+
+
+def target_probe_grasps(checker: ExactChecker, target_mask: np.ndarray, centre: tuple[int, int],
+                        cfg: GEConfig) -> Candidates:
+    """The probes that pass the model check (closing on the target alone), each at its widest
+    free opening."""
+    probes = probe_grasps(target_mask, centre, cfg)
+    if cfg.openings_m is not None:
+        probes = probes.with_openings(checker.widest_safe_openings(probes, cfg.openings_m))
+        passed = np.isfinite(probes.openings_m)
+    else:
+        passed = checker.check(probes)
+    keep = [k for k in np.flatnonzero(passed)
+            if checker.target in checker.closing_owners(tuple(int(v) for v in probes.pixels[k]),
+                                                        float(probes.angles_rad[k]), probes.opening_m(k))]
+    return probes.subset(np.asarray(keep, int))
+
+
+def blocker_weights(checker: ExactChecker, target_mask: np.ndarray, centre: tuple[int, int], target: int,
+                    cfg: GEConfig) -> dict[int, float]:
+    """What keeps the target's grasps from passing the model check: for each probe (a target
+    pixel x an angle, at the narrowest opening) whose pads would close on the target, the
+    blocks its descent strikes and the other blocks between its pads (they would be lifted with
+    the target) each get 1/(their number). Probes that land on the target itself or strike the
+    table say nothing about blockers."""
+    opening = cfg.openings_m[-1] if cfg.openings_m else None
+    weights: dict[int, float] = {}
+    for pixel in probe_pixels(target_mask, centre, cfg.blocker_probes):
+        pixel = (int(pixel[0]), int(pixel[1]))
+        for angle in np.arange(cfg.blocker_angles) * np.pi / cfg.blocker_angles:
+            struck = checker.descent_blockers(pixel, float(angle), opening)
+            if target in struck or TABLE in struck:
+                continue
+            between = checker.closing_owners(pixel, float(angle), opening)
+            if target not in between:
+                continue
+            blockers = struck | (between - {target})
+            for block in blockers:
+                weights[block] = weights.get(block, 0.0) + 1.0 / len(blockers)
+    return weights
+
+
+def blocker_grasp(checker: ExactChecker, target_mask: np.ndarray, centre: tuple[int, int], target: int,
+                  grasps: Candidates, values: np.ndarray, cfg: GEConfig) -> int | None:
+    """The index of the checked grasp that lifts the target's heaviest blocker (its value at
+    least `cfg.blocker_min_value`; the best value among equals), or None: when some checked
+    grasp would close on the target, when nothing blocks it, or when no grasp lifts a blocker."""
+    owners = [checker.closing_owners(tuple(int(v) for v in p), float(a), grasps.opening_m(k))
+              for k, (p, a) in enumerate(zip(grasps.pixels, grasps.angles_rad))]
+    if any(target in met for met in owners):
+        return None
+    weights = blocker_weights(checker, target_mask, centre, target, cfg)
+    scored = [(max((weights.get(b, 0.0) for b in met), default=0.0), float(values[k]), k)
+              for k, met in enumerate(owners) if values[k] >= cfg.blocker_min_value]
+    scored = [s for s in scored if s[0] > 0]
+    return max(scored)[2] if scored else None
+
+
 def failed_grasps_in_a_row(actions: list[dict[str, Any]]) -> int:
-    """Grasps at the end of the episode so far that did not lift the target."""
+    """Grasps at the end of the episode so far that did not lift the target. A grasp chosen to
+    lift a blocker that lifted one did what it was for: it ends the run of failures."""
     count = 0
     for action in reversed(actions):
         if action["primitive"] != "grasp" or action.get("lifted_target"):
+            break
+        if (action.get("decision") or {}).get("rule") == BLOCKER_RULE and action.get("lifted_object") is not None:
             break
         count += 1
     return count
@@ -292,9 +386,12 @@ class GEPolicy:
         log.grasp.proposed, log.push.proposed = len(grasps), len(pushes)
         log.wall_s["generate"] = time.perf_counter() - start
         start = time.perf_counter()
+        target = spec.target_index if spec is not None else None
+        checker = None
         if self.cfg.model_checked:
             checker = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws,
-                                   clearance_m=self.cfg.clearance_m)
+                                   clearance_m=self.cfg.clearance_m,
+                                   target=target if self.cfg.exclusive_target_grasps else None)
             if self.cfg.openings_m is not None and len(grasps):
                 openings = checker.widest_safe_openings(grasps, self.cfg.openings_m)
                 keep = np.flatnonzero(np.isfinite(openings))
@@ -302,7 +399,11 @@ class GEPolicy:
             elif len(grasps):
                 grasps = grasps.subset(np.flatnonzero(checker.check(grasps)))
             pushes = pushes.subset(np.flatnonzero(checker.check(pushes))) if len(pushes) else pushes
-        log.grasp.removed_by_exact = log.grasp.proposed - len(grasps)
+        if checker is not None and target is not None and self.cfg.probe_target_grasps:
+            probes = target_probe_grasps(checker, obs.target_mask, centre, self.cfg)
+            log.grasp.probed = len(probes)
+            grasps = grasps.concat(probes)
+        log.grasp.removed_by_exact = log.grasp.proposed - len(grasps) + log.grasp.probed
         log.push.removed_by_exact = log.push.proposed - len(pushes)
         log.wall_s["check"] = time.perf_counter() - start
         start = time.perf_counter()
@@ -321,6 +422,12 @@ class GEPolicy:
         actions = record.actions if record is not None else []
         push_due = failed_grasps_in_a_row(actions) >= self.cfg.failed_grasps_before_push
         chosen = choose(grasp_values, push_values, self.cfg, push_due)
+        if chosen is not None and not push_due and self.cfg.blocker_aware and checker is not None and target is not None:
+            start = time.perf_counter()
+            k = blocker_grasp(checker, obs.target_mask, centre, target, grasps, grasp_values, self.cfg)
+            log.wall_s["blockers"] = time.perf_counter() - start
+            if k is not None:
+                chosen = ("grasp", k, BLOCKER_RULE)
         if chosen is None:
             log.rule = "nothing_left"
             return NoAction("every candidate was removed by the model check" if self.cfg.model_checked
@@ -348,6 +455,9 @@ ABLATIONS = {  # --policy NAME: the GEConfig changes of the paper's comparison r
     "ge_unchecked": {"model_checked": False},
     # Grasps always fully open, as in the paper: what the adaptive opening adds.
     "ge_full_stroke": {"adaptive_opening": False},
+    # Without the model check's object knowledge (no exclusive target grasps, no blocker-aware
+    # choice): GE-Grasp as Table I and II first measured it.
+    "ge_geometry_only": {"exclusive_target_grasps": False, "blocker_aware": False},
 }
 
 

@@ -14,12 +14,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from ge_drake.collision import ExactChecker, scene_from_boxes, scene_from_heightmap, scene_from_station
+from ge_drake.collision import TABLE, ExactChecker, scene_from_boxes, scene_from_heightmap, scene_from_station
 from ge_drake.config import DEFAULT_CONFIG
 from ge_drake.decisions import Decision, NoAction
 from ge_drake.episode import observe, prepare_scene
 from ge_drake.generators import SCTConfig, fallback_push, grasp_sct, push_sct, roi_pixels
 from ge_drake.policy import _fallback, sct_grasp_policy
+from ge_drake.primitives import PrimitiveConfig
 from ge_drake.scene import random_scene
 from independent_check import descent_strikes
 
@@ -203,3 +204,38 @@ def test_the_exact_check_finds_the_widest_opening_that_clears_the_neighbours():
     assert alone.widest_safe_openings(grasp_x, RG2.pregrasp_openings_m)[0] == pytest.approx(RG2.max_opening_m)
     too_narrow = grasp_x.with_openings(np.array([0.04]))  # narrower than the block: the fingers land on it
     assert not alone.check_grasps(too_narrow).descent_free[0]
+
+
+def test_a_target_beside_a_block_between_the_pads_is_refused_when_the_check_knows_the_target():
+    """Two blocks side by side along the jaw axis: the pads would lift both. Knowing the target
+    (object 0), the check refuses that grasp and keeps the one across the other axis."""
+    neighbour = ((0.02, 0.05, 0.05), (-0.5 + 0.037, 0.0, 0.025))
+    boxes = [CUBE, neighbour]
+    scene, hm = scene_from_boxes(boxes), rasterise(boxes)
+    blind, knowing = ExactChecker(scene, hm), ExactChecker(scene, hm, target=0)
+    assert blind.closing_owners(CENTRE, 0.0) == {0, 1}
+    assert blind.grasp(CENTRE, 0.0) == (True, True)
+    assert knowing.grasp(CENTRE, 0.0) == (True, False)
+    assert knowing.closing_owners(CENTRE, np.pi / 2) == {0}
+    assert knowing.grasp(CENTRE, np.pi / 2) == (True, True)
+    # The neighbour alone between the pads is a grasp of a non-target block: still fine.
+    beside = WS.pixel_of_xy(-0.5 + 0.045, 0.0)  # the closing region (24 mm wide) clear of the cube
+    assert knowing.closing_owners(beside, np.pi / 2) == {1}
+    assert knowing.grasp(beside, np.pi / 2)[1]
+
+
+def test_the_descent_names_the_blocks_it_strikes():
+    """The ladder scene: the fully open fingers strike both neighbours (objects 1 and 2) across
+    x and nothing across y; a grasp pressed into the table names the table."""
+    ws = DEFAULT_CONFIG.workspace
+    centre = ws.xy_of_pixel(112, 112)
+    block = ((0.05, 0.05, 0.05), (centre[0], centre[1], 0.025))
+    neighbours = [((0.046, 0.05, 0.05), (centre[0] + s * 0.075, centre[1], 0.025)) for s in (-1, 1)]
+    boxes = [block, *neighbours]
+    checker = ExactChecker(scene_from_boxes(boxes, ws), rasterise(boxes), workspace=ws)
+    assert checker.descent_blockers((112, 112), 0.0) == {1, 2}
+    assert checker.descent_blockers((112, 112), np.pi / 2) == set()
+    deep = PrimitiveConfig(grasp_min_height_m=-0.01)  # lets the pads go below the table top
+    sunk = ExactChecker(scene_from_boxes(boxes, ws), np.zeros((ws.cells, ws.cells)), workspace=ws,
+                        primitives=deep)
+    assert TABLE in sunk.descent_blockers((10, 10), 0.0)

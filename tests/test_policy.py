@@ -4,11 +4,13 @@ the model check before scoring, in the station."""
 import numpy as np
 import pytest
 
-from ge_drake.collision import ExactChecker, scene_from_station
+from ge_drake.collision import ExactChecker, scene_from_boxes, scene_from_station
+from ge_drake.config import DEFAULT_CONFIG
 from ge_drake.decisions import Decision
-from ge_drake.generators import fallback_push
+from ge_drake.generators import Candidates, fallback_push
 from ge_drake.episode import observe, prepare_scene
-from ge_drake.policy import GEConfig, GEPolicy, choose, failed_grasps_in_a_row
+from ge_drake.policy import (BLOCKER_RULE, GEConfig, GEPolicy, blocker_grasp, blocker_weights, choose,
+                             failed_grasps_in_a_row, target_probe_grasps)
 from ge_drake.scene import random_scene
 from independent_check import descent_strikes
 
@@ -70,10 +72,14 @@ def test_model_checked_mode_scores_no_candidate_the_exact_check_rejects(cache, n
     checker = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, clearance_m=GEConfig().clearance_m)
     for seen in grasps.seen + pushes.seen:
         assert checker.check(seen).all()
-    assert log.grasp.scored == log.grasp.proposed - log.grasp.removed_by_exact
+    assert log.grasp.scored == log.grasp.proposed - log.grasp.removed_by_exact + log.grasp.probed
     assert descent_strikes(station, decision, obs.depth_heightmap_m) == []
     evaluator = grasps if decision.primitive == "grasp" else pushes
-    assert decision.score == pytest.approx(evaluator(obs, evaluator.seen[0]).max())
+    values = evaluator(obs, evaluator.seen[0])
+    if log.rule == BLOCKER_RULE:  # the grasp that lifts the heaviest blocker, not the best value
+        assert decision.score >= GEConfig().blocker_min_value
+    else:
+        assert decision.score == pytest.approx(values.max())
 
 
 EDGES = {  # the target's centre 6 cm inside each edge, and the inward direction the rule must push
@@ -131,8 +137,9 @@ def test_the_random_choice_ablation_runs_an_episode_and_records_its_decisions(ca
     assert record.actions and all("decision" in a for a in record.actions)
     for action in record.actions:
         d = action["decision"]
-        assert d["grasp"]["scored"] == d["grasp"]["proposed"] - d["grasp"]["removed_by_exact"]
-        assert d["chosen"]["primitive"] == action["primitive"] and set(d["wall_s"]) == {"generate", "check", "evaluate"}
+        assert d["grasp"]["scored"] == d["grasp"]["proposed"] - d["grasp"]["removed_by_exact"] + d["grasp"]["probed"]
+        assert d["chosen"]["primitive"] == action["primitive"]
+        assert {"generate", "check", "evaluate"} <= set(d["wall_s"]) <= {"generate", "check", "evaluate", "blockers"}
 
 
 class MapOnly:
@@ -154,3 +161,67 @@ def test_with_no_valid_push_start_the_fallback_push_is_scored_and_chosen(cache):
     decision = policy(MapOnly(depth, target), station)
     assert policy.last_log.fallback_push and policy.last_log.push.scored == 1
     assert decision.primitive == "push" and decision.pixel == tuple(fallback_push((112, 60), 224).pixels[0])
+
+
+# ------------------------------------------------------------------ the model check's object knowledge
+def ringed_target(walls: tuple[int, ...]):
+    """A 5 cm target (object 0) at the map's centre, the chosen walls of a ring around it
+    (1: +x, 2: -x, 3: +y, 4: -y; 2 cm thick, 15-35 mm from its faces) and a free block (5) 15 cm
+    away: the checker (3 mm clearance, knowing the target), the heightmap and the target mask."""
+    ws = DEFAULT_CONFIG.workspace
+    cx, cy = ws.xy_of_pixel(112, 112)
+
+    def box(sx, sy, x, y):
+        return (sx, sy, 0.05), (cx + x, cy + y, 0.025)
+    ring = [box(0.02, 0.10, 0.045, 0), box(0.02, 0.10, -0.045, 0), box(0.06, 0.02, 0, 0.045), box(0.06, 0.02, 0, -0.045)]
+    boxes = [box(0.05, 0.05, 0, 0), *[ring[k - 1] for k in walls], box(0.04, 0.04, 0.15, 0)]
+    rows, cols = np.mgrid[0:ws.cells, 0:ws.cells]
+    x, y = ws.x_min_m + (cols + 0.5) * ws.resolution_m, ws.y_min_m + (rows + 0.5) * ws.resolution_m
+    hm = np.zeros((ws.cells, ws.cells))
+    for (sx, sy, sz), (bx, by, bz) in boxes:
+        hm = np.where((np.abs(x - bx) <= sx / 2) & (np.abs(y - by) <= sy / 2), np.maximum(hm, bz + sz / 2), hm)
+    mask = (np.abs(x - cx) <= 0.025) & (np.abs(y - cy) <= 0.025)
+    checker = ExactChecker(scene_from_boxes(boxes, ws), hm, workspace=ws, clearance_m=GEConfig().clearance_m, target=0)
+    return checker, hm, mask
+
+
+def test_the_target_probes_that_pass_close_on_the_target_alone_and_clear_the_walls():
+    """Walls on +-x only: the jaw across x strikes them, the jaw across y passes. Every probe
+    kept passes the model check at its opening and closes on the target alone."""
+    checker, _, mask = ringed_target((1, 2))
+    probes = target_probe_grasps(checker, mask, (112, 112), GEConfig())
+    assert len(probes) > 0
+    for k, (pixel, angle) in enumerate(zip(probes.pixels, probes.angles_rad)):
+        pixel = tuple(int(v) for v in pixel)
+        assert checker.grasp(pixel, angle, probes.opening_m(k)) == (True, True)
+        assert checker.closing_owners(pixel, angle, probes.opening_m(k)) == {0}
+    assert not np.any(np.isclose(probes.angles_rad, 0.0)), "the jaw across x lands on a wall"
+
+
+def test_a_ringed_target_has_no_free_grasp_and_the_grasp_chosen_lifts_a_wall():
+    checker, _, mask = ringed_target((1, 2, 3, 4))
+    cfg = GEConfig()
+    assert len(target_probe_grasps(checker, mask, (112, 112), cfg)) == 0
+    weights = blocker_weights(checker, mask, (112, 112), 0, cfg)
+    assert set(weights) <= {1, 2, 3, 4} and weights, "the walls block the target; the free block does not"
+    ws = DEFAULT_CONFIG.workspace
+    on_free_block, on_wall = ws.pixel_of_xy(*(ws.xy_of_pixel(112, 112) + [0.15, 0])), ws.pixel_of_xy(
+        *(ws.xy_of_pixel(112, 112) + [0.045, 0]))
+    grasps = Candidates("grasp", np.array([on_free_block, on_wall]), np.array([0.0, np.pi / 2]), np.ones(2, bool),
+                        np.array([0.11, 0.11]))
+    assert blocker_grasp(checker, mask, (112, 112), 0, grasps, np.array([1.0, 0.4]), cfg) == 1
+    # Below the value floor the wall's grasp is not taken; with a free target grasp, no blocker rule.
+    assert blocker_grasp(checker, mask, (112, 112), 0, grasps, np.array([1.0, 0.2]), cfg) is None
+    open_side, _, mask = ringed_target((1, 2))
+    probes = target_probe_grasps(open_side, mask, (112, 112), cfg)
+    assert blocker_grasp(open_side, mask, (112, 112), 0, grasps.concat(probes),
+                         np.ones(2 + len(probes)), cfg) is None
+
+
+def test_a_grasp_that_lifted_the_blocker_it_was_chosen_for_ends_the_run_of_failures():
+    missed = {"primitive": "grasp", "lifted_target": False, "lifted_object": None}
+    blocker = {"primitive": "grasp", "lifted_target": False, "lifted_object": 3, "decision": {"rule": BLOCKER_RULE}}
+    other = {"primitive": "grasp", "lifted_target": False, "lifted_object": 3, "decision": {"rule": "best_candidate_is_a_grasp"}}
+    assert failed_grasps_in_a_row([missed, blocker]) == 0
+    assert failed_grasps_in_a_row([blocker, missed, other]) == 2
+    assert failed_grasps_in_a_row([missed, {**blocker, "lifted_object": None}]) == 2
