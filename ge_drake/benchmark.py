@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -57,6 +58,7 @@ from .inputs import (MAX_MOTIONS_RANGE, OneLineParser, in_range, integer_in_rang
                      read_text)
 from .io import atomic_save_figure, atomic_write_json, atomic_write_text
 from .policy import DEFAULT_WEIGHTS, POLICIES, make_policy, policy_settings
+from .recording import EpisodeStory
 from .runner import ResultLog, run_jobs
 from .scene import (SceneError, SceneSpec, case_names, load_case, load_preset, mesh_folder, parse_object_counts,
                     random_scene)
@@ -192,8 +194,9 @@ class TrialTask:
         if visualizer is not None:
             visualizer.DeleteRecording()
             visualizer.StartRecording()
+        story = functools.partial(EpisodeStory, budget=self.protocol.budget) if visualizer is not None else None
         record = run_episode(self.cache, spec, max_motions=self.protocol.budget, out_dir=None, policy=policy,
-                             executor=execute)
+                             executor=execute, story=story)
         recording = None
         if visualizer is not None:
             visualizer.StopRecording()

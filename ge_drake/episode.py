@@ -80,13 +80,18 @@ def prepare_scene(station: Station, spec: SceneSpec) -> tuple[dict[str, Any], li
 
 
 def run_episode(cache: StationCache, spec: SceneSpec, *, max_motions: int, out_dir: Path | None,
-                policy=None, executor=None, plots: bool = False) -> EpisodeRecord:
+                policy=None, executor=None, plots: bool = False, story=None) -> EpisodeRecord:
     """Settles the scene, then up to `max_motions` actions chosen by `policy` and carried out by
     `executor`; writes step_KK.npz before every action and episode.json after each, and with
-    `plots` step_KK.png of each decision (a policy that keeps `last_scored`, as GEPolicy does)."""
+    `plots` step_KK.png of each decision (a policy that keeps `last_scored`, as GEPolicy does).
+    `story(station, spec)`, when given, makes the recording's storyteller (recording.EpisodeStory):
+    told the settled scene, each action with its sim-time span, and the result."""
     wall_start = time.perf_counter()
     station = cache.for_scene(spec)
     settle_record, start_penetrations = prepare_scene(station, spec)
+    teller = story(station, spec) if story is not None else None
+    if teller is not None:
+        teller.begin()
     record = EpisodeRecord(scene_record(spec, station.object_poses()), cache.config.to_dict(),
                            settle_record, start_penetrations, [], {})
     success, stop_reason = False, None
@@ -108,11 +113,14 @@ def run_episode(cache: StationCache, spec: SceneSpec, *, max_motions: int, out_d
                             out_dir / f"step_{step:02d}.png",
                             f"{spec.name} step {step}: {decision.primitive}"
                             + (f", value {decision.score:.2f}" if decision.score is not None else ""))
+        t_start = station.context.get_time()
         outcome = executor(station, spec, decision)
         action = outcome.to_json()
         decision_log = getattr(policy, "last_log", None)  # what the decision did (GEPolicy)
         if decision_log is not None:
             action["decision"] = decision_log.to_json()
+        if teller is not None:
+            teller.step(step, action, t_start, station.context.get_time())
         record.actions.append(action)
         record.executed.append(outcome)
         success = bool(outcome.lifted_target)
@@ -126,6 +134,8 @@ def run_episode(cache: StationCache, spec: SceneSpec, *, max_motions: int, out_d
                      "wall_time_s": time.perf_counter() - wall_start,
                      "target_pixels": int(obs.target_mask.sum()),
                      "segmentation_iou": obs.segmentation_iou}
+    if teller is not None:
+        teller.end(record.result, station.context.get_time())
     if out_dir is not None:
         atomic_write_json(out_dir / "episode.json", record.to_json())
     return record

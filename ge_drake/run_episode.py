@@ -6,6 +6,7 @@ Exit codes: 0 done, 2 bad input (a one-line error naming the file and line, or t
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import sys
 from pathlib import Path
@@ -19,6 +20,7 @@ from .execution import execute
 from .export import ExportError, export_episode
 from .evaluators import EvaluatorError
 from .policy import DEFAULT_WEIGHTS, POLICIES, make_policy
+from .recording import EpisodeStory
 from .inputs import (MAX_MOTIONS_RANGE, SEED_RANGE, InputError, OneLineParser, integer_in_range, one_line, output_file,
                      output_folder)
 from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, mesh_folder, random_scene
@@ -149,8 +151,9 @@ def main(argv: list[str] | None = None) -> int:
     cache = StationCache(config, meshcat=meshcat)
     if meshcat is not None:
         cache.for_scene(spec).visualizer.StartRecording()
+    story = None if meshcat is None else functools.partial(EpisodeStory, budget=args.max_motions)
     record = run_episode(cache, spec, max_motions=args.max_motions, out_dir=args.out,
-                         policy=policy, executor=executor, plots=args.plots)
+                         policy=policy, executor=executor, plots=args.plots, story=story)
     if meshcat is not None:
         visualizer = cache.station.visualizer
         visualizer.StopRecording()

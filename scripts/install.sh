@@ -2,7 +2,8 @@
 # Installs everything ge_drake needs on a fresh Debian/Ubuntu machine with Python 3.11:
 # Mesa's EGL libraries (VTK renders the camera headless through them), the CPU build of
 # torch 2.13.0 (installed first so that the project's torch range installs nothing more),
-# then the project itself (editable, so that models/ is found beside the package) with its test
+# Debian's Chromium for the recording screenshot test, then the project itself (editable, so that
+# models/ is found beside the package) with its test
 # tools and the cluster extra (Ray: the tests check that it gives the same samples as the local pool).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,6 +22,15 @@ if [ ${#need_debs[@]} -gt 0 ]; then
     echo "install.sh: missing ${need_debs[*]} and no apt-get; install Mesa's EGL libraries" >&2
     exit 1
   fi
+fi
+
+# Debian's Chromium renders Meshcat recordings headless for tests/test_recording.py, which skips
+# without it: a failed install here is said, not fatal.
+if ! command -v chromium >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1; then
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  { $SUDO apt-get update -qq && $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+      --no-install-recommends chromium >/dev/null; } \
+    || echo "install.sh: Debian's chromium did not install; the recording screenshot test will skip" >&2
 fi
 
 PY=${PYTHON:-python3}

@@ -4,7 +4,7 @@ or dropped in waves) with the clock restarted at zero."""
 from __future__ import annotations
 
 import numpy as np
-from pydrake.geometry import PerceptionProperties, Rgba, Role
+from pydrake.geometry import IllustrationProperties, PerceptionProperties, Rgba, Role, RoleAssign
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
 
@@ -64,7 +64,9 @@ def park_all(station: Station) -> None:
 
 
 def set_colour(station: Station, obj: PooledObject, rgb: tuple[int, int, int]) -> None:
-    """Recolours a pooled block in the render context's engine (perception role only)."""
+    """Recolours a pooled block in the render context's engine (perception role), and with a
+    Meshcat in the diagram its illustration in the simulation's context as well, so that
+    recordings show the scene's colours (the visualizer resends geometry whose version changed)."""
     if tuple(rgb) == tuple(obj.rgb):
         return
     sg_context = station.scene_graph.GetMyMutableContextFromRoot(station.render_context)
@@ -77,7 +79,20 @@ def set_colour(station: Station, obj: PooledObject, rgb: tuple[int, int, int]) -
         # kReplace does not apply to perception properties: remove, then assign anew.
         station.scene_graph.RemoveRole(sg_context, source, geometry_id, Role.kPerception)
         station.scene_graph.AssignRole(sg_context, source, geometry_id, props)
+    if station.visualizer is not None:
+        _set_illustration_colour(station, obj, diffuse)
     obj.rgb = tuple(rgb)
+
+
+def _set_illustration_colour(station: Station, obj: PooledObject, diffuse: Rgba) -> None:
+    sg_context = station.scene_graph.GetMyMutableContextFromRoot(station.context)
+    inspector = station.scene_graph.model_inspector()
+    source = station.plant.get_source_id()
+    frame_id = station.plant.GetBodyFrameIdOrThrow(obj.body.index())
+    for geometry_id in inspector.GetGeometries(frame_id, Role.kIllustration):
+        props = IllustrationProperties(inspector.GetIllustrationProperties(geometry_id))
+        props.UpdateProperty("phong", "diffuse", diffuse)
+        station.scene_graph.AssignRole(sg_context, source, geometry_id, props, RoleAssign.kReplace)
 
 
 def load_scene(station: Station, spec: SceneSpec) -> None:
