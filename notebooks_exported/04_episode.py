@@ -13,9 +13,12 @@
 # GE-Grasp (generators, model check, evaluators, conditional-greedy rule) in a seeded clutter
 # until it lifts the target or spends its budget. Each step: the heightmap it saw, the action it
 # chose, the value and the rule that chose it. The whole episode is also kept as a Meshcat
-# recording (HTML, opens offline in a browser).
+# recording (HTML, opens offline in a browser) that tells the same story: the blocks in their
+# scene colours, a cone over the target, each step's action drawn and labelled
+# (`ge_drake.recording.EpisodeStory`).
 
 # %%
+import functools
 import json
 
 import matplotlib.pyplot as plt
@@ -27,6 +30,7 @@ from ge_drake.config import Config
 from ge_drake.episode import run_episode
 from ge_drake.execution import execute
 from ge_drake.policy import DEFAULT_WEIGHTS, make_policy
+from ge_drake.recording import EpisodeStory
 from ge_drake.scene import random_scene
 from ge_drake.station import StationCache
 
@@ -35,9 +39,10 @@ meshcat = Meshcat()
 cache = StationCache(Config(), meshcat=meshcat)
 spec = random_scene(10 if QUICK else 15, seed=2)
 policy = make_policy("ge", DEFAULT_WEIGHTS)
+budget = 2 if QUICK else 5
 cache.for_scene(spec).visualizer.StartRecording()
-record = run_episode(cache, spec, max_motions=2 if QUICK else 5, out_dir=FIGURES / "episode", policy=policy,
-                     executor=execute)
+record = run_episode(cache, spec, max_motions=budget, out_dir=FIGURES / "episode", policy=policy,
+                     executor=execute, story=functools.partial(EpisodeStory, budget=budget))
 cache.station.visualizer.StopRecording()
 cache.station.visualizer.PublishRecording()
 (FIGURES / "episode.html").write_text(meshcat.StaticHtml())
