@@ -15,6 +15,7 @@ from ge_drake.perception import mask_centre
 from ge_drake.station import StationCache
 from ge_drake.study import visible_target
 from ge_drake.scene import case_names, load_case
+from test_recording import story_paths
 
 
 def trial(success, motions, failure=None, actions=()):
@@ -158,6 +159,7 @@ def test_a_failed_trial_keeps_a_meshcat_recording(tmp_path):
     html = (tmp_path / "baseline" / "failures" / record["result"]["recording"]).read_text()
     types = recorded_command_types(html)
     assert b"set_animation" in types and types.count(b"set_object") > 10
+    assert {"/drake/story/target", "/drake/story/label_01"} <= story_paths(html), "the recording tells the story"
     summary = json.loads((tmp_path / "summary.json").read_text())["policies"]["baseline"]
     assert summary["memory"]["workers"][0]["rss_last_mb"] > 100 and summary["motions_histogram"]["failed"] == 1
     assert (tmp_path / "motions_histogram.png").stat().st_size > 1000
