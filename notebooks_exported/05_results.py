@@ -10,7 +10,7 @@
 # %% [markdown]
 # # 05 The task benchmark's results beside the paper's
 #
-# Read from the committed runs (`benchmarks/results/table1`, `table2`, `novel`: per-trial
+# Read from the committed runs (`benchmarks/results/table1-v2`, `table2-v2`, `novel-v2`: per-trial
 # logs and `summary.json`, written by `python -m ge_drake.benchmark`). Success rates carry their
 # 95% Wilson intervals; the paper's figures (method_notes.md) are marked where the paper has
 # the same row. Nothing here simulates.
@@ -27,7 +27,7 @@ FIGURES = figures_dir("05_results")
 PAPER = {("random", "ge"): 98.8, ("random", "no_push"): 98.1, ("random", "no_nontarget_grasp"): 94.2,
          ("random", "random_sampler"): 85.0, ("random", "random_choice"): 81.2,
          ("gi", "ge"): 95.0, ("gi", "no_push"): 77.2}
-runs = [REPO / "benchmarks" / "results" / name for name in ("table1", "table2", "novel")]
+runs = [REPO / "benchmarks" / "results" / name for name in ("table1-v2", "table2-v2", "novel-v2")]
 runs = [run for run in runs if (run / "summary.json").is_file()]
 
 # %%
