@@ -174,9 +174,10 @@ class GEConfig:
     # close on the target beside another block lifts both (a failure): removed like a strike.
     exclusive_target_grasps: bool = True
     # With no target grasp left, the check's record of what blocks them: the target's grasps
-    # probed (`blocker_probes` pixels near its centre x `blocker_angles`), each blocker weighted
-    # by the probes it alone blocks. The non-target grasp (value at least `blocker_min_value`)
-    # that lifts the heaviest blocker is chosen before any push or other grasp.
+    # probed (`blocker_probes` pixels spread over it x `blocker_angles`), each block in a probe's
+    # way weighted by 1/(the blocks in that probe's way) (`blocker_weights`). The non-target
+    # grasp (value at least `blocker_min_value`) that lifts the heaviest blocker is chosen
+    # before any push or other grasp.
     blocker_aware: bool = True
     # The same probes, where the model check passes them (widest free opening, pads on the
     # target alone), join the grasp candidates: the SCT samples the whole region of interest
