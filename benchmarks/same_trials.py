@@ -1,4 +1,5 @@
-"""Do two benchmark runs agree trial by trial? For each job of POLICY in both OUT_A and OUT_B,
+"""Do two benchmark runs agree trial by trial? For each job of POLICY in both OUT_A and OUT_B
+(POLICY_B in OUT_B where a policy was renamed),
 compares what decides the tables: success, motions, failure and each action's primitive,
 outcome and lifted object. Prints the count and the first differences; exits 1 on any.
 
@@ -6,6 +7,7 @@ Drake is bit-identical for the same seed on the same machine, so a policy whose 
 change reproduces its earlier trials exactly: this is how an earlier row is shown still valid.
 
     python benchmarks/same_trials.py benchmarks/results/table1 /tmp/check baseline
+    python benchmarks/same_trials.py benchmarks/results/table1 /tmp/check ge ge_geometry_only
 """
 
 from __future__ import annotations
@@ -28,14 +30,15 @@ def decisive(record: dict) -> dict:
 
 
 def main() -> int:
-    if len(sys.argv) != 4:
-        print("usage: python benchmarks/same_trials.py OUT_A OUT_B POLICY", file=sys.stderr)
+    if len(sys.argv) not in (4, 5):
+        print("usage: python benchmarks/same_trials.py OUT_A OUT_B POLICY [POLICY_B]", file=sys.stderr)
         return 2
     a, b, policy = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3]
-    old, new = rows(a, policy), rows(b, policy)
+    policy_b = sys.argv[4] if len(sys.argv) == 5 else policy
+    old, new = rows(a, policy), rows(b, policy_b)
     common = sorted(set(old) & set(new))
     different = [job for job in common if decisive(old[job]) != decisive(new[job])]
-    print(f"{policy}: {len(common)} trials in both, {len(common) - len(different)} identical")
+    print(f"{policy} / {policy_b}: {len(common)} trials in both, {len(common) - len(different)} identical")
     for job in different[:5]:
         print(f"  job {job}: {decisive(old[job])}\n      vs {decisive(new[job])}")
     return 1 if different or not common else 0
