@@ -279,10 +279,10 @@ def probe_grasps(target_mask: np.ndarray, centre: tuple[int, int], cfg: GEConfig
     return Candidates("grasp", pixels.astype(int), angles, np.ones(len(angles), bool))
 
 
-def target_probe_grasps(checker: ExactChecker, target_mask: np.ndarray, centre: tuple[int, int],
+def target_probe_grasps(checker: ExactChecker, target_mask: np.ndarray, centre: tuple[int, int], target: int,
                         cfg: GEConfig) -> Candidates:
-    """The probes that pass the model check (closing on the target alone), each at its widest
-    free opening."""
+    """The probes that pass the model check and close on `target` (alone, when the checker
+    knows the target), each at its widest free opening."""
     probes = probe_grasps(target_mask, centre, cfg)
     if cfg.openings_m is not None:
         probes = probes.with_openings(checker.widest_safe_openings(probes, cfg.openings_m))
@@ -290,7 +290,7 @@ def target_probe_grasps(checker: ExactChecker, target_mask: np.ndarray, centre: 
     else:
         passed = checker.check(probes)
     keep = [k for k in np.flatnonzero(passed)
-            if checker.target in checker.closing_owners(tuple(int(v) for v in probes.pixels[k]),
+            if target in checker.closing_owners(tuple(int(v) for v in probes.pixels[k]),
                                                         float(probes.angles_rad[k]), probes.opening_m(k))]
     return probes.subset(np.asarray(keep, int))
 
@@ -401,7 +401,7 @@ class GEPolicy:
                 grasps = grasps.subset(np.flatnonzero(checker.check(grasps)))
             pushes = pushes.subset(np.flatnonzero(checker.check(pushes))) if len(pushes) else pushes
         if checker is not None and target is not None and self.cfg.probe_target_grasps:
-            probes = target_probe_grasps(checker, obs.target_mask, centre, self.cfg)
+            probes = target_probe_grasps(checker, obs.target_mask, centre, target, self.cfg)
             log.grasp.probed = len(probes)
             grasps = grasps.concat(probes)
         log.grasp.removed_by_exact = log.grasp.proposed - len(grasps) + log.grasp.probed
@@ -456,9 +456,9 @@ ABLATIONS = {  # --policy NAME: the GEConfig changes of the paper's comparison r
     "ge_unchecked": {"model_checked": False},
     # Grasps always fully open, as in the paper: what the adaptive opening adds.
     "ge_full_stroke": {"adaptive_opening": False},
-    # Without the model check's object knowledge (no exclusive target grasps, no blocker-aware
-    # choice): GE-Grasp as Table I and II first measured it.
-    "ge_geometry_only": {"exclusive_target_grasps": False, "blocker_aware": False},
+    # Without the model check's object knowledge (no exclusive target grasps, no probed target
+    # grasps, no blocker-aware choice): GE-Grasp as Table I and II first measured it.
+    "ge_geometry_only": {"exclusive_target_grasps": False, "probe_target_grasps": False, "blocker_aware": False},
 }
 
 

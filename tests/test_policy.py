@@ -189,7 +189,7 @@ def test_the_target_probes_that_pass_close_on_the_target_alone_and_clear_the_wal
     """Walls on +-x only: the jaw across x strikes them, the jaw across y passes. Every probe
     kept passes the model check at its opening and closes on the target alone."""
     checker, _, mask = ringed_target((1, 2))
-    probes = target_probe_grasps(checker, mask, (112, 112), GEConfig())
+    probes = target_probe_grasps(checker, mask, (112, 112), 0, GEConfig())
     assert len(probes) > 0
     for k, (pixel, angle) in enumerate(zip(probes.pixels, probes.angles_rad)):
         pixel = tuple(int(v) for v in pixel)
@@ -201,7 +201,7 @@ def test_the_target_probes_that_pass_close_on_the_target_alone_and_clear_the_wal
 def test_a_ringed_target_has_no_free_grasp_and_the_grasp_chosen_lifts_a_wall():
     checker, _, mask = ringed_target((1, 2, 3, 4))
     cfg = GEConfig()
-    assert len(target_probe_grasps(checker, mask, (112, 112), cfg)) == 0
+    assert len(target_probe_grasps(checker, mask, (112, 112), 0, cfg)) == 0
     weights = blocker_weights(checker, mask, (112, 112), 0, cfg)
     assert set(weights) <= {1, 2, 3, 4} and weights, "the walls block the target; the free block does not"
     ws = DEFAULT_CONFIG.workspace
@@ -213,7 +213,7 @@ def test_a_ringed_target_has_no_free_grasp_and_the_grasp_chosen_lifts_a_wall():
     # Below the value floor the wall's grasp is not taken; with a free target grasp, no blocker rule.
     assert blocker_grasp(checker, mask, (112, 112), 0, grasps, np.array([1.0, 0.2]), cfg) is None
     open_side, _, mask = ringed_target((1, 2))
-    probes = target_probe_grasps(open_side, mask, (112, 112), cfg)
+    probes = target_probe_grasps(open_side, mask, (112, 112), 0, cfg)
     assert blocker_grasp(open_side, mask, (112, 112), 0, grasps.concat(probes),
                          np.ones(2 + len(probes)), cfg) is None
 
