@@ -84,18 +84,49 @@ def hue_pixels(image_bgr: np.ndarray, rgb: tuple[int, int, int], tolerance: int 
     return int(((distance <= tolerance) & (hsv[..., 1] > 90) & (hsv[..., 2] > 60)).sum())
 
 
+# Appended to a copy of the page: once the recording's animation has loaded, it stops playing at
+# its last frame, and only then is the page shown. Headless Chromium plays the animation at the
+# speed it renders (swiftshader, a loaded CI machine), so an unseeked screenshot is of any frame;
+# a copy whose animation never loads shows an empty page and fails below.
+SEEK_TO_END = """<script>
+document.body.style.visibility = "hidden";
+var seekTimer = setInterval(function () {
+  var animator = viewer.animator;
+  if (animator && animator.duration > 0) {
+    animator.pause();
+    animator.seek(animator.duration);
+    document.body.style.visibility = "visible";
+    clearInterval(seekTimer);
+  }
+}, 10);
+</script>
+</body>"""
+
+
+def at_last_frame(recording: Path, folder: Path) -> Path:
+    html = recording.read_text()
+    cut = html.rindex("</body>")
+    copy = folder / "last_frame.html"
+    copy.write_text(html[:cut] + SEEK_TO_END + html[cut + len("</body>"):])
+    return copy
+
+
 @pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (scripts/install.sh installs Debian's "
                                              "chromium where apt-get can)")
 def test_chromium_shows_the_target_in_its_colour_among_the_scene_colours(recording, tmp_path):
+    """The recording's last frame (the target lifted between the fingers, the cone above where it
+    stood) in Chromium's WebGL: the target's colour and the other blocks' colours are on screen."""
     shot = tmp_path / "shot.png"
     result = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--enable-unsafe-swiftshader",
-                             "--use-angle=swiftshader", "--window-size=1280,800", "--timeout=15000",
-                             f"--screenshot={shot}", recording.as_uri()], capture_output=True, text=True, timeout=180)
+                             "--use-angle=swiftshader", "--window-size=1280,800", "--timeout=20000",
+                             f"--screenshot={shot}", at_last_frame(recording, tmp_path).as_uri()],
+                            capture_output=True, text=True, timeout=180)
     assert shot.is_file(), result.stderr[-2000:]
     image = cv2.imread(str(shot))
+    assert image.std() > 5, "the recording's animation loaded within the timeout (the page stays blank until then)"
     spec = random_scene(8, 4)
     target = spec.target.rgb
     assert hue_pixels(image, target) > 300, f"the target's colour {target} is on screen"
     others = {o.rgb for k, o in enumerate(spec.objects) if k != spec.target_index and o.rgb != GREY_RGB}
-    shown = [rgb for rgb in others if hue_pixels(image, rgb) > 100]
-    assert len(shown) >= 2, f"other scene colours on screen: {shown} of {sorted(others)}"
+    shown = [rgb for rgb in others if hue_pixels(image, rgb) > 300]
+    assert len(shown) >= len(others) - 1, f"other scene colours on screen: {shown} of {sorted(others)}"
