@@ -4,7 +4,9 @@ settled scenes of 10, 15 and 20 objects.
     python benchmarks/bench_decisions.py --weights models/evaluators/fast \
         --densenet-weights /tmp/densenet --out benchmarks/results/decision-latency.json
 
-Each scene is settled once and decided on `--decisions-per-scene` times with different policy
+Each decision is told the scene (as in an episode), so the object-aware model check runs: the
+target's probes inside "check", the blocker rule as "blockers" (zero where a target grasp was
+left). Each scene is settled once and decided on `--decisions-per-scene` times with different policy
 seeds (the generators sample anew each time), so the figure covers 3 x `--scenes` x that many
 decisions. The stages are the policy's own timers (`DecisionLog.wall_s`); "total" is their sum,
 which is what a decision costs beside observing. The `densenet` evaluator replaces only the
@@ -14,6 +16,7 @@ evaluate stage, on the same candidates (the same seeds), over fewer decisions (i
 from __future__ import annotations
 
 import argparse
+from collections import Counter
 import time
 from pathlib import Path
 
@@ -29,16 +32,19 @@ from ge_drake.scene import random_scene
 from ge_drake.station import StationCache
 from ge_drake.stats import summary
 
-STAGES = ("generate", "check", "evaluate")
+STAGES = ("generate", "check", "evaluate", "blockers")
 
 
-def decide(policy: GEPolicy, scene) -> dict[str, float]:
-    policy(scene.obs, scene.station)
+def decide(policy: GEPolicy, scene, spec) -> dict[str, float]:
+    """One decision as an episode makes it: told the scene, so that the object-aware check (the
+    target's probes, exclusive grasps, the blocker rule) runs; no failed grasps before it."""
+    policy(scene.obs, scene.station, spec, None)
     log = policy.last_log
     times = {stage: log.wall_s.get(stage, 0.0) for stage in STAGES}
     times["total"] = sum(times.values())
     times["scored"] = log.grasp.scored + log.push.scored
-    return times
+    times["probed"] = log.grasp.probed
+    return {**times, "rule": log.rule}
 
 
 def main() -> None:
@@ -59,21 +65,25 @@ def main() -> None:
     started = time.perf_counter()
     for n_objects in (10, 15, 20):
         for k in range(args.scenes):
-            scene = settled_scene(cache, random_scene(n_objects, 7000 + 100 * n_objects + k))
+            spec = random_scene(n_objects, 7000 + 100 * n_objects + k)
+            scene = settled_scene(cache, spec)
             if scene is None:
                 continue
             for seed in range(args.decisions_per_scene):
                 fast.rng = np.random.default_rng(seed)
-                rows["fast"].append({"objects": n_objects, "scene": k, "seed": seed, **decide(fast, scene)})
+                rows["fast"].append({"objects": n_objects, "scene": k, "seed": seed, **decide(fast, scene, spec)})
                 if dense is not None and len(rows["densenet"]) < args.densenet_decisions and seed == 0:
                     dense.rng = np.random.default_rng(seed)
-                    rows["densenet"].append({"objects": n_objects, "scene": k, "seed": seed, **decide(dense, scene)})
+                    rows["densenet"].append({"objects": n_objects, "scene": k, "seed": seed, **decide(dense, scene, spec)})
             print(n_objects, k, {key: round(v, 3) for key, v in rows["fast"][-1].items() if key in STAGES + ("total",)},
                   flush=True)
-    figures = {arch: {stage: summary([r[stage] for r in decisions]) for stage in STAGES + ("total", "scored")}
+    figures = {arch: {stage: summary([r[stage] for r in decisions]) for stage in STAGES + ("total", "scored", "probed")}
                for arch, decisions in rows.items() if decisions}
+    for arch, decisions in rows.items():
+        figures.get(arch, {})["rules"] = dict(Counter(r["rule"] for r in decisions))
     for arch, stages in figures.items():
-        print(arch, {stage: f"p50 {s['p50']:.3f} p95 {s['p95']:.3f}" for stage, s in stages.items()})
+        print(arch, {stage: f"p50 {s['p50']:.3f} p95 {s['p95']:.3f}" if "p50" in s else s
+                     for stage, s in stages.items()})
     atomic_write_json(args.out, {"threads": 2, "decisions": {k: len(v) for k, v in rows.items()},
                                  "wall_s": time.perf_counter() - started, "figures": figures, "rows": rows})
 
