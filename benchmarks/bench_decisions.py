@@ -27,7 +27,7 @@ from ge_drake.study import settled_scene
 from ge_drake.config import Config
 from ge_drake.evaluators import load_evaluator
 from ge_drake.io import atomic_write_json
-from ge_drake.policy import GEPolicy
+from ge_drake.policy import ABLATIONS, GEConfig, GEPolicy
 from ge_drake.scene import random_scene
 from ge_drake.station import StationCache
 from ge_drake.stats import summary
@@ -59,9 +59,13 @@ def main() -> None:
     torch.set_num_threads(2)
     cache = StationCache(Config())
     fast = GEPolicy(load_evaluator(args.weights / "grasp"), load_evaluator(args.weights / "push"))
+    # The baseline in the same run: the same evaluators without the model check's object
+    # knowledge (ge_geometry_only, GE-Grasp as issue 14 first timed it), decision for decision.
+    geometry_only = GEPolicy(fast.grasp_evaluator, fast.push_evaluator,
+                             GEConfig(**ABLATIONS["ge_geometry_only"]))
     dense = (GEPolicy(load_evaluator(args.densenet_weights / "grasp"), load_evaluator(args.densenet_weights / "push"))
              if args.densenet_weights else None)
-    rows = {"fast": [], "densenet": []}
+    rows = {"fast": [], "geometry_only": [], "densenet": []}
     started = time.perf_counter()
     for n_objects in (10, 15, 20):
         for k in range(args.scenes):
@@ -72,6 +76,9 @@ def main() -> None:
             for seed in range(args.decisions_per_scene):
                 fast.rng = np.random.default_rng(seed)
                 rows["fast"].append({"objects": n_objects, "scene": k, "seed": seed, **decide(fast, scene, spec)})
+                geometry_only.rng = np.random.default_rng(seed)
+                rows["geometry_only"].append({"objects": n_objects, "scene": k, "seed": seed,
+                                              **decide(geometry_only, scene, spec)})
                 if dense is not None and len(rows["densenet"]) < args.densenet_decisions and seed == 0:
                     dense.rng = np.random.default_rng(seed)
                     rows["densenet"].append({"objects": n_objects, "scene": k, "seed": seed, **decide(dense, scene, spec)})
@@ -81,11 +88,14 @@ def main() -> None:
                for arch, decisions in rows.items() if decisions}
     for arch, decisions in rows.items():
         figures.get(arch, {})["rules"] = dict(Counter(r["rule"] for r in decisions))
+    # Paired: each decision's total over the geometry-only decision on the same scene and seed.
+    ratios = summary([a["total"] / b["total"] for a, b in zip(rows["fast"], rows["geometry_only"])])
+    print(f"fast / geometry_only total, paired: p50 {ratios['p50']:.2f} p95 {ratios['p95']:.2f}")
     for arch, stages in figures.items():
         print(arch, {stage: f"p50 {s['p50']:.3f} p95 {s['p95']:.3f}" if "p50" in s else s
                      for stage, s in stages.items()})
     atomic_write_json(args.out, {"threads": 2, "decisions": {k: len(v) for k, v in rows.items()},
-                                 "wall_s": time.perf_counter() - started, "figures": figures, "rows": rows})
+                                 "wall_s": time.perf_counter() - started, "figures": figures, "paired_ratio_total": ratios, "rows": rows})
 
 
 if __name__ == "__main__":
