@@ -459,6 +459,9 @@ ABLATIONS = {  # --policy NAME: the GEConfig changes of the paper's comparison r
     # Without the model check's object knowledge (no exclusive target grasps, no probed target
     # grasps, no blocker-aware choice): GE-Grasp as Table I and II first measured it.
     "ge_geometry_only": {"exclusive_target_grasps": False, "probe_target_grasps": False, "blocker_aware": False},
+    # The object-aware check without its blocker rule: with no target grasp free, the evaluators'
+    # choice stands. What the blocker grasps cost in motions and buy in success.
+    "ge_no_blocker_rule": {"blocker_aware": False},
 }
 
 
