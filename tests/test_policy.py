@@ -1,6 +1,8 @@
 """The GE-Grasp decision: the conditional-greedy rule with scripted values, the forced push, and
 the model check before scoring, in the station."""
 
+from dataclasses import asdict
+
 import numpy as np
 import pytest
 
@@ -9,12 +11,20 @@ from ge_drake.config import DEFAULT_CONFIG
 from ge_drake.decisions import Decision
 from ge_drake.generators import Candidates, fallback_push
 from ge_drake.episode import observe, prepare_scene
-from ge_drake.policy import (BLOCKER_RULE, GEConfig, GEPolicy, blocker_grasp, blocker_weights, choose,
-                             failed_grasps_in_a_row, target_probe_grasps)
+from ge_drake.policy import (ABLATIONS, BLOCKER_RULE, POLICIES, GEConfig, GEPolicy, blocker_grasp, blocker_weights,
+                             choose, failed_grasps_in_a_row, policy_settings, target_probe_grasps)
 from ge_drake.scene import random_scene
 from independent_check import descent_strikes
 
 PAPER, REFERENCE = GEConfig(), GEConfig(rule="reference")
+
+
+@pytest.mark.parametrize("name", [n for n in ABLATIONS if n != "ge"])
+def test_each_ablation_changes_what_it_names_and_nothing_else(name):
+    """An ablation that set a field to its default would be GE-Grasp under another name."""
+    ge, ablation = asdict(GEConfig()), policy_settings(name)
+    changed = {k for k in ge if ablation[k] != ge[k]}
+    assert changed == set(ABLATIONS[name]) and name in POLICIES
 
 
 def test_the_best_grasp_at_or_above_one_is_taken():
