@@ -3,6 +3,8 @@ or dropped in waves) with the clock restarted at zero."""
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 from pydrake.geometry import IllustrationProperties, PerceptionProperties, Rgba, Role, RoleAssign
 from pydrake.math import RigidTransform
@@ -82,6 +84,18 @@ def set_colour(station: Station, obj: PooledObject, rgb: tuple[int, int, int]) -
     if station.visualizer is not None:
         _set_illustration_colour(station, obj, diffuse)
     obj.rgb = tuple(rgb)
+
+
+class _ResentIllustrationFilter(logging.Filter):
+    """Drops Drake's warning that illustration changes after the visualizer initialised have no
+    effect: the recording (recording.EpisodeStory) deletes the visualizer's geometry after the
+    recolour, so it is sent again in the scene's colours. Every other Drake message passes."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "Updating illustration role properties must be done before" not in record.getMessage()
+
+
+logging.getLogger("drake").addFilter(_ResentIllustrationFilter())
 
 
 def _set_illustration_colour(station: Station, obj: PooledObject, diffuse: Rgba) -> None:
