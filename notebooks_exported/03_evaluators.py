@@ -23,7 +23,7 @@ import json
 import matplotlib.pyplot as plt
 import matplotlib.image as mpimg
 
-from _common import QUICK, REPO, figures_dir, save
+from _common import QUICK, figures_dir, save
 from ge_drake.config import Config
 from ge_drake.episode import prepare_scene
 from ge_drake.perception import observe
