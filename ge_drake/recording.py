@@ -112,6 +112,11 @@ class EpisodeStory:
             raise ValueError("EpisodeStory needs a station built with a Meshcat")
         self.station, self.spec, self.budget, self.framing = station, spec, budget, framing
         self.meshcat: Meshcat = station.meshcat
+        # The story starts at the settled scene its first label names: what was recorded before
+        # (the pool's parked blocks, the drop) is dropped, so the animation's first frame shows
+        # the scene at rest. Restarted before the recording is fetched: deleting replaces it.
+        station.visualizer.DeleteRecording()
+        station.visualizer.StartRecording()
         self.animation = station.visualizer.get_mutable_recording()
         self.ws = station.config.workspace
         self._folder = tempfile.TemporaryDirectory(prefix="ge_drake_story_")
@@ -124,6 +129,10 @@ class EpisodeStory:
 
     # -------------------------------------------------------------- the parts of the story
     def begin(self) -> None:
+        # The settled scene as the first frame (the arm where it rests). The first step may set
+        # the arm straight to its pre-grasp before the simulation publishes again.
+        visualizer = self.station.visualizer
+        visualizer.ForcedPublish(visualizer.GetMyContextFromRoot(self.station.context))
         camera = self.framing.camera_in_world(self.ws)
         self.meshcat.SetCameraPose(camera, self.framing.centre(self.ws))
         target = self.spec.target

@@ -85,41 +85,45 @@ def hue_pixels(image_bgr: np.ndarray, rgb: tuple[int, int, int], tolerance: int 
 
 
 # Appended to a copy of the page: once the recording's animation has loaded, it stops playing at
-# its last frame, and only then is the page shown. Headless Chromium plays the animation at the
-# speed it renders (swiftshader, a loaded CI machine), so an unseeked screenshot is of any frame;
-# a copy whose animation never loads shows an empty page and fails below.
-SEEK_TO_END = """<script>
+# SEEK_TIME (seconds, JavaScript), and only then is the page shown. Headless Chromium plays the
+# animation at the speed it renders (swiftshader, a loaded CI machine), so an unseeked screenshot
+# is of any frame; a copy whose animation never loads shows a blank page and fails below.
+SEEK = """<script>
 document.body.style.visibility = "hidden";
 var seekTimer = setInterval(function () {
   var animator = viewer.animator;
   if (animator && animator.duration > 0) {
     animator.pause();
-    animator.seek(animator.duration);
+    animator.seek(SEEK_TIME);
     document.body.style.visibility = "visible";
     clearInterval(seekTimer);
   }
 }, 10);
 </script>
 </body>"""
+FRAMES = {"first": "0", "last": "animator.duration"}
 
 
-def at_last_frame(recording: Path, folder: Path) -> Path:
+def at_frame(recording: Path, folder: Path, frame: str) -> Path:
     html = recording.read_text()
     cut = html.rindex("</body>")
-    copy = folder / "last_frame.html"
-    copy.write_text(html[:cut] + SEEK_TO_END + html[cut + len("</body>"):])
+    copy = folder / f"{frame}_frame.html"
+    copy.write_text(html[:cut] + SEEK.replace("SEEK_TIME", FRAMES[frame]) + html[cut + len("</body>"):])
     return copy
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (scripts/install.sh installs Debian's "
                                              "chromium where apt-get can)")
-def test_chromium_shows_the_target_in_its_colour_among_the_scene_colours(recording, tmp_path):
-    """The recording's last frame (the target lifted between the fingers, the cone above where it
-    stood) in Chromium's WebGL: the target's colour and the other blocks' colours are on screen."""
+@pytest.mark.parametrize("frame", FRAMES)
+def test_chromium_shows_the_target_in_its_colour_among_the_scene_colours(recording, tmp_path, frame):
+    """In Chromium's WebGL, the recording's first frame (the settled scene, the cone over the
+    target) and its last (the target lifted between the fingers): the target's colour and the
+    other blocks' colours are on screen. Grey blocks, or a first frame before the blocks have
+    settled onto the table, fail."""
     shot = tmp_path / "shot.png"
     result = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--enable-unsafe-swiftshader",
                              "--use-angle=swiftshader", "--window-size=1280,800", "--timeout=20000",
-                             f"--screenshot={shot}", at_last_frame(recording, tmp_path).as_uri()],
+                             f"--screenshot={shot}", at_frame(recording, tmp_path, frame).as_uri()],
                             capture_output=True, text=True, timeout=180)
     assert shot.is_file(), result.stderr[-2000:]
     image = cv2.imread(str(shot))
