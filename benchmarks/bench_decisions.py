@@ -35,7 +35,7 @@ from ge_drake.stats import summary
 STAGES = ("generate", "check", "evaluate", "blockers")
 
 
-def decide(policy: GEPolicy, scene, spec) -> dict[str, float]:
+def decide(policy: GEPolicy, scene, spec) -> dict[str, float | str]:
     """One decision as an episode makes it: told the scene, so that the object-aware check (the
     target's probes, exclusive grasps, the blocker rule) runs; no failed grasps before it."""
     policy(scene.obs, scene.station, spec, None)
@@ -74,20 +74,18 @@ def main() -> None:
             if scene is None:
                 continue
             for seed in range(args.decisions_per_scene):
-                fast.rng = np.random.default_rng(seed)
-                rows["fast"].append({"objects": n_objects, "scene": k, "seed": seed, **decide(fast, scene, spec)})
-                geometry_only.rng = np.random.default_rng(seed)
-                rows["geometry_only"].append({"objects": n_objects, "scene": k, "seed": seed,
-                                              **decide(geometry_only, scene, spec)})
+                def row(policy: GEPolicy) -> dict:
+                    policy.rng = np.random.default_rng(seed)
+                    return {"objects": n_objects, "scene": k, "seed": seed, **decide(policy, scene, spec)}
+                rows["fast"].append(row(fast))
+                rows["geometry_only"].append(row(geometry_only))
                 if dense is not None and len(rows["densenet"]) < args.densenet_decisions and seed == 0:
-                    dense.rng = np.random.default_rng(seed)
-                    rows["densenet"].append({"objects": n_objects, "scene": k, "seed": seed, **decide(dense, scene, spec)})
+                    rows["densenet"].append(row(dense))
             print(n_objects, k, {key: round(v, 3) for key, v in rows["fast"][-1].items() if key in STAGES + ("total",)},
                   flush=True)
-    figures = {arch: {stage: summary([r[stage] for r in decisions]) for stage in STAGES + ("total", "scored", "probed")}
+    figures = {arch: {**{stage: summary([r[stage] for r in decisions]) for stage in STAGES + ("total", "scored", "probed")},
+                      "rules": dict(Counter(r["rule"] for r in decisions))}
                for arch, decisions in rows.items() if decisions}
-    for arch, decisions in rows.items():
-        figures.get(arch, {})["rules"] = dict(Counter(r["rule"] for r in decisions))
     # Paired: each decision's total over the geometry-only decision on the same scene and seed.
     ratios = summary([a["total"] / b["total"] for a, b in zip(rows["fast"], rows["geometry_only"])])
     print(f"fast / geometry_only total, paired: p50 {ratios['p50']:.2f} p95 {ratios['p95']:.2f}")
