@@ -191,15 +191,11 @@ class TrialTask:
             spec = visible_target(station, spec, np.random.default_rng([trial, 1]))
         policy = make_policy(self.policy, Path(self.weights), self.rule, seed=trial)
         visualizer = self.cache.station.visualizer if self.record_failures else None
-        if visualizer is not None:
-            visualizer.DeleteRecording()
-            visualizer.StartRecording()
         story = functools.partial(EpisodeStory, budget=self.protocol.budget) if visualizer is not None else None
         record = run_episode(self.cache, spec, max_motions=self.protocol.budget, out_dir=None, policy=policy,
                              executor=execute, story=story)
         recording = None
-        if visualizer is not None:
-            visualizer.StopRecording()
+        if visualizer is not None:  # the story recorded the episode
             if not record.result["success"]:
                 recording = self._save_recording(Path(self.protocol.cases[case]).stem, trial)
             visualizer.DeleteRecording()

@@ -103,18 +103,19 @@ def describe_step(step: int, budget: int, action: dict[str, Any]) -> str:
 
 
 class EpisodeStory:
-    """What one episode's recording adds to the visualizer's (see the module docstring). Call
-    `begin` once the scene has settled, `step` after each action with its sim-time span, and
-    `end` when the episode is over, all before the visualizer publishes its recording."""
+    """What one episode's recording adds to the visualizer's (see the module docstring). Made
+    once the scene has settled, it records from there until `end`; call `begin`, then `step`
+    after each action with its sim-time span, and `end` when the episode is over. The caller
+    publishes the recording (`visualizer.PublishRecording()`) afterwards."""
 
     def __init__(self, station: Station, spec: SceneSpec, budget: int, framing: CameraFraming = CameraFraming()) -> None:
         if station.meshcat is None or station.visualizer is None:
             raise ValueError("EpisodeStory needs a station built with a Meshcat")
         self.station, self.spec, self.budget, self.framing = station, spec, budget, framing
         self.meshcat: Meshcat = station.meshcat
-        # The story starts at the settled scene its first label names: what was recorded before
-        # (the pool's parked blocks, the drop) is dropped, so the animation's first frame shows
-        # the scene at rest. Restarted before the recording is fetched: deleting replaces it.
+        # The story records from the settled scene its first label names: whatever was recorded
+        # before (the pool's parked blocks, the drop, an earlier trial) is deleted, so the
+        # animation's first frame shows the scene at rest. Fetched after: deleting replaces it.
         station.visualizer.DeleteRecording()
         station.visualizer.StartRecording()
         self.animation = station.visualizer.get_mutable_recording()
@@ -160,6 +161,7 @@ class EpisodeStory:
                 else f"failed after {motions} motions" + (f" ({result['stop_reason']})" if result.get("stop_reason")
                                                           else ""))
         self._show(t_end, [self._label(text)])
+        self.station.visualizer.StopRecording()
         self._folder.cleanup()
 
     # -------------------------------------------------------------- drawing

@@ -149,15 +149,11 @@ def main(argv: list[str] | None = None) -> int:
         meshcat = Meshcat()
         print(f"meshcat: {meshcat.web_url()}")
     cache = StationCache(config, meshcat=meshcat)
-    if meshcat is not None:
-        cache.for_scene(spec).visualizer.StartRecording()
     story = None if meshcat is None else functools.partial(EpisodeStory, budget=args.max_motions)
     record = run_episode(cache, spec, max_motions=args.max_motions, out_dir=args.out,
                          policy=policy, executor=executor, plots=args.plots, story=story)
     if meshcat is not None:
-        visualizer = cache.station.visualizer
-        visualizer.StopRecording()
-        visualizer.PublishRecording()
+        cache.station.visualizer.PublishRecording()  # recorded by the story
         if args.html:
             args.html.parent.mkdir(parents=True, exist_ok=True)
             args.html.write_text(meshcat.StaticHtml())

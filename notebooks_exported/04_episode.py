@@ -40,11 +40,9 @@ cache = StationCache(Config(), meshcat=meshcat)
 spec = random_scene(10 if QUICK else 15, seed=2)
 policy = make_policy("ge", DEFAULT_WEIGHTS)
 budget = 2 if QUICK else 5
-cache.for_scene(spec).visualizer.StartRecording()
 record = run_episode(cache, spec, max_motions=budget, out_dir=FIGURES / "episode", policy=policy,
                      executor=execute, story=functools.partial(EpisodeStory, budget=budget))
-cache.station.visualizer.StopRecording()
-cache.station.visualizer.PublishRecording()
+cache.station.visualizer.PublishRecording()  # the story recorded the episode
 (FIGURES / "episode.html").write_text(meshcat.StaticHtml())
 print(f"recording: {FIGURES / 'episode.html'}; success {record.result['success']} in {record.result['motions']} motions")
 
