@@ -33,7 +33,9 @@ def main() -> int:
         warm = [load_mesh_pieces(MESH_DIR / name, scale).seconds for _ in range(args.warm_repeats)]
         rows.append({"mesh": name, "scale": scale, "method": cold.method, "pieces": len(cold.pieces),
                      "extent_mm": [round(1000 * e, 1) for e in cold.extent_m], "first_s": cold.seconds,
-                     "cached_s_median": sorted(warm)[len(warm) // 2], "cached_s_max": max(warm)})
+                     "cached_s_median": sorted(warm)[len(warm) // 2], "cached_s_max": max(warm),
+                     # the ratio tests/test_meshes.py once asserted (< 0.1): measured here, not timed in a test
+                     "cached_over_first": sorted(warm)[len(warm) // 2] / cold.seconds})
         print(f"{name}: {cold.method}, {len(cold.pieces)} pieces, first {cold.seconds:.2f} s, cached "
               f"{1000 * rows[-1]['cached_s_median']:.2f} ms (max {1000 * rows[-1]['cached_s_max']:.2f})")
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -153,6 +153,12 @@ def left_workspace(reason: str) -> list[int]:
     return [int(v) for v in reason.split(": ", 1)[1].strip("[]").split(",") if v.strip()]
 
 
+def scene_digest(scene: dict[str, Any]) -> str:
+    """A digest of an episode's scene record (every object's shape, colour, initial and settled
+    pose): two policies' trials of one job were run on the same scene when their digests agree."""
+    return hashlib.sha256(json.dumps(scene["objects"], sort_keys=True).encode()).hexdigest()[:16]
+
+
 # ------------------------------------------------------------------ the runner's task
 @dataclass
 class TrialTask:
@@ -207,6 +213,7 @@ class TrialTask:
                    for a in record.actions]
         result = record.result
         return {"case": self.protocol.cases[case], "trial": trial, "scene": spec.name,
+                "scene_sha256": scene_digest(record.scene),
                 "target_index": spec.target_index, "target_redrawn": spec.target_index != drawn,
                 "success": result["success"],
                 "motions": result["motions"], "stop_reason": result.get("stop_reason"),

@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from .inputs import OneLineParser, one_line, output_folder
+from .inputs import OneLineParser, integer_in_range, one_line, output_folder
 from .collision import ExactChecker, scene_from_station
 from .config import Config, load_config
 from .dataset import RenderTask, config_of, observation_fingerprint, read_dataset
@@ -396,10 +396,10 @@ def main(argv: list[str] | None = None) -> int:
         return cache_main(argv[1:])
     args = build_parser().parse_args(argv)
     try:
-        if args.samples < 1 or args.workers < 1 or args.steps < 1:
-            raise CollectError("--samples, --workers and --steps: expected positive integers")
-        if args.seed < 0 or args.seed > 10**6:
-            raise CollectError(f"--seed: expected an integer from 0 to 1000000, got {args.seed}")
+        integer_in_range(args.samples, (1, 10**7), "--samples")
+        integer_in_range(args.workers, (1, 256), "--workers")
+        integer_in_range(args.steps, (1, 100), "--steps")
+        integer_in_range(args.seed, (0, 10**6), "--seed")
         options = CollectOptions(seed=args.seed, objects=parse_object_counts(args.objects), steps=args.steps)
         output_folder(args.out, "--out")
         config = load_config(args.config)

@@ -6,6 +6,7 @@ import io
 import json
 import os
 import tempfile
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -47,9 +48,21 @@ def atomic_write_json(path: str | Path, data: Any) -> None:
     atomic_write_text(path, json.dumps(data, indent=2, default=_json_default) + "\n")
 
 
+# numpy.savez stamps each member with the time it was written; a fixed stamp makes the same
+# arrays the same bytes, so two runs of one seed can be compared file by file.
+NPZ_MEMBER_TIME = (1980, 1, 1, 0, 0, 0)
+
+
 def atomic_save_npz(path: str | Path, **arrays: np.ndarray) -> None:
+    """Arrays as a compressed .npz (what `numpy.savez_compressed` writes, `numpy.load` reads),
+    atomically and reproducibly."""
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)
+    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        for name, array in arrays.items():
+            member = zipfile.ZipInfo(f"{name}.npy", date_time=NPZ_MEMBER_TIME)
+            member.compress_type = zipfile.ZIP_DEFLATED
+            with archive.open(member, "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(array), allow_pickle=False)
     atomic_write_bytes(path, buffer.getvalue())
 
 

@@ -362,11 +362,12 @@ class GEPolicy:
         self.rng = np.random.default_rng(seed)
         self.last_log: DecisionLog | None = None
         self.last_scored: dict = {}  # the last decision's scored candidates, for plots
+        self.last_checked: dict[str, Candidates] = {}  # the candidates the last decision scored, by kind
 
     def __call__(self, obs, station, spec=None, record=None) -> Decision | NoAction | None:
         centre = mask_centre(obs.target_mask)
         self.last_log = log = DecisionLog()
-        self.last_scored = {}
+        self.last_scored, self.last_checked = {}, {}
         if centre is None:
             return None
         ws = station.config.workspace
@@ -417,6 +418,7 @@ class GEPolicy:
             grasp_values = self.grasp_evaluator(obs, grasps) if len(grasps) else np.zeros(0)
             push_values = self.push_evaluator(obs, pushes) if len(pushes) else np.zeros(0)
         log.grasp.scored, log.push.scored = len(grasp_values), len(push_values)
+        self.last_checked = {"grasp": grasps, "push": pushes}
         log.wall_s["evaluate"] = time.perf_counter() - start
         log.best_grasp_value = float(grasp_values.max()) if len(grasp_values) else None
         log.best_push_value = float(push_values.max()) if len(push_values) else None

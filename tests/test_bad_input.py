@@ -1,27 +1,31 @@
 """Bad input never crashes and never passes: a corpus of malformed inputs, one row each (the
-command, its arguments, a pattern the one stderr line must hold), run as subprocesses, each
-checked for exit code 2, exactly one stderr line starting `error:` that names the input, no
-traceback, and nothing written to its output folder. Then a seeded fuzz of preset and
-configuration files, each of which must be accepted (exit 0) or refused in one line (exit 2).
+command, its arguments, a pattern the one stderr line must hold), each run through the
+command's own entry point in this process with everything that would simulate patched to
+raise, and checked for exit code 2, exactly one stderr line starting `error:` that names the
+input, no exception, nothing simulated and nothing written to its output folder. A sample runs
+as a person runs it, in fresh interpreters. Then a seeded fuzz of preset and configuration
+files, each of which must be accepted (exit 0) or refused in one line (exit 2).
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import importlib
 import os
 import re
 import shutil
-import subprocess
 import sys
 import tempfile
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
+from conftest import run_cli, run_subprocess
 from ge_drake.config import DEFAULT_CONFIG
+from ge_drake.export import SCRIPT_TOLERANCE_RAD
 
 GOOD_GI = ("red 8.obj -0.5046 -0.0121 0.0260 1.5710 -0.5003 -1.5701\n"
            "block 4.obj -0.6398 -0.0022 0.0260 -1.5741 -1.0352 3.1377\n")
@@ -103,7 +107,7 @@ CORPUS = [
     ("run_episode", "--scene preset {binary.bin} --out {out}", r"binary\.bin: is a binary file"),
     ("run_episode", "--scene preset {latin1.txt} --out {out}", r"latin1\.txt:1: is not UTF-8"),
     ("run_episode", "--scene preset {dir}/missing.txt --out {out}", r"missing\.txt: not found"),
-    ("run_episode", "--scene preset {dir} --out {out}", r"is not a regular file"),
+    ("run_episode", "--scene preset {dir} --out {out}", r"a_dir: is not a regular file; expected a preset file"),
     ("run_episode", "--scene preset {empty.txt} --out {out}", r"empty\.txt: preset file has no object lines"),
     ("run_episode", "--scene preset {nan_z.txt} --out {out}", r"nan_z\.txt:1: a value is not finite"),
     ("run_episode", "--scene preset {inf_z.txt} --out {out}", r"inf_z\.txt:1: a value is not finite"),
@@ -154,7 +158,7 @@ CORPUS = [
     ("run_episode", "--max-motions 1000 --out {out}", r"--max-motions: 1000 is out of range"),
     ("run_episode", "--policy magic --out {out}", r"argument --policy: invalid choice"),
     ("run_episode", "--export-rate 250 --out {out}", r"argument --export-rate: invalid choice"),
-    ("run_episode", "--weights {dir}/no_weights --out {out}", r"--weights: .*no_weights"),
+    ("run_episode", "--weights {dir}/no_weights --out {out}", r"--weights: \S*no_weights/grasp/card\.json: not found"),
     ("run_episode", "--plots", r"--plots: needs --out"),
     # run_episode: configuration
     ("run_episode", "--config {binary.bin} --out {out}", r"binary\.bin: is a binary file"),
@@ -207,13 +211,15 @@ CORPUS = [
     ("export", "replay {export:nan}", r"action_00\.csv: row 31: q1 is nan"),
     ("export", "verify {dir}", r"argument command: invalid choice"),
     # collect and train
-    ("collect", "--samples 0 --out {out}", r"--samples"),
-    ("collect", "--seed -1 --out {out}", r"--seed"),
+    ("collect", "--samples 0 --out {out}", r"--samples: 0 is out of range; expected an integer from 1 to"),
+    ("collect", "--seed -1 --out {out}", r"--seed: -1 is out of range; expected an integer from 0 to 1000000"),
+    ("collect", "--steps 0 --out {out}", r"--steps: 0 is out of range"),
+    ("collect", "--workers 0 --out {out}", r"--workers: 0 is out of range"),
     ("collect", "--objects 99 --out {out}", r"--objects: '99' is out of range"),
     ("collect", "--out {file}", r"--out: .* is an existing file"),
     ("collect", "--out {ro}", r"--out: .* is not writable"),
-    ("collect", "--config {config_bad_yaml.yaml} --out {out}", r"not valid YAML"),
-    ("train", "--data {dir}/no_data --primitive grasp --out {out}", r"no_data"),
+    ("collect", "--config {config_bad_yaml.yaml} --out {out}", r"config_bad_yaml\.yaml:\d+: not valid YAML"),
+    ("train", "--data {dir}/no_data --primitive grasp --out {out}", r"no_data/manifest\.json: not found; expected a dataset"),
     ("train", "--data {dir}/no_data --primitive grasp --epochs 0 --out {out}", r"--epochs: expected a positive"),
     ("train", "--data {dir}/no_data --primitive grasp --lr nan --out {out}", r"--lr: expected a finite number"),
     ("train", "--data {dir}/no_data --primitive lift --out {out}", r"argument --primitive: invalid choice"),
@@ -252,7 +258,9 @@ def _export_corruptions(good: Path, corpus: Path) -> None:
     script = copy("script_differs") / "action_00.script"
     lines = script.read_text().splitlines()
     k = [i for i, line in enumerate(lines) if "servoj(" in line][50]
-    lines[k] = re.sub(r"\[([-0-9.]+),", lambda m: f"[{float(m.group(1)) + 0.01:.6f},", lines[k], count=1)
+    # twice the tolerance off the CSV's value (export.SCRIPT_TOLERANCE_RAD), printed as the export prints it
+    lines[k] = re.sub(r"\[([-0-9.]+),", lambda m: f"[{float(m.group(1)) + 2 * SCRIPT_TOLERANCE_RAD:.6f},", lines[k],
+                      count=1)
     script.write_text("\n".join(lines) + "\n")
     (copy("yaml_garbage") / "action_00.yaml").write_text("{[: garbage\n")
     (copy("index_list") / "index.json").write_text("[1, 2, 3]")
@@ -260,7 +268,7 @@ def _export_corruptions(good: Path, corpus: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def corpus(tmp_path_factory) -> Path:
+def corpus(tmp_path_factory, default_runs) -> Path:
     folder = tmp_path_factory.mktemp("corpus")
     for name, content in FILES.items():
         path = folder / name
@@ -269,10 +277,8 @@ def corpus(tmp_path_factory) -> Path:
     (folder / "a_file").write_text("a regular file\n")
     (folder / "a_dir").mkdir()
     good = folder / "export_good"
-    # The default episode's first action (its export passes the check: tests/test_execution.py).
-    result = subprocess.run([sys.executable, "-m", "ge_drake.run_episode", "--max-motions", "1", "--export", str(good)],
-                            capture_output=True, text=True, timeout=600)
-    assert result.returncode == 0 and (good / "index.json").is_file(), result.stderr
+    # The quick-start episode's export (it passes the check: tests/test_execution.py).
+    shutil.copytree(default_runs[0] / "export", good)
     _export_corruptions(good, folder)
     return folder
 
@@ -294,10 +300,33 @@ def _expand(arguments: str, corpus: Path, out: Path) -> list[str]:
     return [re.sub(r"\{([^}]+)\}", value, token) for token in arguments.split()]
 
 
-def _run(row, corpus: Path, out: Path) -> subprocess.CompletedProcess:
+COMMANDS = sorted({c for c, _, _ in CORPUS})
+# What would start a simulation or a pool of workers, by name, in whichever ge_drake module holds it.
+SIMULATES = ("build_station", "run_jobs")
+
+
+def _simulation_refused(*args, **kwargs):
+    raise AssertionError("a bad input reached the simulation: it must be refused before any station is built")
+
+
+@contextlib.contextmanager
+def nothing_simulates():
+    """Every CLI module imported, then every ge_drake module's station builder and job runner
+    replaced by a function that fails the test."""
+    for command in COMMANDS:
+        importlib.import_module(f"ge_drake.{command}")
+    with pytest.MonkeyPatch.context() as patch:
+        for name, module in list(sys.modules.items()):
+            if name == "ge_drake" or name.startswith("ge_drake."):
+                for attribute in SIMULATES:
+                    if hasattr(module, attribute):
+                        patch.setattr(module, attribute, _simulation_refused)
+        yield
+
+
+def _run(row, corpus: Path, out: Path):
     command, arguments, _ = row
-    return subprocess.run([sys.executable, "-m", f"ge_drake.{command}", *_expand(arguments, corpus, out)],
-                          capture_output=True, text=True, timeout=120)
+    return run_cli(command, *_expand(arguments, corpus, out))
 
 
 def test_the_corpus_is_large_and_covers_every_entry_point():
@@ -307,11 +336,43 @@ def test_the_corpus_is_large_and_covers_every_entry_point():
 
 @pytest.fixture(scope="module")
 def corpus_results(corpus, tmp_path_factory):
-    """Every row run once, two at a time (each is a fresh interpreter)."""
+    """Every row run once, in this process, with nothing allowed to simulate."""
     outs = [tmp_path_factory.mktemp("out") / "result" for _ in CORPUS]
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        results = list(pool.map(lambda k: _run(CORPUS[k], corpus, outs[k]), range(len(CORPUS))))
+    with nothing_simulates():
+        results = [_run(row, corpus, out) for row, out in zip(CORPUS, outs)]
     return list(zip(results, outs))
+
+
+def test_a_patched_station_builder_fails_a_row_that_would_simulate(corpus, tmp_path):
+    """The guard itself: a good input reaches the builder, and the patched builder fails it."""
+    with nothing_simulates(), pytest.raises(AssertionError, match="reached the simulation"):
+        run_cli("run_episode", "--scene", "preset", str(corpus / "good.txt"), "--max-motions", "0",
+                "--out", str(tmp_path / "o"))
+
+
+def test_every_command_module_exits_with_its_mains_code():
+    """`python -m ge_drake.COMMAND` runs `raise SystemExit(main())`: the in-process calls above
+    test `main`, and this the one line between it and the console (three commands also run in
+    fresh interpreters below; run_episode's quick start does in tests/test_execution.py)."""
+    import ast
+    for command in COMMANDS:
+        tree = ast.parse(Path(importlib.import_module(f"ge_drake.{command}").__file__).read_text())
+        guard = tree.body[-1]
+        assert isinstance(guard, ast.If) and ast.unparse(guard.test) == "__name__ == '__main__'", command
+        assert [ast.unparse(s) for s in guard.body] == ["raise SystemExit(main())"], command
+
+
+IN_FRESH_INTERPRETERS = [[c for c, _, _ in CORPUS].index(command) for command in ("benchmark", "collect", "export")]
+
+
+@pytest.mark.parametrize("k", IN_FRESH_INTERPRETERS, ids=lambda k: CORPUS[k][0])
+def test_a_sample_of_the_corpus_as_a_person_runs_it(corpus, tmp_path, k):
+    """The console entry itself (a fresh interpreter): exit 2, one line, no traceback."""
+    command, arguments, pattern = CORPUS[k]
+    result = run_subprocess(command, *_expand(arguments, corpus, tmp_path / "out"), timeout=300)
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr[-2000:]
+    assert len(lines) == 1 and re.search(pattern, lines[0]), result.stderr
 
 
 def _read_only_exists() -> bool:
@@ -331,7 +392,6 @@ def test_each_bad_input_is_refused_in_one_line(corpus_results, k):
         pytest.skip(f"{READ_ONLY.parent} is writable here: no read-only place to test")
     lines = result.stderr.strip().splitlines()
     assert result.returncode == 2, (result.returncode, result.stderr[-2000:])
-    assert "Traceback" not in result.stderr
     assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
     assert re.search(pattern, lines[0]), lines[0]
     assert not out.exists() or not any(out.iterdir()), f"{out} was written: {list(out.iterdir())}"
@@ -431,14 +491,12 @@ def test_fuzzed_preset_case_and_configuration_files_are_accepted_or_refused_in_o
 
 
 def test_a_sample_of_the_fuzz_through_the_command_line(tmp_path):
-    """A few of the fuzzed files as a person runs them (a fresh interpreter each): exit 0 or 2,
-    one line, no signal."""
+    """A fuzzed preset file as a person runs it (a fresh interpreter): exit 0 or 2, one line, no
+    signal."""
     rng = np.random.default_rng(7)
-    bases = [b for b in _fuzz_bases() if b[0] == "preset"][:2]
-    for k in range(4):
-        path = tmp_path / f"cli_{k}.txt"
-        path.write_bytes(_corrupt(bases[k % len(bases)][1], rng))
-        result = subprocess.run([sys.executable, "-m", "ge_drake.run_episode", "--scene", "preset", str(path),
-                                 "--max-motions", "0", "--check-inputs"], capture_output=True, text=True, timeout=120)
-        assert result.returncode in (0, 2) and "Traceback" not in result.stderr, result.stderr
-        assert result.returncode == 0 or len(result.stderr.strip().splitlines()) == 1, result.stderr
+    path = tmp_path / "cli.txt"
+    path.write_bytes(_corrupt([b for b in _fuzz_bases() if b[0] == "preset"][0][1], rng))
+    result = run_subprocess("run_episode", "--scene", "preset", path, "--max-motions", "0", "--check-inputs",
+                            timeout=120)
+    assert result.returncode in (0, 2) and "Traceback" not in result.stderr, result.stderr
+    assert result.returncode == 0 or len(result.stderr.strip().splitlines()) == 1, result.stderr

@@ -2,8 +2,8 @@
 metrics say (method_notes.md, Metrics)."""
 
 import json
-import subprocess
-import sys
+import math
+import shutil
 
 import numpy as np
 import pytest
@@ -12,9 +12,9 @@ from ge_drake.benchmark import DEFAULT_GI_DIR as GI_DIR, Protocol, failure_of, f
 from ge_drake.config import Config
 from ge_drake.episode import observe, prepare_scene
 from ge_drake.perception import mask_centre
-from ge_drake.station import StationCache
 from ge_drake.study import visible_target
 from ge_drake.scene import case_names, load_case
+from conftest import run_cli
 from test_recording import story_paths
 
 
@@ -66,30 +66,100 @@ def test_trial_zero_is_the_scene_as_given_and_later_trials_are_jittered_within_b
     assert jittered(spec, 3, 0.002, 0.03).objects == moved.objects  # seeded
 
 
-def test_random_protocol_trials_are_the_same_scenes_for_every_policy():
+def test_random_protocol_jobs_number_cases_and_trials():
     protocol = Protocol("random", ("objects10", "objects20"), trials=3)
     assert protocol.jobs() == [0, 1, 2, 10000, 10001, 10002]
-    a, b = protocol.scene(10001, Config()), protocol.scene(10001, Config())
-    assert len(a.objects) == 20 and a.objects == b.objects
+    assert len(protocol.scene(10001, Config()).objects) == 20
 
 
-def test_a_small_run_resumes_and_reports(tmp_path):
-    """Two baseline trials of 4 objects, one motion each; rerun: nothing runs again."""
-    command = [sys.executable, "-m", "ge_drake.benchmark", "run", "--protocol", "random", "--objects", "4",
-               "--trials", "2", "--budget", "1", "--policy", "baseline", "--workers", "1", "--quiet",
-               "--out", str(tmp_path)]
-    first = subprocess.run(command, capture_output=True, text=True, timeout=600)
-    assert first.returncode == 0, first.stderr
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    block = summary["policies"]["baseline"]["all"]
-    assert block["trials"] == 2 and 0 <= block["successes"] <= 2
-    assert (tmp_path / "success_rates.png").stat().st_size > 1000
-    lines = (tmp_path / "baseline" / "trials.jsonl").read_text().splitlines()
-    again = subprocess.run(command, capture_output=True, text=True, timeout=600)
-    assert again.returncode == 0 and (tmp_path / "baseline" / "trials.jsonl").read_text().splitlines() == lines
-    report = subprocess.run([sys.executable, "-m", "ge_drake.benchmark", "report", str(tmp_path)],
-                            capture_output=True, text=True, timeout=120)
-    assert report.returncode == 0 and "| baseline | all | 2 |" in report.stdout
+SMALL = ["run", "--protocol", "random", "--objects", "4", "--trials", "2", "--budget", "1", "--policy", "baseline",
+         "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    """Two baseline trials of 4 objects, one motion each, on one worker: the run the tests of
+    resuming, extending and refusing copy."""
+    out = tmp_path_factory.mktemp("small_run")
+    result = run_cli("benchmark", *SMALL, "--workers", "1", "--out", out)
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+def copy_of(run, tmp_path):
+    shutil.copytree(run, tmp_path / "run")
+    return tmp_path / "run"
+
+
+def hand_wilson(successes: int, n: int) -> tuple[float, float]:
+    """The Wilson score interval from its formula (95%: z the normal's 97.5% quantile)."""
+    from statistics import NormalDist
+    z = NormalDist().inv_cdf(0.975)
+    centre = (successes + z * z / 2) / (n + z * z)
+    half = z * math.sqrt(successes * (n - successes) / n + z * z / 4) / (n + z * z)
+    return centre - half, centre + half
+
+
+def test_a_small_run_reports_what_its_trial_log_holds_and_a_rerun_runs_nothing(small_run, tmp_path):
+    """summary.json recomputed from trials.jsonl by hand (successes, motions per success, the
+    Wilson interval); the same command again writes no line; `report` prints the same row."""
+    records = [json.loads(line) for line in (small_run / "baseline" / "trials.jsonl").read_text().splitlines()]
+    results = [r["result"] for r in records]
+    assert sorted(r["trial"] for r in results) == [0, 1] and all(r["ok"] for r in records)
+    wins = [r for r in results if r["success"]]
+    block = json.loads((small_run / "summary.json").read_text())["policies"]["baseline"]["all"]
+    assert block["trials"] == 2 and block["successes"] == len(wins)
+    assert block["sr"] == pytest.approx(len(wins) / 2)
+    assert (block["sr_low"], block["sr_high"]) == pytest.approx(hand_wilson(len(wins), 2), abs=1e-9)
+    if wins:
+        assert block["motions_per_success"] == pytest.approx(np.mean([r["motions"] for r in wins]))
+    assert block["strikes_on_descent"] == sum(a["struck_on_descent"] for r in results for a in r["actions"])
+    assert (small_run / "success_rates.png").stat().st_size > 1000
+    run = copy_of(small_run, tmp_path)
+    lines = (run / "baseline" / "trials.jsonl").read_text()
+    assert run_cli("benchmark", *SMALL, "--workers", "1", "--out", run).returncode == 0
+    assert (run / "baseline" / "trials.jsonl").read_text() == lines
+    report = run_cli("benchmark", "report", run)
+    low, high = hand_wilson(len(wins), 2)
+    row = f"| baseline | all | 2 | {50 * len(wins):.1f} [{100 * low:.1f}, {100 * high:.1f}] |"
+    assert report.returncode == 0 and row in report.stdout, report.stdout
+
+
+def without_timings(record: dict) -> dict:
+    """A trial's record less what depends on the machine and the process: wall times, the worker."""
+    if isinstance(record, dict):
+        return {k: without_timings(v) for k, v in record.items() if k not in ("wall_s", "worker")}
+    if isinstance(record, list):
+        return [without_timings(v) for v in record]
+    return record
+
+
+def test_a_trial_gives_the_same_record_in_another_process(small_run, tmp_path):
+    """The same two trials again in another worker process: the same records, field for field,
+    but for the timings."""
+    result = run_cli("benchmark", *SMALL, "--workers", "1", "--out", tmp_path / "again")
+    assert result.returncode == 0, result.stderr
+
+    def records(run):
+        rows = [json.loads(line) for line in (run / "baseline" / "trials.jsonl").read_text().splitlines()]
+        return sorted((without_timings(r) for r in rows), key=lambda r: r["job"])
+    first, again = records(small_run), records(tmp_path / "again")
+    assert len(first) == 2 and first == again
+
+
+def test_two_policies_logs_hold_the_same_scenes_trial_by_trial(small_run, tmp_path):
+    """Paired trials: a second policy run into the same folder plays each job on the scene the
+    first played (the same objects, initial and settled poses: `scene_sha256` in both logs)."""
+    run_dir = copy_of(small_run, tmp_path)
+    other = [a if a != "baseline" else "sct" for a in SMALL]
+    assert run_cli("benchmark", *other, "--workers", "1", "--out", run_dir).returncode == 0
+
+    def scenes(policy):
+        rows = [json.loads(line)["result"] for line in (run_dir / policy / "trials.jsonl").read_text().splitlines()]
+        return {r["trial"]: (r["scene"], r["target_index"], r["scene_sha256"]) for r in rows}
+    baseline, sct = scenes("baseline"), scenes("sct")
+    assert sorted(baseline) == [0, 1] and baseline == sct
+    assert len({digest for _, _, digest in baseline.values()}) == 2, "two trials, two scenes"
 
 
 @pytest.mark.parametrize("args, message", [
@@ -98,16 +168,15 @@ def test_a_small_run_resumes_and_reports(tmp_path):
     (["--policy", "ge", "--weights", "/nonexistent"], "not found"),
 ])
 def test_bad_input_is_refused_with_one_line(tmp_path, args, message):
-    result = subprocess.run([sys.executable, "-m", "ge_drake.benchmark", "run", "--out", str(tmp_path / "o"), *args],
-                            capture_output=True, text=True, timeout=120)
+    result = run_cli("benchmark", "run", "--out", tmp_path / "o", *args)
     assert result.returncode == 2 and message in result.stderr and len(result.stderr.strip().splitlines()) == 1, \
         result.stderr
 
 
-def test_a_random_trial_whose_drawn_target_ends_buried_gets_one_in_view():
+def test_a_random_trial_whose_drawn_target_ends_buried_gets_one_in_view(cache):
     """Seed 520007 (trial 7 of the 20-object protocol) buries its drawn target in the drop."""
     spec = Protocol("random", ("objects20",), trials=8).scene(7, Config())
-    station = StationCache(Config()).for_scene(spec)
+    station = cache.for_scene(spec)
     prepare_scene(station, spec)
     assert mask_centre(observe(station, spec).target_mask) is None
     chosen = visible_target(station, spec, np.random.default_rng([7, 1]))
@@ -149,10 +218,8 @@ def test_a_failed_trial_keeps_a_meshcat_recording(tmp_path):
     """One baseline motion on a grasping-invisible case cannot lift the target: the trial fails
     and its recording (with the animation) is kept beside the log."""
     preset = sorted(GI_DIR.glob("*.txt"))[0]
-    result = subprocess.run([sys.executable, "-m", "ge_drake.benchmark", "run", "--protocol", "files", "--files",
-                             str(preset), "--trials", "1", "--budget", "1", "--policy", "baseline", "--workers", "1",
-                             "--quiet", "--record-failures", "--out", str(tmp_path)],
-                            capture_output=True, text=True, timeout=600)
+    result = run_cli("benchmark", "run", "--protocol", "files", "--files", preset, "--trials", "1", "--budget", "1",
+                     "--policy", "baseline", "--workers", "1", "--quiet", "--record-failures", "--out", tmp_path)
     assert result.returncode == 0, result.stderr
     (record,) = [json.loads(line) for line in (tmp_path / "baseline" / "trials.jsonl").read_text().splitlines()]
     assert not record["result"]["success"] and record["result"]["recording"] == f"{preset.stem}_trial000.html"
@@ -165,34 +232,30 @@ def test_a_failed_trial_keeps_a_meshcat_recording(tmp_path):
     assert (tmp_path / "motions_histogram.png").stat().st_size > 1000
 
 
-def test_a_run_refuses_trials_made_with_other_policy_settings(tmp_path):
+def test_a_run_refuses_trials_made_with_other_policy_settings(small_run, tmp_path):
     """A policy whose settings changed since its trials ran is refused, not mixed in."""
     from ge_drake.policy import policy_settings
-    command = [sys.executable, "-m", "ge_drake.benchmark", "run", "--protocol", "random", "--objects", "4",
-               "--trials", "1", "--budget", "1", "--policy", "baseline", "--workers", "1", "--quiet",
-               "--out", str(tmp_path)]
-    assert subprocess.run(command, capture_output=True, text=True, timeout=600).returncode == 0
-    run = json.loads((tmp_path / "run.json").read_text())
+    run_dir = copy_of(small_run, tmp_path)
+    run = json.loads((run_dir / "run.json").read_text())
     assert run["policy_settings"]["baseline"] == policy_settings("baseline")
     run["policy_settings"]["baseline"]["clearance_m"] = 0.5
-    (tmp_path / "run.json").write_text(json.dumps(run))
-    again = subprocess.run(command, capture_output=True, text=True, timeout=600)
-    assert again.returncode == 2 and "other policy settings" in again.stderr and "Traceback" not in again.stderr
+    (run_dir / "run.json").write_text(json.dumps(run))
+    again = run_cli("benchmark", *SMALL, "--workers", "1", "--out", run_dir)
+    assert again.returncode == 2 and "other policy settings" in again.stderr
+    assert len(again.stderr.strip().splitlines()) == 1
 
 
-def test_a_run_extends_to_more_trials_and_refuses_another_protocol(tmp_path):
-    """--trials 1 then --trials 2 on the same folder: only the new trial runs; another budget is refused."""
-    def command(trials, budget="1"):
-        return [sys.executable, "-m", "ge_drake.benchmark", "run", "--protocol", "random", "--objects", "4",
-                "--trials", trials, "--budget", budget, "--policy", "baseline", "--workers", "1", "--quiet",
-                "--out", str(tmp_path)]
-    assert subprocess.run(command("1"), capture_output=True, text=True, timeout=600).returncode == 0
-    first = (tmp_path / "baseline" / "trials.jsonl").read_text().splitlines()
-    assert subprocess.run(command("2"), capture_output=True, text=True, timeout=600).returncode == 0
-    lines = (tmp_path / "baseline" / "trials.jsonl").read_text().splitlines()
-    assert len(lines) == 2 and lines[0] == first[0] and json.loads(lines[1])["result"]["trial"] == 1
-    assert json.loads((tmp_path / "run.json").read_text())["protocol"]["trials"] == 2
-    refused = subprocess.run(command("2", budget="3"), capture_output=True, text=True, timeout=600)
+def test_a_run_extends_to_more_trials_and_refuses_another_protocol(small_run, tmp_path):
+    """--trials 2 then --trials 3 on the same folder: only the new trial runs; another budget is refused."""
+    run_dir = copy_of(small_run, tmp_path)
+    first = (run_dir / "baseline" / "trials.jsonl").read_text().splitlines()
+    more = [a if a != "2" else "3" for a in SMALL]
+    assert run_cli("benchmark", *more, "--workers", "1", "--out", run_dir).returncode == 0
+    lines = (run_dir / "baseline" / "trials.jsonl").read_text().splitlines()
+    assert len(lines) == 3 and lines[:2] == first and json.loads(lines[2])["result"]["trial"] == 2
+    assert json.loads((run_dir / "run.json").read_text())["protocol"]["trials"] == 3
+    budget = [a if a != "1" else "3" for a in more]
+    refused = run_cli("benchmark", *budget, "--workers", "1", "--out", run_dir)
     assert refused.returncode == 2 and "another protocol" in refused.stderr
 
 
@@ -205,19 +268,15 @@ def test_the_novel_protocol_mixes_blocks_and_meshes_and_aims_at_a_mesh():
         spec = protocol.scene(job, Config())
         assert len(spec.objects) == 10 and sum(o.shape.startswith("mesh:") for o in spec.objects) == 5
         assert spec.target.shape.startswith("mesh:") and spec.target.label != "block"
-    assert protocol.scene(2, Config()).objects == protocol.scene(2, Config()).objects  # paired across policies
 
 
-def test_a_run_written_before_a_protocol_field_existed_resumes(tmp_path):
+def test_a_run_written_before_a_protocol_field_existed_resumes(small_run, tmp_path):
     """Table I's run.json predates `Protocol.meshes`: its exact command resumes it, runs nothing."""
-    command = [sys.executable, "-m", "ge_drake.benchmark", "run", "--protocol", "random", "--objects", "4",
-               "--trials", "1", "--budget", "1", "--policy", "baseline", "--workers", "1", "--quiet",
-               "--out", str(tmp_path)]
-    assert subprocess.run(command, capture_output=True, text=True, timeout=600).returncode == 0
-    run = json.loads((tmp_path / "run.json").read_text())
+    run_dir = copy_of(small_run, tmp_path)
+    run = json.loads((run_dir / "run.json").read_text())
     del run["protocol"]["meshes"]
-    (tmp_path / "run.json").write_text(json.dumps(run))
-    lines = (tmp_path / "baseline" / "trials.jsonl").read_text()
-    again = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    (run_dir / "run.json").write_text(json.dumps(run))
+    lines = (run_dir / "baseline" / "trials.jsonl").read_text()
+    again = run_cli("benchmark", *SMALL, "--workers", "1", "--out", run_dir)
     assert again.returncode == 0, again.stderr
-    assert (tmp_path / "baseline" / "trials.jsonl").read_text() == lines
+    assert (run_dir / "baseline" / "trials.jsonl").read_text() == lines

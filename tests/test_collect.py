@@ -12,9 +12,12 @@ from pathlib import Path
 
 import pytest
 
+from conftest import run_cli
 from ge_drake.collect import CollectOptions, build_cache, collect
 from ge_drake.config import Config
 from ge_drake.dataset import EvaluatorSamples, is_validation_episode, read_dataset
+
+pytestmark = pytest.mark.slow  # real collections with worker processes: scheduled first
 
 ARGS = ["--samples", "8", "--seed", "5", "--objects", "4,5", "--steps", "3", "--quiet"]
 OPTIONS = CollectOptions(seed=5, objects=(4, 5), steps=3)
@@ -35,9 +38,8 @@ def dataset_samples(out: Path) -> list:
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
     out = tmp_path_factory.mktemp("uninterrupted")
-    process = run_collect(out, workers=2)
-    _, stderr = process.communicate(timeout=600)
-    assert process.returncode == 0, stderr
+    result = run_cli("collect", "--out", out, "--workers", "2", *ARGS)
+    assert result.returncode == 0, result.stderr
     return out
 
 
@@ -62,11 +64,12 @@ def test_a_collector_killed_mid_run_and_restarted_ends_with_the_same_samples(uni
     process.wait(timeout=60)
     assert log.exists(), "killed before any episode finished"
     finished_before = log.read_text().count("\n")
-    restarted = run_collect(out)
-    _, stderr = restarted.communicate(timeout=600)
-    assert restarted.returncode == 0, stderr
+    episodes_in_all = read_dataset(uninterrupted)[0]["episodes"]
+    assert finished_before < episodes_in_all, "the kill came after the last episode: nothing was left to resume"
+    restarted = run_cli("collect", "--out", out, "--workers", "1", *ARGS)  # the same command, resumed
+    assert restarted.returncode == 0, restarted.stderr
     assert dataset_samples(out) == dataset_samples(uninterrupted)
-    assert finished_before >= 1
+    assert 1 <= finished_before < episodes_in_all
 
 
 def test_ray_gives_the_same_samples_as_the_process_pool(uninterrupted, tmp_path):
@@ -83,8 +86,7 @@ def test_ray_gives_the_same_samples_as_the_process_pool(uninterrupted, tmp_path)
 
 def test_continuing_a_folder_of_another_configuration_is_refused_and_changes_nothing(uninterrupted):
     before = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in uninterrupted.iterdir() if p.is_file()}
-    result = subprocess.run([sys.executable, "-m", "ge_drake.collect", "--out", str(uninterrupted), "--workers", "1",
-                             *ARGS[:-1], "--steps", "4"], capture_output=True, text=True, timeout=300)
+    result = run_cli("collect", "--out", uninterrupted, "--workers", "1", *ARGS[:-1], "--steps", "4")
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and str(uninterrupted) in lines[0] and "another configuration" in lines[0]
@@ -110,7 +112,31 @@ def test_the_cache_re_renders_exactly_what_was_seen_and_the_dataset_reads_it(uni
         assert not set(train.episodes()) & set(val.episodes())
 
 
-def test_the_split_is_by_episode_and_deterministic():
-    val = [k for k in range(2000) if is_validation_episode(k)]
-    assert val == [k for k in range(2000) if is_validation_episode(k)]
-    assert 0.07 < len(val) / 2000 < 0.13
+def test_a_tampered_fingerprint_is_reported_by_the_cache(uninterrupted, tmp_path):
+    """One sample's recorded fingerprint changed: the cache's re-render of that episode names
+    that step, and of another episode nothing."""
+    import shutil
+    copy = tmp_path / "tampered"
+    shutil.copytree(uninterrupted, copy, ignore=shutil.ignore_patterns("cache"))
+    log = copy / "episodes.jsonl"
+    lines = log.read_text().splitlines()
+    record = json.loads(lines[0])
+    sample = record["result"]["samples"][0]
+    sample["observed"]["depth"] = "0" * len(sample["observed"]["depth"])
+    lines[0] = json.dumps(record, separators=(",", ":"))
+    log.write_text("\n".join(lines) + "\n")
+    from ge_drake.collect import pool_capacity_for
+    from ge_drake.dataset import RenderTask
+    task = RenderTask(str(copy), pool_capacity_for(OPTIONS, Config()))  # the cache's own task, in this process
+    task.setup()
+    assert task.run(record["job"])["mismatched_steps"] == [sample["step"]]
+    untouched = json.loads(lines[1])["job"]
+    assert task.run(untouched)["mismatched_steps"] == []
+
+
+def test_the_split_is_by_episode_and_pinned():
+    """The validation episodes are fixed by their ids (a hash of the id): pinned here, so a
+    change to the split shows, and about a tenth of them."""
+    val = [k for k in range(200) if is_validation_episode(k)]
+    assert val == [3, 5, 44, 45, 56, 83, 90, 109, 114, 115, 119, 144, 150, 153, 165, 195]
+    assert 0.07 < sum(is_validation_episode(k) for k in range(2000)) / 2000 < 0.13

@@ -239,3 +239,23 @@ def test_the_descent_names_the_blocks_it_strikes():
     sunk = ExactChecker(scene_from_boxes(boxes, ws), np.zeros((ws.cells, ws.cells)), workspace=ws,
                         primitives=deep)
     assert TABLE in sunk.descent_blockers((10, 10), 0.0)
+
+
+@pytest.mark.parametrize("gap_mm, free_at_3mm", [(2.0, False), (4.0, True)])
+def test_the_3mm_clearance_changes_the_verdict_on_a_block_2mm_from_a_finger(gap_mm, free_at_3mm):
+    """README: the model check asks 3 mm of sideways clearance of the descending gripper. A
+    block 2 mm beyond the open finger's outer face passes the exact geometry and fails at the
+    policy's clearance; 4 mm away it passes both."""
+    from ge_drake.gripper import RG2
+    from ge_drake.policy import MODEL_CHECK_CLEARANCE_M
+    assert MODEL_CHECK_CLEARANCE_M == 0.003
+    centre = WS.xy_of_pixel(*CENTRE)
+    outer_face = RG2.max_opening_m / 2 + RG2.finger_thickness_m  # x_G of the right finger's outer face
+    neighbour = ((0.02, 0.05, 0.05), (centre[0] + outer_face + gap_mm / 1000 + 0.01, centre[1], 0.025))
+    boxes = [((0.05, 0.05, 0.05), (centre[0], centre[1], 0.025)), neighbour]
+    scene, hm = scene_from_boxes(boxes), rasterise(boxes)
+    exact = ExactChecker(scene, hm)
+    checked = ExactChecker(scene, hm, clearance_m=MODEL_CHECK_CLEARANCE_M)
+    assert exact.grasp(CENTRE, 0.0) == (True, True)
+    assert checked.grasp(CENTRE, 0.0) == (free_at_3mm, True)
+    assert checked.grasp(CENTRE, np.pi / 2) == (True, True)  # across the other axis the block is far

@@ -51,6 +51,7 @@ def trained(tmp_path_factory):
     return out, card
 
 
+@pytest.mark.slow
 def test_a_small_rule_is_learned_in_seconds(trained):
     out, card = trained
     assert card["validation"]["auc"] > 0.9, card["validation"]  # the rule: on the cube or not
@@ -187,3 +188,36 @@ def test_the_evaluator_returns_calibrated_values(trained):
                             torch.from_numpy(candidates.pixels), torch.from_numpy(candidates.angles_rad).float())
     assert card["calibration"]["raw"] and "validation_calibrated" in card
     assert np.allclose(evaluator(Obs(sample), candidates), apply_calibration(raw.numpy(), card["calibration"]), atol=1e-5)
+
+
+@pytest.mark.parametrize("primitive", ["grasp", "push"])
+def test_the_shipped_evaluators_card_matches_its_files_and_the_dataset(primitive):
+    """models/evaluators/fast/PRIMITIVE/card.json against what it describes: the weights file's
+    SHA-256 and parameter count (README: 92k parameters, 188 kB of fp16 weights, 373 kB in fp32),
+    the tensors' dtype, the dataset manifest's digest and the training and validation sample
+    counts of data/train."""
+    import hashlib
+    import json
+    from pathlib import Path
+    from ge_drake.dataset import is_validation_episode, read_dataset
+    from ge_drake.evaluators.weights import load_weights, manifest_hash
+    from ge_drake.policy import DEFAULT_WEIGHTS
+    from safetensors.torch import load_file
+    folder = DEFAULT_WEIGHTS / primitive
+    card = json.loads((folder / "card.json").read_text())
+    weights = (folder / "model.safetensors").read_bytes()
+    assert card["weights_sha256"] == hashlib.sha256(weights).hexdigest()
+    net, _ = load_weights(folder)
+    assert card["parameters"] == sum(p.numel() for p in net.parameters())
+    assert 91_500 <= card["parameters"] <= 92_499  # "92k"
+    assert 185e3 <= len(weights) <= 191e3  # "188 kB"
+    assert {str(t.dtype) for t in load_file(str(folder / "model.safetensors")).values()
+            if t.is_floating_point()} == {f"torch.{card['dtype']}"}
+    data = Path(__file__).resolve().parents[1] / card["dataset"]
+    assert card["dataset_manifest_sha256"] == manifest_hash(data)
+    _, episodes = read_dataset(data)
+    counts = {"train": 0, "val": 0}
+    for episode in episodes:
+        split = "val" if is_validation_episode(episode["episode"]) else "train"
+        counts[split] += sum(s["action"]["primitive"] == primitive for s in episode["samples"])
+    assert (card["train_samples"], card["val_samples"]) == (counts["train"], counts["val"])

@@ -7,17 +7,14 @@ Which test guards which claim (benchmarks/mutation_audit.py breaks each in a cop
 """
 
 import json
-import subprocess
-import sys
+import re
 
 import numpy as np
 import pytest
 from pydrake.math import RollPitchYaw, RotationMatrix
-from pydrake.multibody.inverse_kinematics import (DifferentialInverseKinematicsIntegrator,
-                                                  DifferentialInverseKinematicsParameters)
-
 from pydrake.systems.analysis import Simulator
 
+from conftest import run_cli
 from ge_drake.blocks import BLOCK_SHAPES, LABEL_COLORS
 from ge_drake.episode import observe, prepare_scene, run_episode
 from ge_drake.execution import Decision, execute, solve_ik
@@ -26,7 +23,6 @@ from ge_drake.config import Workspace
 from ge_drake.gripper import RG2
 from ge_drake.primitives import PrimitiveConfig, plan_grasp
 from ge_drake.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
-from ge_drake.station import DIFF_IK_TIME_STEP_S, Q_HOME
 
 RESTING = {name: RotationMatrix() for name in BLOCK_SHAPES}
 RESTING["tile"] = RotationMatrix.MakeYRotation(np.pi / 2)
@@ -181,6 +177,19 @@ def test_two_blocks_side_by_side_between_the_pads_are_held_together(cache):
     assert not any(o.in_scene for o in station.blocks.active)
 
 
+@pytest.mark.parametrize("neighbour_x, struck", [(0.060, True), (0.120, False)])
+def test_the_strike_detector_reports_a_finger_landing_on_a_block_and_not_a_free_descent(cache, neighbour_x, struck):
+    """README: the strike detector counts a finger pad touching a block before the close. A
+    cube 6 cm from the target along the jaw axis sits under the fully open right finger (its
+    centre 61.5 mm out): struck. The same cube 12 cm away: a free descent, and the target lifted."""
+    target = ObjectSpec("cube", "red", LABEL_COLORS["red"], (-0.5, 0.0, 0.0255), (0.0, 0.0, 0.0))
+    block = ObjectSpec("cube", "block", LABEL_COLORS["block"], (-0.5 + neighbour_x, 0.0, 0.0255), (0.0, 0.0, 0.0))
+    station, outcome = _grasp_at(cache, SceneSpec("case", f"strike-{neighbour_x}", (target, block), 0), (-0.5, 0.0))
+    assert outcome.struck_on_descent is struck, outcome.reason
+    if not struck:
+        assert outcome.lifted_target, outcome.reason
+
+
 def test_ik_returns_the_solution_nearest_q_near(cache):
     """solve_ik pulls toward q_near, not toward a fixed seed: the same tool pose reached with
     wrist 3 a full turn away (a different joint solution, the same pose) stays there."""
@@ -218,16 +227,12 @@ def test_push_moves_a_lone_cube_by_push_length_less_the_gap(cache):
 
 
 def test_diff_ik_reaches_every_top_down_grasp_pose_over_the_workspace(cache):
+    """The station's own differential IK (the integrator in its diagram, with its parameters),
+    stepped alone from each pre-grasp to its grasp pose."""
     station = cache.station or cache.for_scene(lone_block("cube", -0.5, 0.0, 0.0))
-    plant, tool = station.control_plant, station.control_tool
-    params = DifferentialInverseKinematicsParameters(6, 6)
-    params.set_joint_position_limits((plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()))
-    params.set_joint_velocity_limits((-plant.GetVelocityUpperLimits(), plant.GetVelocityUpperLimits()))
-    params.set_nominal_joint_position(Q_HOME)
-    integrator = DifferentialInverseKinematicsIntegrator(plant, plant.world_frame(), tool,
-                                                         DIFF_IK_TIME_STEP_S, params)
-    simulator = Simulator(integrator)
-    context = simulator.get_mutable_context()
+    diff_ik = station.diff_ik
+    context = diff_ik.CreateDefaultContext()
+    simulator = Simulator(diff_ik, context)
     ws = station.config.workspace
     flat = np.zeros((ws.cells, ws.cells), np.float32)
     worst = 0.0
@@ -239,11 +244,11 @@ def test_diff_ik_reaches_every_top_down_grasp_pose_over_the_workspace(cache):
                 assert q_pre is not None, (row, col, angle)
                 X_grasp = plan.key_poses[1].X_WT
                 context.SetTime(0.0)
-                integrator.SetPositions(context, q_pre)
-                integrator.get_input_port(0).FixValue(context, X_grasp)
+                diff_ik.SetPositions(context, q_pre)
+                diff_ik.GetInputPort("X_AE_desired").FixValue(context, X_grasp)
                 simulator.Initialize()
                 simulator.AdvanceTo(0.6)  # the descent takes 0.3 s
-                X = integrator.ForwardKinematics(context)
+                X = diff_ik.ForwardKinematics(context)
                 worst = max(worst, float(np.linalg.norm(X.translation() - X_grasp.translation())))
     assert worst < 1e-3
 
@@ -259,27 +264,51 @@ def test_an_episode_whose_policy_finds_no_target_ends_cleanly_with_its_reason(ca
     assert record.result["stop_reason"].startswith("no_action")
 
 
-@pytest.mark.slow
-def test_run_episode_on_its_defaults_runs_ge_grasp_succeeds_and_its_export_passes_check(tmp_path):
-    """The quick start's episode: GE-Grasp with the shipped weights (every action carries its
-    decision), a success, files for every step, and an export that `export check` accepts (the
-    baseline's grasp at seed 0 once put the gripper housing inside a block)."""
-    result = subprocess.run([sys.executable, "-m", "ge_drake.run_episode", "--out", str(tmp_path),
-                             "--export", str(tmp_path / "export")], capture_output=True, text=True, timeout=600)
-    assert result.returncode == 0, result.stderr
-    assert "random-10-seed0" in result.stdout and "SUCCESS" in result.stdout, result.stdout
-    checked = subprocess.run([sys.executable, "-m", "ge_drake.export", "check", str(tmp_path / "export")],
-                             capture_output=True, text=True, timeout=300)
-    assert checked.returncode == 0, checked.stdout + checked.stderr
-    record = json.loads((tmp_path / "episode.json").read_text())
+def test_run_episode_on_its_defaults_tells_the_quick_starts_story_and_its_export_passes_check(default_runs):
+    """The quick start's episode, as the README tells it: one line naming random-10-seed0, GE-Grasp
+    with the shipped weights (every action carries its decision) first lifting a neighbour out
+    of the target's way, then the target; files for every step; an export that `export check`
+    accepts (the baseline's grasp at seed 0 once put the gripper housing inside a block)."""
+    folder = default_runs[0]
+    stdout = (folder / "stdout.txt").read_text()
+    assert re.search(r"^random-10-seed0: target .*; SUCCESS after 2 motion\(s\) \[grasp:success, grasp:success\]",
+                     stdout, re.M), stdout
+    checked = run_cli("export", "check", folder / "export")
+    assert checked.returncode == 0 and "agree; ok" in checked.stdout, checked.stdout + checked.stderr
+    record = json.loads((folder / "episode.json").read_text())
+    target = record["scene"]["target"]["index"]
+    first, second = record["actions"]
+    assert first["primitive"] == "grasp" and not first["lifted_target"]
+    assert first["lifted_object"] is not None and first["lifted_object"] != target, "a neighbour first"
+    assert second["primitive"] == "grasp" and second["lifted_target"] and second["lifted_object"] == target
     assert record["result"]["success"] and all(a["decision"]["rule"] for a in record["actions"])
-    assert record["result"]["motions"] == len(record["actions"]) >= 1
+    assert record["result"]["motions"] == len(record["actions"]) == 2
     for action in record["actions"]:
         assert {"primitive", "pixel", "angle_rad", "outcome", "reason", "sim_time_s",
                 "wall_time_s", "key_poses"} <= set(action)
-    for k in range(record["result"]["motions"]):
-        step = np.load(tmp_path / f"step_{k:02d}.npz")
+    for k in range(record["result"]["motions"] + 1):  # one before every action, and one after the last
+        step = np.load(folder / f"step_{k:02d}.npz")
         assert step["color_heightmap"].shape == (224, 224, 3)
         assert step["depth_heightmap"].dtype == np.float32
         assert step["target_mask"].dtype == bool
 
+
+def without_wall_times(value):
+    if isinstance(value, dict):
+        return {k: without_wall_times(v) for k, v in value.items() if "wall" not in k}
+    if isinstance(value, list):
+        return [without_wall_times(v) for v in value]
+    return value
+
+
+def test_the_same_episode_in_two_processes_writes_the_same_files(default_runs):
+    """Bit-identical per seed across processes: two interpreters ran the quick start's episode at
+    once; every step_KK.npz is the same bytes, and episode.json the same but for wall times."""
+    a, b = default_runs
+    steps = sorted(p.name for p in a.glob("step_*.npz"))
+    assert len(steps) >= 3 and steps == sorted(p.name for p in b.glob("step_*.npz"))
+    for name in steps:
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    first, second = (json.loads((f / "episode.json").read_text()) for f in (a, b))
+    assert without_wall_times(first) == without_wall_times(second)
+    assert first["actions"][0]["wall_time_s"] != second["actions"][0]["wall_time_s"], "wall times are real"

@@ -13,9 +13,8 @@ Which test guards which claim (a mutation audit broke each in a copy):
 
 import csv
 import json
+import re
 import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -27,7 +26,10 @@ from ge_drake.config import Workspace
 from ge_drake.decisions import Decision
 from ge_drake.episode import observe, prepare_scene, run_episode
 from ge_drake.execution import execute, solve_ik
-from ge_drake.export import ACCELERATION_CAP_RAD_S2, ExportError, check_dir, export_episode, read_csv, replay_dir
+from conftest import run_cli
+from ge_drake.export import (ACCELERATION_CAP_RAD_S2, SCRIPT_TOLERANCE_RAD, VELOCITY_LIMIT_RAD_S, WIDTH_TOLERANCE_MM,
+                             YAML_TOLERANCE_RAD, ExportError, check_dir, export_episode, read_csv, replay_dir,
+                             ur5e_limits)
 from ge_drake.primitives import plan_grasp
 from ge_drake.scene import ObjectSpec, SceneSpec, resting_z_m
 from ge_drake.station import arm_collisions_at, copy_scene_positions, geometry_context
@@ -163,17 +165,49 @@ def test_key_poses_match_independent_forward_kinematics(exported):
                 assert np.degrees(np.arccos(np.clip(cos, -1, 1))) < 0.5
 
 
-def test_limits_hold_on_every_exported_sample(exported):
-    limit = np.pi
-    for directory in exported:
+def exports_to_check(exported, default_runs) -> list:
+    """The two baseline episodes' exports and the quick start's (GE-Grasp, adaptive openings)."""
+    return [*exported, default_runs[0] / "export"]
+
+
+def servoj_rows(script_path) -> list[list[float]]:
+    lines = script_path.read_text().splitlines()
+    return [[float(v) for v in m.group(1).split(",")] for line in lines
+            if (m := re.search(r"servoj\(\[([^\]]*)\]", line))]
+
+
+def test_limits_hold_on_every_exported_sample_by_finite_differences(exported, default_runs):
+    """What `servoj` follows is the positions: their finite differences (velocity, then
+    acceleration) within the UR5e's limits, and the velocity column too; every servoj line and
+    every ROS 2 point says what the CSV says."""
+    import yaml
+    limits = ur5e_limits()
+    for directory in exports_to_check(exported, default_runs):
         check_dir(directory)  # raises on any violation
-        for path in directory.glob("action_*.csv"):
-            t, q, qd = read_csv(path)
-            assert np.abs(qd).max() <= limit + 1e-9
-            assert np.abs(np.diff(qd, axis=0)).max() / (t[1] - t[0]) <= ACCELERATION_CAP_RAD_S2 + 1e-6
-            np.testing.assert_allclose(np.diff(t), 0.002, atol=1e-6)
         index = json.loads((directory / "index.json").read_text())
         for action in index["actions"]:
+            t, q, qd = read_csv(directory / action["files"]["csv"])
+            dt = 1.0 / index["rate_hz"]
+            np.testing.assert_allclose(np.diff(t), dt, atol=1e-6)
+            assert np.all(q >= limits.lower - 1e-12) and np.all(q <= limits.upper + 1e-12)
+            velocity = np.diff(q, axis=0) / dt
+            acceleration = np.diff(velocity, axis=0) / dt
+            assert np.abs(velocity).max() <= VELOCITY_LIMIT_RAD_S * 1.001, (directory.name, np.abs(velocity).max())
+            assert np.abs(acceleration).max() <= ACCELERATION_CAP_RAD_S2 * 1.02, (directory.name,
+                                                                                 np.abs(acceleration).max())
+            assert np.abs(qd).max() <= VELOCITY_LIMIT_RAD_S + 1e-9
+            # The velocity column is the positions' derivative (servoj follows q; ROS gets both).
+            assert np.abs(velocity - (qd[1:] + qd[:-1]) / 2).max() <= 0.02, (directory.name,
+                                                                             np.abs(velocity - (qd[1:] + qd[:-1]) / 2).max())
+            assert np.abs(np.diff(qd, axis=0)).max() / dt <= ACCELERATION_CAP_RAD_S2 + 1e-6
+            servo = np.array(servoj_rows(directory / action["files"]["urscript"]))
+            assert servo.shape == q.shape and np.abs(servo - q).max() <= SCRIPT_TOLERANCE_RAD
+            points = yaml.safe_load((directory / action["files"]["ros2"]).read_text())["points"]
+            assert len(points) == len(t)
+            assert np.abs(np.array([p["positions"] for p in points]) - q).max() <= YAML_TOLERANCE_RAD
+            assert np.abs(np.array([p["velocities"] for p in points]) - qd).max() <= YAML_TOLERANCE_RAD
+            stamps = np.array([p["time_from_start"]["sec"] + 1e-9 * p["time_from_start"]["nanosec"] for p in points])
+            np.testing.assert_allclose(stamps, t, atol=1e-6)
             for kind in ("csv", "urscript", "ros2"):
                 assert (directory / action["files"][kind]).is_file()
             assert {e["command"] for e in action["gripper_events"]} <= {"open", "close"}
@@ -205,33 +239,42 @@ def corrupt(directory, tmp_path, edit):
     edit(rows)
     with open(path, "w", newline="") as f:
         csv.writer(f, lineterminator="\n").writerows(rows)
-    result = subprocess.run([sys.executable, "-m", "ge_drake.export", "check", str(target)],
-                            capture_output=True, text=True, timeout=120)
-    assert result.returncode == 2
+    result = run_cli("export", "check", target)
+    assert result.returncode == 2, result.stdout
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
     return result.stderr.strip()
 
 
+JUMP_LIMIT_RAD = VELOCITY_LIMIT_RAD_S * 0.002 * 1.5  # export.validate: 1.5 samples' travel at the limit
+
+
 def test_check_rejects_a_jump(exported, tmp_path):
+    """A step 10% over the jump limit in one sample (no joint limit, no velocity column touched)."""
     def edit(rows):
-        rows[40][1] = str(float(rows[40][1]) + 0.2)  # the file's row 41 (row 1 is the header)
+        before, here = float(rows[39][1]), float(rows[40][1])
+        direction = 1.0 if here >= before else -1.0
+        rows[40][1] = f"{before + direction * 1.1 * JUMP_LIMIT_RAD:.9f}"  # the file's row 41 (row 1 is the header)
     error = corrupt(exported[0], tmp_path, edit)
     assert "action_00.csv" in error and "row 41" in error and "jumps" in error
 
 
 def test_check_rejects_a_limit_violation(exported, tmp_path):
+    upper = float(ur5e_limits().upper[2])
+
     def edit(rows):
-        rows[30][3] = "3.5"  # the elbow past pi, in the file's rows 31 and 32
-        rows[31][3] = "3.5"
+        rows[30][3] = f"{upper + 1e-3:.9f}"  # the elbow 1 mrad past its limit, in the file's rows 31 and 32
+        rows[31][3] = f"{upper + 1e-3:.9f}"
     error = corrupt(exported[0], tmp_path, edit)
     assert "action_00.csv" in error and "row 31" in error and "elbow_joint" in error and "limits" in error
 
 
 def test_check_rejects_a_joint_column_shifted_in_every_row(exported, tmp_path):
-    """Guards `export check`'s key-pose check: +0.01 rad on shoulder_pan everywhere (no jump, no
-    limit) moves the tool about 5 mm from where index.json says it was planned."""
+    """Guards `export check`'s key-pose check: +0.005 rad on shoulder_pan everywhere (no jump, no
+    limit) moves the tool 2-3 mm (at 0.4-0.6 m from the base's axis) from where index.json says it
+    was planned: twice the 1 mm tolerance."""
     def edit(rows):
         for row in rows[1:]:
-            row[1] = f"{float(row[1]) + 0.01:.9f}"
+            row[1] = f"{float(row[1]) + 0.005:.9f}"
     error = corrupt(exported[0], tmp_path, edit)
     assert "action_00.csv" in error and "key pose" in error and "mm" in error
 
@@ -329,23 +372,24 @@ def test_check_refuses_every_hand_corrupted_file(exported, tmp_path, corruption,
         head, rest = lines[servo].split("[", 1)
         values, tail = rest.split("]", 1)
         shifted = [float(v) for v in values.split(",")]
-        shifted[2] += 0.001  # 1 mrad on the elbow: the script no longer says what the CSV says
+        shifted[2] += 2 * SCRIPT_TOLERANCE_RAD  # the elbow twice the tolerance off what the CSV says
         lines[servo] = f"{head}[{', '.join(f'{v:.6f}' for v in shifted)}]{tail}"
         script.write_text("\n".join(lines) + "\n")
     elif corruption == "script_drops_a_sample":
         lines = script.read_text().splitlines()
         servo = [k for k, line in enumerate(lines) if "servoj(" in line][10]
         script.write_text("\n".join(lines[:servo] + lines[servo + 1:]) + "\n")
-    elif corruption == "script_wrong_width":
-        edit_text(script, lambda s: s.replace("ge_rg2_set_width(0.0,", "ge_rg2_set_width(55.0,", 1)
-                  if "ge_rg2_set_width(0.0," in s else s.replace("ge_rg2_set_width(110.0,", "ge_rg2_set_width(55.0,", 1))
+    elif corruption == "script_wrong_width":  # the first width twice the tolerance off
+        edit_text(script, lambda s: re.sub(r"ge_rg2_set_width\(([-0-9.]+),",
+                                           lambda m: f"ge_rg2_set_width({float(m.group(1)) + 2 * WIDTH_TOLERANCE_MM:.2f},",
+                                           s, count=1))
     elif corruption == "yaml_garbage":
         ros2.write_text("{[: garbage\n")
     elif corruption == "yaml_differs":
         lines = ros2.read_text().splitlines()
         k = [i for i, line in enumerate(lines) if line.strip() == "- positions:"][20]
         value = float(lines[k + 1].split("- ")[1])
-        lines[k + 1] = lines[k + 1].split("- ")[0] + f"- {value + 1e-4}"
+        lines[k + 1] = lines[k + 1].split("- ")[0] + f"- {value + 2 * YAML_TOLERANCE_RAD!r}"
         ros2.write_text("\n".join(lines) + "\n")
     elif corruption == "yaml_binary":
         ros2.write_bytes(b"\xff\xfe\x00garbage")
@@ -376,7 +420,6 @@ def test_replay_refuses_what_check_refuses_first(exported, tmp_path):
     rows[5][1] = "nan"
     with open(d / "action_00.csv", "w", newline="") as f:
         csv.writer(f, lineterminator="\n").writerows(rows)
-    result = subprocess.run([sys.executable, "-m", "ge_drake.export", "replay", str(d)],
-                            capture_output=True, text=True, timeout=300)
+    result = run_cli("export", "replay", d)
     assert result.returncode == 2 and "q0 is nan" in result.stderr and "Traceback" not in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1

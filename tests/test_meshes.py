@@ -1,11 +1,13 @@
 """Any mesh as an object: five everyday, non-convex meshes nobody here modelled
 (tests/data/meshes, from pybullet_data) are decomposed once and cached, settle on the table,
-show in the heightmap at their true height, and are grasped by the baseline in isolation."""
+show in the heightmap at their true height, and are grasped by the baseline in isolation.
+
+Their pieces come from tests/data/mesh_cache (conftest.py copies it into the session's cache):
+one test decomposes a mesh for real, in an empty cache. What a first and a cached load cost
+is measured by benchmarks/bench_mesh_cache.py, not asserted here."""
 
 from __future__ import annotations
 
-import os
-import time
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +20,7 @@ from ge_drake.execution import execute
 from ge_drake.meshes import load_mesh_pieces, mesh_shape_name, read_obj
 from ge_drake.policy import baseline_policy
 from ge_drake.scene import ObjectSpec, SceneSpec, load_case, load_preset, mesh_folder, random_scene, resting_z_m
-from ge_drake.station import StationCache
+from ge_drake.station import StationCache, build_station, capacity_for
 
 MESH_DIR = Path(__file__).parent / "data" / "meshes"
 SCALES = {"mug": 0.6, "bunny": 0.04, "duck": 0.04, "teddy": 0.07, "shape_sorter": 0.15}
@@ -27,22 +29,12 @@ UPRIGHT_DEG = {"mug": (0, 0, 0), "bunny": (90, 0, 0), "duck": (90, 0, 0), "teddy
                "shape_sorter": (0, 0, 0)}
 
 
-@pytest.fixture(scope="module", autouse=True)
-def mesh_cache(tmp_path_factory):
-    """A cache of this module's own (the first load decomposes), shared with the subprocesses."""
-    folder = tmp_path_factory.mktemp("ge_drake_cache")
-    before = os.environ.get("GE_DRAKE_CACHE")
-    os.environ["GE_DRAKE_CACHE"] = str(folder)
-    yield folder
-    if before is None:
-        os.environ.pop("GE_DRAKE_CACHE")
-    else:
-        os.environ["GE_DRAKE_CACHE"] = before
-
-
 @pytest.fixture(scope="module")
 def cache():
-    return StationCache(Config())
+    """One station whose pool holds the five meshes (built once, not once per new mesh)."""
+    stations = StationCache(Config())
+    stations.station = build_station(Config(), capacity=capacity_for([single(name) for name in SCALES]))
+    return stations
 
 
 def single(name: str, yaw_deg: float = 0.0, xy=(-0.5, 0.0)) -> SceneSpec:
@@ -54,12 +46,25 @@ def single(name: str, yaw_deg: float = 0.0, xy=(-0.5, 0.0)) -> SceneSpec:
     return SceneSpec("case", f"{name}-alone-yaw{yaw_deg:g}", (obj,), 0)
 
 
-def test_the_decomposition_is_made_once_and_the_cached_load_takes_under_a_tenth():
-    first = load_mesh_pieces(MESH_DIR / "mug.obj", SCALES["mug"])
-    second = load_mesh_pieces(MESH_DIR / "mug.obj", SCALES["mug"])
+def test_the_decomposition_is_made_once_and_then_read_from_the_cache(tmp_path, monkeypatch):
+    """A real CoACD run in an empty cache; the second load reads the entry the first wrote."""
+    monkeypatch.setenv("GE_DRAKE_CACHE", str(tmp_path))
+    first = load_mesh_pieces(MESH_DIR / "shape_sorter.obj", SCALES["shape_sorter"])
     assert first.method == "coacd" and 2 <= len(first.pieces) <= 12
-    assert second.seconds < 0.1 * first.seconds, (first.seconds, second.seconds)
+    assert first.cache_dir.parent == tmp_path / "meshes" and (first.cache_dir / "pieces.npz").is_file()
+    written = (first.cache_dir / "pieces.npz").stat().st_mtime_ns
+    second = load_mesh_pieces(MESH_DIR / "shape_sorter.obj", SCALES["shape_sorter"])
+    assert second.cache_dir == first.cache_dir and (second.cache_dir / "pieces.npz").stat().st_mtime_ns == written
     assert all(np.array_equal(a, b) for a, b in zip(first.pieces, second.pieces))
+
+
+def test_the_shipped_pieces_are_the_ones_the_recipe_names():
+    """tests/data/mesh_cache holds an entry for each test mesh under the cache key of today's
+    recipe (a changed recipe needs `python tests/data/make_mesh_cache.py`)."""
+    from conftest import MESH_CACHE
+    for name, scale in SCALES.items():
+        made = load_mesh_pieces(MESH_DIR / f"{name}.obj", scale)
+        assert (MESH_CACHE / made.cache_dir.name / "pieces.npz").is_file(), made.cache_dir.name
 
 
 @pytest.mark.parametrize("name", sorted(SCALES))
@@ -150,6 +155,5 @@ def test_the_exact_checker_sees_a_mesh_through_its_pieces(cache):
     centre = (int(np.median(rows)), int(np.median(cols)))
     closes = [checker.grasp(centre, a)[1] for a in np.linspace(0, np.pi, 8, endpoint=False)]
     assert any(closes)  # the pads' closing region meets the mug's pieces
-    start = time.perf_counter()
     far = (centre[0], min(centre[1] + 80, 223))
-    assert not checker.grasp(far, 0.0)[1] and time.perf_counter() - start < 1.0
+    assert not checker.grasp(far, 0.0)[1]

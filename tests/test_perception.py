@@ -34,21 +34,41 @@ def test_empty_table_reads_zero_and_the_arm_is_out_of_view(cache):
     assert np.abs(far).max() < 1e-3
 
 
-def test_single_cube_footprint_within_one_cell_and_height_within_2mm(cache):
-    x, y = -0.4731, 0.0437
+def readme_cell(x: float, y: float) -> tuple[int, int]:
+    """README: row = floor((y + 0.224) / 0.002), col = floor((x + 0.724) / 0.002)."""
+    return int(np.floor((y - WS_Y0) / RES)), int(np.floor((x - WS_X0) / RES))
+
+
+def test_a_single_cube_fills_exactly_the_cells_of_its_footprint_over_the_whole_map(cache):
+    """A 5 cm cube placed with its edges on cell centres (1 mm from every cell boundary), every
+    cell of the map judged by the README's formula against its settled top face: the 24 x 24
+    cells wholly inside the face read its height within 2 mm and are in the target mask; every
+    cell wholly outside reads the table (below 1 mm) and is not; the ring of cells the edges
+    cross (half covered: the camera may see the face's rim or the side below it there) reads
+    between the table and the top."""
+    x, y = WS_X0 + 120 * RES + RES / 2 + 0.025, WS_Y0 + 120 * RES + RES / 2 + 0.025
     spec = scene_of(cube(x, y))
     station = cache.for_scene(spec)
     prepare_scene(station, spec)
     obs = observe(station, spec)
-    rows, cols = np.nonzero(obs.depth_heightmap_m > 0.01)
-    # The cells the true 5 cm footprint touches, first and last, against those the map filled.
-    first_col, last_col = np.floor([(x - 0.025 - WS_X0) / RES, (x + 0.025 - WS_X0) / RES - 1e-9])
-    first_row, last_row = np.floor([(y - 0.025 - WS_Y0) / RES, (y + 0.025 - WS_Y0) / RES - 1e-9])
-    assert abs(cols.min() - first_col) <= 1 and abs(cols.max() - last_col) <= 1
-    assert abs(rows.min() - first_row) <= 1 and abs(rows.max() - last_row) <= 1
-    top = obs.depth_heightmap_m[rows, cols]
-    assert abs(np.median(top) - 0.05) < 0.002 and abs(top.max() - 0.05) < 0.002
-    assert obs.target_mask.sum() == pytest.approx(25 * 25, rel=0.1)
+    X_WO = station.object_poses()[0]
+    corners = X_WO.multiply(np.array([[sx, sy, 0.025] for sx in (-0.025, 0.025) for sy in (-0.025, 0.025)]).T)
+    low, high = corners[:2].min(axis=1), corners[:2].max(axis=1)
+    margins = np.concatenate([(low - [WS_X0, WS_Y0]) % RES, (high - [WS_X0, WS_Y0]) % RES])
+    assert np.all((margins > 0.0004) & (margins < RES - 0.0004)), "the settled cube's edges stay off the cell boundaries"
+    (first_row, first_col), (last_row, last_col) = readme_cell(*low), readme_cell(*high)
+    touched = np.zeros_like(obs.target_mask)
+    touched[first_row:last_row + 1, first_col:last_col + 1] = True
+    inside = np.zeros_like(touched)
+    inside[first_row + 1:last_row, first_col + 1:last_col] = True
+    ring = touched & ~inside
+    assert inside.sum() == 24 * 24 and ring.sum() == 4 * 25
+    top = float(corners[2].max())
+    depth = obs.depth_heightmap_m
+    assert np.abs(depth[inside] - top).max() < 0.002
+    assert np.abs(depth[~touched]).max() < 0.001
+    assert depth[ring].min() >= -0.001 and depth[ring].max() < top + 0.002
+    assert obs.target_mask[inside].all() and not obs.target_mask[~touched].any()
 
 
 def test_coordination_04_shows_each_cube_where_the_file_puts_it(cache, peer_cases):

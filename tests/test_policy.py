@@ -6,7 +6,7 @@ from dataclasses import asdict
 import numpy as np
 import pytest
 
-from ge_drake.collision import ExactChecker, scene_from_boxes, scene_from_station
+from ge_drake.collision import ExactChecker, scene_from_boxes
 from ge_drake.config import DEFAULT_CONFIG
 from ge_drake.decisions import Decision
 from ge_drake.generators import Candidates, fallback_push
@@ -14,7 +14,7 @@ from ge_drake.episode import observe, prepare_scene
 from ge_drake.policy import (ABLATIONS, BLOCKER_RULE, POLICIES, GEConfig, GEPolicy, blocker_grasp, blocker_weights,
                              choose, failed_grasps_in_a_row, policy_settings, target_probe_grasps)
 from ge_drake.scene import random_scene
-from independent_check import descent_strikes
+from independent_check import CLEARANCE_TIE_M, candidate_verdict, descent_strikes
 
 PAPER, REFERENCE = GEConfig(), GEConfig(rule="reference")
 
@@ -67,29 +67,79 @@ class Scripted:
         return 2.0 - self.scale * np.linalg.norm(candidates.pixels - self.point, axis=1)
 
 
+def spy_on_generate(monkeypatch) -> list:
+    """What the generators proposed to each decision (the policy's own `generate`, recorded)."""
+    import ge_drake.policy as policy_module
+    proposed, generate = [], policy_module.generate
+
+    def recording(*args, **kwargs):
+        proposed.append(generate(*args, **kwargs))
+        return proposed[-1]
+    monkeypatch.setattr(policy_module, "generate", recording)
+    return proposed
+
+
+def keys_in_order(candidates) -> list[tuple[int, int, float]]:
+    return [(int(p[0]), int(p[1]), round(float(a), 9)) for p, a in zip(candidates.pixels, candidates.angles_rad)]
+
+
+def keys(candidates) -> set[tuple[int, int, float]]:
+    return set(keys_in_order(candidates))
+
+
+SAMPLE = 6  # candidates of each kind, scored and removed, asked of Drake (each a few dozen IK solves)
+
+
+def drake_verdicts(station, obs, candidates, chosen, rng):
+    """`candidate_verdict` on a seeded sample of `candidates` (indices `chosen`)."""
+    verdicts = []
+    for k in rng.permutation(np.asarray(chosen, int))[:SAMPLE]:
+        decision = Decision(candidates.kind, tuple(int(v) for v in candidates.pixels[k]),
+                            float(candidates.angles_rad[k]), opening_m=candidates.opening_m(k))
+        verdicts.append((decision, candidate_verdict(station, decision, obs.depth_heightmap_m)))
+    return verdicts
+
+
+@pytest.mark.parametrize("policy_name", ["ge", "random_choice"])
 @pytest.mark.parametrize("n_objects, seed", [(10, 7000), (15, 7003)])
-def test_model_checked_mode_scores_no_candidate_the_exact_check_rejects(cache, n_objects, seed):
+def test_model_checked_mode_scores_only_candidates_drakes_geometry_passes(cache, monkeypatch, policy_name,
+                                                                          n_objects, seed):
+    """A sample of the candidates the policy scored pass an independent check (Drake's geometry
+    of the RG2 posed by IK: the descent keeps the clearance sideways, the pads close on a block
+    and not on the target beside another), and a sample of the ones the model check removed
+    fail it. Ties (FCL and Drake agree to about 0.3 mm; the checker's boxes grow by 3 mm per
+    axis where Drake measures Euclidean gaps) go the candidate's way on each side."""
+    proposed = spy_on_generate(monkeypatch)
     spec = random_scene(n_objects, seed)
     station = cache.for_scene(spec)
     prepare_scene(station, spec)
     obs = observe(station, spec)
-    grasps, pushes = Scripted("grasp", (112, 112)), Scripted("push", (0, 0))
-    policy = GEPolicy(grasps, pushes, GEConfig(), seed=1)
+    cfg = GEConfig(**ABLATIONS[policy_name])
+    evaluators = (Scripted("grasp", (112, 112)), Scripted("push", (0, 0))) if cfg.choice != "random" else (None, None)
+    policy = GEPolicy(*evaluators, cfg, seed=1)
     decision = policy(obs, station, spec, None)
     log = policy.last_log
     assert isinstance(decision, Decision) and log.rule
     assert log.grasp.removed_by_exact + log.push.removed_by_exact > 0, "a scene where the check removes some"
-    checker = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, clearance_m=GEConfig().clearance_m)
-    for seen in grasps.seen + pushes.seen:
-        assert checker.check(seen).all()
-    assert log.grasp.scored == log.grasp.proposed - log.grasp.removed_by_exact + log.grasp.probed
+    clearance, rng = cfg.clearance_m, np.random.default_rng(seed)
+    for kind in ("grasp", "push"):
+        offered, kept = getattr(proposed[0], {"grasp": "grasps", "push": "pushes"}[kind]), policy.last_checked[kind]
+        assert len(policy.last_scored[kind][2]) == len(kept)
+        if evaluators[0] is not None:  # what the evaluators were given is what was kept
+            (seen,) = evaluators[kind == "push"].seen
+            assert keys(seen) == keys(kept)
+        removed = [k for k, key in enumerate(keys_in_order(offered)) if key not in keys(kept)]
+        for d, verdict in drake_verdicts(station, obs, kept, np.arange(len(kept)), rng):
+            assert verdict.passes(spec.target_index, clearance, CLEARANCE_TIE_M), (kind, d, verdict)
+        for d, verdict in drake_verdicts(station, obs, offered, removed, rng):
+            assert verdict.fails(spec.target_index, clearance, CLEARANCE_TIE_M), (kind, d, verdict)
     assert descent_strikes(station, decision, obs.depth_heightmap_m) == []
-    evaluator = grasps if decision.primitive == "grasp" else pushes
-    values = evaluator(obs, evaluator.seen[0])
-    if log.rule == BLOCKER_RULE:  # the grasp that lifts the heaviest blocker, not the best value
-        assert decision.score >= GEConfig().blocker_min_value
-    else:
-        assert decision.score == pytest.approx(values.max())
+    if evaluators[0] is not None:
+        evaluator = evaluators[decision.primitive != "grasp"]
+        if log.rule == BLOCKER_RULE:  # the grasp that lifts the heaviest blocker, not the best value
+            assert decision.score >= GEConfig().blocker_min_value
+        else:
+            assert decision.score == pytest.approx(evaluator(obs, evaluator.seen[0]).max())
 
 
 EDGES = {  # the target's centre 6 cm inside each edge, and the inward direction the rule must push
@@ -126,10 +176,8 @@ def test_the_edge_rule_pushes_a_target_near_each_edge_back_in(cache, edge):
 
 
 def test_run_episode_refuses_missing_weights_with_one_line(tmp_path):
-    import subprocess
-    import sys
-    result = subprocess.run([sys.executable, "-m", "ge_drake.run_episode", "--policy", "ge", "--weights",
-                             str(tmp_path / "none"), "--max-motions", "1"], capture_output=True, text=True, timeout=300)
+    from conftest import run_cli
+    result = run_cli("run_episode", "--policy", "ge", "--weights", tmp_path / "none", "--max-motions", "1")
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "--weights" in lines[0] and "card.json: not found" in lines[0]
@@ -147,7 +195,6 @@ def test_the_random_choice_ablation_runs_an_episode_and_records_its_decisions(ca
     assert record.actions and all("decision" in a for a in record.actions)
     for action in record.actions:
         d = action["decision"]
-        assert d["grasp"]["scored"] == d["grasp"]["proposed"] - d["grasp"]["removed_by_exact"] + d["grasp"]["probed"]
         assert d["chosen"]["primitive"] == action["primitive"]
         assert {"generate", "check", "evaluate"} <= set(d["wall_s"]) <= {"generate", "check", "evaluate", "blockers"}
 

@@ -8,13 +8,13 @@ import base64
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
+from conftest import run_cli
 from ge_drake.blocks import GREY_RGB
 from ge_drake.config import DEFAULT_CONFIG
 from ge_drake.recording import CameraFraming, describe_step, facing, write_label_mesh
@@ -61,8 +61,7 @@ def story_paths(html: str) -> set[str]:
 def recording(tmp_path_factory) -> Path:
     """One baseline motion on an 8-block random scene, recorded by the command."""
     out = tmp_path_factory.mktemp("recording") / "episode.html"
-    result = subprocess.run([sys.executable, "-m", "ge_drake.run_episode", *SCENE, "--max-motions", "1",
-                             "--policy", "baseline", "--html", str(out)], capture_output=True, text=True, timeout=600)
+    result = run_cli("run_episode", *SCENE, "--max-motions", "1", "--policy", "baseline", "--html", out)
     assert result.returncode == 0, result.stderr
     return out
 

@@ -7,8 +7,6 @@ Which test guards which claim (benchmarks/mutation_audit.py breaks each in a cop
 """
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +14,7 @@ import pytest
 
 from pydrake.math import RotationMatrix
 
+from conftest import run_cli
 from ge_drake.blocks import SHAPES
 from ge_drake.scene import SceneError, case_names, load_case, load_preset, random_scene
 
@@ -26,9 +25,8 @@ VPG_ARCH_LONG_BLOCK = Path(__file__).resolve().parent / "data" / "vpg_arch_long_
 PEER_PREROTATED = {"0.obj", "1.obj", "3.obj", "7.obj", "8.obj"}
 
 
-def run_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "ge_drake.run_episode", *args],
-                          capture_output=True, text=True, timeout=120)
+def run_episode_cli(*args: str):
+    return run_cli("run_episode", *args)
 
 
 def test_grasping_invisible_preset_applies_the_frame_correction(peer_cases):
@@ -96,14 +94,14 @@ def test_bad_preset_lines_name_file_and_line(tmp_path, text, line, message):
 def test_cli_bad_preset_exits_2_with_one_line(tmp_path):
     path = tmp_path / "bad.txt"
     path.write_text("block 4.obj -0.5 0.0 0.03 0 0 0\nred 9.obj -0.5 0.0 0.03 0 0 0\n")
-    result = run_cli("--scene", "preset", str(path), "--max-motions", "0")
+    result = run_episode_cli("--scene", "preset", str(path), "--max-motions", "0")
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and f"{path}:2" in lines[0] and "unknown mesh" in lines[0]
 
 
 def test_cli_unknown_case_exits_2_naming_it():
-    result = run_cli("--scene", "case", "no_such_case", "--max-motions", "0")
+    result = run_episode_cli("--scene", "case", "no_such_case", "--max-motions", "0")
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "no_such_case" in lines[0] and "hemmed_in" in lines[0]
@@ -155,7 +153,7 @@ def test_bounds_in_messages_print_rounded(tmp_path):
 
 @pytest.mark.slow
 def test_cli_runs_a_vpg_file_with_out_of_view_lines_and_records_what_it_did_with_them(tmp_path):
-    result = run_cli("--scene", "preset", str(VPG_OUT_OF_VIEW), "--max-motions", "1",
+    result = run_episode_cli("--scene", "preset", str(VPG_OUT_OF_VIEW), "--max-motions", "1",
                      "--preset-shift", "0.0", "0.01", "--out", str(tmp_path))
     assert result.returncode == 0, result.stderr
     record = json.loads((tmp_path / "episode.json").read_text())
@@ -166,10 +164,10 @@ def test_cli_runs_a_vpg_file_with_out_of_view_lines_and_records_what_it_did_with
 
 
 def test_cli_preset_shift_must_be_finite_and_is_for_presets_only():
-    result = run_cli("--scene", "preset", str(VPG_OUT_OF_VIEW), "--preset-shift", "nan", "0", "--max-motions", "0")
+    result = run_episode_cli("--scene", "preset", str(VPG_OUT_OF_VIEW), "--preset-shift", "nan", "0", "--max-motions", "0")
     assert result.returncode == 2 and "--preset-shift" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
-    result = run_cli("--preset-shift", "0.1", "0", "--max-motions", "0")
+    result = run_episode_cli("--preset-shift", "0.1", "0", "--max-motions", "0")
     assert result.returncode == 2 and "preset FILE" in result.stderr
 
 

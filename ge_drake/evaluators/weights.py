@@ -1,7 +1,8 @@
 """Evaluator weights on disk: DIR/model.safetensors and DIR/card.json beside it.
 
 The card: architecture and its arguments, primitive, input scaling, the dataset's manifest hash,
-epochs, validation metrics, the command that trained it, and the weights' dtype. A missing,
+epochs, validation metrics, the command that trained it, the weights' dtype, parameter count
+and the SHA-256 of model.safetensors (so that a card always says which file it describes). A missing,
 truncated or mismatched file is an `EvaluatorError` whose one line names it.
 """
 
@@ -17,7 +18,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save
 
 from ..io import atomic_write_bytes, atomic_write_json
-from .nets import ARCHITECTURES, HEIGHT_SCALE_M
+from .nets import ARCHITECTURES, HEIGHT_SCALE_M, parameter_count
 
 WEIGHTS_FILE, CARD_FILE = "model.safetensors", "card.json"
 CARD_FORMAT = "ge_drake.evaluator/1"
@@ -48,9 +49,12 @@ def save_weights(directory: Path, net: torch.nn.Module, card: dict[str, Any], *,
     directory.mkdir(parents=True, exist_ok=True)
     state = {k: (v.half() if half and v.is_floating_point() else v).contiguous()
              for k, v in net.state_dict().items()}
-    atomic_write_bytes(directory / WEIGHTS_FILE, save(state))
+    weights = save(state)
+    atomic_write_bytes(directory / WEIGHTS_FILE, weights)
     atomic_write_json(directory / CARD_FILE, {"format": CARD_FORMAT, "height_scale_m": HEIGHT_SCALE_M,
-                                              **card, "dtype": "float16" if half else "float32"})
+                                              **card, "dtype": "float16" if half else "float32",
+                                              "parameters": parameter_count(net),
+                                              "weights_sha256": hashlib.sha256(weights).hexdigest()})
 
 
 def load_weights(directory: Path) -> tuple[torch.nn.Module, dict[str, Any]]:
