@@ -43,16 +43,17 @@ MUTATIONS = (
     Mutation("the fallback hands on the unchecked baseline grasp", "ge_drake/policy.py",
              "    if checker is None:\n        return Decision(grasp.primitive",
              "    if True:\n        return Decision(grasp.primitive", ("tests/test_collision.py",)),
+    # After the retiming (which resamples the executed joints): the offset reaches every file.
     Mutation("every exported sample +0.05 rad on shoulder_pan", "ge_drake/export.py",
-             "        events = [dict(e) for e in action.gripper_events]",
-             "        q = q + np.array([0.05, 0, 0, 0, 0, 0])\n        events = [dict(e) for e in action.gripper_events]",
+             "        validate(f\"{name}.csv\", t, q, qd, limits)\n",
+             "        validate(f\"{name}.csv\", t, q, qd, limits)\n        q = q + np.array([0.05, 0, 0, 0, 0, 0])\n",
              ("tests/test_export.py",)),
     Mutation("arm_collisions_at always returns []", "ge_drake/station/queries.py",
              "    plant = station.plant\n    plant_context = plant.GetMyMutableContextFromRoot(snapshot)",
              "    return []\n    plant = station.plant\n    plant_context = plant.GetMyMutableContextFromRoot(snapshot)",
              ("tests/test_export.py",)),
     Mutation("export check skips the key-pose comparison", "ge_drake/export.py",
-             "        check_key_poses(path.name, t, q, action.get(\"key_poses\", []), plant, context)\n", "",
+             "        check_key_poses(name, t, q, action[\"key_poses\"], plant, context)\n", "",
              ("tests/test_export.py",)),
     Mutation("peer-preset Ry(90 deg) frame correction removed", "ge_drake/scene.py",
              "    if SHAPES[shape].peer_prerotate_y90:", "    if False:",
@@ -179,7 +180,7 @@ def run(mutation: Mutation) -> tuple[bool, str, float]:
             path.write_text(text.replace(old, new, 1))
         start = time.perf_counter()
         env = {**os.environ, "PYTHONPATH": str(copy)}
-        result = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider",
+        result = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-n", "0", "-p", "no:cacheprovider",
                                  *mutation.tests], cwd=copy, env=env, capture_output=True, text=True)
         last = result.stdout.strip().splitlines()[-1] if result.stdout.strip() else result.stderr.strip()
         return result.returncode == 1, last, time.perf_counter() - start
