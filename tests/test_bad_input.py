@@ -25,7 +25,8 @@ import yaml
 
 from conftest import run_cli, run_subprocess
 from ge_drake.config import DEFAULT_CONFIG
-from ge_drake.export import SCRIPT_TOLERANCE_RAD
+
+SCRIPT_TOLERANCE_RAD = 2e-6  # README: each servoj within 2e-6 rad of its CSV sample
 
 GOOD_GI = ("red 8.obj -0.5046 -0.0121 0.0260 1.5710 -0.5003 -1.5701\n"
            "block 4.obj -0.6398 -0.0022 0.0260 -1.5741 -1.0352 3.1377\n")
@@ -258,7 +259,7 @@ def _export_corruptions(good: Path, corpus: Path) -> None:
     script = copy("script_differs") / "action_00.script"
     lines = script.read_text().splitlines()
     k = [i for i, line in enumerate(lines) if "servoj(" in line][50]
-    # twice the tolerance off the CSV's value (export.SCRIPT_TOLERANCE_RAD), printed as the export prints it
+    # twice the stated tolerance off the CSV's value, printed as the export prints it
     lines[k] = re.sub(r"\[([-0-9.]+),", lambda m: f"[{float(m.group(1)) + 2 * SCRIPT_TOLERANCE_RAD:.6f},", lines[k],
                       count=1)
     script.write_text("\n".join(lines) + "\n")

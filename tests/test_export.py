@@ -27,9 +27,13 @@ from ge_drake.decisions import Decision
 from ge_drake.episode import observe, prepare_scene, run_episode
 from ge_drake.execution import execute, solve_ik
 from conftest import run_cli
-from ge_drake.export import (ACCELERATION_CAP_RAD_S2, SCRIPT_TOLERANCE_RAD, VELOCITY_LIMIT_RAD_S, WIDTH_TOLERANCE_MM,
-                             YAML_TOLERANCE_RAD, ExportError, check_dir, export_episode, read_csv, replay_dir,
-                             ur5e_limits)
+from ge_drake.export import (ACCELERATION_CAP_RAD_S2, VELOCITY_LIMIT_RAD_S, ExportError, check_dir, export_episode,
+                             read_csv, replay_dir, ur5e_limits)
+
+# The check's tolerances as README states them (servoj within 2e-6 rad of the CSV, the ROS 2 YAML
+# within 2e-9) and as the URScript writes widths (to 0.1 mm: the check allows 0.06 mm). Written
+# here, not imported: a check loosened in the code must fail the refusal tests below.
+SCRIPT_TOLERANCE_RAD, YAML_TOLERANCE_RAD, WIDTH_TOLERANCE_MM = 2e-6, 2e-9, 0.06
 from ge_drake.primitives import plan_grasp
 from ge_drake.scene import ObjectSpec, SceneSpec, resting_z_m
 from ge_drake.station import arm_collisions_at, copy_scene_positions, geometry_context
