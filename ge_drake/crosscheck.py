@@ -25,7 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .study import merge_rows, merge_skipped, parse_shard, read_report, run_resumable, save_rows, settled_scene
+from .study import (SettledScene, merge_rows, merge_skipped, parse_shard, read_report, run_resumable, save_rows,
+                    settled_scene)
 from .collision import ExactChecker, scene_from_heightmap, scene_from_station
 from .config import load_config
 from .inputs import OneLineParser, SEED_RANGE, InputError, integer_in_range, one_line, output_file
@@ -60,10 +61,16 @@ def rates(c: dict[str, int]) -> dict[str, object]:
 def scene_row(cache, k: int, n_objects: int, seed: int, config,
               max_candidates: int | None = None) -> dict | None:
     """One scene's counts. With max_candidates, a seeded uniform subsample of each kind."""
-    sct_cfg = SCTConfig()
-    scene = settled_scene(cache, random_scene(n_objects, seed + k), sct_cfg)
+    scene = settled_scene(cache, random_scene(n_objects, seed + k), SCTConfig())
     if scene is None:
         return None
+    return row_of_scene(scene, k, n_objects, seed, config, max_candidates)
+
+
+def row_of_scene(scene: SettledScene, k: int, n_objects: int, seed: int, config,
+                 max_candidates: int | None = None) -> dict:
+    """The counts of scene k (seed + k), settled and observed."""
+    sct_cfg = SCTConfig()
     station, obs, centre, pixels = scene.station, scene.obs, scene.centre, scene.roi
     ws, depth = config.workspace, obs.depth_heightmap_m
     t0 = time.perf_counter()

@@ -339,8 +339,13 @@ def test_the_corpus_is_large_and_covers_every_entry_point():
 def corpus_results(corpus, tmp_path_factory):
     """Every row run once, in this process, with nothing allowed to simulate."""
     outs = [tmp_path_factory.mktemp("out") / "result" for _ in CORPUS]
+    results = []
     with nothing_simulates():
-        results = [_run(row, corpus, out) for row, out in zip(CORPUS, outs)]
+        for row, out in zip(CORPUS, outs):
+            try:
+                results.append(_run(row, corpus, out))
+            except AssertionError as reached:  # the row's own test names it
+                results.append(reached)
     return list(zip(results, outs))
 
 
@@ -389,6 +394,8 @@ def _read_only_exists() -> bool:
 @pytest.mark.parametrize("k", range(len(CORPUS)), ids=[f"{c}:{a[:60]}" for c, a, _ in CORPUS])
 def test_each_bad_input_is_refused_in_one_line(corpus_results, k):
     (result, out), (_, arguments, pattern) = corpus_results[k], CORPUS[k]
+    if isinstance(result, AssertionError):
+        pytest.fail(str(result))
     if "{ro}" in arguments and not _read_only_exists():
         pytest.skip(f"{READ_ONLY.parent} is writable here: no read-only place to test")
     lines = result.stderr.strip().splitlines()

@@ -9,9 +9,55 @@ BENCHMARKS.md redone). With the ten-piece arch the same seeds settled differentl
 grasp unsafe 26.9%, missed 73.6%, push unsafe 19.1%, missed 37.7%.
 """
 
+import json
+from pathlib import Path
+
+import numpy as np
 import pytest
 
-from ge_drake.crosscheck import scene_row, summarise
+from ge_drake.crosscheck import row_of_scene, summarise
+from ge_drake.episode import observe, prepare_scene
+from ge_drake.generators import SCTConfig, roi_pixels
+from ge_drake.perception import mask_centre
+from ge_drake.scene import ObjectSpec, SceneSpec, random_scene
+from ge_drake.station import load_scene
+from ge_drake.study import SettledScene
+
+# The 20 scenes' settled poses (tests/data/make_crosscheck_scenes.py): the drops are simulated
+# once there, not in every run; test_the_pinned_scenes_are_what_the_station_settles_today settles
+# one again and compares.
+PINS = json.loads((Path(__file__).parent / "data" / "crosscheck_scenes.json").read_text())
+
+
+def pinned_spec(entry: dict) -> SceneSpec:
+    objects = tuple(ObjectSpec(o["shape"], o["label"], tuple(o["rgb"]), tuple(o["xyz"]), tuple(o["rpy"]))
+                    for o in entry["objects"])
+    return SceneSpec("case", entry["name"], objects, entry["target_index"])
+
+
+def pinned_scene(cache, entry: dict) -> SettledScene | None:
+    """The scene as it settled, placed (not dropped) in the station and observed."""
+    spec = pinned_spec(entry)
+    station = cache.for_scene(spec)
+    load_scene(station, spec)
+    obs = observe(station, spec)
+    centre = mask_centre(obs.target_mask)
+    if centre is None:
+        return None
+    return SettledScene(station, obs, centre, roi_pixels(centre, SCTConfig().roi_size_px, station.config.workspace.cells))
+
+
+def test_the_pinned_scenes_are_what_the_station_settles_today(cache):
+    """Scene 7's drop, simulated now, settles where its pin says (to 1e-9 m; the simulation is
+    deterministic). A change to the simulation fails here first: remake the pins."""
+    entry = PINS["scenes"][7]
+    spec = random_scene(PINS["objects"], PINS["seed"] + entry["k"])
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    for o, X in zip(entry["objects"], station.object_poses()):
+        assert np.abs(X.translation() - o["xyz"]).max() < 1e-9, (o["shape"], X.translation(), o["xyz"])
+        assert np.abs(X.rotation().matrix() - ObjectSpec("", "", (0, 0, 0), (0, 0, 0), tuple(o["rpy"]))
+                      .X_WO.rotation().matrix()).max() < 1e-9, o["shape"]
 
 BOUNDS = {"grasp": {"unsafe_rate": (0.20, 0.38), "missed_rate": (0.65, 0.79)},
           "push": {"unsafe_rate": (0.12, 0.24), "missed_rate": (0.27, 0.39)}}
@@ -19,8 +65,12 @@ BOUNDS = {"grasp": {"unsafe_rate": (0.20, 0.38), "missed_rate": (0.65, 0.79)},
 
 @pytest.mark.slow
 def test_seeded_scene_set_rates_stay_inside_their_bounds(cache):
-    rows = [scene_row(cache, k, 10, 100, cache.config, max_candidates=600) for k in range(20)]
-    rows = [r for r in rows if r is not None]
+    rows = []
+    for entry in PINS["scenes"]:  # each row made while its scene is the station's
+        scene = pinned_scene(cache, entry)
+        if scene is not None:
+            rows.append(row_of_scene(scene, entry["k"], PINS["objects"], PINS["seed"], cache.config,
+                                     max_candidates=600))
     assert len(rows) >= 20
     report = summarise(rows)
     for kind, bounds in BOUNDS.items():

@@ -69,6 +69,17 @@ def test_a_single_cube_fills_exactly_the_cells_of_its_footprint_over_the_whole_m
     assert np.abs(depth[~touched]).max() < 0.001
     assert depth[ring].min() >= -0.001 and depth[ring].max() < top + 0.002
     assert obs.target_mask[inside].all() and not obs.target_mask[~touched].any()
+    # The ring's cells are half covered, and what the camera's pixels catch there depends on
+    # where they fall; so the map's cell of a world point is checked against the formula itself,
+    # on points all over the workspace and just either side of cell boundaries.
+    rng = np.random.default_rng(0)
+    xs = np.concatenate([rng.uniform(WS_X0, WS_X0 + 224 * RES, 5000), WS_X0 + RES * np.arange(224) + 1e-9,
+                         WS_X0 + RES * np.arange(1, 224) - 1e-9])
+    ys = rng.permutation(np.resize(np.concatenate([rng.uniform(WS_Y0, WS_Y0 + 224 * RES, 5000),
+                                                    WS_Y0 + RES * np.arange(224) + 1e-9]), len(xs)))
+    rows, cols = station.config.workspace.cells_of_xy(xs, ys)
+    expected_cells = np.array([readme_cell(x_, y_) for x_, y_ in zip(xs, ys)])
+    assert np.array_equal(np.stack([rows, cols], 1), expected_cells)
 
 
 def test_coordination_04_shows_each_cube_where_the_file_puts_it(cache, peer_cases):
