@@ -1,4 +1,6 @@
 """A fixed seeded set of settled scenes: the SCT's unsafe and missed rates stay inside bounds.
+The scenes are placed at their pinned settled poses (tests/data/crosscheck_scenes.json); one
+is settled again here and must land on its pin.
 
 Measured on 2026-12-12 (20 scenes of 10 blocks, seed 100, 600 candidates of each kind per scene,
 12 000 of each in all), with the four-piece arch: grasp unsafe 28.6% [24.9, 32.6], missed 72.0%
