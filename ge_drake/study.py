@@ -146,6 +146,11 @@ def settled_scene(cache: StationCache, spec: SceneSpec, sct: SCTConfig = SCTConf
     """Loads and settles `spec`, observes it; None when its target ended out of the camera's view."""
     station = cache.for_scene(spec)
     prepare_scene(station, spec)
+    return observed_scene(station, spec, sct)
+
+
+def observed_scene(station: Station, spec: SceneSpec, sct: SCTConfig = SCTConfig()) -> SettledScene | None:
+    """The station's scene as it stands, observed; None when the camera does not see its target."""
     obs = observe(station, spec)
     centre = mask_centre(obs.target_mask)
     if centre is None:

@@ -18,12 +18,10 @@ import numpy as np
 import pytest
 
 from ge_drake.crosscheck import row_of_scene, summarise
-from ge_drake.episode import observe, prepare_scene
-from ge_drake.generators import SCTConfig, roi_pixels
-from ge_drake.perception import mask_centre
+from ge_drake.episode import prepare_scene
 from ge_drake.scene import ObjectSpec, SceneSpec, random_scene
 from ge_drake.station import load_scene
-from ge_drake.study import SettledScene
+from ge_drake.study import SettledScene, observed_scene
 
 # The 20 scenes' settled poses (tests/data/make_crosscheck_scenes.py): the drops are simulated
 # once there, not in every run; test_the_pinned_scenes_are_what_the_station_settles_today settles
@@ -42,11 +40,7 @@ def pinned_scene(cache, entry: dict) -> SettledScene | None:
     spec = pinned_spec(entry)
     station = cache.for_scene(spec)
     load_scene(station, spec)
-    obs = observe(station, spec)
-    centre = mask_centre(obs.target_mask)
-    if centre is None:
-        return None
-    return SettledScene(station, obs, centre, roi_pixels(centre, SCTConfig().roi_size_px, station.config.workspace.cells))
+    return observed_scene(station, spec)
 
 
 def test_the_pinned_scenes_are_what_the_station_settles_today(cache):
