@@ -47,13 +47,19 @@ def single(name: str, yaw_deg: float = 0.0, xy=(-0.5, 0.0)) -> SceneSpec:
 
 
 def test_the_decomposition_is_made_once_and_then_read_from_the_cache(tmp_path, monkeypatch):
-    """A real CoACD run in an empty cache; the second load reads the entry the first wrote."""
+    """A real CoACD run in an empty cache; the second load reads the entry the first wrote and
+    runs no decomposition."""
+    import ge_drake.meshes as meshes
     monkeypatch.setenv("GE_DRAKE_CACHE", str(tmp_path))
+    runs, decompose = [], meshes._coacd_pieces
+    monkeypatch.setattr(meshes, "_coacd_pieces", lambda *a: runs.append(1) or decompose(*a))
     first = load_mesh_pieces(MESH_DIR / "shape_sorter.obj", SCALES["shape_sorter"])
+    assert len(runs) == 1
     assert first.method == "coacd" and 2 <= len(first.pieces) <= 12
     assert first.cache_dir.parent == tmp_path / "meshes" and (first.cache_dir / "pieces.npz").is_file()
     written = (first.cache_dir / "pieces.npz").stat().st_mtime_ns
     second = load_mesh_pieces(MESH_DIR / "shape_sorter.obj", SCALES["shape_sorter"])
+    assert len(runs) == 1, "the second load decomposed again"
     assert second.cache_dir == first.cache_dir and (second.cache_dir / "pieces.npz").stat().st_mtime_ns == written
     assert all(np.array_equal(a, b) for a, b in zip(first.pieces, second.pieces))
 
