@@ -48,8 +48,12 @@ class _Posed:
     def pose(self, X_WT: RigidTransform, half_opening_m: float):
         self.q = solve_ik(self.station, X_WT, q_near=self.q)
         assert self.q is not None, f"IK failed at {X_WT.translation()}"
+        self.station.plant.SetPositions(self.plant_context, self.station.arm, self.q)
+        return self.opened(half_opening_m)
+
+    def opened(self, half_opening_m: float):
+        """The query with the fingers moved, the arm where it is."""
         plant = self.station.plant
-        plant.SetPositions(self.plant_context, self.station.arm, self.q)
         plant.SetPositions(self.plant_context, self.station.gripper, np.full(2, half_opening_m))
         return plant.get_geometry_query_input_port().Eval(self.plant_context)
 
@@ -117,8 +121,9 @@ class Verdict:
 
     def fails(self, target: int | None, clearance_m: float, tie_m: float) -> bool:
         """The same question with every tie resolved towards failing: a block within `tie_m` of
-        the descent, or within `clearance_m + tie_m` sideways (the checker's boxes grow by the
-        clearance along each axis: a corner gap is up to sqrt(2) that); for a grasp, no block
+        the descent, or within `clearance_m` x sqrt(2) + `tie_m` sideways (the checker's boxes
+        grow by the clearance along each axis, so a corner gap reaches sqrt(2) times it); for a
+        grasp, no block
         penetrated by the closing pads, or the target within `tie_m` beside another block."""
         if any(d <= tie_m for d in self.descent_m.values()):
             return True
@@ -154,7 +159,7 @@ def candidate_verdict(station, decision, depth_heightmap_m: np.ndarray, reach_m:
     closing = None
     if decision.primitive == "grasp":
         closing = {}
-        X_WT = plan.key_pose_in_role("descended").X_WT
+        posed.pose(plan.key_pose_in_role("descended").X_WT, plan.initial_opening_m / 2)  # IK once
         for half in np.arange(plan.initial_opening_m / 2, -1e-9, -0.001):
-            _least(posed.distances(posed.pose(X_WT, max(half, 0.0)), posed.pads, reach_m), closing)
+            _least(posed.distances(posed.opened(max(half, 0.0)), posed.pads, reach_m), closing)
     return Verdict(descent, sideways, closing)

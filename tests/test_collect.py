@@ -23,10 +23,10 @@ ARGS = ["--samples", "8", "--seed", "5", "--objects", "4,5", "--steps", "3", "--
 OPTIONS = CollectOptions(seed=5, objects=(4, 5), steps=3)
 
 
-def run_collect(out: Path, *extra: str, workers: int = 1, **kwargs) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "ge_drake.collect", "--out", str(out), "--workers", str(workers),
-                             *ARGS, *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, **kwargs)
+def run_collect(out: Path) -> subprocess.Popen:
+    """The collector as a person starts it, in a session of its own (a kill takes its workers)."""
+    return subprocess.Popen([sys.executable, "-m", "ge_drake.collect", "--out", str(out), "--workers", "1", *ARGS],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
 
 
 def dataset_samples(out: Path) -> list:

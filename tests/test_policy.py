@@ -125,10 +125,11 @@ def test_model_checked_mode_scores_only_candidates_drakes_geometry_passes(cache,
     for kind in ("grasp", "push"):
         offered, kept = getattr(proposed[0], {"grasp": "grasps", "push": "pushes"}[kind]), policy.last_checked[kind]
         assert len(policy.last_scored[kind][2]) == len(kept)
+        kept_keys = keys(kept)
         if evaluators[0] is not None:  # what the evaluators were given is what was kept
             (seen,) = evaluators[kind == "push"].seen
-            assert keys(seen) == keys(kept)
-        removed = [k for k, key in enumerate(keys_in_order(offered)) if key not in keys(kept)]
+            assert keys(seen) == kept_keys
+        removed = [k for k, key in enumerate(keys_in_order(offered)) if key not in kept_keys]
         for d, verdict in drake_verdicts(station, obs, kept, np.arange(len(kept)), rng):
             assert verdict.passes(spec.target_index, clearance, CLEARANCE_TIE_M), (kind, d, verdict)
         for d, verdict in drake_verdicts(station, obs, offered, removed, rng):
