@@ -25,7 +25,7 @@ from ge_drake.config import Config
 from ge_drake.episode import StationCache, run_episode
 from ge_drake.execution import execute
 from ge_drake.io import atomic_write_json
-from ge_drake.policy import baseline_policy, sct_grasp_policy
+from ge_drake.policy import DEFAULT_WEIGHTS, baseline_policy, make_policy, sct_grasp_policy
 from ge_drake.scene import load_case, load_preset, random_scene
 
 PEER = Path(__file__).resolve().parents[2] / "shared" / "peer_cases" / "gi_coordination"
@@ -44,6 +44,9 @@ def episodes():
     yield "random20-seed2-baseline", random_scene(20, 2), baseline_policy
     yield "random15-seed7004-sct", random_scene(15, 7004), sct_grasp_policy
     yield "case-stacked_on_target-baseline", load_case("stacked_on_target"), baseline_policy
+    # GE-Grasp itself: generators, model check, evaluators, the conditional-greedy rule.
+    yield "random15-seed7004-ge", random_scene(15, 7004), make_policy("ge", DEFAULT_WEIGHTS)
+    yield "case-hemmed_in-ge", load_case("hemmed_in"), make_policy("ge", DEFAULT_WEIGHTS)
     if PEER.is_dir():
         yield "gi-coordination-04-sct", load_preset(PEER / "coordination-04.txt"), sct_grasp_policy
 
@@ -72,6 +75,9 @@ def fingerprint_episode(cache: StationCache, spec, policy) -> dict:
         except ExportError as error:
             exported["refused"] = str(error)
     actions = [{k: a[k] for k in ("primitive", "pixel", "angle_rad", "outcome", "reason")} for a in record.actions]
+    for action, full in zip(actions, record.actions):
+        if "decision" in full:  # GEPolicy's log of its stages, less the wall-clock times
+            action["decision"] = {k: v for k, v in full["decision"].items() if k != "wall_s"}
     return {"states_after_actions": states, "steps": step_hashes, "actions": actions,
             "result": {k: record.result[k] for k in ("success", "motions", "stop_reason")}, "export": exported}
 
