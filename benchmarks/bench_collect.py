@@ -18,7 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ge_drake.io import atomic_write_json
+from ge_drake.core.files import atomic_write_json
 
 
 def run(workers: int, samples: int, seed: int) -> dict:

@@ -23,14 +23,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ge_drake.study import settled_scene
-from ge_drake.config import Config
-from ge_drake.evaluators import load_evaluator
-from ge_drake.io import atomic_write_json
-from ge_drake.policy import ABLATIONS, GEConfig, GEPolicy
-from ge_drake.scene import random_scene
-from ge_drake.station import StationCache
-from ge_drake.stats import summary
+from ge_drake.study.scenes import settled_scene
+from ge_drake.core.config import Config
+from ge_drake.planning.evaluators import load_evaluator
+from ge_drake.core.files import atomic_write_json
+from ge_drake.planning.policy import ABLATIONS, GEConfig, GEPolicy
+from ge_drake.core.scene import random_scene
+from ge_drake.sim.station import StationCache
+from ge_drake.study.stats import summary
 
 STAGES = ("generate", "check", "evaluate", "blockers")
 

@@ -19,15 +19,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ge_drake.study import settled_scene
-from ge_drake.config import Config
-from ge_drake.evaluators import Evaluator
-from ge_drake.evaluators.nets import ARCHITECTURES
-from ge_drake.generators import Candidates, generate
-from ge_drake.io import atomic_write_json
-from ge_drake.scene import random_scene
-from ge_drake.station import StationCache
-from ge_drake.stats import summary
+from ge_drake.study.scenes import settled_scene
+from ge_drake.core.config import Config
+from ge_drake.planning.evaluators import Evaluator
+from ge_drake.planning.evaluators.nets import ARCHITECTURES
+from ge_drake.planning.generators import Candidates, generate
+from ge_drake.core.files import atomic_write_json
+from ge_drake.core.scene import random_scene
+from ge_drake.sim.station import StationCache
+from ge_drake.study.stats import summary
 
 
 def padded(candidates: Candidates, n: int) -> Candidates:

@@ -16,11 +16,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ge_drake.study import execution_benchmark_actions, load_rows, save_rows
-from ge_drake.stats import summary
-from ge_drake.config import Config, SimConfig
-from ge_drake.episode import StationCache, prepare_scene
-from ge_drake.scene import random_scene
+from ge_drake.study.scenes import execution_benchmark_actions
+from ge_drake.study.results import load_rows, save_rows
+from ge_drake.study.stats import summary
+from ge_drake.core.config import Config, SimConfig
+from ge_drake.sim.station import StationCache
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.core.scene import random_scene
 
 
 def main() -> None:

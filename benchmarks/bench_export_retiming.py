@@ -17,15 +17,16 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ge_drake.config import Config
-from ge_drake.episode import StationCache, run_episode
-from ge_drake.execution import execute
-from ge_drake.export import (ExportError, resample, retime_factor, retime_toppra, smooth_executed, ur5e_limits,
-                             validate)
-from ge_drake.io import atomic_write_json
-from ge_drake.policy import baseline_policy
-from ge_drake.scene import random_scene
-from ge_drake.stats import summary
+from ge_drake.core.config import Config
+from ge_drake.sim.station import StationCache
+from ge_drake.sim.episode import run_episode
+from ge_drake.sim.execution import execute
+from ge_drake.export.limits import ExportError, ur5e_limits, validate
+from ge_drake.export.retiming import resample, retime_factor, retime_toppra, smooth_executed
+from ge_drake.core.files import atomic_write_json
+from ge_drake.planning.baselines import baseline_policy
+from ge_drake.core.scene import random_scene
+from ge_drake.study.stats import summary
 
 RATE_HZ = 500
 

@@ -27,16 +27,19 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ge_drake.activity import Sleeper
-from ge_drake.study import (load_rows, load_skipped, merge_rows, merge_skipped, parse_shard, pose_rows,
-                                run_resumable, save_and_print_summary, save_rows, spec_at_poses, spec_with_pose_rows)
-from ge_drake.policy import push_towards_target, random_object_grasp
-from ge_drake.stats import summary, wilson_interval
-from ge_drake.config import Config, SimConfig
-from ge_drake.episode import StationCache, observe, prepare_scene
-from ge_drake.execution import FULL_FIDELITY, Decision, ExecutionConfig, execute_plan, make_plan
-from ge_drake.scene import random_scene
-from ge_drake.station import load_scene
+from ge_drake.sim.sleeping_blocks import Sleeper
+from ge_drake.study.results import load_rows, load_skipped, merge_rows, merge_skipped, parse_shard, run_resumable, save_and_print_summary, save_rows
+from ge_drake.study.scenes import pose_rows, spec_at_poses, spec_with_pose_rows
+from ge_drake.planning.baselines import push_towards_target, random_object_grasp
+from ge_drake.study.stats import summary, wilson_interval
+from ge_drake.core.config import Config, SimConfig
+from ge_drake.sim.station import StationCache
+from ge_drake.sim.observe import observe
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.execution import FULL_FIDELITY, ExecutionConfig, execute_plan, make_plan
+from ge_drake.core.decisions import Decision
+from ge_drake.core.scene import random_scene
+from ge_drake.sim.station import load_scene
 
 
 @dataclass(frozen=True)

@@ -16,12 +16,13 @@ import time
 
 import numpy as np
 
-from ge_drake.collision import ExactChecker, scene_from_station
-from ge_drake.config import Config
-from ge_drake.study import settled_scene
-from ge_drake.episode import StationCache
-from ge_drake.generators import SCTConfig, generate, grasp_sct, push_sct
-from ge_drake.scene import random_scene
+from ge_drake.planning.model_check import ExactChecker
+from ge_drake.sim.truth import scene_from_station
+from ge_drake.core.config import Config
+from ge_drake.study.scenes import settled_scene
+from ge_drake.sim.station import StationCache
+from ge_drake.planning.generators import SCTConfig, generate, grasp_sct, push_sct
+from ge_drake.core.scene import random_scene
 
 
 def timed(fn, repeats: int) -> list[float]:

@@ -23,13 +23,15 @@ from pathlib import Path
 from tqdm import tqdm
 
 import ge_drake
-from ge_drake.study import load_rows, save_and_print_summary, save_rows
-from ge_drake.stats import wilson_interval
-from ge_drake.config import Config
-from ge_drake.episode import StationCache, run_episode
-from ge_drake.execution import execute
-from ge_drake.policy import baseline_policy
-from ge_drake.scene import case_names, load_case, load_preset, random_scene
+from ge_drake.study.results import load_rows, save_and_print_summary, save_rows
+from ge_drake.study.stats import wilson_interval
+from ge_drake.core.config import Config
+from ge_drake.sim.station import StationCache
+from ge_drake.sim.episode import run_episode
+from ge_drake.sim.execution import execute
+from ge_drake.planning.baselines import baseline_policy
+from ge_drake.core.scene_files import case_names, load_case, load_preset
+from ge_drake.core.scene import random_scene
 
 PEER_COORDINATION = Path(__file__).resolve().parents[2] / "shared" / "peer_cases" / "gi_coordination"
 

@@ -25,7 +25,7 @@ def main() -> int:
     parser.add_argument("--warm-repeats", type=int, default=5)
     args = parser.parse_args()
     os.environ["GE_DRAKE_CACHE"] = tempfile.mkdtemp(prefix="ge_drake_bench_cache_")
-    from ge_drake.meshes import load_mesh_pieces  # after the cache folder is set
+    from ge_drake.core.meshes import load_mesh_pieces  # after the cache folder is set
     scales = yaml.safe_load((MESH_DIR / "meshes.yaml").read_text())
     rows = []
     for name, scale in sorted(scales.items()):

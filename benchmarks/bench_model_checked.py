@@ -16,16 +16,20 @@ import argparse
 from pathlib import Path
 
 
-from ge_drake.study import merge_rows, parse_shard, run_resumable, save_and_print_summary, spec_at_poses
-from ge_drake.collision import ExactChecker, scene_from_station
-from ge_drake.config import Config
-from ge_drake.decisions import NoAction
-from ge_drake.episode import StationCache, observe, prepare_scene
-from ge_drake.execution import execute
-from ge_drake.policy import sct_grasp_policy
-from ge_drake.scene import random_scene
-from ge_drake.station import load_scene
-from ge_drake.stats import wilson_interval
+from ge_drake.study.results import merge_rows, parse_shard, run_resumable, save_and_print_summary
+from ge_drake.study.scenes import spec_at_poses
+from ge_drake.planning.model_check import ExactChecker
+from ge_drake.sim.truth import scene_from_station
+from ge_drake.core.config import Config
+from ge_drake.core.decisions import NoAction
+from ge_drake.sim.station import StationCache
+from ge_drake.sim.observe import observe
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.execution import execute
+from ge_drake.planning.baselines import sct_grasp_policy
+from ge_drake.core.scene import random_scene
+from ge_drake.sim.station import load_scene
+from ge_drake.study.stats import wilson_interval
 
 
 def run_scene(k: int, cache: StationCache) -> dict | None:

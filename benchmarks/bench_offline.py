@@ -23,12 +23,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ge_drake.dataset import EvaluatorSamples
-from ge_drake.evaluators.calibration import apply_calibration
-from ge_drake.evaluators.weights import load_weights, save_weights
-from ge_drake.io import atomic_write_json
-from ge_drake.stats import bootstrap_interval
-from ge_drake.train import metrics, predict
+from ge_drake.learning.dataset import EvaluatorSamples
+from ge_drake.planning.evaluators.calibration import apply_calibration
+from ge_drake.planning.evaluators.weights import load_weights, save_weights
+from ge_drake.core.files import atomic_write_json
+from ge_drake.study.stats import bootstrap_interval
+from ge_drake.learning.training import metrics, predict
 
 FIGURES = ("auc", "mae", "mae_label0", "mae_label1", "mae_label2")
 

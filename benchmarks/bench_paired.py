@@ -20,11 +20,13 @@ import numpy as np
 from scipy import stats
 from tqdm import tqdm
 
-from ge_drake.study import execution_benchmark_actions, load_rows, save_and_print_summary, save_rows, spec_at_poses
-from ge_drake.config import Config, load_config
-from ge_drake.episode import StationCache, prepare_scene
-from ge_drake.scene import random_scene
-from ge_drake.station import load_scene
+from ge_drake.study.scenes import execution_benchmark_actions, spec_at_poses
+from ge_drake.study.results import load_rows, save_and_print_summary, save_rows
+from ge_drake.core.config import Config, load_config
+from ge_drake.sim.station import StationCache
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.core.scene import random_scene
+from ge_drake.sim.station import load_scene
 
 
 def run_scene(seed: int, objects: int, caches: dict[str, StationCache]) -> dict:

@@ -19,11 +19,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ge_drake.stats import summary as stats
-from ge_drake.config import Config
-from ge_drake.episode import StationCache, observe, prepare_scene
-from ge_drake.io import atomic_write_json
-from ge_drake.scene import random_scene
+from ge_drake.study.stats import summary as stats
+from ge_drake.core.config import Config
+from ge_drake.sim.station import StationCache
+from ge_drake.sim.observe import observe
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.core.files import atomic_write_json
+from ge_drake.core.scene import random_scene
 
 
 def rss_mb() -> float:

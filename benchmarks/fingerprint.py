@@ -21,12 +21,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ge_drake.config import Config
-from ge_drake.episode import StationCache, run_episode
-from ge_drake.execution import execute
-from ge_drake.io import atomic_write_json
-from ge_drake.policy import DEFAULT_WEIGHTS, baseline_policy, make_policy, sct_grasp_policy
-from ge_drake.scene import load_case, load_preset, random_scene
+from ge_drake.core.config import Config
+from ge_drake.sim.station import StationCache
+from ge_drake.sim.episode import run_episode
+from ge_drake.sim.execution import execute
+from ge_drake.core.files import atomic_write_json
+from ge_drake.planning.policy import DEFAULT_WEIGHTS, make_policy
+from ge_drake.planning.baselines import baseline_policy, sct_grasp_policy
+from ge_drake.core.scene_files import load_case, load_preset
+from ge_drake.core.scene import random_scene
 
 PEER = Path(__file__).resolve().parents[2] / "shared" / "peer_cases" / "gi_coordination"
 
@@ -52,7 +55,8 @@ def episodes():
 
 
 def fingerprint_episode(cache: StationCache, spec, policy) -> dict:
-    from ge_drake.export import ExportError, export_episode
+    from ge_drake.export.limits import ExportError
+    from ge_drake.export.writers import export_episode
     states: list[str] = []
 
     def executor(station, spec_, decision):

@@ -20,97 +20,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
-import numpy as np
-
-from .study import (SettledScene, merge_rows, merge_skipped, parse_shard, read_report, run_resumable, save_rows,
-                    settled_scene)
-from .collision import ExactChecker, scene_from_heightmap, scene_from_station
-from .config import load_config
-from .inputs import OneLineParser, SEED_RANGE, InputError, integer_in_range, one_line, output_file
-from .generators import SCTConfig, grasp_sct, push_sct
-from .scene import parse_object_counts, random_scene
-from .station import StationCache
-from .stats import wilson_interval
-
-KINDS = ("grasp", "push")
-COUNT_KEYS = ("n_candidates", "sct_accept", "exact_accept", "both_accept",
-              "sct_accept_exact_reject", "sct_reject_exact_accept")
-
-
-SCENES_RANGE = (1, 100_000)
-
-
-def counts(sct: np.ndarray, exact: np.ndarray) -> dict[str, int]:
-    return {"n_candidates": int(len(sct)), "sct_accept": int(sct.sum()), "exact_accept": int(exact.sum()),
-            "both_accept": int((sct & exact).sum()), "sct_accept_exact_reject": int((sct & ~exact).sum()),
-            "sct_reject_exact_accept": int((~sct & exact).sum())}
-
-
-def rates(c: dict[str, int]) -> dict[str, object]:
-    out: dict[str, object] = dict(c)
-    for name, num, den in (("unsafe_rate", "sct_accept_exact_reject", "sct_accept"),
-                           ("missed_rate", "sct_reject_exact_accept", "exact_accept")):
-        out[name] = c[num] / c[den] if c[den] else None
-        out[f"{name}_wilson95"] = list(wilson_interval(c[num], c[den]))
-    return out
-
-
-def scene_row(cache, k: int, n_objects: int, seed: int, config,
-              max_candidates: int | None = None) -> dict | None:
-    """One scene's counts. With max_candidates, a seeded uniform subsample of each kind."""
-    scene = settled_scene(cache, random_scene(n_objects, seed + k), SCTConfig())
-    if scene is None:
-        return None
-    return row_of_scene(scene, k, n_objects, seed, config, max_candidates)
-
-
-def row_of_scene(scene: SettledScene, k: int, n_objects: int, seed: int, config,
-                 max_candidates: int | None = None) -> dict:
-    """The counts of scene k (seed + k), settled and observed."""
-    sct_cfg = SCTConfig()
-    station, obs, centre, pixels = scene.station, scene.obs, scene.centre, scene.roi
-    ws, depth = config.workspace, obs.depth_heightmap_m
-    t0 = time.perf_counter()
-    candidates = {"grasp": grasp_sct(depth, pixels, sct_cfg, workspace=ws),
-                  "push": push_sct(depth, pixels, centre, sct_cfg, workspace=ws)}
-    sct_s = time.perf_counter() - t0
-    true_checker = ExactChecker(scene_from_station(station), depth, workspace=ws)
-    hm_checker = ExactChecker(scene_from_heightmap(depth, ws), depth, workspace=ws)
-    row = {"scene": k, "seed": seed + k, "objects": n_objects, "target": list(centre), "sct_s": sct_s}
-    rng = np.random.default_rng(seed + k)
-    for kind in KINDS:
-        c = candidates[kind]
-        if max_candidates is not None and len(c) > max_candidates:
-            c = c.subset(np.sort(rng.choice(len(c), max_candidates, replace=False)))
-        t0 = time.perf_counter()
-        exact = true_checker.check(c)
-        exact_s = time.perf_counter() - t0
-        exact_hm = hm_checker.check(c)
-        row[kind] = {"true": counts(c.valid, exact), "heightmap": counts(c.valid, exact_hm),
-                     "exact_s": exact_s}
-    return row
-
-
-def summarise(rows: list[dict]) -> dict:
-    report: dict = {}
-    groups = {str(n): [r for r in rows if r["objects"] == n] for n in sorted({r["objects"] for r in rows})}
-    groups["all"] = rows
-    for kind in KINDS:
-        report[kind] = {}
-        for name, group in groups.items():
-            true = {key: sum(r[kind]["true"][key] for r in group) for key in COUNT_KEYS}
-            hm = {key: sum(r[kind]["heightmap"][key] for r in group) for key in COUNT_KEYS}
-            n = true["n_candidates"]
-            entry = rates(true)
-            entry["vs_heightmap"] = rates(hm)
-            entry["scenes"] = len(group)
-            entry["sct_candidates_per_s"] = n / max(1e-9, sum(r["sct_s"] for r in group) / len(KINDS))
-            entry["exact_candidates_per_s"] = n / max(1e-9, sum(r[kind]["exact_s"] for r in group))
-            report[kind][name] = entry
-    return report
+from ge_drake.core.config import load_config
+from ge_drake.core.scene import parse_object_counts
+from ge_drake.core.validation import SEED_RANGE, InputError, OneLineParser, integer_in_range, one_line, output_file
+from ge_drake.sim.station import StationCache
+from ge_drake.study.crosscheck import SCENES_RANGE, scene_row, summarise
+from ge_drake.study.results import merge_rows, merge_skipped, parse_shard, read_report, run_resumable, save_rows
 
 
 def print_table(report: dict) -> None:

@@ -5,6 +5,8 @@ Exit codes: 0 done, 2 bad input (a one-line error naming the file and line, or t
 
 from __future__ import annotations
 
+from ge_drake.study.plots import decision_plotter
+
 import argparse
 import functools
 import math
@@ -13,17 +15,28 @@ from pathlib import Path
 
 from pydrake.geometry import Meshcat
 
-from .blocks import TARGET_COLORS, shape_label
-from .config import load_config
-from .episode import StationCache, run_episode
-from .execution import execute
-from .export import ExportError, export_episode
-from .evaluators import EvaluatorError
-from .policy import DEFAULT_WEIGHTS, POLICIES, make_policy
-from .recording import EpisodeStory
-from .inputs import (MAX_MOTIONS_RANGE, SEED_RANGE, InputError, OneLineParser, integer_in_range, one_line, output_file,
-                     output_folder)
-from .scene import SceneError, SceneSpec, case_names, load_case, load_preset, mesh_folder, random_scene
+from ge_drake.core.blocks import TARGET_COLORS, shape_label
+from ge_drake.core.config import load_config
+from ge_drake.core.scene import SceneError, SceneSpec, random_scene
+from ge_drake.core.scene_files import case_names, load_case, load_preset, mesh_folder
+from ge_drake.core.validation import (
+    MAX_MOTIONS_RANGE,
+    SEED_RANGE,
+    InputError,
+    OneLineParser,
+    integer_in_range,
+    one_line,
+    output_file,
+    output_folder,
+)
+from ge_drake.export.limits import ExportError
+from ge_drake.export.writers import export_episode
+from ge_drake.planning.evaluators.weights import EvaluatorError
+from ge_drake.planning.policy import DEFAULT_WEIGHTS, POLICIES, make_policy
+from ge_drake.sim.episode import run_episode
+from ge_drake.sim.execution import execute
+from ge_drake.sim.recording import EpisodeStory
+from ge_drake.sim.station import StationCache
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -151,7 +164,8 @@ def main(argv: list[str] | None = None) -> int:
     cache = StationCache(config, meshcat=meshcat)
     story = None if meshcat is None else functools.partial(EpisodeStory, budget=args.max_motions)
     record = run_episode(cache, spec, max_motions=args.max_motions, out_dir=args.out,
-                         policy=policy, executor=executor, plots=args.plots, story=story)
+                         policy=policy, executor=executor, story=story,
+                         on_decision=decision_plotter(args.out, spec.name) if args.plots else None)
     if meshcat is not None:
         cache.station.visualizer.PublishRecording()  # recorded by the story
         if args.html:

@@ -21,12 +21,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from _common import QUICK, SHARED, figures_dir, save
-from ge_drake.config import Config
-from ge_drake.episode import prepare_scene
-from ge_drake.perception import observe
-from ge_drake.scene import load_case, load_preset, random_scene
-from ge_drake.station import StationCache
-from ge_drake.station.queries import render
+from ge_drake.core.config import Config
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.observe import observe
+from ge_drake.core.scene_files import load_case, load_preset
+from ge_drake.core.scene import random_scene
+from ge_drake.sim.station import StationCache
+from ge_drake.sim.station import render
 
 FIGURES = figures_dir("01_station_and_heightmaps")
 cache = StationCache(Config())

@@ -25,13 +25,15 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from _common import QUICK, REPO, figures_dir, save
-from ge_drake.collision import ExactChecker, scene_from_station
-from ge_drake.config import Config
-from ge_drake.episode import prepare_scene
-from ge_drake.generators import SCTConfig, generate, grasp_sct, roi_pixels
-from ge_drake.perception import mask_centre, observe
-from ge_drake.scene import random_scene
-from ge_drake.station import StationCache
+from ge_drake.planning.model_check import ExactChecker
+from ge_drake.sim.truth import scene_from_station
+from ge_drake.core.config import Config
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.planning.generators import SCTConfig, generate, grasp_sct, roi_pixels
+from ge_drake.perception.masks import mask_centre
+from ge_drake.sim.observe import observe
+from ge_drake.core.scene import random_scene
+from ge_drake.sim.station import StationCache
 
 FIGURES = figures_dir("02_generators_and_model_check")
 cache = StationCache(Config())

@@ -24,13 +24,13 @@ import matplotlib.pyplot as plt
 import matplotlib.image as mpimg
 
 from _common import QUICK, figures_dir, save
-from ge_drake.config import Config
-from ge_drake.episode import prepare_scene
-from ge_drake.perception import observe
-from ge_drake.plots import decision_figure
-from ge_drake.policy import DEFAULT_WEIGHTS, make_policy
-from ge_drake.scene import random_scene
-from ge_drake.station import StationCache
+from ge_drake.core.config import Config
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.observe import observe
+from ge_drake.study.plots import decision_figure
+from ge_drake.planning.policy import DEFAULT_WEIGHTS, make_policy
+from ge_drake.core.scene import random_scene
+from ge_drake.sim.station import StationCache
 
 FIGURES = figures_dir("03_evaluators")
 cache = StationCache(Config())

@@ -26,13 +26,13 @@ import numpy as np
 from pydrake.geometry import Meshcat
 
 from _common import QUICK, figures_dir, save
-from ge_drake.config import Config
-from ge_drake.episode import run_episode
-from ge_drake.execution import execute
-from ge_drake.policy import DEFAULT_WEIGHTS, make_policy
-from ge_drake.recording import EpisodeStory
-from ge_drake.scene import random_scene
-from ge_drake.station import StationCache
+from ge_drake.core.config import Config
+from ge_drake.sim.episode import run_episode
+from ge_drake.sim.execution import execute
+from ge_drake.planning.policy import DEFAULT_WEIGHTS, make_policy
+from ge_drake.sim.recording import EpisodeStory
+from ge_drake.core.scene import random_scene
+from ge_drake.sim.station import StationCache
 
 FIGURES = figures_dir("04_episode")
 meshcat = Meshcat()

@@ -23,13 +23,15 @@ import sys
 import matplotlib.pyplot as plt
 
 from _common import QUICK, figures_dir, save
-from ge_drake.config import Config
-from ge_drake.episode import run_episode
-from ge_drake.execution import execute
-from ge_drake.export import VELOCITY_LIMIT_RAD_S, check_dir, export_episode, read_csv, ur5e_limits
-from ge_drake.policy import DEFAULT_WEIGHTS, make_policy
-from ge_drake.scene import random_scene
-from ge_drake.station import ARM_JOINTS, StationCache
+from ge_drake.core.config import Config
+from ge_drake.sim.episode import run_episode
+from ge_drake.sim.execution import execute
+from ge_drake.export.limits import VELOCITY_LIMIT_RAD_S, ur5e_limits
+from ge_drake.export.checks import check_dir, read_csv
+from ge_drake.export.writers import export_episode
+from ge_drake.planning.policy import DEFAULT_WEIGHTS, make_policy
+from ge_drake.core.scene import random_scene
+from ge_drake.sim.station import ARM_JOINTS, StationCache
 
 FIGURES = figures_dir("06_real_arm_export")
 cache = StationCache(Config())

@@ -86,8 +86,8 @@ def peer_cases() -> Path:
 def cache():
     """One station for the whole test session: building one takes seconds and VTK leaks a
     little per build."""
-    from ge_drake.config import Config
-    from ge_drake.episode import StationCache
+    from ge_drake.core.config import Config
+    from ge_drake.sim.station import StationCache
     return StationCache(Config())
 
 
@@ -99,12 +99,18 @@ class CliResult:
     stderr: str
 
 
+def cli_module(command: str):
+    """The module `python -m ge_drake.COMMAND` runs: the module itself, or a package's `__main__`."""
+    module = importlib.import_module(f"ge_drake.{command}")
+    return importlib.import_module(f"ge_drake.{command}.__main__") if hasattr(module, "__path__") else module
+
+
 def run_cli(command: str, *args: str | Path) -> CliResult:
     """`python -m ge_drake.COMMAND ARGS` called in this process (`main(argv)`, its output
     captured, argparse's `SystemExit` taken as the exit code): the imports are paid once per
     session, not once per call. Any other exception propagates and fails the test, as a
     traceback would."""
-    main = importlib.import_module(f"ge_drake.{command}").main
+    main = cli_module(command).main
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         try:

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RigidTransform
 
-from ge_drake.execution import ExecutionConfig, make_plan, solve_ik
-from ge_drake.station import copy_scene_positions, geometry_context
+from ge_drake.sim.execution import ExecutionConfig, make_plan, solve_ik
+from ge_drake.sim.station import copy_scene_positions, geometry_context
 
 PENETRATION_TOLERANCE_M = 1e-4
 # Drake's IK puts the tool within microns of its target, FCL and Drake's queries agree within

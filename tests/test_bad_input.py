@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import run_cli, run_subprocess
-from ge_drake.config import DEFAULT_CONFIG
+from conftest import cli_module, run_cli, run_subprocess
+from ge_drake.core.config import DEFAULT_CONFIG
 
 SCRIPT_TOLERANCE_RAD = 2e-6  # README: each servoj within 2e-6 rad of its CSV sample
 
@@ -315,7 +315,7 @@ def nothing_simulates():
     """Every CLI module imported, then every ge_drake module's station builder and job runner
     replaced by a function that fails the test."""
     for command in COMMANDS:
-        importlib.import_module(f"ge_drake.{command}")
+        cli_module(command)
     with pytest.MonkeyPatch.context() as patch:
         for name, module in list(sys.modules.items()):
             if name == "ge_drake" or name.startswith("ge_drake."):
@@ -362,7 +362,7 @@ def test_every_command_module_exits_with_its_mains_code():
     fresh interpreters below; run_episode's quick start does in tests/test_execution.py)."""
     import ast
     for command in COMMANDS:
-        tree = ast.parse(Path(importlib.import_module(f"ge_drake.{command}").__file__).read_text())
+        tree = ast.parse(Path(cli_module(command).__file__).read_text())
         guard = tree.body[-1]
         assert isinstance(guard, ast.If) and ast.unparse(guard.test) == "__name__ == '__main__'", command
         assert [ast.unparse(s) for s in guard.body] == ["raise SystemExit(main())"], command
@@ -450,7 +450,7 @@ def _corrupt(text: str, rng: np.random.Generator) -> bytes:
 def _fuzz_bases() -> list[tuple[str, str]]:
     """(kind, text): preset files (the peer cases when present, the test data, a case file) and
     a full configuration file."""
-    from ge_drake.benchmark import DEFAULT_GI_DIR
+    from ge_drake.study.benchmark import DEFAULT_GI_DIR
     bases = [("preset", GOOD_GI), ("case", GOOD_CASE)]
     bases += [("preset", p.read_text()) for p in sorted(Path(__file__).parent.joinpath("data").glob("*.txt"))]
     bases += [("preset", p.read_text()) for p in sorted(DEFAULT_GI_DIR.glob("*.txt"))[:3]]

@@ -8,12 +8,14 @@ import shutil
 import numpy as np
 import pytest
 
-from ge_drake.benchmark import DEFAULT_GI_DIR as GI_DIR, Protocol, failure_of, figures, jittered, left_workspace
-from ge_drake.config import Config
-from ge_drake.episode import observe, prepare_scene
-from ge_drake.perception import mask_centre
-from ge_drake.study import visible_target
-from ge_drake.scene import case_names, load_case
+from ge_drake.study.benchmark import DEFAULT_GI_DIR as GI_DIR, Protocol, failure_of, jittered, left_workspace
+from ge_drake.study.summary import figures
+from ge_drake.core.config import Config
+from ge_drake.sim.observe import observe
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.perception.masks import mask_centre
+from ge_drake.sim.observe import visible_target
+from ge_drake.core.scene_files import case_names, load_case
 from conftest import run_cli
 from test_recording import story_paths
 
@@ -186,7 +188,7 @@ def test_a_random_trial_whose_drawn_target_ends_buried_gets_one_in_view(cache):
 
 def test_wilson_interval_against_hand_computed_values():
     """Wilson score interval, z = 1.96: values worked by hand (and method_notes' 240-trial figure)."""
-    from ge_drake.stats import wilson_interval
+    from ge_drake.study.stats import wilson_interval
     assert wilson_interval(2, 4) == pytest.approx((0.15004, 0.84996), abs=1e-4)
     assert wilson_interval(95, 100) == pytest.approx((0.88825, 0.97846), abs=1e-4)
     assert wilson_interval(0, 10) == pytest.approx((0.0, 0.27753), abs=1e-4)
@@ -194,7 +196,7 @@ def test_wilson_interval_against_hand_computed_values():
 
 
 def test_worker_memory_is_summarised_per_process_first_and_last_trial():
-    from ge_drake.benchmark import memory_of, motions_histogram
+    from ge_drake.study.summary import memory_of, motions_histogram
     records = [{"worker": {"pid": 1, "rss_mb": 600.0}}, {"worker": {"pid": 2, "rss_mb": 610.0}},
                {"worker": {"pid": 1, "rss_mb": 630.0}}, {"ok": False}, {"worker": {"pid": 1, "rss_mb": 640.0}}]
     memory = memory_of(records)
@@ -234,7 +236,7 @@ def test_a_failed_trial_keeps_a_meshcat_recording(tmp_path):
 
 def test_a_run_refuses_trials_made_with_other_policy_settings(small_run, tmp_path):
     """A policy whose settings changed since its trials ran is refused, not mixed in."""
-    from ge_drake.policy import policy_settings
+    from ge_drake.planning.policy import policy_settings
     run_dir = copy_of(small_run, tmp_path)
     run = json.loads((run_dir / "run.json").read_text())
     assert run["policy_settings"]["baseline"] == policy_settings("baseline")
@@ -261,7 +263,7 @@ def test_a_run_extends_to_more_trials_and_refuses_another_protocol(small_run, tm
 
 def test_the_novel_protocol_mixes_blocks_and_meshes_and_aims_at_a_mesh():
     from pathlib import Path
-    from ge_drake.scene import mesh_folder
+    from ge_drake.core.scene_files import mesh_folder
     meshes = mesh_folder(Path(__file__).parent / "data" / "meshes")
     protocol = Protocol("novel", ("objects10",), trials=4, meshes=meshes)
     for job in protocol.jobs():

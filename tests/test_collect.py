@@ -13,9 +13,9 @@ from pathlib import Path
 import pytest
 
 from conftest import run_cli
-from ge_drake.collect import CollectOptions, build_cache, collect
-from ge_drake.config import Config
-from ge_drake.dataset import EvaluatorSamples, is_validation_episode, read_dataset
+from ge_drake.learning.collection import CollectOptions, build_cache, collect
+from ge_drake.core.config import Config
+from ge_drake.learning.dataset import EvaluatorSamples, is_validation_episode, read_dataset
 
 pytestmark = pytest.mark.slow  # real collections with worker processes: scheduled first
 
@@ -125,8 +125,8 @@ def test_a_tampered_fingerprint_is_reported_by_the_cache(uninterrupted, tmp_path
     sample["observed"]["depth"] = "0" * len(sample["observed"]["depth"])
     lines[0] = json.dumps(record, separators=(",", ":"))
     log.write_text("\n".join(lines) + "\n")
-    from ge_drake.collect import pool_capacity_for
-    from ge_drake.dataset import RenderTask
+    from ge_drake.learning.collection import pool_capacity_for
+    from ge_drake.learning.dataset import RenderTask
     task = RenderTask(str(copy), pool_capacity_for(OPTIONS, Config()))  # the cache's own task, in this process
     task.setup()
     assert task.run(record["job"])["mismatched_steps"] == [sample["step"]]

@@ -14,14 +14,16 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from ge_drake.collision import TABLE, ExactChecker, scene_from_boxes, scene_from_heightmap, scene_from_station
-from ge_drake.config import DEFAULT_CONFIG
-from ge_drake.decisions import Decision, NoAction
-from ge_drake.episode import observe, prepare_scene
-from ge_drake.generators import SCTConfig, fallback_push, grasp_sct, push_sct, roi_pixels
-from ge_drake.policy import _fallback, sct_grasp_policy
-from ge_drake.primitives import PrimitiveConfig
-from ge_drake.scene import random_scene
+from ge_drake.planning.model_check import TABLE, ExactChecker, scene_from_boxes, scene_from_heightmap
+from ge_drake.sim.truth import scene_from_station
+from ge_drake.core.config import DEFAULT_CONFIG
+from ge_drake.core.decisions import Decision, NoAction
+from ge_drake.sim.observe import observe
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.planning.generators import SCTConfig, fallback_push, grasp_sct, push_sct, roi_pixels
+from ge_drake.planning.baselines import _fallback, sct_grasp_policy
+from ge_drake.planning.primitives import PrimitiveConfig
+from ge_drake.core.scene import random_scene
 from independent_check import descent_strikes
 
 WS = DEFAULT_CONFIG.workspace
@@ -187,8 +189,8 @@ def test_the_exact_check_finds_the_widest_opening_that_clears_the_neighbours():
     """The block of the ladder test in the generators, as true boxes: the fully open fingers'
     descent hits a neighbour, 90 mm still does (fingers 45-58 mm out, neighbours from 52 mm),
     70 mm passes; with no neighbours the full stroke passes."""
-    from ge_drake.generators import Candidates
-    from ge_drake.gripper import RG2
+    from ge_drake.planning.generators import Candidates
+    from ge_drake.core.gripper import RG2
     ws = DEFAULT_CONFIG.workspace
     centre = ws.xy_of_pixel(112, 112)
     block = ((0.05, 0.05, 0.05), (centre[0], centre[1], 0.025))
@@ -246,8 +248,8 @@ def test_the_3mm_clearance_changes_the_verdict_on_a_block_2mm_from_a_finger(gap_
     """README: the model check asks 3 mm of sideways clearance of the descending gripper. A
     block 2 mm beyond the open finger's outer face passes the exact geometry and fails at the
     policy's clearance; 4 mm away it passes both."""
-    from ge_drake.gripper import RG2
-    from ge_drake.policy import MODEL_CHECK_CLEARANCE_M
+    from ge_drake.core.gripper import RG2
+    from ge_drake.planning.candidates import MODEL_CHECK_CLEARANCE_M
     assert MODEL_CHECK_CLEARANCE_M == 0.003
     centre = WS.xy_of_pixel(*CENTRE)
     outer_face = RG2.max_opening_m / 2 + RG2.finger_thickness_m  # x_G of the right finger's outer face

@@ -2,7 +2,7 @@
 
 import pytest
 
-from ge_drake.config import Config, load_config
+from ge_drake.core.config import Config, load_config
 
 
 def test_the_readme_fine_step_file_sets_only_the_step(tmp_path):

@@ -17,11 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ge_drake.crosscheck import row_of_scene, summarise
-from ge_drake.episode import prepare_scene
-from ge_drake.scene import ObjectSpec, SceneSpec, random_scene
-from ge_drake.station import load_scene
-from ge_drake.study import SettledScene, observed_scene
+from ge_drake.study.crosscheck import row_of_scene, summarise
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.core.scene import ObjectSpec, SceneSpec, random_scene
+from ge_drake.sim.station import load_scene
+from ge_drake.study.scenes import SettledScene, observed_scene
 
 # The 20 scenes' settled poses (tests/data/make_crosscheck_scenes.py): the drops are simulated
 # once there, not in every run; test_the_pinned_scenes_are_what_the_station_settles_today settles

@@ -8,11 +8,13 @@ import numpy as np
 import pytest
 import torch
 
-from ge_drake.evaluators import EvaluatorError, apply_calibration, fit_calibration, load_evaluator
-from ge_drake.evaluators.nets import DenseNetEvaluator
-from ge_drake.generators import Candidates, grasp_mask
-from ge_drake.stats import auc
-from ge_drake.train import TrainOptions, balanced_sampler, dihedral, metrics, same_run, train
+from ge_drake.planning.evaluators.weights import EvaluatorError
+from ge_drake.planning.evaluators.calibration import apply_calibration, fit_calibration
+from ge_drake.planning.evaluators import load_evaluator
+from ge_drake.planning.evaluators.nets import DenseNetEvaluator
+from ge_drake.planning.generators import Candidates, grasp_mask
+from ge_drake.study.stats import auc
+from ge_drake.learning.training import TrainOptions, balanced_sampler, dihedral, metrics, same_run, train
 
 CELLS = 224
 
@@ -199,9 +201,9 @@ def test_the_shipped_evaluators_card_matches_its_files_and_the_dataset(primitive
     import hashlib
     import json
     from pathlib import Path
-    from ge_drake.dataset import is_validation_episode, read_dataset
-    from ge_drake.evaluators.weights import load_weights, manifest_hash
-    from ge_drake.policy import DEFAULT_WEIGHTS
+    from ge_drake.learning.dataset import is_validation_episode, read_dataset
+    from ge_drake.planning.evaluators.weights import load_weights, manifest_hash
+    from ge_drake.planning.policy import DEFAULT_WEIGHTS
     from safetensors.torch import load_file
     folder = DEFAULT_WEIGHTS / primitive
     card = json.loads((folder / "card.json").read_text())

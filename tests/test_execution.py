@@ -15,14 +15,16 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.systems.analysis import Simulator
 
 from conftest import run_cli
-from ge_drake.blocks import BLOCK_SHAPES, LABEL_COLORS
-from ge_drake.episode import observe, prepare_scene, run_episode
-from ge_drake.execution import Decision, execute, solve_ik
-from ge_drake.policy import baseline_policy
-from ge_drake.config import Workspace
-from ge_drake.gripper import RG2
-from ge_drake.primitives import PrimitiveConfig, plan_grasp
-from ge_drake.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
+from ge_drake.core.blocks import BLOCK_SHAPES, LABEL_COLORS
+from ge_drake.sim.observe import observe
+from ge_drake.sim.episode import prepare_scene, run_episode
+from ge_drake.core.decisions import Decision
+from ge_drake.sim.execution import execute, solve_ik
+from ge_drake.planning.baselines import baseline_policy
+from ge_drake.core.config import Workspace
+from ge_drake.core.gripper import RG2
+from ge_drake.planning.primitives import PrimitiveConfig, plan_grasp
+from ge_drake.core.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
 
 RESTING = {name: RotationMatrix() for name in BLOCK_SHAPES}
 RESTING["tile"] = RotationMatrix.MakeYRotation(np.pi / 2)
@@ -82,7 +84,7 @@ def test_a_scene_plays_out_bit_identically_whatever_the_process_ran_before(cache
 
 
 def test_planners_are_looked_up_by_kind_and_key_poses_by_name():
-    from ge_drake.primitives import planner_for
+    from ge_drake.planning.primitives import planner_for
     ws = Workspace()
     flat = np.zeros((ws.cells, ws.cells), np.float32)
     with pytest.raises(ValueError, match=r"unknown primitive 'poke'; expected one of \['edge_push', 'grasp', 'push'\]"):

@@ -21,24 +21,27 @@ import pytest
 
 from pydrake.math import RollPitchYaw, RotationMatrix
 
-from ge_drake.blocks import LABEL_COLORS
-from ge_drake.config import Workspace
-from ge_drake.decisions import Decision
-from ge_drake.episode import observe, prepare_scene, run_episode
-from ge_drake.execution import execute, solve_ik
+from ge_drake.core.blocks import LABEL_COLORS
+from ge_drake.core.config import Workspace
+from ge_drake.core.decisions import Decision
+from ge_drake.sim.observe import observe
+from ge_drake.sim.episode import prepare_scene, run_episode
+from ge_drake.sim.execution import execute, solve_ik
 from conftest import run_cli
-from ge_drake.export import (ACCELERATION_CAP_RAD_S2, VELOCITY_LIMIT_RAD_S, ExportError, check_dir, export_episode,
-                             read_csv, replay_dir, ur5e_limits)
+from ge_drake.export.limits import ACCELERATION_CAP_RAD_S2, VELOCITY_LIMIT_RAD_S, ExportError, ur5e_limits
+from ge_drake.export.checks import check_dir, read_csv
+from ge_drake.export.writers import export_episode
+from ge_drake.export.replay import replay_dir
 
 # The check's tolerances as README states them (servoj within 2e-6 rad of the CSV, the ROS 2 YAML
 # within 2e-9) and as the URScript writes widths (to 0.1 mm: the check allows 0.06 mm). Written
 # here, not imported: a check loosened in the code must fail the refusal tests below.
 SCRIPT_TOLERANCE_RAD, YAML_TOLERANCE_RAD, WIDTH_TOLERANCE_MM = 2e-6, 2e-9, 0.06
-from ge_drake.primitives import plan_grasp
-from ge_drake.scene import ObjectSpec, SceneSpec, resting_z_m
-from ge_drake.station import arm_collisions_at, copy_scene_positions, geometry_context
-from ge_drake.policy import baseline_policy
-from ge_drake.scene import random_scene
+from ge_drake.planning.primitives import plan_grasp
+from ge_drake.core.scene import ObjectSpec, SceneSpec, resting_z_m
+from ge_drake.sim.station import arm_collisions_at, copy_scene_positions, geometry_context
+from ge_drake.planning.baselines import baseline_policy
+from ge_drake.core.scene import random_scene
 from test_models import dh_forward_kinematics
 
 
@@ -294,10 +297,10 @@ def test_check_rejects_a_missing_column(exported, tmp_path):
 def test_an_adaptive_grasp_plans_and_exports_its_own_opening():
     """A grasp opened to 70 mm: the plan opens to 70 mm, closes sooner (the pads travel 40 mm
     less), and the URScript tells the RG2 70 mm, not the full stroke."""
-    from ge_drake.config import DEFAULT_CONFIG
-    from ge_drake.export import urscript_text
-    from ge_drake.gripper import RG2
-    from ge_drake.primitives import plan_grasp
+    from ge_drake.core.config import DEFAULT_CONFIG
+    from ge_drake.export.writers import urscript_text
+    from ge_drake.core.gripper import RG2
+    from ge_drake.planning.primitives import plan_grasp
     ws = DEFAULT_CONFIG.workspace
     depth = np.zeros((ws.cells, ws.cells))
     depth[100:125, 100:125] = 0.05

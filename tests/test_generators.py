@@ -3,10 +3,9 @@
 import numpy as np
 import pytest
 
-from ge_drake.config import DEFAULT_CONFIG
-from ge_drake.generators import (SCTConfig, fallback_push, generate, grasp_mask, grasp_sample_offsets,
-                                 grasp_sct, mask_sizes_px, push_mask, push_sct, quadrant_sample, roi_pixels)
-from ge_drake.gripper import RG2
+from ge_drake.core.config import DEFAULT_CONFIG
+from ge_drake.planning.generators import SCTConfig, fallback_push, generate, grasp_mask, grasp_sample_offsets, grasp_sct, mask_sizes_px, push_mask, push_sct, quadrant_sample, roi_pixels
+from ge_drake.core.gripper import RG2
 
 WS = DEFAULT_CONFIG.workspace
 
@@ -108,8 +107,8 @@ def test_the_sct_at_each_opening_finds_the_grasp_a_fully_open_hand_has_no_room_f
     """A 50 mm block with neighbours 26 mm from its sides: the fully open fingers' zones (56-68 mm
     out) and the 90 mm ones (44-58 mm) fall on the neighbours, the 70 mm ones (36-48 mm) between.
     The ladder's verdict is the widest opening that passes."""
-    from ge_drake.generators import grasp_sct, roi_pixels, SCTConfig
-    from ge_drake.gripper import RG2
+    from ge_drake.planning.generators import grasp_sct, roi_pixels, SCTConfig
+    from ge_drake.core.gripper import RG2
     ws = DEFAULT_CONFIG.workspace
     depth = np.zeros((ws.cells, ws.cells))
     depth[100:125, 100:125] = 0.05  # the block, 50 mm square, centre (112, 112)

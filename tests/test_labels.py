@@ -3,13 +3,14 @@
 import numpy as np
 import pytest
 
-from ge_drake.blocks import LABEL_COLORS
-from ge_drake.config import LabelConfig, Workspace
-from ge_drake.decisions import Decision
-from ge_drake.episode import observe, prepare_scene
-from ge_drake.execution import execute
-from ge_drake.labels import aimed_at_target, label_action, ring_occupancy
-from ge_drake.scene import ObjectSpec, SceneSpec
+from ge_drake.core.blocks import LABEL_COLORS
+from ge_drake.core.config import LabelConfig, Workspace
+from ge_drake.core.decisions import Decision
+from ge_drake.sim.observe import observe
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.execution import execute
+from ge_drake.learning.labels import aimed_at_target, label_action, ring_occupancy
+from ge_drake.core.scene import ObjectSpec, SceneSpec
 from test_execution import slab_across_target
 
 WS = Workspace()
@@ -71,7 +72,7 @@ def test_the_reference_rule_credits_any_grasp_aimed_at_the_target(cache):
     before = observe(station, spec)
     # A grasp at the target's centre whose fingers closed on nothing (as if it slipped): the
     # paper's rule says 0, the reference's 1.
-    from ge_drake.execution import ActionOutcome
+    from ge_drake.sim.execution import ActionOutcome
     outcome = ActionOutcome("grasp", WS.pixel_of_xy(-0.5, 0.0), 0.0, "failed", "fingers_closed_fully")
     assert label_action(before, before, outcome).value == 0
     reference = LabelConfig(rule="reference", occlusion_growth=0.25)

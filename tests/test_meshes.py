@@ -13,14 +13,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ge_drake.blocks import LABEL_COLORS, SHAPES
-from ge_drake.config import Config
-from ge_drake.episode import observe, prepare_scene, run_episode
-from ge_drake.execution import execute
-from ge_drake.meshes import load_mesh_pieces, mesh_shape_name, read_obj
-from ge_drake.policy import baseline_policy
-from ge_drake.scene import ObjectSpec, SceneSpec, load_case, load_preset, mesh_folder, random_scene, resting_z_m
-from ge_drake.station import StationCache, build_station, capacity_for
+from ge_drake.core.blocks import LABEL_COLORS, SHAPES
+from ge_drake.core.config import Config
+from ge_drake.sim.observe import observe
+from ge_drake.sim.episode import prepare_scene, run_episode
+from ge_drake.sim.execution import execute
+from ge_drake.core.meshes import load_mesh_pieces, mesh_shape_name, read_obj
+from ge_drake.planning.baselines import baseline_policy
+from ge_drake.core.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
+from ge_drake.core.scene_files import load_case, load_preset, mesh_folder
+from ge_drake.sim.station import StationCache, build_station, capacity_for
 
 MESH_DIR = Path(__file__).parent / "data" / "meshes"
 SCALES = {"mug": 0.6, "bunny": 0.04, "duck": 0.04, "teddy": 0.07, "shape_sorter": 0.15}
@@ -49,7 +51,7 @@ def single(name: str, yaw_deg: float = 0.0, xy=(-0.5, 0.0)) -> SceneSpec:
 def test_the_decomposition_is_made_once_and_then_read_from_the_cache(tmp_path, monkeypatch):
     """A real CoACD run in an empty cache; the second load reads the entry the first wrote and
     runs no decomposition."""
-    import ge_drake.meshes as meshes
+    import ge_drake.core.meshes as meshes
     monkeypatch.setenv("GE_DRAKE_CACHE", str(tmp_path))
     runs, decompose = [], meshes._coacd_pieces
     monkeypatch.setattr(meshes, "_coacd_pieces", lambda *a: runs.append(1) or decompose(*a))
@@ -151,7 +153,8 @@ def test_random_clutter_draws_half_its_objects_from_a_mesh_folder_and_can_aim_at
 
 
 def test_the_exact_checker_sees_a_mesh_through_its_pieces(cache):
-    from ge_drake.collision import ExactChecker, scene_from_station
+    from ge_drake.planning.model_check import ExactChecker
+    from ge_drake.sim.truth import scene_from_station
     spec = single("mug")
     station = cache.for_scene(spec)
     prepare_scene(station, spec)

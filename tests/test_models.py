@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from ge_drake.models import UR5E_URDF, all_model_files
-from ge_drake.station import ARM_JOINTS, make_control_plant
+from ge_drake.sim.model_files import UR5E_URDF, all_model_files
+from ge_drake.sim.station import ARM_JOINTS, make_control_plant
 
 # UR's published UR5e DH table (standard DH), independent of the URDF.
 DH_D = [0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996]
@@ -62,8 +62,8 @@ def test_joint_limits_are_the_ur5e_limits():
 def test_gripper_geometry_drives_the_drake_model():
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import MultibodyPlant
-    from ge_drake.gripper import RG2
-    from ge_drake.models import RG2_SDF
+    from ge_drake.core.gripper import RG2
+    from ge_drake.sim.model_files import RG2_SDF
     plant = MultibodyPlant(0.0)
     model = Parser(plant).AddModels(str(RG2_SDF))[0]
     plant.Finalize()

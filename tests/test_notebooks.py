@@ -132,7 +132,7 @@ def test_05_bars_are_the_committed_benchmarks_success_rates(ran):
 
 
 def test_06_plots_the_exported_csvs_joints(ran):
-    from ge_drake.export import read_csv
+    from ge_drake.export.checks import read_csv
     namespace, figures, folder = ran["06_real_arm_export"]
     _, q, qd = read_csv(folder / "export" / "action_00.csv")
     axes = figures["joints_vs_limits.png"].axes

@@ -8,10 +8,12 @@ Which test guards which claim (benchmarks/mutation_audit.py breaks each in a cop
 import numpy as np
 import pytest
 
-from ge_drake.blocks import LABEL_COLORS, TARGET_COLORS
-from ge_drake.episode import observe, prepare_scene
-from ge_drake.perception import iou
-from ge_drake.scene import ObjectSpec, SceneSpec, load_preset, resting_z_m
+from ge_drake.core.blocks import LABEL_COLORS, TARGET_COLORS
+from ge_drake.sim.observe import observe
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.perception.masks import iou
+from ge_drake.core.scene import ObjectSpec, SceneSpec, resting_z_m
+from ge_drake.core.scene_files import load_preset
 from pydrake.math import RotationMatrix
 
 WS_X0, WS_Y0, RES = -0.724, -0.224, 0.002

@@ -6,14 +6,15 @@ from dataclasses import asdict
 import numpy as np
 import pytest
 
-from ge_drake.collision import ExactChecker, scene_from_boxes
-from ge_drake.config import DEFAULT_CONFIG
-from ge_drake.decisions import Decision
-from ge_drake.generators import Candidates, fallback_push
-from ge_drake.episode import observe, prepare_scene
-from ge_drake.policy import (ABLATIONS, BLOCKER_RULE, POLICIES, GEConfig, GEPolicy, blocker_grasp, blocker_weights,
-                             choose, failed_grasps_in_a_row, policy_settings, target_probe_grasps)
-from ge_drake.scene import random_scene
+from ge_drake.planning.model_check import ExactChecker, scene_from_boxes
+from ge_drake.core.config import DEFAULT_CONFIG
+from ge_drake.core.decisions import Decision
+from ge_drake.planning.generators import Candidates, fallback_push
+from ge_drake.sim.observe import observe
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.planning.policy import ABLATIONS, POLICIES, GEConfig, GEPolicy, choose, failed_grasps_in_a_row, policy_settings
+from ge_drake.planning.blockers import BLOCKER_RULE, blocker_grasp, blocker_weights, target_probe_grasps
+from ge_drake.core.scene import random_scene
 from independent_check import CLEARANCE_TIE_M, candidate_verdict, descent_strikes
 
 PAPER, REFERENCE = GEConfig(), GEConfig(rule="reference")
@@ -69,7 +70,7 @@ class Scripted:
 
 def spy_on_generate(monkeypatch) -> list:
     """What the generators proposed to each decision (the policy's own `generate`, recorded)."""
-    import ge_drake.policy as policy_module
+    import ge_drake.planning.policy as policy_module
     proposed, generate = [], policy_module.generate
 
     def recording(*args, **kwargs):
@@ -154,9 +155,9 @@ EDGES = {  # the target's centre 6 cm inside each edge, and the inward direction
 @pytest.mark.slow
 @pytest.mark.parametrize("edge", sorted(EDGES))
 def test_the_edge_rule_pushes_a_target_near_each_edge_back_in(cache, edge):
-    from ge_drake.blocks import LABEL_COLORS
-    from ge_drake.execution import execute
-    from ge_drake.scene import ObjectSpec, SceneSpec
+    from ge_drake.core.blocks import LABEL_COLORS
+    from ge_drake.sim.execution import execute
+    from ge_drake.core.scene import ObjectSpec, SceneSpec
     (x, y), inward = EDGES[edge]
     spec = SceneSpec("case", f"edge-{edge}", (ObjectSpec("cube", "red", LABEL_COLORS["red"], (x, y, 0.0255),
                                                          (0.0, 0.0, 0.0)),), 0)
@@ -186,12 +187,13 @@ def test_run_episode_refuses_missing_weights_with_one_line(tmp_path):
 
 @pytest.mark.slow
 def test_the_random_choice_ablation_runs_an_episode_and_records_its_decisions(cache, tmp_path):
-    from ge_drake.episode import run_episode
-    from ge_drake.execution import execute
-    from ge_drake.run_episode import make_policy
+    from ge_drake.sim.episode import run_episode
+    from ge_drake.sim.execution import execute
+    from ge_drake.planning.policy import make_policy
     policy = make_policy("random_choice", None, "paper", 0)
+    from ge_drake.study.plots import decision_plotter
     record = run_episode(cache, random_scene(10, 0), max_motions=2, out_dir=tmp_path, policy=policy, executor=execute,
-                         plots=True)
+                         on_decision=decision_plotter(tmp_path, "random-10"))
     assert (tmp_path / "step_00.png").stat().st_size > 10_000  # the decision's picture
     assert record.actions and all("decision" in a for a in record.actions)
     for action in record.actions:

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
-from ge_drake.blocks import GREY_RGB
-from ge_drake.config import DEFAULT_CONFIG
-from ge_drake.recording import CameraFraming, describe_step, facing, write_label_mesh
-from ge_drake.scene import random_scene
+from ge_drake.core.blocks import GREY_RGB
+from ge_drake.core.config import DEFAULT_CONFIG
+from ge_drake.sim.recording import CameraFraming, describe_step, facing, write_label_mesh
+from ge_drake.core.scene import random_scene
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 SCENE = ["--scene", "random", "--objects", "8", "--seed", "4"]

@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from ge_drake.runner import ResultLog, run_jobs
+from ge_drake.core.jobs import ResultLog, run_jobs
 
 
 class Squares:

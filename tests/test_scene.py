@@ -15,8 +15,9 @@ import pytest
 from pydrake.math import RotationMatrix
 
 from conftest import run_cli
-from ge_drake.blocks import SHAPES
-from ge_drake.scene import SceneError, case_names, load_case, load_preset, random_scene
+from ge_drake.core.blocks import SHAPES
+from ge_drake.core.scene import SceneError, random_scene
+from ge_drake.core.scene_files import case_names, load_case, load_preset
 
 VPG_OUT_OF_VIEW = Path(__file__).resolve().parent / "data" / "vpg_out_of_view.txt"
 VPG_ARCH_LONG_BLOCK = Path(__file__).resolve().parent / "data" / "vpg_arch_long_block.txt"

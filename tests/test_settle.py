@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from pydrake.math import RollPitchYaw, RotationMatrix
 
-from ge_drake.blocks import BLOCK_SHAPES, LABEL_COLORS
-from ge_drake.episode import prepare_scene
-from ge_drake.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
+from ge_drake.core.blocks import BLOCK_SHAPES, LABEL_COLORS
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.core.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
 
 # Each shape on the face it rests on (the tile's frame stands it on edge).
 RESTING = {name: RotationMatrix() for name in BLOCK_SHAPES}

@@ -14,9 +14,10 @@ from pathlib import Path
 
 from pydrake.math import RollPitchYaw
 
-from ge_drake.config import Config
-from ge_drake.episode import StationCache, prepare_scene
-from ge_drake.scene import random_scene
+from ge_drake.core.config import Config
+from ge_drake.sim.station import StationCache
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.core.scene import random_scene
 
 OUT = Path(__file__).resolve().parent / "crosscheck_scenes.json"
 SCENES, OBJECTS, SEED = 20, 10, 100

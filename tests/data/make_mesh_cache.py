@@ -24,7 +24,7 @@ MESHES, OUT = HERE / "meshes", HERE / "mesh_cache"
 def main() -> int:
     scratch = Path(tempfile.mkdtemp(prefix="ge_drake_mesh_cache_"))
     os.environ["GE_DRAKE_CACHE"] = str(scratch)
-    from ge_drake.meshes import load_mesh_pieces  # reads GE_DRAKE_CACHE at each call
+    from ge_drake.core.meshes import load_mesh_pieces  # reads GE_DRAKE_CACHE at each call
 
     for name, scale in sorted(yaml.safe_load((MESHES / "meshes.yaml").read_text()).items()):
         made = load_mesh_pieces(MESHES / name, scale)

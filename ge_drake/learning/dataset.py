@@ -1,0 +1,202 @@
+"""Reading the training data: the observation cache and a torch Dataset over it.
+
+The canonical dataset (collect.py) stores scene states, not images. `python -m ge_drake.collect
+cache --data DIR` (collect.build_cache, with `RenderTask`) re-renders every sample's observation in the station from its exact stored
+state and writes DIR/cache/episode_KKKKKK.npz (heightmaps as float16 metres, target masks);
+each re-rendered depth heightmap and target mask is compared with the fingerprint taken at
+collection, and a mismatch is reported (the cache command exits 1).
+
+`EvaluatorSamples(data_dir, primitive, split)` serves one primitive's samples as tensors:
+heightmap (1, 224, 224) metres, target mask and action mask (1, 224, 224) (the action mask
+drawn from the gripper model, generators.grasp_mask / push_mask), and the label. The split into
+training and validation is by scene (episode), never by sample, and deterministic: an episode is
+a validation episode when the SHA-256 of its id falls in the validation fraction.
+"""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from ge_drake.core.config import Config, config_from_dict
+from ge_drake.core.files import atomic_save_npz
+from ge_drake.core.jobs import ResultLog
+from ge_drake.core.scene import ObjectSpec, SceneSpec
+from ge_drake.perception.observation import Observation
+from ge_drake.planning.generators import grasp_mask, push_mask
+from ge_drake.sim.observe import observe
+from ge_drake.sim.station import Station, StationCache, build_station, load_scene
+
+VALIDATION_FRACTION = 0.1
+
+
+def is_validation_episode(episode: int, fraction: float = VALIDATION_FRACTION) -> bool:
+    digest = int(hashlib.sha256(f"ge_drake.episode/{episode}".encode()).hexdigest()[:8], 16)
+    return digest / 0xFFFFFFFF < fraction
+
+
+def read_dataset(data_dir: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """(manifest, the dataset's episodes in order: each the collector's episode result)."""
+    data_dir = Path(data_dir)
+    manifest_path = data_dir / "manifest.json"
+    if not manifest_path.is_file():
+        raise ValueError(f"{manifest_path}: not found; expected a dataset made by python -m ge_drake.collect")
+    manifest = json.loads(manifest_path.read_text())
+    records = ResultLog(data_dir / "episodes.jsonl").records()
+    episodes = [records[k]["result"] for k in range(manifest["episodes"]) if k in records and records[k]["ok"]]
+    return manifest, episodes
+
+
+def config_of(manifest: dict[str, Any]) -> Config:
+    """The configuration a dataset was collected with, through the typed loader."""
+    return config_from_dict(manifest["configuration"]["config"], "manifest.json: configuration.config")
+
+
+# ------------------------------------------------------------------ re-rendering
+def scene_of_sample(episode: dict[str, Any], sample: dict[str, Any]) -> SceneSpec:
+    """The scene as the sample found it: the objects then in the scene, in scene order, the
+    target among them (their poses are set exactly afterwards, by `restore_state`)."""
+    indices = [entry["index"] for entry in sample["state"]]
+    objects = tuple(ObjectSpec(o["shape"], o["label"], tuple(o["rgb"]), (0.0, 0.0, 0.1), (0.0, 0.0, 0.0))
+                    for o in (episode["objects"][k] for k in indices))
+    return SceneSpec("case", f"episode-{episode['episode']}-step-{sample['step']}", objects,
+                     indices.index(sample["target_index"]))
+
+
+def restore_state(station: Station, sample: dict[str, Any]) -> None:
+    plant, context = station.plant, station.plant_context
+    for pooled, entry in zip(station.blocks.active, sample["state"]):
+        q = np.frombuffer(base64.b64decode(entry["q"]), dtype=np.float64)
+        plant.SetPositions(context, pooled.body.model_instance(), q)
+
+
+def render_sample(station_cache: StationCache, episode: dict[str, Any], sample: dict[str, Any]) -> Observation:
+    spec = scene_of_sample(episode, sample)
+    station = station_cache.for_scene(spec)
+    load_scene(station, spec)
+    restore_state(station, sample)
+    return observe(station, spec)
+
+
+def _digest(array: np.ndarray) -> str:
+    return hashlib.sha256(np.ascontiguousarray(array).tobytes()).hexdigest()[:16]
+
+
+def observation_fingerprint(obs: Observation) -> dict[str, str]:
+    """What a sample records of the observation it was chosen on, and its re-render must match."""
+    return {"depth": _digest(obs.depth_heightmap_m), "target_mask": _digest(obs.target_mask)}
+
+
+def cache_path(data_dir: Path, episode: int) -> Path:
+    return Path(data_dir) / "cache" / f"episode_{episode:06d}.npz"
+
+
+@dataclass
+class RenderTask:
+    """The runner's task for the cache: render every sample of one episode (job = its id)."""
+
+    data_dir: str
+    capacity: dict[str, int]
+
+    @property
+    def identity(self) -> str:
+        return json.dumps({"render": self.data_dir, "capacity": self.capacity}, sort_keys=True)
+
+    def setup(self) -> None:
+        manifest, episodes = read_dataset(Path(self.data_dir))
+        self.episodes = {e["episode"]: e for e in episodes}
+        config = config_of(manifest)
+        self.cache = StationCache(config)
+        self.cache.station = build_station(config, capacity=self.capacity)
+
+    def run(self, job: int) -> dict[str, Any]:
+        episode = self.episodes[job]
+        depth, masks, mismatches = [], [], []
+        for sample in episode["samples"]:
+            obs = render_sample(self.cache, episode, sample)
+            if observation_fingerprint(obs) != sample["observed"]:
+                mismatches.append(sample["step"])
+            depth.append(obs.depth_heightmap_m.astype(np.float16))
+            masks.append(obs.target_mask)
+        atomic_save_npz(cache_path(Path(self.data_dir), job), depth_heightmap_m=np.array(depth),
+                        target_mask=np.array(masks), steps=np.array([s["step"] for s in episode["samples"]]))
+        return {"samples": len(episode["samples"]), "mismatched_steps": mismatches}
+
+
+# ------------------------------------------------------------------ the torch Dataset
+def _load_episode(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path) as data:
+        return {k: data[k] for k in data.files}
+
+
+class EvaluatorSamples(torch.utils.data.Dataset):
+    """One primitive's samples of a dataset, from its cache, as the evaluators read them. The
+    maps are read into memory once (float16 heights, boolean masks: about 150 kB a sample), so
+    that an epoch's shuffled reads do not decompress an episode file per sample."""
+
+    def __init__(self, data_dir: Path, primitive: str, split: str = "train",
+                 validation_fraction: float = VALIDATION_FRACTION) -> None:
+        if primitive not in ("grasp", "push"):
+            raise ValueError(f"primitive: {primitive!r}; expected 'grasp' or 'push'")
+        if split not in ("train", "val", "all"):
+            raise ValueError(f"split: {split!r}; expected 'train', 'val' or 'all'")
+        self.data_dir = Path(data_dir)
+        manifest, episodes = read_dataset(self.data_dir)
+        self.config = config_of(manifest)
+        self.primitive = primitive
+        self.items: list[tuple[int, int, dict[str, Any]]] = []  # (episode, position in its cache, sample)
+        for episode in episodes:
+            validation = is_validation_episode(episode["episode"], validation_fraction)
+            if split != "all" and validation != (split == "val"):
+                continue
+            for position, sample in enumerate(episode["samples"]):
+                if sample["action"]["primitive"] == primitive:
+                    self.items.append((episode["episode"], position, sample))
+        missing = sorted({e for e, _, _ in self.items if not cache_path(self.data_dir, e).exists()})
+        if missing:
+            raise ValueError(f"{self.data_dir / 'cache'}: {len(missing)} episode(s) not rendered (first "
+                             f"{missing[0]}); expected python -m ge_drake.collect cache --data {self.data_dir}")
+        self.heightmaps, self.target_masks = self._read_maps()
+
+    def _read_maps(self) -> tuple[np.ndarray, np.ndarray]:
+        cells = self.config.workspace.cells
+        heights = np.zeros((len(self.items), cells, cells), np.float16)
+        targets = np.zeros((len(self.items), cells, cells), bool)
+        by_episode: dict[int, list[int]] = {}
+        for i, (episode, _, _) in enumerate(self.items):
+            by_episode.setdefault(episode, []).append(i)
+        for episode, indices in by_episode.items():
+            arrays = _load_episode(cache_path(self.data_dir, episode))
+            positions = [self.items[i][1] for i in indices]
+            heights[indices] = arrays["depth_heightmap_m"][positions]
+            targets[indices] = arrays["target_mask"][positions]
+        return heights, targets
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def labels(self) -> np.ndarray:
+        return np.array([s["label"] for _, _, s in self.items], dtype=np.int64)
+
+    def episodes(self) -> np.ndarray:
+        return np.array([e for e, _, _ in self.items], dtype=np.int64)
+
+    def __getitem__(self, i: int) -> dict[str, Any]:
+        episode, _, sample = self.items[i]
+        cells = self.config.workspace.cells
+        action = sample["action"]
+        draw = grasp_mask if action["primitive"] == "grasp" else push_mask
+        mask = draw(tuple(action["pixel"]), action["angle_rad"], cells, workspace=self.config.workspace)
+        return {"heightmap": torch.from_numpy(self.heightmaps[i].astype(np.float32))[None],
+                "target_mask": torch.from_numpy(self.target_masks[i].astype(np.float32))[None],
+                "action_mask": torch.from_numpy(mask.astype(np.float32))[None],
+                "label": torch.tensor(float(sample["label"])),
+                "pixel": torch.tensor(action["pixel"]), "angle_rad": torch.tensor(action["angle_rad"]),
+                "episode": episode, "step": sample["step"]}

@@ -1,0 +1,69 @@
+"""Heightmaps from the top-down RGB-D camera.
+
+The depth image is back-projected to world points through the camera's pinhole model, and each
+2 mm cell of the workspace keeps its highest point (its color and label come from that point).
+Using raw depth as height instead would be off by about 2 cm at the image edge. Cells no ray
+reaches (the table in a tall block's perspective shadow) are empty: height 0, color black,
+label -1, as in the reference implementation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ge_drake.core.config import Workspace
+
+NO_LABEL = -1
+
+
+@dataclass(frozen=True)
+class Heightmaps:
+    """color_heightmap: (H, W, 3) uint8 RGB; depth_heightmap_m: (H, W) float32, metres above the
+    table, 0 where empty; label_heightmap: (H, W) int32 render label of the top point, -1 none.
+    Row index grows with world y, column index with world x."""
+
+    color_heightmap: np.ndarray
+    depth_heightmap_m: np.ndarray
+    label_heightmap: np.ndarray
+
+
+def back_project(depth_m: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray]:
+    """World points p_W (N x 3) of the valid depth pixels and their flat pixel indices (N,)."""
+    h, w = depth_m.shape
+    v, u = np.mgrid[0:h, 0:w]
+    z = depth_m.reshape(-1)
+    valid = np.isfinite(z) & (z > 0)
+    flat = np.flatnonzero(valid)
+    z = z[flat]
+    p_C = np.stack([(u.reshape(-1)[flat] - camera.cx) * z / camera.fx,
+                    (v.reshape(-1)[flat] - camera.cy) * z / camera.fy, z], axis=1)
+    X = camera.X_WC
+    p_W = p_C @ X.rotation().matrix().T + X.translation()
+    return p_W, flat
+
+
+def make_heightmaps(rgb: np.ndarray, depth_m: np.ndarray, label: np.ndarray, camera,
+                    workspace: Workspace) -> Heightmaps:
+    """rgb (h, w, 3|4) uint8, depth_m (h, w) float32 z-depth, label (h, w) int render labels."""
+    n = workspace.cells
+    p_W, flat = back_project(depth_m, camera)
+    row, col = workspace.cells_of_xy(p_W[:, 0], p_W[:, 1])
+    inside = (col >= 0) & (col < n) & (row >= 0) & (row < n)
+    cell = row[inside] * n + col[inside]
+    height = np.maximum(p_W[inside, 2] - workspace.table_top_z_m, 0.0)
+    pixel = flat[inside]
+    # Highest point per cell: sort by (cell, height); the last of each cell's run wins.
+    order = np.lexsort((height, cell))
+    cell, height, pixel = cell[order], height[order], pixel[order]
+    last = np.r_[cell[1:] != cell[:-1], True]
+    cell, height, pixel = cell[last], height[last], pixel[last]
+
+    depth_hm = np.zeros(n * n, np.float32)
+    depth_hm[cell] = height
+    color_hm = np.zeros((n * n, 3), np.uint8)
+    color_hm[cell] = rgb.reshape(-1, rgb.shape[-1])[pixel, :3]
+    label_hm = np.full(n * n, NO_LABEL, np.int32)
+    label_hm[cell] = label.reshape(-1)[pixel]
+    return Heightmaps(color_hm.reshape(n, n, 3), depth_hm.reshape(n, n), label_hm.reshape(n, n))

@@ -1,0 +1,31 @@
+"""The `Observation` a policy reads: heightmaps and the target's masks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ge_drake.perception.masks import iou
+
+
+# ------------------------------------------------------------------ observing the station
+@dataclass(frozen=True)
+class Observation:
+    """What the policy sees. color_heightmap (224, 224, 3) uint8 RGB; depth_heightmap_m
+    (224, 224) float32 metres above the table; target_mask (224, 224) bool, from the label image;
+    target_mask_segmented (224, 224) bool from the colour segmenter (None for a non-target
+    colour); label_heightmap (224, 224) int32 render labels (ground truth, for labelling)."""
+
+    color_heightmap: np.ndarray
+    depth_heightmap_m: np.ndarray
+    target_mask: np.ndarray
+    target_mask_segmented: np.ndarray | None
+    label_heightmap: np.ndarray
+
+    @property
+    def segmentation_iou(self) -> float | None:
+        if self.target_mask_segmented is None:
+            return None
+        return iou(self.target_mask, self.target_mask_segmented)

@@ -1,0 +1,91 @@
+"""What keeps the target's grasps from passing the model check: the target's grasps probed,
+the blocks in their way weighted, and the grasp that lifts the heaviest blocker.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # the policy's settings; the policy imports this module
+    from ge_drake.planning.policy import GEConfig
+
+import numpy as np
+
+from ge_drake.planning.generators import Candidates
+from ge_drake.planning.model_check import TABLE, ExactChecker
+
+BLOCKER_RULE = "grasp_lifts_blocker"  # the decision rule of a grasp chosen by `blocker_grasp`
+
+
+def probe_pixels(target_mask: np.ndarray, centre: tuple[int, int], n: int) -> np.ndarray:
+    """(n, 2) target pixels for probing its grasps: the centre, then pixels spread over the
+    mask (a stride through them ordered by distance to the centre)."""
+    rows, cols = np.nonzero(target_mask)
+    pixels = np.column_stack([rows, cols])
+    order = np.argsort(np.linalg.norm(pixels - np.asarray(centre), axis=1), kind="stable")
+    picks = order[np.linspace(0, len(order) - 1, min(n, len(order))).round().astype(int)] if len(order) else order
+    return np.vstack([np.asarray(centre)[None], pixels[picks]])[:n]
+
+
+def probe_grasps(target_mask: np.ndarray, centre: tuple[int, int], cfg: GEConfig) -> Candidates:
+    """The target's grasp probes: `blocker_probes` target pixels x `blocker_angles` jaw angles."""
+    pixels = probe_pixels(target_mask, centre, cfg.blocker_probes)
+    angles = np.arange(cfg.blocker_angles) * np.pi / cfg.blocker_angles
+    pixels, angles = np.repeat(pixels, len(angles), axis=0), np.tile(angles, len(pixels))
+    return Candidates("grasp", pixels.astype(int), angles, np.ones(len(angles), bool))
+
+
+def target_probe_grasps(checker: ExactChecker, target_mask: np.ndarray, centre: tuple[int, int], target: int,
+                        cfg: GEConfig) -> Candidates:
+    """The probes that pass the model check and close on `target` (alone, when the checker
+    knows the target), each at its widest free opening."""
+    probes = probe_grasps(target_mask, centre, cfg)
+    if cfg.openings_m is not None:
+        probes = probes.with_openings(checker.widest_safe_openings(probes, cfg.openings_m))
+        passed = np.isfinite(probes.openings_m)
+    else:
+        passed = checker.check(probes)
+    keep = [k for k in np.flatnonzero(passed)
+            if target in checker.closing_owners(tuple(int(v) for v in probes.pixels[k]),
+                                                        float(probes.angles_rad[k]), probes.opening_m(k))]
+    return probes.subset(np.asarray(keep, int))
+
+
+def blocker_weights(checker: ExactChecker, target_mask: np.ndarray, centre: tuple[int, int], target: int,
+                    cfg: GEConfig) -> dict[int, float]:
+    """What keeps the target's grasps from passing the model check: for each probe (a target
+    pixel x an angle, at the narrowest opening) whose pads would close on the target, the
+    blocks its descent strikes and the other blocks between its pads (they would be lifted with
+    the target) each get 1/(their number). Probes that land on the target itself or strike the
+    table say nothing about blockers."""
+    opening = cfg.openings_m[-1] if cfg.openings_m else None
+    weights: dict[int, float] = {}
+    for pixel in probe_pixels(target_mask, centre, cfg.blocker_probes):
+        pixel = (int(pixel[0]), int(pixel[1]))
+        for angle in np.arange(cfg.blocker_angles) * np.pi / cfg.blocker_angles:
+            struck = checker.descent_blockers(pixel, float(angle), opening)
+            if target in struck or TABLE in struck:
+                continue
+            between = checker.closing_owners(pixel, float(angle), opening)
+            if target not in between:
+                continue
+            blockers = struck | (between - {target})
+            for block in blockers:
+                weights[block] = weights.get(block, 0.0) + 1.0 / len(blockers)
+    return weights
+
+
+def blocker_grasp(checker: ExactChecker, target_mask: np.ndarray, centre: tuple[int, int], target: int,
+                  grasps: Candidates, values: np.ndarray, cfg: GEConfig) -> int | None:
+    """The index of the checked grasp that lifts the target's heaviest blocker (its value at
+    least `cfg.blocker_min_value`; the best value among equals), or None: when some checked
+    grasp would close on the target, when nothing blocks it, or when no grasp lifts a blocker."""
+    owners = [checker.closing_owners(tuple(int(v) for v in p), float(a), grasps.opening_m(k))
+              for k, (p, a) in enumerate(zip(grasps.pixels, grasps.angles_rad))]
+    if any(target in met for met in owners):
+        return None
+    weights = blocker_weights(checker, target_mask, centre, target, cfg)
+    scored = [(max((weights.get(b, 0.0) for b in met), default=0.0), float(values[k]), k)
+              for k, met in enumerate(owners) if values[k] >= cfg.blocker_min_value]
+    scored = [s for s in scored if s[0] > 0]
+    return max(scored)[2] if scored else None

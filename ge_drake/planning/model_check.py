@@ -1,0 +1,321 @@
+"""Exact collision checks of grasp and push candidates with python-fcl, on the RG2's geometry.
+
+The gripper's FCL model comes from `gripper.RG2` (the same definition as the Drake model); the
+candidate's tool pose from `primitives` (the same mapping the execution uses). The scene is
+either the blocks at their true poses (from the plant) with the table, or geometry rebuilt from
+the heightmap (one box per occupied cell column), which separates the heuristic's error from
+the camera's.
+
+Checks, for a candidate:
+- grasp: the open gripper's vertical descent from the approach height to the grasp depth touches
+  nothing (the swept volume of each part is its box stretched along the descent), and the closing
+  region between the open pads intersects a block (a force closure is possible);
+- push: the closed gripper's descent to the push height at the start touches nothing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import fcl
+import numpy as np
+from pydrake.math import RigidTransform
+
+from ge_drake.core.blocks import SHAPES, BoxPiece, ConvexPiece, CylinderPiece, outward_hull_triangles
+from ge_drake.core.config import DEFAULT_CONFIG, Workspace
+from ge_drake.core.gripper import RG2, RG2Geometry
+from ge_drake.planning.generators import Candidates
+from ge_drake.planning.primitives import (
+    PrimitiveConfig,
+    R_WT_top_down_matrix,
+    edge_push_geometry,
+    grasp_tool_height_m,
+    push_tool_height_m,
+)
+
+TOUCH_TOLERANCE_M = 1e-4  # resting contact (a block on the table) is not a collision
+
+
+TABLE = -1  # the table's owner index in an FclScene
+
+
+@dataclass
+class FclScene:
+    """A broadphase manager over the scene's geometry; `owners[i]` is the scene object that
+    FCL object i belongs to (its index in the scene's object list; TABLE for the table), so that
+    a query can say which blocks it met (`owner_by_geometry`: FCL names a contact's parts by
+    their geometry)."""
+
+    manager: fcl.DynamicAABBTreeCollisionManager
+    objects: list
+    owners: list[int]
+    geometries: list  # kept: the owner map is keyed by their ids
+    top_z_m: float  # the highest point of any block: parts swept above it cannot touch one
+
+    @property
+    def is_block(self) -> list[bool]:
+        return [owner != TABLE for owner in self.owners]
+
+    @property
+    def owner_by_geometry(self) -> dict[int, int]:
+        return {id(g): owner for g, owner in zip(self.geometries, self.owners)}
+
+
+def _fcl_transform(X: RigidTransform) -> fcl.Transform:
+    return fcl.Transform(X.rotation().matrix(), X.translation())
+
+
+def _convex(vertices: np.ndarray) -> fcl.Convex:
+    triangles = outward_hull_triangles(vertices)
+    faces = np.column_stack([np.full(len(triangles), 3), triangles]).reshape(-1)
+    return fcl.Convex(vertices, len(triangles), faces.astype(np.int64))
+
+
+def _block_geometries(shape_name: str) -> list[tuple[object, RigidTransform]]:
+    out = []
+    for piece in SHAPES[shape_name].pieces:
+        if isinstance(piece, BoxPiece):
+            out.append((fcl.Box(*piece.size), RigidTransform(np.asarray(piece.p_OPo, float))))
+        elif isinstance(piece, CylinderPiece):
+            out.append((fcl.Cylinder(piece.radius, piece.length), RigidTransform(np.asarray(piece.p_OPo, float))))
+        else:
+            assert isinstance(piece, ConvexPiece)
+            out.append((_convex(np.asarray(piece.vertices, float)), RigidTransform()))
+    return out
+
+
+def _table(workspace: Workspace) -> tuple[object, fcl.Transform, int]:
+    size = workspace.table_size_m
+    cx, cy = workspace.center_xy_m
+    # Top face sunk by the touch tolerance: blocks resting on the table do not "collide" with it.
+    z = workspace.table_top_z_m - workspace.table_thickness_m / 2 - TOUCH_TOLERANCE_M
+    return fcl.Box(size, size, workspace.table_thickness_m), fcl.Transform(np.array([cx, cy, z])), TABLE
+
+
+def _scene(parts: list[tuple[object, fcl.Transform, int]], top_z_m: float) -> FclScene:
+    """`parts`: (geometry, pose, owner) of each FCL object."""
+    objects = [fcl.CollisionObject(geometry, X) for geometry, X, _ in parts]
+    manager = fcl.DynamicAABBTreeCollisionManager()
+    manager.registerObjects(objects)
+    manager.setup()
+    return FclScene(manager, objects, [owner for *_, owner in parts], [g for g, *_ in parts], top_z_m)
+
+
+def scene_from_poses(shapes: list[str], poses: list[RigidTransform],
+                     workspace: Workspace = DEFAULT_CONFIG.workspace, ids: list[int] | None = None) -> FclScene:
+    """The blocks (shape names) at their true poses X_WO, and the table; `ids` names each
+    block's scene object (default its position in `shapes`)."""
+    ids = list(range(len(shapes))) if ids is None else ids
+    parts = [_table(workspace)]
+    top = workspace.table_top_z_m
+    for shape, X_WO, owner in zip(shapes, poses, ids):
+        parts += [(geometry, _fcl_transform(X_WO @ X_OP), owner) for geometry, X_OP in _block_geometries(shape)]
+        top = max(top, float((X_WO.multiply(SHAPES[shape].vertices_O().T))[2].max()))
+    return _scene(parts, top)
+
+
+def scene_from_boxes(boxes: list[tuple[tuple[float, float, float], tuple[float, float, float]]],
+                     workspace: Workspace = DEFAULT_CONFIG.workspace) -> FclScene:
+    """Hand-built scenes: axis-aligned boxes given as (size, centre) in W (m), and the table."""
+    parts = [_table(workspace)]
+    top = workspace.table_top_z_m
+    for k, (size, centre) in enumerate(boxes):
+        parts.append((fcl.Box(*size), fcl.Transform(np.asarray(centre, float)), k))
+        top = max(top, centre[2] + size[2] / 2)
+    return _scene(parts, top)
+
+
+def scene_from_heightmap(depth_heightmap_m: np.ndarray, workspace: Workspace = DEFAULT_CONFIG.workspace,
+                         min_height_m: float = 0.002) -> FclScene:
+    """What the camera saw: one box per occupied cell column, all in one triangle BVH (a
+    separate FCL object per cell would cost a Python callback per overlapping cell), and the
+    table. Every gripper part is wider than a cell, so it cannot sit inside a column without
+    crossing one of its faces: the surface test is exact here."""
+    rows, cols = np.nonzero(depth_heightmap_m > min_height_m)
+    parts = [_table(workspace)]
+    if len(rows):
+        res = workspace.resolution_m
+        x = workspace.x_min_m + cols * res
+        y = workspace.y_min_m + rows * res
+        h = depth_heightmap_m[rows, cols].astype(float)
+        z0 = np.full_like(h, workspace.table_top_z_m)
+        z1 = workspace.table_top_z_m + h
+        corners = np.stack([np.stack([x + dx * res, y + dy * res, np.where(dz, z1, z0)], axis=-1)
+                            for dz in (0, 1) for dy in (0, 1) for dx in (0, 1)], axis=1)  # (N, 8, 3)
+        faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                          [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+        triangles = (np.arange(len(rows))[:, None, None] * 8 + faces[None]).reshape(-1, 3)
+        mesh = fcl.BVHModel()
+        mesh.beginModel(len(rows) * 8, len(triangles))
+        mesh.addSubModel(corners.reshape(-1, 3), triangles)
+        mesh.endModel()
+        parts.append((mesh, fcl.Transform(), 0))  # the camera cannot tell the blocks apart: all are object 0
+    top = workspace.table_top_z_m + float(depth_heightmap_m.max(initial=0.0))
+    return _scene(parts, top)
+
+
+@dataclass(frozen=True)
+class GraspVerdicts:
+    descent_free: np.ndarray  # (N,) bool
+    closes_on_block: np.ndarray  # (N,) bool
+
+    @property
+    def valid(self) -> np.ndarray:
+        return self.descent_free & self.closes_on_block
+
+
+class _SweptParts:
+    """The gripper's parts as reusable FCL objects, stretched along the descent; each query only
+    moves them (numpy poses: pydrake transforms per candidate would dominate the time)."""
+
+    def __init__(self, rg2: RG2Geometry, opening_m: float, lift_m: float, clearance_m: float = 0.0) -> None:
+        self.objects, self.offsets_G, self.bottoms_G = [], [], []
+        for part in rg2.parts(opening_m):
+            size = np.array(part.size, float)
+            size[:2] += 2 * clearance_m  # sideways only: the descent's end is where it is meant to be
+            size[2] += lift_m
+            p_GBo = np.array(part.p_GBo, float)
+            p_GBo[2] -= lift_m / 2
+            self.objects.append(fcl.CollisionObject(fcl.Box(*size), fcl.Transform()))
+            self.offsets_G.append(p_GBo)
+            self.bottoms_G.append(part.p_GBo[2] + part.size[2] / 2)
+
+
+class ExactChecker:
+    """Exact checks of candidates against one FclScene. `clearance_m` > 0 grows the gripper's
+    swept parts sideways by that much: a safety margin for the arm's tracking error (the
+    crosscheck uses 0, the exact geometry). `target`: the scene object a grasp must hold alone;
+    a grasp whose closing region meets it and another block fails (the pads would lift both).
+    None: any block in the closing region will do."""
+
+    def __init__(self, scene: FclScene, depth_heightmap_m: np.ndarray, *, rg2: RG2Geometry = RG2,
+                 workspace: Workspace = DEFAULT_CONFIG.workspace,
+                 primitives: PrimitiveConfig = PrimitiveConfig(), clearance_m: float = 0.0,
+                 target: int | None = None) -> None:
+        self.scene = scene
+        self.target = target
+        self._owner_by_geometry = scene.owner_by_geometry
+        self.depth = depth_heightmap_m
+        self.rg2 = rg2
+        self.workspace = workspace
+        self.primitives = primitives
+        self._block_manager = fcl.DynamicAABBTreeCollisionManager()
+        self._block_manager.registerObjects([o for o, b in zip(scene.objects, scene.is_block) if b])
+        self._block_manager.setup()
+        self._lift_m, self._clearance_m = primitives.approach_height_m, clearance_m
+        self._open_at: dict[float, tuple[_SweptParts, fcl.CollisionObject]] = {}  # per pre-grasp opening
+        self._closed = _SweptParts(rg2, 0.0, self._lift_m, clearance_m)
+        self._closing_offset_G = np.array([0.0, 0.0, rg2.finger_box(+1, rg2.max_opening_m).p_GBo[2]])
+        self._p_TG_T = -np.asarray(rg2.p_GT)
+
+    def _open_parts(self, opening_m: float) -> tuple[_SweptParts, fcl.CollisionObject]:
+        """The open gripper's swept parts and its closing region (the box between the pads) at
+        a pre-grasp opening, made once per opening."""
+        key = round(opening_m, 6)
+        if key not in self._open_at:
+            rg2 = self.rg2
+            closing = fcl.CollisionObject(fcl.Box(opening_m, rg2.finger_width_m, rg2.finger_length_m),
+                                          fcl.Transform())
+            self._open_at[key] = (_SweptParts(rg2, opening_m, self._lift_m, self._clearance_m), closing)
+        return self._open_at[key]
+
+    def _pose_G(self, pixel, z_T: float, angle_rad: float) -> tuple[np.ndarray, np.ndarray]:
+        return self._pose_G_at(self.workspace.xy_of_pixel(*pixel), z_T, angle_rad)
+
+    def _pose_G_at(self, xy: np.ndarray, z_T: float, angle_rad: float) -> tuple[np.ndarray, np.ndarray]:
+        R = R_WT_top_down_matrix(angle_rad)
+        return R, np.array([xy[0], xy[1], z_T]) + R @ self._p_TG_T
+
+    def _hits(self, manager, obj, R: np.ndarray, p: np.ndarray) -> bool:
+        obj.setTransform(fcl.Transform(R, p))
+        data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=1))
+        manager.collide(obj, data, fcl.defaultCollisionCallback)
+        return data.result.is_collision
+
+    def _owners_met(self, manager, obj, R: np.ndarray, p: np.ndarray) -> set[int]:
+        """The scene objects (owners) that `obj` at (R, p) touches."""
+        obj.setTransform(fcl.Transform(R, p))
+        data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=100_000, enable_contact=True))
+        manager.collide(obj, data, fcl.defaultCollisionCallback)
+        owner = self._owner_by_geometry
+        return {owner[id(g)] for c in data.result.contacts for g in (c.o1, c.o2) if id(g) in owner}
+
+    def _swept_near(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray):
+        """(part, its centre) for the parts whose sweep reaches down to the blocks or the table."""
+        for obj, offset, bottom in zip(parts.objects, parts.offsets_G, parts.bottoms_G):
+            if p_WG[2] - bottom > self.scene.top_z_m + TOUCH_TOLERANCE_M:
+                continue  # wholly above every block and the table: no query needed
+            yield obj, p_WG + R @ offset
+
+    def _descent_free(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray) -> bool:
+        return not any(self._hits(self.scene.manager, obj, R, p) for obj, p in self._swept_near(parts, R, p_WG))
+
+    def _grasp_pose(self, pixel, angle_rad: float, opening_m: float | None):
+        parts, closing = self._open_parts(self.rg2.opening_or_max(opening_m))
+        z_T = grasp_tool_height_m(float(self.depth[pixel]), self.primitives, self.workspace)
+        R, p_WG = self._pose_G(pixel, z_T, angle_rad)
+        return parts, closing, R, p_WG
+
+    def grasp(self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None) -> tuple[bool, bool]:
+        """(the open gripper's descent touches nothing, the closing region meets a block it can
+        hold: with a `target`, not the target beside another block), the fingers open to
+        `opening_m` (the full stroke by default)."""
+        parts, closing, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m)
+        free = self._descent_free(parts, R, p_WG)
+        p_close = p_WG + R @ self._closing_offset_G
+        closes = self._hits(self._block_manager, closing, R, p_close)
+        if closes and free and self.target is not None:
+            met = self._owners_met(self._block_manager, closing, R, p_close)
+            closes = not (self.target in met and len(met) > 1)
+        return free, closes
+
+    def closing_owners(self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None) -> set[int]:
+        """The blocks (scene objects) in the grasp's closing region: what the pads would close on."""
+        _, closing, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m)
+        return self._owners_met(self._block_manager, closing, R, p_WG + R @ self._closing_offset_G)
+
+    def descent_blockers(self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None) -> set[int]:
+        """What the open gripper's descent strikes: the blocks' scene objects, TABLE for the table."""
+        parts, _, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m)
+        met: set[int] = set()
+        for obj, p in self._swept_near(parts, R, p_WG):
+            met |= self._owners_met(self.scene.manager, obj, R, p)
+        return met
+
+    def widest_safe_openings(self, candidates: Candidates, openings_m: tuple[float, ...]) -> np.ndarray:
+        """(N,) the widest opening of `openings_m` (widest first), no wider than the candidate's
+        own, at which its grasp passes the exact check; NaN where none does."""
+        out = np.full(len(candidates), np.nan)
+        for k, (pixel, angle) in enumerate(zip(candidates.pixels, candidates.angles_rad)):
+            own = candidates.opening_m(k) or self.rg2.max_opening_m
+            for opening in (w for w in openings_m if w <= own + 1e-9):
+                if all(self.grasp(tuple(pixel), float(angle), opening)):
+                    out[k] = opening
+                    break
+        return out
+
+    def push(self, pixel: tuple[int, int], angle_rad: float) -> bool:
+        """The closed gripper's descent to the push height at the start touches nothing."""
+        z_T = push_tool_height_m(float(self.depth[pixel]), self.primitives, self.rg2, self.workspace)
+        R, p_WG = self._pose_G(pixel, z_T, angle_rad + np.pi / 2)
+        return self._descent_free(self._closed, R, p_WG)
+
+    def edge_push(self, pixel: tuple[int, int], angle_rad: float) -> bool:
+        """The edge rule's push (primitives.edge_push_geometry): the closed gripper's descent at
+        its start, outside the workspace, touches nothing."""
+        start, _, z_T = edge_push_geometry(pixel, angle_rad, self.depth, self.workspace, self.primitives, self.rg2)
+        R, p_WG = self._pose_G_at(start, z_T, angle_rad + np.pi / 2)
+        return self._descent_free(self._closed, R, p_WG)
+
+    def check(self, candidates: Candidates) -> np.ndarray:
+        """Exact verdicts (N,) bool for grasp or push candidates."""
+        if candidates.kind == "grasp":
+            return self.check_grasps(candidates).valid
+        return np.array([self.push(tuple(p), a) for p, a in zip(candidates.pixels, candidates.angles_rad)],
+                        dtype=bool)
+
+    def check_grasps(self, candidates: Candidates) -> GraspVerdicts:
+        out = [self.grasp(tuple(p), a, candidates.opening_m(k))
+               for k, (p, a) in enumerate(zip(candidates.pixels, candidates.angles_rad))]
+        arr = np.array(out, dtype=bool).reshape(-1, 2)
+        return GraspVerdicts(arr[:, 0], arr[:, 1])

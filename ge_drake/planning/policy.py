@@ -1,0 +1,290 @@
+"""GE-Grasp's decision (`GEPolicy`): the generators' candidates, model-checked, scored by the
+evaluators and chosen by the conditional-greedy rule (`choose`); the named ablations and
+`make_policy`, which builds any policy a command can name.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from ge_drake.core.decisions import Decision, NoAction
+from ge_drake.core.files import MODELS_DIR
+from ge_drake.core.gripper import RG2
+from ge_drake.perception.masks import mask_centre
+from ge_drake.planning.baselines import baseline_policy, sct_grasp_policy
+from ge_drake.planning.blockers import BLOCKER_RULE, blocker_grasp, target_probe_grasps
+from ge_drake.planning.candidates import MODEL_CHECK_CLEARANCE_M, uniform_candidates
+from ge_drake.planning.evaluators import load_evaluator
+from ge_drake.planning.generators import Candidates, SCTConfig, generate
+from ge_drake.planning.model_check import ExactChecker
+from ge_drake.sim.truth import scene_from_station
+
+
+# ------------------------------------------------------------------ GE-Grasp: generators, evaluators, conditional greedy
+@dataclass(frozen=True)
+class GEConfig:
+    """The GE-Grasp decision (method_notes.md, Policy). `rule`: "paper" takes the best grasp when
+    its value reaches `grasp_threshold`, else the best candidate of either kind; "reference"
+    pushes whenever the best grasp is below it."""
+
+    rule: Literal["paper", "reference"] = "paper"
+    grasp_threshold: float = 1.0
+    failed_grasps_before_push: int = 2  # a push is forced after this many grasps that missed the target
+    edge_margin_px: int = 45  # a push for a target centred this close to the map's edge pushes it back in
+    # The paper's ablations (Table I): without pushes; without grasps not centred on the target;
+    # candidates drawn uniformly over the region of interest instead of by the generators; a
+    # random choice among the candidates instead of the evaluators'.
+    pushes: bool = True
+    nontarget_grasps: bool = True
+    sampler: Literal["generators", "uniform"] = "generators"
+    choice: Literal["evaluators", "random"] = "evaluators"
+    model_checked: bool = True
+    clearance_m: float = MODEL_CHECK_CLEARANCE_M
+    # A grasp opens only as wide as the scene allows (RG2.pregrasp_openings_m, widest first): the
+    # SCT runs at each opening and the model check takes the widest that is free. False: the
+    # paper's grasps, always at the full stroke.
+    adaptive_opening: bool = True
+    # The model check knows the scene's objects, not only its geometry. A grasp whose pads would
+    # close on the target beside another block lifts both (a failure): removed like a strike.
+    exclusive_target_grasps: bool = True
+    # With no target grasp left, the check's record of what blocks them: the target's grasps
+    # probed (`blocker_probes` pixels spread over it x `blocker_angles`), each block in a probe's
+    # way weighted by 1/(the blocks in that probe's way) (`blocker_weights`). The non-target
+    # grasp (value at least `blocker_min_value`) that lifts the heaviest blocker is chosen
+    # before any push or other grasp.
+    blocker_aware: bool = True
+    # The same probes, where the model check passes them (widest free opening, pads on the
+    # target alone), join the grasp candidates: the SCT samples the whole region of interest
+    # and can miss the few free grasps a crowded target has.
+    probe_target_grasps: bool = True
+    blocker_probes: int = 9
+    blocker_angles: int = 8
+    blocker_min_value: float = 0.3
+    sct: SCTConfig = field(default_factory=SCTConfig)
+
+    @property
+    def openings_m(self) -> tuple[float, ...] | None:
+        return RG2.pregrasp_openings_m if self.adaptive_opening else None
+
+
+@dataclass
+class StageCounts:
+    proposed: int = 0  # sampled by the generator (SCT-valid by construction, or the fallback push)
+    removed_by_exact: int = 0
+    probed: int = 0  # grasps: the target's own probes that passed the model check and were added
+    scored: int = 0
+
+
+@dataclass
+class DecisionLog:
+    """What one decision did, for episode.json."""
+
+    grasp: StageCounts = field(default_factory=StageCounts)
+    push: StageCounts = field(default_factory=StageCounts)
+    sct_valid_grasps: int = 0  # over the whole region of interest, before sampling
+    sct_valid_pushes: int = 0
+    fallback_push: bool = False
+    best_grasp_value: float | None = None
+    best_push_value: float | None = None
+    rule: str = ""
+    chosen: dict[str, Any] | None = None
+    wall_s: dict[str, float] = field(default_factory=dict)  # generate, check, evaluate
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def choose(grasp_values: np.ndarray, push_values: np.ndarray, cfg: GEConfig, push_due: bool) -> tuple[str, int, str] | None:
+    """The conditional-greedy rule on scored candidates: (primitive, index, the rule that chose)
+    or None when there is nothing to choose from."""
+    best_grasp = float(np.max(grasp_values)) if len(grasp_values) else -np.inf
+    best_push = float(np.max(push_values)) if len(push_values) else -np.inf
+    if not len(grasp_values) and not len(push_values):
+        return None
+    if push_due and len(push_values):
+        return "push", int(np.argmax(push_values)), "forced_push_after_failed_grasps"
+    if len(grasp_values) and best_grasp >= cfg.grasp_threshold and not push_due:
+        return "grasp", int(np.argmax(grasp_values)), "best_grasp_at_or_above_threshold"
+    if cfg.rule == "reference" and len(push_values):
+        return "push", int(np.argmax(push_values)), "reference_push_below_threshold"
+    if best_push > best_grasp:
+        return "push", int(np.argmax(push_values)), "best_candidate_is_a_push"
+    return "grasp", int(np.argmax(grasp_values)), "best_candidate_is_a_grasp"
+
+
+def edge_push(centre: tuple[int, int], depth_heightmap_m: np.ndarray, cells: int, margin_px: int) -> Decision | None:
+    """The edge rule: for a target centred within `margin_px` of the map's border, a push from
+    outside the nearest edge, straight in through the target's centre (primitives.plan_edge_push);
+    None when the target is farther in."""
+    row, col = centre
+    # Distance to each edge, with the inward direction (world angle: col is x, row is y).
+    edges = [(col, 0.0), (cells - 1 - col, np.pi), (row, np.pi / 2), (cells - 1 - row, -np.pi / 2)]
+    distance, angle = min(edges, key=lambda e: e[0])
+    if distance > margin_px:
+        return None
+    return Decision("edge_push", (int(row), int(col)), float(angle), source="ge_edge_rule")
+
+
+def failed_grasps_in_a_row(actions: list[dict[str, Any]]) -> int:
+    """Grasps at the end of the episode so far that did not lift the target. A grasp chosen to
+    lift a blocker that lifted one did what it was for: it ends the run of failures."""
+    count = 0
+    for action in reversed(actions):
+        if action["primitive"] != "grasp" or action.get("lifted_target"):
+            break
+        if (action.get("decision") or {}).get("rule") == BLOCKER_RULE and action.get("lifted_object") is not None:
+            break
+        count += 1
+    return count
+
+
+class GEPolicy:
+    """GE-Grasp's decision: the generators' candidates, the model check (every candidate whose
+    gripper geometry would strike the scene removed before scoring), the evaluators' values and
+    the conditional-greedy rule. Called as a policy: (obs, station, spec, record) -> a Decision,
+    NoAction or None (no target in view); `last_log` holds the decision's `DecisionLog`.
+    When a push is chosen and the target lies within `edge_margin_px` of the map's edge, the edge
+    rule's push replaces it (if the model check passes it)."""
+
+    def __init__(self, grasp_evaluator, push_evaluator, cfg: GEConfig = GEConfig(), seed: int = 0) -> None:
+        self.grasp_evaluator, self.push_evaluator = grasp_evaluator, push_evaluator
+        self.cfg = cfg
+        self.rng = np.random.default_rng(seed)
+        self.last_log: DecisionLog | None = None
+        self.last_scored: dict = {}  # the last decision's scored candidates, for plots
+        self.last_checked: dict[str, Candidates] = {}  # the candidates the last decision scored, by kind
+
+    def __call__(self, obs, station, spec=None, record=None) -> Decision | NoAction | None:
+        centre = mask_centre(obs.target_mask)
+        self.last_log = log = DecisionLog()
+        self.last_scored, self.last_checked = {}, {}
+        if centre is None:
+            return None
+        ws = station.config.workspace
+        start = time.perf_counter()
+        generated = generate(obs.depth_heightmap_m, centre, self.rng, self.cfg.sct, workspace=ws,
+                             openings_m=self.cfg.openings_m)
+        grasps, pushes = generated.grasps, generated.pushes
+        if self.cfg.sampler == "uniform":
+            grasps, pushes = uniform_candidates(centre, len(grasps) or self.cfg.sct.max_candidates,
+                                                len(pushes) or self.cfg.sct.max_candidates, ws.cells, self.cfg.sct,
+                                                self.rng)
+        if not self.cfg.nontarget_grasps:
+            grasps = grasps.subset(np.flatnonzero(obs.target_mask[grasps.pixels[:, 0], grasps.pixels[:, 1]]))
+        if not self.cfg.pushes:
+            pushes = pushes.subset(np.zeros(0, int))
+        log.sct_valid_grasps, log.sct_valid_pushes = generated.n_grasp_valid, generated.n_push_valid
+        log.fallback_push = generated.used_fallback_push
+        log.grasp.proposed, log.push.proposed = len(grasps), len(pushes)
+        log.wall_s["generate"] = time.perf_counter() - start
+        start = time.perf_counter()
+        target = spec.target_index if spec is not None else None
+        checker = None
+        if self.cfg.model_checked:
+            checker = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws,
+                                   clearance_m=self.cfg.clearance_m,
+                                   target=target if self.cfg.exclusive_target_grasps else None)
+            if self.cfg.openings_m is not None and len(grasps):
+                openings = checker.widest_safe_openings(grasps, self.cfg.openings_m)
+                keep = np.flatnonzero(np.isfinite(openings))
+                grasps = grasps.with_openings(openings).subset(keep)
+            elif len(grasps):
+                grasps = grasps.subset(np.flatnonzero(checker.check(grasps)))
+            pushes = pushes.subset(np.flatnonzero(checker.check(pushes))) if len(pushes) else pushes
+        if checker is not None and target is not None and self.cfg.probe_target_grasps:
+            probes = target_probe_grasps(checker, obs.target_mask, centre, target, self.cfg)
+            log.grasp.probed = len(probes)
+            grasps = grasps.concat(probes)
+        log.grasp.removed_by_exact = log.grasp.proposed - len(grasps) + log.grasp.probed
+        log.push.removed_by_exact = log.push.proposed - len(pushes)
+        log.wall_s["check"] = time.perf_counter() - start
+        start = time.perf_counter()
+        if self.cfg.choice == "random":  # no evaluators: every candidate alike, a random one chosen
+            grasp_values = self.rng.random(len(grasps)) * 0.5 if len(grasps) else np.zeros(0)
+            push_values = self.rng.random(len(pushes)) * 0.5 if len(pushes) else np.zeros(0)
+            if len(grasps) and len(pushes):  # a grasp or a push with equal odds
+                (grasp_values if self.rng.random() < 0.5 else push_values)[:] += 1.0
+        else:
+            grasp_values = self.grasp_evaluator(obs, grasps) if len(grasps) else np.zeros(0)
+            push_values = self.push_evaluator(obs, pushes) if len(pushes) else np.zeros(0)
+        log.grasp.scored, log.push.scored = len(grasp_values), len(push_values)
+        self.last_checked = {"grasp": grasps, "push": pushes}
+        log.wall_s["evaluate"] = time.perf_counter() - start
+        log.best_grasp_value = float(grasp_values.max()) if len(grasp_values) else None
+        log.best_push_value = float(push_values.max()) if len(push_values) else None
+        actions = record.actions if record is not None else []
+        push_due = failed_grasps_in_a_row(actions) >= self.cfg.failed_grasps_before_push
+        chosen = choose(grasp_values, push_values, self.cfg, push_due)
+        if chosen is not None and not push_due and self.cfg.blocker_aware and checker is not None and target is not None:
+            start = time.perf_counter()
+            k = blocker_grasp(checker, obs.target_mask, centre, target, grasps, grasp_values, self.cfg)
+            log.wall_s["blockers"] = time.perf_counter() - start
+            if k is not None:
+                chosen = ("grasp", k, BLOCKER_RULE)
+        if chosen is None:
+            log.rule = "nothing_left"
+            return NoAction("every candidate was removed by the model check" if self.cfg.model_checked
+                            else "the generators proposed no candidate")
+        self.last_scored = {"grasp": (grasps.pixels, grasps.angles_rad, grasp_values),
+                            "push": (pushes.pixels, pushes.angles_rad, push_values)}
+        primitive, k, log.rule = chosen
+        candidates, values = (grasps, grasp_values) if primitive == "grasp" else (pushes, push_values)
+        decision = Decision(primitive, tuple(int(v) for v in candidates.pixels[k]), float(candidates.angles_rad[k]),
+                            score=float(values[k]), source="ge",
+                            opening_m=candidates.opening_m(k) if primitive == "grasp" else None)
+        if primitive == "push":
+            edge = edge_push(centre, obs.depth_heightmap_m, ws.cells, self.cfg.edge_margin_px)
+            if edge is not None and (not self.cfg.model_checked or checker.edge_push(edge.pixel, edge.angle_rad)):
+                decision, log.rule = edge, log.rule + "+edge_rule"
+        log.chosen = {"primitive": primitive, "pixel": list(decision.pixel), "angle_rad": decision.angle_rad,
+                      "value": decision.score, "opening_m": decision.opening_m}
+        return decision
+
+
+ABLATIONS = {  # --policy NAME: the GEConfig changes of the paper's comparison rows
+    "ge": {}, "no_push": {"pushes": False}, "no_nontarget_grasp": {"nontarget_grasps": False},
+    "random_sampler": {"sampler": "uniform"}, "random_choice": {"choice": "random"},
+    # The paper had no model check: GE-Grasp with the SCT's verdicts alone, to measure what it costs.
+    "ge_unchecked": {"model_checked": False},
+    # Grasps always fully open, as in the paper: what the adaptive opening adds.
+    "ge_full_stroke": {"adaptive_opening": False},
+    # Without the model check's object knowledge (no exclusive target grasps, no probed target
+    # grasps, no blocker-aware choice): GE-Grasp as Table I and II first measured it.
+    "ge_geometry_only": {"exclusive_target_grasps": False, "probe_target_grasps": False, "blocker_aware": False},
+    # The object-aware check without its blocker rule: with no target grasp free, the evaluators'
+    # choice stands. What the blocker grasps cost in motions and buy in success.
+    "ge_no_blocker_rule": {"blocker_aware": False},
+}
+
+
+POLICIES = ("baseline", "sct", *ABLATIONS)  # every policy a command can name
+
+
+DEFAULT_WEIGHTS = MODELS_DIR / "evaluators" / "fast"  # the shipped evaluators: grasp/, push/
+
+
+def policy_settings(name: str, rule: str = "paper") -> dict[str, Any]:
+    """What decides a policy's choices besides its weights, as plain data: a benchmark's record
+    of what its trials ran (a changed default makes earlier trials of that policy stale)."""
+    if name in ("baseline", "sct"):
+        return {"policy": name, "model_checked": name == "sct", "clearance_m": MODEL_CHECK_CLEARANCE_M}
+    return {"policy": name, **asdict(GEConfig(rule=rule, **ABLATIONS[name]))}
+
+
+def make_policy(name: str, weights: Path, rule: str = "paper", seed: int = 0):
+    """The policy called `name` (one of POLICIES); `weights` a folder holding grasp/ and push/
+    evaluators (unused by baseline, sct and random_choice). Raises EvaluatorError for missing or
+    broken weights."""
+    if name == "baseline":
+        return baseline_policy
+    if name == "sct":
+        return sct_grasp_policy
+    cfg = GEConfig(rule=rule, **ABLATIONS[name])
+    if cfg.choice == "random":
+        return GEPolicy(None, None, cfg, seed=seed)
+    return GEPolicy(load_evaluator(Path(weights) / "grasp"), load_evaluator(Path(weights) / "push"), cfg, seed=seed)

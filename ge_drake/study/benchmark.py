@@ -1,0 +1,215 @@
+"""The task benchmark's trials: the protocols, the scenes each trial runs, how a trial failed,
+and the runner's task (`TrialTask`). The command is `python -m ge_drake.benchmark`.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+import numpy as np
+from pydrake.geometry import Meshcat
+
+from ge_drake.core.config import Config
+from ge_drake.core.files import REPOSITORY_DIR, atomic_write_text
+from ge_drake.core.scene import SceneSpec, random_scene
+from ge_drake.core.scene_files import load_case, load_preset
+from ge_drake.planning.policy import make_policy
+from ge_drake.sim.episode import prepare_scene, run_episode
+from ge_drake.sim.execution import execute
+from ge_drake.sim.observe import visible_target
+from ge_drake.sim.recording import EpisodeStory
+from ge_drake.sim.station import StationCache, build_station, capacity_for
+
+matplotlib.use("Agg")
+
+
+DEFAULT_GI_DIR = REPOSITORY_DIR.parent / "shared" / "peer_cases" / "gi_coordination"
+
+
+RANDOM_SEED_BASE = 500_000  # far from the training data's scene seeds (collection seed * 1e6 + episode)
+
+
+NOVEL_SEED_BASE = 600_000
+
+
+DEFAULT_OBJECTS = {"random": "10,15,20", "novel": "10"}  # --objects when not given
+
+
+TRIAL_STRIDE = 10_000  # job id = case index * TRIAL_STRIDE + trial
+
+
+FAILURES = ("budget_spent", "target_lifted_with_another", "target_out_of_workspace", "no_target_in_view",
+            "simulator_fault", "ik_failure", "no_action_left", "crashed")
+
+
+class BenchmarkError(ValueError):
+    """A bad benchmark input; the message names it."""
+
+
+# ------------------------------------------------------------------ what the trials are
+@dataclass(frozen=True)
+class Protocol:
+    name: str
+    cases: tuple[str, ...]  # "objects10", or a preset file / case name
+    trials: int
+    budget: int = 5
+    jitter_mm: float = 2.0
+    jitter_deg: float = 2.0
+    target_index: int | None = None
+    meshes: tuple[str, ...] = ()  # the novel protocol's mesh objects
+
+    def jobs(self) -> list[int]:
+        return [c * TRIAL_STRIDE + t for c in range(len(self.cases)) for t in range(self.trials)]
+
+    def scene(self, job: int, config: Config) -> SceneSpec:
+        case, trial = divmod(job, TRIAL_STRIDE)
+        name = self.cases[case]
+        if self.name in ("random", "novel"):
+            n = int(name.removeprefix("objects"))
+            novel = self.name == "novel"
+            return random_scene(n, (NOVEL_SEED_BASE if novel else RANDOM_SEED_BASE) + 1000 * n + trial,
+                                workspace=config.workspace, scene=config.scene, meshes=self.meshes,
+                                target_is_mesh=novel)
+        spec = (load_case(name, workspace=config.workspace) if self.name == "cases"
+                else load_preset(name, target_index=self.target_index, workspace=config.workspace))
+        return jittered(spec, trial, self.jitter_mm * 1e-3, math.radians(self.jitter_deg))
+
+
+def jittered(spec: SceneSpec, trial: int, shift_m: float, yaw_rad: float) -> SceneSpec:
+    """The scene with each object moved by a seeded uniform +-shift_m in x and y and turned by
+    +-yaw_rad about z; trial 0 is the scene as given."""
+    if trial == 0 or (shift_m == 0 and yaw_rad == 0):
+        return spec
+    rng = np.random.default_rng([trial, int(hashlib.sha256(spec.name.encode()).hexdigest()[:8], 16)])
+    objects = []
+    for o in spec.objects:
+        dx, dy = rng.uniform(-shift_m, shift_m, 2)
+        roll, pitch, yaw = o.rpy_WO
+        objects.append(type(o)(o.shape, o.label, o.rgb, (o.p_WO[0] + dx, o.p_WO[1] + dy, o.p_WO[2]),
+                               (roll, pitch, yaw + rng.uniform(-yaw_rad, yaw_rad)), o.source))
+    return SceneSpec(spec.kind, f"{spec.name}/trial{trial}", tuple(objects), spec.target_index, seed=spec.seed,
+                     description=spec.description, drop=spec.drop)
+
+
+def failure_of(result: dict[str, Any], actions: list[dict[str, Any]], budget: int) -> str | None:
+    """Why a trial failed (one of FAILURES), None for a success."""
+    if result["success"]:
+        return None
+    reason = result.get("stop_reason") or ""
+    if "target_lifted_with_another" in reason:
+        return "target_lifted_with_another"
+    if "simulator_fault" in reason:
+        return "simulator_fault"
+    if actions and "ik_failed" in actions[-1].get("reason", "") and len(actions) < budget:
+        return "ik_failure"
+    if "no target in view" in reason:
+        target_left = any(a.get("target_left_workspace") for a in actions)
+        return "target_out_of_workspace" if target_left else "no_target_in_view"
+    if reason.startswith("no_action"):
+        return "no_action_left"
+    return "budget_spent"
+
+
+def left_workspace(reason: str) -> list[int]:
+    """The objects an action's reason says left the workspace ('object_left_workspace: [3, 5]')."""
+    if not reason.startswith("object_left_workspace: "):
+        return []
+    return [int(v) for v in reason.split(": ", 1)[1].strip("[]").split(",") if v.strip()]
+
+
+def scene_digest(scene: dict[str, Any]) -> str:
+    """A digest of an episode's scene record (every object's shape, colour, initial and settled
+    pose): two policies' trials of one job were run on the same scene when their digests agree."""
+    return hashlib.sha256(json.dumps(scene["objects"], sort_keys=True).encode()).hexdigest()[:16]
+
+
+# ------------------------------------------------------------------ the runner's task
+@dataclass
+class TrialTask:
+    """One policy's trials of one protocol (job = case index * TRIAL_STRIDE + trial)."""
+
+    config: Config
+    protocol: Protocol
+    policy: str
+    weights: str
+    rule: str = "paper"
+    weights_digest: str = ""
+    capacity: dict[str, int] = field(default_factory=dict)
+    record_failures: str | None = None  # a folder: a Meshcat HTML recording of each failed trial goes there
+
+    @property
+    def identity(self) -> str:
+        return json.dumps({"config": self.config.to_dict(), "protocol": asdict(self.protocol), "policy": self.policy,
+                           "rule": self.rule, "weights": self.weights_digest}, sort_keys=True)
+
+    def setup(self) -> None:
+        # Recording needs a Meshcat in the diagram; it only publishes, so the physics is the same.
+        meshcat = Meshcat() if self.record_failures else None
+        self.cache = StationCache(self.config, meshcat=meshcat)
+        self.cache.station = build_station(self.config, capacity=self.capacity, meshcat=meshcat)
+
+    def run(self, job: int) -> dict[str, Any]:
+        spec = self.protocol.scene(job, self.config)
+        case, trial = divmod(job, TRIAL_STRIDE)
+        drawn = spec.target_index
+        if self.protocol.name in ("random", "novel"):
+            # A random scene's drawn target can end buried after the drop: the trial's target is
+            # then another coloured block the camera sees (seeded), as in data collection. The
+            # episode drops and settles the scene again, to the same state (same drop, same pool).
+            station = self.cache.for_scene(spec)
+            prepare_scene(station, spec)
+            spec = visible_target(station, spec, np.random.default_rng([trial, 1]))
+        policy = make_policy(self.policy, Path(self.weights), self.rule, seed=trial)
+        visualizer = self.cache.station.visualizer if self.record_failures else None
+        story = functools.partial(EpisodeStory, budget=self.protocol.budget) if visualizer is not None else None
+        record = run_episode(self.cache, spec, max_motions=self.protocol.budget, out_dir=None, policy=policy,
+                             executor=execute, story=story)
+        recording = None
+        if visualizer is not None:  # the story recorded the episode
+            if not record.result["success"]:
+                recording = self._save_recording(Path(self.protocol.cases[case]).stem, trial)
+            visualizer.DeleteRecording()
+        actions = [{k: a.get(k) for k in ("primitive", "outcome", "reason", "lifted_target", "lifted_object",
+                                          "struck_on_descent")}
+                   | {"rule": (a.get("decision") or {}).get("rule"),
+                      "value": ((a.get("decision") or {}).get("chosen") or {}).get("value"),
+                      "target_left_workspace": spec.target_index in left_workspace(a.get("reason", ""))}
+                   for a in record.actions]
+        result = record.result
+        return {"case": self.protocol.cases[case], "trial": trial, "scene": spec.name,
+                "scene_sha256": scene_digest(record.scene),
+                "target_index": spec.target_index, "target_redrawn": spec.target_index != drawn,
+                "success": result["success"],
+                "motions": result["motions"], "stop_reason": result.get("stop_reason"),
+                "failure": failure_of(result, actions, self.protocol.budget), "actions": actions,
+                "settled": record.settle["settled"], "wall_s": result["wall_time_s"], "recording": recording}
+
+    def _save_recording(self, case: str, trial: int) -> str:
+        """The trial's Meshcat recording as one HTML file a browser opens offline; its name."""
+        self.cache.station.visualizer.PublishRecording()
+        name = f"{case}_trial{trial:03d}.html"
+        folder = Path(self.record_failures)
+        folder.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(folder / name, self.cache.station.meshcat.StaticHtml())
+        return name
+
+
+def pool_capacity(protocol: Protocol, config: Config) -> dict[str, int]:
+    """Blocks per shape for every trial's scene: one pool, so that a trial plays out the same in
+    any worker, fresh or not."""
+    return capacity_for(protocol.scene(job, config) for job in protocol.jobs())
+
+
+def weights_digest(weights: Path) -> str:
+    digest = hashlib.sha256()
+    for primitive in ("grasp", "push"):
+        path = Path(weights) / primitive / "model.safetensors"
+        digest.update(path.read_bytes() if path.is_file() else b"none")
+    return digest.hexdigest()[:16]
