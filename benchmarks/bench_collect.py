@@ -24,9 +24,24 @@ from ge_drake.core.files import atomic_write_json
 def run(workers: int, samples: int, seed: int) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
-        result = subprocess.run([sys.executable, "-m", "ge_drake.collect", "--out", tmp, "--samples", str(samples),
-                                 "--workers", str(workers), "--seed", str(seed), "--quiet"],
-                                capture_output=True, text=True)
+        result = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "ge_drake.collect",
+                "--out",
+                tmp,
+                "--samples",
+                str(samples),
+                "--workers",
+                str(workers),
+                "--seed",
+                str(seed),
+                "--quiet",
+            ],
+            capture_output=True,
+            text=True,
+        )
         wall = time.perf_counter() - start
         if result.returncode != 0:
             raise SystemExit(result.stderr)
@@ -35,9 +50,16 @@ def run(workers: int, samples: int, seed: int) -> dict:
         used = [r for r in lines if r["job"] < manifest["episodes"]]
         n = manifest["counts"]["samples"]
         compute = sum(r["wall_s"] for r in used)
-        return {"workers": workers, "samples": n, "episodes": manifest["episodes"], "wall_s": wall,
-                "compute_s": compute, "samples_per_core_hour": n / (wall * workers / 3600),
-                "samples_per_compute_hour": n / (compute / 3600), "counts": manifest["counts"]}
+        return {
+            "workers": workers,
+            "samples": n,
+            "episodes": manifest["episodes"],
+            "wall_s": wall,
+            "compute_s": compute,
+            "samples_per_core_hour": n / (wall * workers / 3600),
+            "samples_per_compute_hour": n / (compute / 3600),
+            "counts": manifest["counts"],
+        }
 
 
 def main() -> None:
@@ -48,8 +70,13 @@ def main() -> None:
     args = parser.parse_args()
     one = run(1, args.samples, args.seed)
     two = run(2, args.samples, args.seed)
-    result = {"one_worker": one, "two_workers": two, "speedup_two_over_one": one["wall_s"] / two["wall_s"],
-              "date": time.strftime("%Y-%m-%d"), "command": " ".join(sys.argv)}
+    result = {
+        "one_worker": one,
+        "two_workers": two,
+        "speedup_two_over_one": one["wall_s"] / two["wall_s"],
+        "date": time.strftime("%Y-%m-%d"),
+        "command": " ".join(sys.argv),
+    }
     atomic_write_json(args.out, result)
     print(json.dumps({k: v for k, v in result.items() if k != "command"}, indent=1, default=str)[:2000])
 

@@ -16,20 +16,20 @@ evaluate stage, on the same candidates (the same seeds), over fewer decisions (i
 from __future__ import annotations
 
 import argparse
-from collections import Counter
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from ge_drake.study.scenes import settled_scene
 from ge_drake.core.config import Config
-from ge_drake.planning.evaluators import load_evaluator
 from ge_drake.core.files import atomic_write_json
-from ge_drake.planning.policy import ABLATIONS, GEConfig, GEPolicy
 from ge_drake.core.scene import random_scene
+from ge_drake.planning.evaluators import load_evaluator
+from ge_drake.planning.policy import ABLATIONS, GEConfig, GEPolicy
 from ge_drake.sim.station import StationCache
+from ge_drake.study.scenes import settled_scene
 from ge_drake.study.stats import summary
 
 STAGES = ("generate", "check", "evaluate", "blockers")
@@ -61,10 +61,12 @@ def main() -> None:
     fast = GEPolicy(load_evaluator(args.weights / "grasp"), load_evaluator(args.weights / "push"))
     # The baseline in the same run: the same evaluators without the model check's object
     # knowledge (ge_geometry_only, GE-Grasp as issue 14 first timed it), decision for decision.
-    geometry_only = GEPolicy(fast.grasp_evaluator, fast.push_evaluator,
-                             GEConfig(**ABLATIONS["ge_geometry_only"]))
-    dense = (GEPolicy(load_evaluator(args.densenet_weights / "grasp"), load_evaluator(args.densenet_weights / "push"))
-             if args.densenet_weights else None)
+    geometry_only = GEPolicy(fast.grasp_evaluator, fast.push_evaluator, GEConfig(**ABLATIONS["ge_geometry_only"]))
+    dense = (
+        GEPolicy(load_evaluator(args.densenet_weights / "grasp"), load_evaluator(args.densenet_weights / "push"))
+        if args.densenet_weights
+        else None
+    )
     rows = {"fast": [], "geometry_only": [], "densenet": []}
     started = time.perf_counter()
     for n_objects in (10, 15, 20):
@@ -74,26 +76,47 @@ def main() -> None:
             if scene is None:
                 continue
             for seed in range(args.decisions_per_scene):
+
                 def row(policy: GEPolicy) -> dict:
                     policy.rng = np.random.default_rng(seed)
                     return {"objects": n_objects, "scene": k, "seed": seed, **decide(policy, scene, spec)}
+
                 rows["fast"].append(row(fast))
                 rows["geometry_only"].append(row(geometry_only))
                 if dense is not None and len(rows["densenet"]) < args.densenet_decisions and seed == 0:
                     rows["densenet"].append(row(dense))
-            print(n_objects, k, {key: round(v, 3) for key, v in rows["fast"][-1].items() if key in STAGES + ("total",)},
-                  flush=True)
-    figures = {arch: {**{stage: summary([r[stage] for r in decisions]) for stage in STAGES + ("total", "scored", "probed")},
-                      "rules": dict(Counter(r["rule"] for r in decisions))}
-               for arch, decisions in rows.items() if decisions}
+            print(
+                n_objects,
+                k,
+                {key: round(v, 3) for key, v in rows["fast"][-1].items() if key in STAGES + ("total",)},
+                flush=True,
+            )
+    figures = {
+        arch: {
+            **{stage: summary([r[stage] for r in decisions]) for stage in STAGES + ("total", "scored", "probed")},
+            "rules": dict(Counter(r["rule"] for r in decisions)),
+        }
+        for arch, decisions in rows.items()
+        if decisions
+    }
     # Paired: each decision's total over the geometry-only decision on the same scene and seed.
     ratios = summary([a["total"] / b["total"] for a, b in zip(rows["fast"], rows["geometry_only"])])
     print(f"fast / geometry_only total, paired: p50 {ratios['p50']:.2f} p95 {ratios['p95']:.2f}")
     for arch, stages in figures.items():
-        print(arch, {stage: f"p50 {s['p50']:.3f} p95 {s['p95']:.3f}" if "p50" in s else s
-                     for stage, s in stages.items()})
-    atomic_write_json(args.out, {"threads": 2, "decisions": {k: len(v) for k, v in rows.items()},
-                                 "wall_s": time.perf_counter() - started, "figures": figures, "paired_ratio_total": ratios, "rows": rows})
+        print(
+            arch, {stage: f"p50 {s['p50']:.3f} p95 {s['p95']:.3f}" if "p50" in s else s for stage, s in stages.items()}
+        )
+    atomic_write_json(
+        args.out,
+        {
+            "threads": 2,
+            "decisions": {k: len(v) for k, v in rows.items()},
+            "wall_s": time.perf_counter() - started,
+            "figures": figures,
+            "paired_ratio_total": ratios,
+            "rows": rows,
+        },
+    )
 
 
 if __name__ == "__main__":

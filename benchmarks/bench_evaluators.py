@@ -19,14 +19,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ge_drake.study.scenes import settled_scene
 from ge_drake.core.config import Config
+from ge_drake.core.files import atomic_write_json
+from ge_drake.core.scene import random_scene
 from ge_drake.planning.evaluators import Evaluator
 from ge_drake.planning.evaluators.nets import ARCHITECTURES
 from ge_drake.planning.generators import Candidates, generate
-from ge_drake.core.files import atomic_write_json
-from ge_drake.core.scene import random_scene
 from ge_drake.sim.station import StationCache
+from ge_drake.study.scenes import settled_scene
 from ge_drake.study.stats import summary
 
 
@@ -44,7 +44,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(2)
     scene = settled_scene(StationCache(Config()), random_scene(20, 900))
-    generated = generate(scene.obs.depth_heightmap_m, scene.centre, np.random.default_rng(0))
+    generated = generate(scene.obs.depth_heightmap_m, scene.center, np.random.default_rng(0))
     grasps, pushes = padded(generated.grasps, 100), padded(generated.pushes, 300)
     rows = {}
     variants = [(arch, {}) for arch in args.archs.split(",") if arch != "densenet"]
@@ -52,8 +52,9 @@ def main() -> None:
         variants += [("densenet", {"input_px": int(px)}) for px in args.densenet_px.split(",")]
     for arch, arguments in variants:
         name = arch + (f"@{arguments['input_px']}px" if arguments else "")
-        evaluators = {p: Evaluator(ARCHITECTURES[arch](primitive=p, **arguments), {"primitive": p})
-                      for p in ("grasp", "push")}
+        evaluators = {
+            p: Evaluator(ARCHITECTURES[arch](primitive=p, **arguments), {"primitive": p}) for p in ("grasp", "push")
+        }
         times = {"grasp": [], "push": [], "both": []}
         repeats = args.repeats if arch == "fast" else max(2, args.repeats // 10)
         for r in range(repeats + 1):

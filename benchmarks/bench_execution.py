@@ -2,7 +2,7 @@
 
     python benchmarks/bench_execution.py --objects 20 --scenes 10 --out benchmarks/results/execution-20.json
 
-Per seeded random scene: two grasps (a random visible block at its mask centre, across its
+Per seeded random scene: two grasps (a random visible block at its mask center, across its
 narrow axis) and two pushes (towards the target), alternating, with the default (fast)
 settings. Resumes an interrupted run from its JSON file.
 """
@@ -16,21 +16,25 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ge_drake.study.scenes import execution_benchmark_actions
-from ge_drake.study.results import load_rows, save_rows
-from ge_drake.study.stats import summary
 from ge_drake.core.config import Config, SimConfig
-from ge_drake.sim.station import StationCache
-from ge_drake.sim.episode import prepare_scene
 from ge_drake.core.scene import random_scene
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.station import StationCache
+from ge_drake.study.results import load_rows, save_rows
+from ge_drake.study.scenes import execution_benchmark_actions
+from ge_drake.study.stats import summary
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--objects", type=int, default=20)
     parser.add_argument("--scenes", type=int, default=10)
-    parser.add_argument("--time-step", type=float, default=SimConfig().time_step_s,
-                        help="the plant's step, s (default: the fast setting's %(default)s)")
+    parser.add_argument(
+        "--time-step",
+        type=float,
+        default=SimConfig().time_step_s,
+        help="the plant's step, s (default: the fast setting's %(default)s)",
+    )
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     rows = load_rows(args.out)
@@ -45,12 +49,21 @@ def main() -> None:
         prepare_scene(station, spec)
         scene_rows = []
         for k, outcome in enumerate(execution_benchmark_actions(station, spec, rng)):
-            scene_rows.append({"seed": seed, "k": k, "primitive": outcome.primitive, "outcome": outcome.outcome,
-                               "reason": outcome.reason, "wall_s": outcome.wall_time_s,
-                               "sim_s": outcome.sim_time_s, "awake": outcome.mean_awake_objects,
-                               "late_wakes": outcome.late_wakes,
-                               "contact_phase_wall_s": outcome.contact_phase_wall_s,
-                               "settle_wall_s": outcome.settle_wall_s})
+            scene_rows.append(
+                {
+                    "seed": seed,
+                    "k": k,
+                    "primitive": outcome.primitive,
+                    "outcome": outcome.outcome,
+                    "reason": outcome.reason,
+                    "wall_s": outcome.wall_time_s,
+                    "sim_s": outcome.sim_time_s,
+                    "awake": outcome.mean_awake_objects,
+                    "late_wakes": outcome.late_wakes,
+                    "contact_phase_wall_s": outcome.contact_phase_wall_s,
+                    "settle_wall_s": outcome.settle_wall_s,
+                }
+            )
         rows += scene_rows or [{"seed": seed, "k": -1, "primitive": "none"}]
         save_rows(args.out, rows, objects=args.objects, time_step_s=args.time_step)
     actions = [r for r in rows if r["primitive"] in ("grasp", "push")]

@@ -7,7 +7,7 @@ floor of a chaotic push.
     python benchmarks/bench_fidelity.py --trials 160 --shard 0/4 --out benchmarks/results/fidelity-g0.json
 
 Trial k: random scene (10 or 15 objects, seed k) settled in the fast station; a grasp (even k)
-of a random visible block at its mask centre across its narrow axis, or a push (odd k) towards
+of a random visible block at its mask center across its narrow axis, or a push (odd k) towards
 the target. Each row stores its start poses and action. Resumable; run shards in parallel to use
 both cores (grasps are even k and pushes, which also run at 0.5 ms, odd k: `--shard 0/4` and
 `2/4` are grasps, `1/4` and `3/4` pushes, and --trials may differ between them), then --merge.
@@ -27,19 +27,27 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ge_drake.sim.sleeping_blocks import Sleeper
-from ge_drake.study.results import load_rows, load_skipped, merge_rows, merge_skipped, parse_shard, run_resumable, save_and_print_summary, save_rows
-from ge_drake.study.scenes import pose_rows, spec_at_poses, spec_with_pose_rows
-from ge_drake.planning.baselines import push_towards_target, random_object_grasp
-from ge_drake.study.stats import summary, wilson_interval
 from ge_drake.core.config import Config, SimConfig
-from ge_drake.sim.station import StationCache
-from ge_drake.sim.observe import observe
-from ge_drake.sim.episode import prepare_scene
-from ge_drake.sim.execution import FULL_FIDELITY, ExecutionConfig, execute_plan, make_plan
 from ge_drake.core.decisions import Decision
 from ge_drake.core.scene import random_scene
-from ge_drake.sim.station import load_scene
+from ge_drake.planning.baselines import push_towards_target, random_object_grasp
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.execution import FULL_FIDELITY, ExecutionConfig, execute_plan, make_plan
+from ge_drake.sim.observe import observe
+from ge_drake.sim.sleeping_blocks import Sleeper
+from ge_drake.sim.station import StationCache, load_scene
+from ge_drake.study.results import (
+    load_rows,
+    load_skipped,
+    merge_rows,
+    merge_skipped,
+    parse_shard,
+    run_resumable,
+    save_and_print_summary,
+    save_rows,
+)
+from ge_drake.study.scenes import pose_rows, spec_at_poses, spec_with_pose_rows
+from ge_drake.study.stats import summary, wilson_interval
 
 
 @dataclass(frozen=True)
@@ -59,8 +67,10 @@ SETTINGS = {
     "full_1ms_shifted": Setting(0.001, FULL_FIDELITY, shifted=True),
     "full_0.5ms": Setting(0.0005, FULL_FIDELITY),
 }
-DEFAULT_SETTINGS = {"grasp": ("fast", "fast_shifted", "full_1ms"),
-                    "push": ("fast", "fast_shifted", "full_1ms", "full_0.5ms")}
+DEFAULT_SETTINGS = {
+    "grasp": ("fast", "fast_shifted", "full_1ms"),
+    "push": ("fast", "fast_shifted", "full_1ms", "full_0.5ms"),
+}
 
 
 class Stations:
@@ -89,22 +99,25 @@ def trial_start(k: int, fast: StationCache, row: dict | None = None):
     start = spec_at_poses(spec, station.object_poses())
     obs = observe(station, start)
     rng = np.random.default_rng(5000 + k)
-    decision = (random_object_grasp(obs, rng) if k % 2 == 0
-                else push_towards_target(obs, rng, station.config.workspace))
+    decision = random_object_grasp(obs, rng) if k % 2 == 0 else push_towards_target(obs, rng, station.config.workspace)
     return start, obs, decision
 
 
-def run_trial(k: int, stations: Stations, row: dict | None = None,
-              names: tuple[str, ...] | None = None) -> dict | None:
+def run_trial(k: int, stations: Stations, row: dict | None = None, names: tuple[str, ...] | None = None) -> dict | None:
     """Trial k (from `row`'s start and action when given) in each named setting (default: the
     primitive's DEFAULT_SETTINGS); returns the row with a result per setting."""
     start, obs, decision = trial_start(k, stations[SETTINGS["fast"].time_step_s], row)
     if decision is None:
         return None
     primitive = decision.primitive
-    row = {"trial": k, "objects": len(start.objects), "primitive": primitive,
-           "pixel": [int(v) for v in decision.pixel], "angle_rad": float(decision.angle_rad),
-           "start": pose_rows(start)}
+    row = {
+        "trial": k,
+        "objects": len(start.objects),
+        "primitive": primitive,
+        "pixel": [int(v) for v in decision.pixel],
+        "angle_rad": float(decision.angle_rad),
+        "start": pose_rows(start),
+    }
     for name in names or DEFAULT_SETTINGS[primitive]:
         setting = SETTINGS[name]
         station = stations[setting.time_step_s].for_scene(start)
@@ -120,10 +133,15 @@ def run_trial(k: int, stations: Stations, row: dict | None = None,
             sleeper.release()
         plan = make_plan(decision, obs.depth_heightmap_m, station, setting.execution)
         outcome = execute_plan(station, plan, start.target_index, setting.execution)
-        row[name] = {"lifted_object": outcome.lifted_object, "outcome": outcome.outcome,
-                     "reason": outcome.reason, "wall_s": outcome.wall_time_s,
-                     "awake": outcome.mean_awake_objects, "late_wakes": outcome.late_wakes,
-                     "target_xy": [float(v) for v in station.object_poses()[start.target_index].translation()[:2]]}
+        row[name] = {
+            "lifted_object": outcome.lifted_object,
+            "outcome": outcome.outcome,
+            "reason": outcome.reason,
+            "wall_s": outcome.wall_time_s,
+            "awake": outcome.mean_awake_objects,
+            "late_wakes": outcome.late_wakes,
+            "target_xy": [float(v) for v in station.object_poses()[start.target_index].translation()[:2]],
+        }
     return row
 
 
@@ -134,19 +152,35 @@ def report(rows: list[dict]) -> dict:
     def agreement(a: str, b: str) -> dict:
         both = [r for r in grasps if a in r and b in r]
         agree = sum(r[a]["lifted_object"] == r[b]["lifted_object"] for r in both)
-        return {"n": len(both), "agree": agree, "rate": agree / max(1, len(both)),
-                "wilson95": list(wilson_interval(agree, len(both)))}
+        return {
+            "n": len(both),
+            "agree": agree,
+            "rate": agree / max(1, len(both)),
+            "wilson95": list(wilson_interval(agree, len(both))),
+        }
 
     def dist(a: str, b: str) -> dict:
-        return summary(float(np.linalg.norm(np.subtract(r[a]["target_xy"], r[b]["target_xy"])))
-                       for r in pushes if a in r and b in r)
+        return summary(
+            float(np.linalg.norm(np.subtract(r[a]["target_xy"], r[b]["target_xy"])))
+            for r in pushes
+            if a in r and b in r
+        )
 
-    pairs = {f"{a}_vs_{b}": agreement(a, b) for a, b in
-             (("fast", "full_1ms"), ("fast", "fast_shifted"), ("fast_2ms", "full_1ms"),
-              ("fast_3ms", "full_1ms"), ("full_1ms", "full_1ms_shifted"))}
+    pairs = {
+        f"{a}_vs_{b}": agreement(a, b)
+        for a, b in (
+            ("fast", "full_1ms"),
+            ("fast", "fast_shifted"),
+            ("fast_2ms", "full_1ms"),
+            ("fast_3ms", "full_1ms"),
+            ("full_1ms", "full_1ms_shifted"),
+        )
+    }
     main = pairs["fast_vs_full_1ms"]
     return {
-        "grasps": len(grasps), "grasp_agreement": main["rate"], "grasp_agreement_wilson95": main["wilson95"],
+        "grasps": len(grasps),
+        "grasp_agreement": main["rate"],
+        "grasp_agreement_wilson95": main["wilson95"],
         "grasp_agreement_pairs": pairs,
         "pushes": len(pushes),
         "push_target_diff_fast_vs_1ms_m": dist("fast", "full_1ms"),
@@ -165,10 +199,13 @@ def main() -> None:
     parser.add_argument("--shard", default="0/1", help="i/n: run trials k with k %% n == i")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--merge", type=Path, nargs="*", help="shard files to merge into --out")
-    parser.add_argument("--rerun", help="comma-separated settings (of: " + ", ".join(SETTINGS) + ") to run "
-                        "again, or for the first time, on the trials already in --out, from their stored "
-                        "start and action (after a change to the fast settings, say: the full-fidelity "
-                        "runs do not depend on them)")
+    parser.add_argument(
+        "--rerun",
+        help="comma-separated settings (of: " + ", ".join(SETTINGS) + ") to run "
+        "again, or for the first time, on the trials already in --out, from their stored "
+        "start and action (after a change to the fast settings, say: the full-fidelity "
+        "runs do not depend on them)",
+    )
     parser.add_argument("--primitive", choices=("grasp", "push"), help="with --rerun: only these trials")
     args = parser.parse_args()
     if args.rerun:
@@ -192,8 +229,13 @@ def main() -> None:
         return
     i, n = parse_shard(args.shard)
     stations = Stations()
-    rows, skipped = run_resumable(args.out, (k for k in range(args.trials) if k % n == i), "trial",
-                                  lambda k: run_trial(k, stations), desc=f"shard {i}/{n}")
+    rows, skipped = run_resumable(
+        args.out,
+        (k for k in range(args.trials) if k % n == i),
+        "trial",
+        lambda k: run_trial(k, stations),
+        desc=f"shard {i}/{n}",
+    )
     save_and_print_summary(args.out, rows, report(rows), skipped=skipped)
 
 

@@ -16,13 +16,13 @@ import time
 
 import numpy as np
 
-from ge_drake.planning.model_check import ExactChecker
-from ge_drake.sim.truth import scene_from_station
 from ge_drake.core.config import Config
-from ge_drake.study.scenes import settled_scene
-from ge_drake.sim.station import StationCache
-from ge_drake.planning.generators import SCTConfig, generate, grasp_sct, push_sct
 from ge_drake.core.scene import random_scene
+from ge_drake.planning.generators import SCTConfig, generate, grasp_sct, push_sct
+from ge_drake.planning.model_check import ExactChecker
+from ge_drake.sim.station import StationCache
+from ge_drake.sim.truth import scene_from_station
+from ge_drake.study.scenes import settled_scene
 
 
 def timed(fn, repeats: int) -> list[float]:
@@ -50,22 +50,28 @@ def main() -> None:
         scene = settled_scene(cache, random_scene(20, 900 + seed))
         if scene is None:
             continue
-        station, centre, pixels = scene.station, scene.centre, scene.roi
+        station, center, pixels = scene.station, scene.center, scene.roi
         depth, ws = scene.obs.depth_heightmap_m, station.config.workspace
         n_grasp = len(pixels) * SCTConfig().n_orientations
         sct_grasp = timed(lambda: grasp_sct(depth, pixels, workspace=ws), args.repeats)
-        sct_push = timed(lambda: push_sct(depth, pixels, centre, workspace=ws), args.repeats)
-        generated = generate(depth, centre, np.random.default_rng(seed), workspace=ws)
+        sct_push = timed(lambda: push_sct(depth, pixels, center, workspace=ws), args.repeats)
+        generated = generate(depth, center, np.random.default_rng(seed), workspace=ws)
         checker = ExactChecker(scene_from_station(station), depth, workspace=ws)
         exact_grasp = timed(lambda: checker.check(generated.grasps), args.repeats)
         exact_push = timed(lambda: checker.check(generated.pushes), args.repeats)
         per_sct = np.median(sct_grasp) / n_grasp
         per_exact = np.median(exact_grasp) / max(1, len(generated.grasps))
-        results.append({"seed": 900 + seed, "grasp_candidates": n_grasp,
-                        "sct_grasp_roi": quartiles(sct_grasp), "sct_push_roi": quartiles(sct_push),
-                        "exact_grasps": {**quartiles(exact_grasp), "candidates": len(generated.grasps)},
-                        "exact_pushes": {**quartiles(exact_push), "candidates": len(generated.pushes)},
-                        "exact_over_sct_per_candidate": per_exact / per_sct})
+        results.append(
+            {
+                "seed": 900 + seed,
+                "grasp_candidates": n_grasp,
+                "sct_grasp_roi": quartiles(sct_grasp),
+                "sct_push_roi": quartiles(sct_push),
+                "exact_grasps": {**quartiles(exact_grasp), "candidates": len(generated.grasps)},
+                "exact_pushes": {**quartiles(exact_push), "candidates": len(generated.pushes)},
+                "exact_over_sct_per_candidate": per_exact / per_sct,
+            }
+        )
     print(json.dumps(results, indent=2))
 
 

@@ -23,25 +23,27 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ge_drake.core.files import atomic_write_json
 from ge_drake.learning.dataset import EvaluatorSamples
+from ge_drake.learning.training import metrics, predict
 from ge_drake.planning.evaluators.calibration import apply_calibration
 from ge_drake.planning.evaluators.weights import load_weights, save_weights
-from ge_drake.core.files import atomic_write_json
 from ge_drake.study.stats import bootstrap_interval
-from ge_drake.learning.training import metrics, predict
 
 FIGURES = ("auc", "mae", "mae_label0", "mae_label1", "mae_label2")
 
 
-def figures_with_intervals(primitive: str, values: np.ndarray, labels: np.ndarray, scenes: np.ndarray,
-                           n_boot: int) -> dict[str, dict[str, float]]:
+def figures_with_intervals(
+    primitive: str, values: np.ndarray, labels: np.ndarray, scenes: np.ndarray, n_boot: int
+) -> dict[str, dict[str, float]]:
     point = metrics(primitive, values, labels)
     out = {}
     for name in FIGURES:
         if not np.isfinite(point.get(name, float("nan"))):
             continue
-        low, high = bootstrap_interval(lambda v, y, name=name: metrics(primitive, v, y)[name], values, labels,
-                                       groups=scenes, n=n_boot)
+        low, high = bootstrap_interval(
+            lambda v, y, name=name: metrics(primitive, v, y)[name], values, labels, groups=scenes, n=n_boot
+        )
         out[name] = {"value": point[name], "low": low, "high": high}
     return out
 
@@ -65,32 +67,47 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_flush_denormal(True)
     sets = dict(item.split("=", 1) for item in args.weights)
-    report: dict = {"data": str(args.data), "bootstrap": args.bootstrap, "resampled": "validation scenes",
-                    "primitives": {}}
+    report: dict = {
+        "data": str(args.data),
+        "bootstrap": args.bootstrap,
+        "resampled": "validation scenes",
+        "primitives": {},
+    }
     for primitive in args.primitives.split(","):
         train, val = (EvaluatorSamples(args.data, primitive, split) for split in ("train", "val"))
         labels = val.labels().astype(float)
         scenes = val.episodes()
-        rows = {"trivial": figures_with_intervals(primitive, np.full(len(val), train.labels().mean()), labels,
-                                                  scenes, args.bootstrap)}
+        rows = {
+            "trivial": figures_with_intervals(
+                primitive, np.full(len(val), train.labels().mean()), labels, scenes, args.bootstrap
+            )
+        }
         cards = {}
         for name, directory in sets.items():
             net, card = load_weights(Path(directory) / primitive)
-            cards[name] = {k: card.get(k) for k in ("architecture", "arguments", "training", "epochs", "best_epoch",
-                                                    "train_samples", "command")}
+            cards[name] = {
+                k: card.get(k)
+                for k in ("architecture", "arguments", "training", "epochs", "best_epoch", "train_samples", "command")
+            }
             calibration = card.get("calibration")
             raw = predict(net, val)
-            rows[name] = figures_with_intervals(primitive, apply_calibration(raw, calibration), labels, scenes,
-                                                args.bootstrap)
+            rows[name] = figures_with_intervals(
+                primitive, apply_calibration(raw, calibration), labels, scenes, args.bootstrap
+            )
             if calibration:
                 rows[f"{name} raw"] = figures_with_intervals(primitive, raw, labels, scenes, args.bootstrap)
             if not args.no_fp16:
                 half = apply_calibration(predict(half_rounded(Path(directory) / primitive), val), calibration)
                 rows[f"{name} fp16"] = figures_with_intervals(primitive, half, labels, scenes, args.bootstrap)
             print(primitive, name, {k: round(v["value"], 3) for k, v in rows[name].items()}, flush=True)
-        report["primitives"][primitive] = {"val_samples": len(val), "val_scenes": int(len(np.unique(scenes))),
-                                           "val_labels": np.bincount(val.labels(), minlength=3).tolist(),
-                                           "train_samples": len(train), "rows": rows, "cards": cards}
+        report["primitives"][primitive] = {
+            "val_samples": len(val),
+            "val_scenes": int(len(np.unique(scenes))),
+            "val_labels": np.bincount(val.labels(), minlength=3).tolist(),
+            "train_samples": len(train),
+            "rows": rows,
+            "cards": cards,
+        }
         for name, row in rows.items():
             text = "  ".join(f"{k} {v['value']:.3f} [{v['low']:.3f}, {v['high']:.3f}]" for k, v in row.items())
             print(f"| {primitive} | {name} | {text}")

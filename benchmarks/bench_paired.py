@@ -20,13 +20,12 @@ import numpy as np
 from scipy import stats
 from tqdm import tqdm
 
-from ge_drake.study.scenes import execution_benchmark_actions, spec_at_poses
-from ge_drake.study.results import load_rows, save_and_print_summary, save_rows
 from ge_drake.core.config import Config, load_config
-from ge_drake.sim.station import StationCache
-from ge_drake.sim.episode import prepare_scene
 from ge_drake.core.scene import random_scene
-from ge_drake.sim.station import load_scene
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.station import StationCache, load_scene
+from ge_drake.study.results import load_rows, save_and_print_summary, save_rows
+from ge_drake.study.scenes import execution_benchmark_actions, spec_at_poses
 
 
 def run_scene(seed: int, objects: int, caches: dict[str, StationCache]) -> dict:
@@ -39,21 +38,34 @@ def run_scene(seed: int, objects: int, caches: dict[str, StationCache]) -> dict:
         station = caches[label].for_scene(start)
         load_scene(station, start)
         outcomes = execution_benchmark_actions(station, start, np.random.default_rng(1000 + seed))
-        row[label] = {"actions": len(outcomes), "wall_s": sum(o.wall_time_s for o in outcomes),
-                      "sim_s": sum(o.sim_time_s for o in outcomes)}
+        row[label] = {
+            "actions": len(outcomes),
+            "wall_s": sum(o.wall_time_s for o in outcomes),
+            "sim_s": sum(o.sim_time_s for o in outcomes),
+        }
     return row
 
 
 def report(rows: list[dict]) -> dict:
     rows = [r for r in rows if r["A"]["actions"] and r["B"]["actions"]]
     ratios = np.array([r["B"]["wall_s"] / r["A"]["wall_s"] for r in rows])
-    half = (stats.t.ppf(0.975, len(ratios) - 1) * ratios.std(ddof=1) / np.sqrt(len(ratios))
-            if len(ratios) > 1 else float("nan"))
-    per_action = {label: sum(r[label]["wall_s"] for r in rows) / sum(r[label]["actions"] for r in rows)
-                  for label in ("A", "B")}
-    return {"scenes": len(rows), "wall_s_per_action": per_action,
-            "ratio_B_over_A": {"mean": float(ratios.mean()), "std": float(ratios.std(ddof=1)) if len(ratios) > 1 else 0.0,
-                               "ci95": [float(ratios.mean() - half), float(ratios.mean() + half)]}}
+    half = (
+        stats.t.ppf(0.975, len(ratios) - 1) * ratios.std(ddof=1) / np.sqrt(len(ratios))
+        if len(ratios) > 1
+        else float("nan")
+    )
+    per_action = {
+        label: sum(r[label]["wall_s"] for r in rows) / sum(r[label]["actions"] for r in rows) for label in ("A", "B")
+    }
+    return {
+        "scenes": len(rows),
+        "wall_s_per_action": per_action,
+        "ratio_B_over_A": {
+            "mean": float(ratios.mean()),
+            "std": float(ratios.std(ddof=1)) if len(ratios) > 1 else 0.0,
+            "ci95": [float(ratios.mean() - half), float(ratios.mean() + half)],
+        },
+    }
 
 
 def main() -> None:

@@ -19,13 +19,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ge_drake.study.stats import summary as stats
 from ge_drake.core.config import Config
-from ge_drake.sim.station import StationCache
-from ge_drake.sim.observe import observe
-from ge_drake.sim.episode import prepare_scene
 from ge_drake.core.files import atomic_write_json
 from ge_drake.core.scene import random_scene
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.observe import observe
+from ge_drake.sim.station import StationCache
+from ge_drake.study.stats import summary as stats
 
 
 def rss_mb() -> float:
@@ -45,8 +45,9 @@ def main() -> None:
     rows = json.loads(args.out.read_text())["episodes"] if args.out.exists() else []
     cache = StationCache(Config())
     first_rss = None
-    for seed in tqdm(range(len(rows), args.episodes), desc=f"{args.objects} objects", initial=len(rows),
-                     total=args.episodes):
+    for seed in tqdm(
+        range(len(rows), args.episodes), desc=f"{args.objects} objects", initial=len(rows), total=args.episodes
+    ):
         spec = random_scene(args.objects, seed)
         station = cache.for_scene(spec)
         t_prepare = time.perf_counter()
@@ -56,18 +57,29 @@ def main() -> None:
         observe(station, spec)
         render_s = time.perf_counter() - t0
         first_rss = first_rss or rss_mb()
-        rows.append({"seed": seed, "drop_and_settle_wall_s": prepare_s, "settle_wall_s": settle["wall_time_s"], "settle_sim_s": settle["sim_time_s"],
-                     "settled": settle["settled"], "render_heightmap_s": render_s, "rss_mb": rss_mb(),
-                     "station_rebuilds": cache.rebuilds})
+        rows.append(
+            {
+                "seed": seed,
+                "drop_and_settle_wall_s": prepare_s,
+                "settle_wall_s": settle["wall_time_s"],
+                "settle_sim_s": settle["sim_time_s"],
+                "settled": settle["settled"],
+                "render_heightmap_s": render_s,
+                "rss_mb": rss_mb(),
+                "station_rebuilds": cache.rebuilds,
+            }
+        )
         atomic_write_json(args.out, {"objects": args.objects, "episodes": rows})
-    summary = {"drop_and_settle_wall_s": stats([r["drop_and_settle_wall_s"] for r in rows
-                                                if "drop_and_settle_wall_s" in r]),
-               "settle_wall_s": stats([r["settle_wall_s"] for r in rows]),
-               "settle_sim_s": stats([r["settle_sim_s"] for r in rows]),
-               "render_heightmap_ms": stats([1000 * r["render_heightmap_s"] for r in rows[1:]]),
-               "settled_fraction": float(np.mean([r["settled"] for r in rows])),
-               "rss_mb_first": rows[0]["rss_mb"], "rss_mb_last": rows[-1]["rss_mb"],
-               "station_rebuilds": rows[-1]["station_rebuilds"]}
+    summary = {
+        "drop_and_settle_wall_s": stats([r["drop_and_settle_wall_s"] for r in rows if "drop_and_settle_wall_s" in r]),
+        "settle_wall_s": stats([r["settle_wall_s"] for r in rows]),
+        "settle_sim_s": stats([r["settle_sim_s"] for r in rows]),
+        "render_heightmap_ms": stats([1000 * r["render_heightmap_s"] for r in rows[1:]]),
+        "settled_fraction": float(np.mean([r["settled"] for r in rows])),
+        "rss_mb_first": rows[0]["rss_mb"],
+        "rss_mb_last": rows[-1]["rss_mb"],
+        "station_rebuilds": rows[-1]["station_rebuilds"],
+    }
     atomic_write_json(args.out, {"objects": args.objects, "episodes": rows, "summary": summary})
     print(json.dumps(summary, indent=2))
 

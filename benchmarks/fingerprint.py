@@ -22,14 +22,14 @@ from pathlib import Path
 import numpy as np
 
 from ge_drake.core.config import Config
-from ge_drake.sim.station import StationCache
+from ge_drake.core.files import atomic_write_json
+from ge_drake.core.scene import random_scene
+from ge_drake.core.scene_files import load_case, load_preset
+from ge_drake.planning.baselines import baseline_policy, sct_grasp_policy
+from ge_drake.planning.policy import DEFAULT_WEIGHTS, make_policy
 from ge_drake.sim.episode import run_episode
 from ge_drake.sim.execution import execute
-from ge_drake.core.files import atomic_write_json
-from ge_drake.planning.policy import DEFAULT_WEIGHTS, make_policy
-from ge_drake.planning.baselines import baseline_policy, sct_grasp_policy
-from ge_drake.core.scene_files import load_case, load_preset
-from ge_drake.core.scene import random_scene
+from ge_drake.sim.station import StationCache
 
 PEER = Path(__file__).resolve().parents[2] / "shared" / "peer_cases" / "gi_coordination"
 
@@ -57,6 +57,7 @@ def episodes():
 def fingerprint_episode(cache: StationCache, spec, policy) -> dict:
     from ge_drake.export.limits import ExportError
     from ge_drake.export.writers import export_episode
+
     states: list[str] = []
 
     def executor(station, spec_, decision):
@@ -82,8 +83,13 @@ def fingerprint_episode(cache: StationCache, spec, policy) -> dict:
     for action, full in zip(actions, record.actions):
         if "decision" in full:  # GEPolicy's log of its stages, less the wall-clock times
             action["decision"] = {k: v for k, v in full["decision"].items() if k != "wall_s"}
-    return {"states_after_actions": states, "steps": step_hashes, "actions": actions,
-            "result": {k: record.result[k] for k in ("success", "motions", "stop_reason")}, "export": exported}
+    return {
+        "states_after_actions": states,
+        "steps": step_hashes,
+        "actions": actions,
+        "result": {k: record.result[k] for k in ("success", "motions", "stop_reason")},
+        "export": exported,
+    }
 
 
 def differences(a: dict, b: dict, path: str = "", ignore: tuple[str, ...] = ()) -> list[str]:
@@ -110,8 +116,7 @@ def main() -> int:
     atomic_write_json(args.out, result)
     if args.compare is None:
         return 0
-    found = differences(json.loads(args.compare.read_text()), result,
-                        ignore=("export",) if args.ignore_export else ())
+    found = differences(json.loads(args.compare.read_text()), result, ignore=("export",) if args.ignore_export else ())
     print("\n".join(found) if found else f"identical: {len(result)} episodes")
     return 1 if found else 0
 

@@ -18,10 +18,13 @@ from pathlib import Path
 # (protocol, policy) -> (paper SR %, paper motions); the paper's "GI" and "MASK-VPG" rows have no
 # counterpart here, its random-clutter baseline is not this project's centroid baseline.
 PAPER = {
-    ("random", "ge"): (98.8, 1.38), ("random", "no_push"): (98.1, 1.47),
-    ("random", "no_nontarget_grasp"): (94.2, 1.49), ("random", "random_sampler"): (85.0, 2.08),
+    ("random", "ge"): (98.8, 1.38),
+    ("random", "no_push"): (98.1, 1.47),
+    ("random", "no_nontarget_grasp"): (94.2, 1.49),
+    ("random", "random_sampler"): (85.0, 2.08),
     ("random", "random_choice"): (81.2, 2.14),
-    ("gi", "ge"): (95.0, 3.02), ("gi", "no_push"): (77.2, 4.79),
+    ("gi", "ge"): (95.0, 3.02),
+    ("gi", "no_push"): (77.2, 4.79),
 }
 
 
@@ -31,16 +34,22 @@ def _pct(value: float) -> str:
 
 def table(summary: dict) -> str:
     protocol = summary["protocol"]["name"]
-    lines = [f"Protocol `{protocol}`, {len(summary['protocol']['cases'])} case(s), budget {summary['protocol']['budget']}:",
-             "", "| policy | trials | SR % [95% Wilson] | motions/success | motions, all | strikes on descent "
-             "| failures | paper SR % | paper motions |", "| --- | ---: | --- | ---: | ---: | ---: | --- | ---: | ---: |"]
+    lines = [
+        f"Protocol `{protocol}`, {len(summary['protocol']['cases'])} case(s), budget {summary['protocol']['budget']}:",
+        "",
+        "| policy | trials | SR % [95% Wilson] | motions/success | motions, all | strikes on descent "
+        "| failures | paper SR % | paper motions |",
+        "| --- | ---: | --- | ---: | ---: | ---: | --- | ---: | ---: |",
+    ]
     for policy, block in summary["policies"].items():
         f = block["all"]
         paper = PAPER.get((protocol, policy))
         failures = ", ".join(f"{k} {v}" for k, v in f["failures"].items()) or "-"
-        lines.append(f"| {policy} | {f['trials']} | {_pct(f['sr'])} [{_pct(f['sr_low'])}, {_pct(f['sr_high'])}] | "
-                     f"{f['motions_per_success']:.2f} | {f['motions_all']:.2f} | {f.get('strikes_on_descent', 0)} | "
-                     f"{failures} | {paper[0] if paper else '-'} | {paper[1] if paper else '-'} |")
+        lines.append(
+            f"| {policy} | {f['trials']} | {_pct(f['sr'])} [{_pct(f['sr_low'])}, {_pct(f['sr_high'])}] | "
+            f"{f['motions_per_success']:.2f} | {f['motions_all']:.2f} | {f.get('strikes_on_descent', 0)} | "
+            f"{failures} | {paper[0] if paper else '-'} | {paper[1] if paper else '-'} |"
+        )
     return "\n".join(lines) + "\n"
 
 

@@ -25,8 +25,12 @@ def rows(folder: Path, policy: str) -> dict[int, dict]:
 
 def decisive(record: dict) -> dict:
     result = record["result"]
-    return {"success": result["success"], "motions": result["motions"], "failure": result["failure"],
-            "actions": [(a["primitive"], a["outcome"], a["lifted_object"]) for a in result["actions"]]}
+    return {
+        "success": result["success"],
+        "motions": result["motions"],
+        "failure": result["failure"],
+        "actions": [(a["primitive"], a["outcome"], a["lifted_object"]) for a in result["actions"]],
+    }
 
 
 def main() -> int:

@@ -1,14 +1,15 @@
 """python -m ge_drake.benchmark: the task benchmark, how often a policy gets the target and in
 how many motions (method_notes.md, Metrics).
 
-    python -m ge_drake.benchmark run --protocol random --policy ge --policy baseline --trials 30         --workers 2 --out results/table1
+    python -m ge_drake.benchmark run --protocol random --policy ge --policy baseline --trials 30 \\
+        --workers 2 --out results/table1
     python -m ge_drake.benchmark report results/table1
 
 Protocols (`--protocol`):
 - `random`: seeded random clutter of 10, 15 and 20 objects (`--objects` to choose), `--trials`
   scenes each; trial t of n objects is `random_scene(n, RANDOM_SEED_BASE + 1000 n + t)`, the
   same scenes for every policy (paired). A drawn target buried after the drop is replaced by
-  another coloured block in view (seeded; `target_redrawn` in the trial's record).
+  another colored block in view (seeded; `target_redrawn` in the trial's record).
 - `gi`: the grasping-invisible coordination presets (`--cases-dir`, default
   `../shared/peer_cases/gi_coordination`), `--trials` each. The simulation is deterministic,
   so a trial varies what a physical rerun varies: every object's start pose is jittered by a
@@ -17,7 +18,7 @@ Protocols (`--protocol`):
 - `cases`: the project's own adversarial cases (ge_drake/cases), as `gi`.
 - `files`: the preset files given with `--files` (and `--target-index`), as `gi`.
 - `novel`: seeded clutter of 10 objects (`--objects`), half of them blocks and half meshes from
-  `--mesh-dir` (each *.obj at the scale its meshes.yaml gives), the target a coloured mesh:
+  `--mesh-dir` (each *.obj at the scale its meshes.yaml gives), the target a colored mesh:
   objects nobody trained on (the shipped evaluators saw blocks only).
 
 A trial ends with success (the target lifted alone), when the motion budget (`--budget`, 5) is
@@ -95,30 +96,33 @@ def protocol_from_args(args: argparse.Namespace) -> Protocol:
         folder = Path(args.cases_dir or DEFAULT_GI_DIR)
         files = sorted(str(p) for p in folder.glob("*.txt")) if folder.is_dir() else []
         if not files:
-            raise BenchmarkError(f"--cases-dir: {folder}: no preset files (*.txt); expected the grasping-invisible "
-                                 "coordination cases")
+            raise BenchmarkError(
+                f"--cases-dir: {folder}: no preset files (*.txt); expected the grasping-invisible coordination cases"
+            )
         return Protocol("gi", tuple(files), **common)
     if not args.files:
         raise BenchmarkError("--files: expected one or more preset files for --protocol files")
     missing = [f for f in args.files if not Path(f).is_file()]
     if missing:
         raise BenchmarkError(f"--files: {missing[0]}: not found; expected a preset file")
-    return Protocol("files", tuple(str(Path(f).resolve()) for f in args.files), target_index=args.target_index,
-                    **common)
-
-
+    return Protocol(
+        "files", tuple(str(Path(f).resolve()) for f in args.files), target_index=args.target_index, **common
+    )
 
 
 # A protocol field a run.json lacks was added after it was written: it ran with the default.
-_PROTOCOL_DEFAULTS = json.loads(json.dumps({f.name: f.default for f in dataclasses.fields(Protocol)
-                                            if f.default is not dataclasses.MISSING}))
+_PROTOCOL_DEFAULTS = json.loads(
+    json.dumps({f.name: f.default for f in dataclasses.fields(Protocol) if f.default is not dataclasses.MISSING})
+)
 
 
 def _what_was_run(run: dict[str, Any]) -> dict[str, Any]:
     """The parts of run.json that trials depend on; the number of trials is not one of them."""
     protocol = _PROTOCOL_DEFAULTS | run["protocol"]
-    return {"protocol": {k: v for k, v in protocol.items() if k != "trials"},
-            **{k: run.get(k) for k in ("weights_digest", "rule", "config")}}
+    return {
+        "protocol": {k: v for k, v in protocol.items() if k != "trials"},
+        **{k: run.get(k) for k in ("weights_digest", "rule", "config")},
+    }
 
 
 def run_main(args: argparse.Namespace) -> int:
@@ -133,48 +137,78 @@ def run_main(args: argparse.Namespace) -> int:
     out = output_folder(args.out, "--out")
     # A foreign or broken run.json is refused here, before anything runs or is written.
     previous = read_run(out) if (out / "run.json").is_file() else None
-    run = json.loads(json.dumps({"protocol": asdict(protocol), "policies": policies, "weights": str(args.weights),
-                                 "weights_digest": weights_digest(args.weights), "rule": args.rule,
-                                 "config": config.to_dict(),
-                                 "policy_settings": {p: policy_settings(p, args.rule) for p in policies}}))
-    # (as run.json will read back)
+    run = _run_record(args, config, protocol, policies)
     if previous is not None:
-        if _what_was_run(previous) != _what_was_run(run):
-            raise BenchmarkError(f"{out}: holds a run with another protocol, weights or configuration; expected the "
-                                 "same command (--trials may grow), or another --out")
-        stale = [p for p in policies if p in previous.get("policy_settings", {})
-                 and previous["policy_settings"][p] != run["policy_settings"][p]]
-        if stale:
-            raise BenchmarkError(f"{out}: its {stale[0]} trials ran with other policy settings than this version's; "
-                                 "expected another --out")
-        # More trials extend a run (trial t is the same scene at any --trials).
-        run["protocol"]["trials"] = max(run["protocol"]["trials"], previous["protocol"]["trials"])
-        run["policies"] = list(dict.fromkeys(previous["policies"] + policies))
-        run["policy_settings"] = previous.get("policy_settings", {}) | run["policy_settings"]
+        run = _extended(previous, run, policies, out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "run.json", run)
     # The pool of the run's largest extent: an extended run's trials play out as they did.
     capacity = pool_capacity(dataclasses.replace(protocol, trials=run["protocol"]["trials"]), config)
     for policy in policies:
-        task = TrialTask(config, protocol, policy, str(args.weights), args.rule, run["weights_digest"], capacity,
-                         str(out / policy / "failures") if args.record_failures else None)
-        log = ResultLog(out / policy / "trials.jsonl")
-        done = log.records()
-        wins = [sum(1 for r in done.values() if r["ok"] and r["result"]["success"]), len(done)]
-        bar = tqdm(total=len(protocol.jobs()), initial=len(done), desc=policy, unit="trial", disable=args.quiet)
-
-        def on_record(record: dict, bar=bar, wins=wins) -> None:
-            wins[0] += bool(record["ok"] and record["result"]["success"])
-            wins[1] += 1
-            bar.set_postfix_str(f"SR {100 * wins[0] / wins[1]:.1f}% of {wins[1]}")
-            bar.update(1)
-
-        run_jobs(task, protocol.jobs(), log, workers=args.workers, ray_address=args.ray, on_record=on_record)
-        bar.close()
+        failures = str(out / policy / "failures") if args.record_failures else None
+        task = TrialTask(
+            config, protocol, policy, str(args.weights), args.rule, run["weights_digest"], capacity, failures
+        )
+        _run_trials(task, ResultLog(out / policy / "trials.jsonl"), args)
         write_summary(out)
     summary = write_summary(out)
     print(markdown(summary), end="")
     return 0
+
+
+def _run_record(args: argparse.Namespace, config, protocol: Protocol, policies: list[str]) -> dict[str, Any]:
+    """run.json of this command, as it will read back."""
+    return json.loads(
+        json.dumps(
+            {
+                "protocol": asdict(protocol),
+                "policies": policies,
+                "weights": str(args.weights),
+                "weights_digest": weights_digest(args.weights),
+                "rule": args.rule,
+                "config": config.to_dict(),
+                "policy_settings": {p: policy_settings(p, args.rule) for p in policies},
+            }
+        )
+    )
+
+
+def _extended(previous: dict[str, Any], run: dict[str, Any], policies: list[str], out: Path) -> dict[str, Any]:
+    """The run folder's run.json extended by this command (more trials or policies); refused
+    when the folder ran another protocol, weights, configuration or policy settings."""
+    if _what_was_run(previous) != _what_was_run(run):
+        raise BenchmarkError(
+            f"{out}: holds a run with another protocol, weights or configuration; expected the "
+            "same command (--trials may grow), or another --out"
+        )
+    settings = previous.get("policy_settings", {})
+    stale = [p for p in policies if p in settings and settings[p] != run["policy_settings"][p]]
+    if stale:
+        raise BenchmarkError(
+            f"{out}: its {stale[0]} trials ran with other policy settings than this version's; expected another --out"
+        )
+    # More trials extend a run (trial t is the same scene at any --trials).
+    run["protocol"]["trials"] = max(run["protocol"]["trials"], previous["protocol"]["trials"])
+    run["policies"] = list(dict.fromkeys(previous["policies"] + policies))
+    run["policy_settings"] = settings | run["policy_settings"]
+    return run
+
+
+def _run_trials(task: TrialTask, log: ResultLog, args: argparse.Namespace) -> None:
+    """One policy's trials not yet in its log, with a progress bar of its success rate."""
+    done = log.records()
+    wins = [sum(1 for r in done.values() if r["ok"] and r["result"]["success"]), len(done)]
+    jobs = task.protocol.jobs()
+    bar = tqdm(total=len(jobs), initial=len(done), desc=task.policy, unit="trial", disable=args.quiet)
+
+    def on_record(record: dict) -> None:
+        wins[0] += bool(record["ok"] and record["result"]["success"])
+        wins[1] += 1
+        bar.set_postfix_str(f"SR {100 * wins[0] / wins[1]:.1f}% of {wins[1]}")
+        bar.update(1)
+
+    run_jobs(task, jobs, log, workers=args.workers, ray_address=args.ray, on_record=on_record)
+    bar.close()
 
 
 def report_main(args: argparse.Namespace) -> int:
@@ -186,21 +220,28 @@ def report_main(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="python -m ge_drake.benchmark", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = OneLineParser(
+        prog="python -m ge_drake.benchmark", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("run", help="run (or resume) the trials of a protocol for one or more policies")
     run.add_argument("--protocol", choices=("random", "gi", "cases", "files", "novel"), default="random")
-    run.add_argument("--policy", action="append", choices=POLICIES, help="a policy to run (repeat for more; default ge)")
+    run.add_argument(
+        "--policy", action="append", choices=POLICIES, help="a policy to run (repeat for more; default ge)"
+    )
     run.add_argument("--trials", type=int, default=30, help="trials per case (random: scenes per object count)")
-    run.add_argument("--objects", default=None,
-                     help=f"random and novel protocols: object counts (default {DEFAULT_OBJECTS['random']} and "
-                          f"{DEFAULT_OBJECTS['novel']})")
+    run.add_argument(
+        "--objects",
+        default=None,
+        help=f"random and novel protocols: object counts (default {DEFAULT_OBJECTS['random']} and "
+        f"{DEFAULT_OBJECTS['novel']})",
+    )
     run.add_argument("--budget", type=int, default=5, help="motions per trial")
     run.add_argument("--cases-dir", type=Path, default=None, help="gi protocol: the folder of preset files")
     run.add_argument("--files", nargs="*", default=None, help="files protocol: preset files")
-    run.add_argument("--mesh-dir", type=Path, default=None,
-                     help="novel protocol: a folder of OBJ meshes (scales in its meshes.yaml)")
+    run.add_argument(
+        "--mesh-dir", type=Path, default=None, help="novel protocol: a folder of OBJ meshes (scales in its meshes.yaml)"
+    )
     run.add_argument("--target-index", type=int, default=None, help="files protocol: the target's object line")
     run.add_argument("--jitter-mm", type=float, default=2.0, help="preset protocols: start-pose jitter per trial")
     run.add_argument("--jitter-deg", type=float, default=2.0, help="preset protocols: start-yaw jitter per trial")
@@ -208,10 +249,15 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rule", choices=("paper", "reference"), default="paper")
     run.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
     run.add_argument("--workers", type=int, default=2, help="local worker processes (one station each)")
-    run.add_argument("--ray", default=None, metavar="ADDRESS", help="run the trials on a Ray cluster ('auto', an address)")
+    run.add_argument(
+        "--ray", default=None, metavar="ADDRESS", help="run the trials on a Ray cluster ('auto', an address)"
+    )
     run.add_argument("--out", type=Path, required=True, help="the run's folder (resumed if it exists)")
-    run.add_argument("--record-failures", action="store_true",
-                     help="keep a Meshcat HTML recording of each failed trial (OUT/POLICY/failures/CASE_trialNNN.html)")
+    run.add_argument(
+        "--record-failures",
+        action="store_true",
+        help="keep a Meshcat HTML recording of each failed trial (OUT/POLICY/failures/CASE_trialNNN.html)",
+    )
     run.add_argument("--quiet", action="store_true")
     report = commands.add_parser("report", help="print a run's tables again and write its plots")
     report.add_argument("dir", type=Path)

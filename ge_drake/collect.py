@@ -6,23 +6,23 @@ generator candidates executed in seeded random clutter and labelled 0, 1 or 2 (l
 
 Episode k (the job id) is a random scene of n objects (n drawn from --objects), seed
 SEED * 1000000 + k, settled in the station; if its drawn target ended out of the camera's view,
-another coloured object in view becomes the target. At each step the generators propose candidates
+another colored object in view becomes the target. At each step the generators propose candidates
 (the SCT's 100 sampled grasps in the target's region of interest and up to 100 push starts with
 their directions), the exact checker removes every one whose gripper would strike the scene
 (model-checked, as everywhere), and one of the rest is drawn:
 
 - a push or a grasp with equal odds (the paper's dataset has as many of each), the other when
   one kind has no candidate left;
-- of grasps, half are drawn from those centred on the target (when there are any) and half from
+- of grasps, half are drawn from those centered on the target (when there are any) and half from
   all of them. The generators' ROI is mostly other blocks, so grasps drawn uniformly would lift
   the target rarely, and label 2, the value the policy's grasp rule turns on, would be too rare
-  to learn; the target-centred half keeps it common while the uniform half keeps the 0s and 1s
+  to learn; the target-centered half keeps it common while the uniform half keeps the 0s and 1s
   of non-target grasps.
 
 The action is executed, the scene observed again once settled, and the action labelled. A
 target's episode ends when it is lifted (or lifted with another block), leaves the camera's view,
 or no candidate is left. When the target was lifted, the scene goes on as the next episode, with
-another coloured object in view as the target (in a seeded order), until --steps actions in the
+another colored object in view as the target (in a seeded order), until --steps actions in the
 scene: the drop and settle, half of what a sample costs, then serve about twice the samples.
 Each sample records its target; a job (an "episode" in the files) is one scene, and the
 training/validation split is by scene.
@@ -47,13 +47,16 @@ from pathlib import Path
 from ge_drake.core.config import load_config
 from ge_drake.core.scene import parse_object_counts
 from ge_drake.core.validation import OneLineParser, integer_in_range, one_line, output_folder
-from ge_drake.learning.collection import CollectError, CollectOptions, build_cache, collect
+from ge_drake.learning.collection import build_cache, collect
+from ge_drake.learning.manifest import CollectError, CollectOptions
 
 
 def cache_main(argv: list[str]) -> int:
-    parser = OneLineParser(prog="python -m ge_drake.collect cache",
-                                     description="Re-render every sample's observation of a dataset into "
-                                                 "DATA/cache, checking each against its collection fingerprint.")
+    parser = OneLineParser(
+        prog="python -m ge_drake.collect cache",
+        description="Re-render every sample's observation of a dataset into "
+        "DATA/cache, checking each against its collection fingerprint.",
+    )
     parser.add_argument("--data", type=Path, required=True, help="the dataset folder")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--quiet", action="store_true")
@@ -65,24 +68,36 @@ def cache_main(argv: list[str]) -> int:
     except (CollectError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    print(f"{args.data / 'cache'}: {result['samples']} samples of {result['rendered']}/{result['episodes']} episodes; "
-          f"{len(result['mismatched'])} episode(s) rendered differently from their collection")
+    print(
+        f"{args.data / 'cache'}: {result['samples']} samples of {result['rendered']}/{result['episodes']} episodes; "
+        f"{len(result['mismatched'])} episode(s) rendered differently from their collection"
+    )
     return 1 if result["mismatched"] or result["failed"] else 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="python -m ge_drake.collect", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = OneLineParser(
+        prog="python -m ge_drake.collect", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--out", type=Path, required=True, help="the dataset folder (continued if it exists)")
-    parser.add_argument("--samples", type=int, default=8800, help="labelled samples to collect, at least half of them grasps and half pushes")
+    parser.add_argument(
+        "--samples",
+        type=int,
+        default=8800,
+        help="labelled samples to collect, at least half of them grasps and half pushes",
+    )
     parser.add_argument("--workers", type=int, default=2, help="worker processes, one station each")
     parser.add_argument("--seed", type=int, default=0, help="collection seed")
     parser.add_argument("--objects", default="10,15,20", help="object counts to draw each episode's from")
     parser.add_argument("--steps", type=int, default=CollectOptions.steps, help="actions per scene at most")
     parser.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
-    parser.add_argument("--ray", default=None, metavar="ADDRESS",
-                        help="run the episodes as Ray tasks: 'auto' (a running cluster), an address, or "
-                             "'local' (start Ray here); needs the cluster extra (pip install -e .[cluster])")
+    parser.add_argument(
+        "--ray",
+        default=None,
+        metavar="ADDRESS",
+        help="run the episodes as Ray tasks: 'auto' (a running cluster), an address, or "
+        "'local' (start Ray here); needs the cluster extra (pip install -e .[cluster])",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
@@ -102,16 +117,25 @@ def main(argv: list[str] | None = None) -> int:
         config = load_config(args.config)
         if args.ray is not None and importlib.util.find_spec("ray") is None:
             raise CollectError("--ray: Ray is not installed; expected pip install -e .[cluster]")
-        manifest = collect(args.out, samples=args.samples, workers=args.workers, options=options, config=config,
-                           ray_address=args.ray, progress=not args.quiet)
+        manifest = collect(
+            args.out,
+            samples=args.samples,
+            workers=args.workers,
+            options=options,
+            config=config,
+            ray_address=args.ray,
+            progress=not args.quiet,
+        )
     except (CollectError, ValueError) as error:
         print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
     c = manifest["counts"]
-    print(f"{args.out}: {c.get('samples', 0)} samples in {manifest['episodes']} episodes "
-          f"(push {c.get('push', 0)}: labels {[c.get(f'push/label{k}', 0) for k in range(3)]}; "
-          f"grasp {c.get('grasp', 0)}: labels {[c.get(f'grasp/label{k}', 0) for k in range(3)]}); "
-          f"{'complete' if manifest['complete'] else 'not complete'}")
+    print(
+        f"{args.out}: {c.get('samples', 0)} samples in {manifest['episodes']} episodes "
+        f"(push {c.get('push', 0)}: labels {[c.get(f'push/label{k}', 0) for k in range(3)]}; "
+        f"grasp {c.get('grasp', 0)}: labels {[c.get(f'grasp/label{k}', 0) for k in range(3)]}); "
+        f"{'complete' if manifest['complete'] else 'not complete'}"
+    )
     return 0
 
 

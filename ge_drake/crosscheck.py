@@ -31,21 +31,28 @@ from ge_drake.study.results import merge_rows, merge_skipped, parse_shard, read_
 
 
 def print_table(report: dict) -> None:
-    print(f"{'kind':6} {'objects':>7} {'cands':>9} {'sct ok':>8} {'exact ok':>8} "
-          f"{'unsafe %':>9} {'missed %':>9} {'unsafe % (hm)':>13} {'missed % (hm)':>13}")
+    print(
+        f"{'kind':6} {'objects':>7} {'cands':>9} {'sct ok':>8} {'exact ok':>8} "
+        f"{'unsafe %':>9} {'missed %':>9} {'unsafe % (hm)':>13} {'missed % (hm)':>13}"
+    )
     for kind, groups in report.items():
         for name, e in groups.items():
+
             def pct(v):
                 return "    -" if v is None else f"{100 * v:8.2f}"
+
             hm = e["vs_heightmap"]
-            print(f"{kind:6} {name:>7} {e['n_candidates']:9d} {e['sct_accept']:8d} {e['exact_accept']:8d} "
-                  f"{pct(e['unsafe_rate']):>9} {pct(e['missed_rate']):>9} {pct(hm['unsafe_rate']):>13} "
-                  f"{pct(hm['missed_rate']):>13}")
+            print(
+                f"{kind:6} {name:>7} {e['n_candidates']:9d} {e['sct_accept']:8d} {e['exact_accept']:8d} "
+                f"{pct(e['unsafe_rate']):>9} {pct(e['missed_rate']):>9} {pct(hm['unsafe_rate']):>13} "
+                f"{pct(hm['missed_rate']):>13}"
+            )
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = OneLineParser(prog="python -m ge_drake.crosscheck", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = OneLineParser(
+        prog="python -m ge_drake.crosscheck", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--scenes", type=int, default=10, help="number of seeded scenes")
     parser.add_argument("--objects", default="10,15,20", help="object counts, cycled over the scenes")
     parser.add_argument("--seed", type=int, default=0, help="scene k uses seed S + k")
@@ -60,8 +67,9 @@ def main(argv: list[str] | None = None) -> int:
         integer_in_range(args.seed, SEED_RANGE, "--seed")
         i, n = parse_shard(args.shard)
         if not args.merge and i >= args.scenes:
-            raise InputError("--shard", f"{args.shard} holds none of the {args.scenes} scenes",
-                             "a shard index below --scenes")
+            raise InputError(
+                "--shard", f"{args.shard} holds none of the {args.scenes} scenes", "a shard index below --scenes"
+            )
         output_file(args.out, "--out")
         read_report(args.out)  # a foreign file at --out is refused, not overwritten
         config = load_config(args.config)
@@ -74,8 +82,12 @@ def main(argv: list[str] | None = None) -> int:
     if not args.merge:
         cache = StationCache(config)
         rows, skipped = run_resumable(
-            args.out, (k for k in range(args.scenes) if k % n == i), "scene",
-            lambda k: scene_row(cache, k, object_counts[k % len(object_counts)], args.seed, config), desc="scenes")
+            args.out,
+            (k for k in range(args.scenes) if k % n == i),
+            "scene",
+            lambda k: scene_row(cache, k, object_counts[k % len(object_counts)], args.seed, config),
+            desc="scenes",
+        )
     report = summarise(rows) if rows else {}
     save_rows(args.out, rows, skipped=skipped, summary=report)
     if report:

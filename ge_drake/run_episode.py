@@ -5,8 +5,6 @@ Exit codes: 0 done, 2 bad input (a one-line error naming the file and line, or t
 
 from __future__ import annotations
 
-from ge_drake.study.plots import decision_plotter
-
 import argparse
 import functools
 import math
@@ -37,54 +35,100 @@ from ge_drake.sim.episode import run_episode
 from ge_drake.sim.execution import execute
 from ge_drake.sim.recording import EpisodeStory
 from ge_drake.sim.station import StationCache
+from ge_drake.study.plots import decision_plotter
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="python -m ge_drake.run_episode",
         description="Run one GE-Grasp episode in the Drake station (UR5e + RG2 over toy-block "
-                    "clutter) and optionally record it.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        "clutter) and optionally record it.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     scene = parser.add_argument_group("scene")
-    scene.add_argument("--scene", nargs="+", default=["random"], metavar="KIND [ARG]",
-                       help="'random'; 'preset FILE' (grasping-invisible or visual-pushing-grasping "
-                            "format, recognised from its lines); 'case NAME' (built-in: "
-                            f"{', '.join(case_names())}) or 'case FILE.yaml'")
+    scene.add_argument(
+        "--scene",
+        nargs="+",
+        default=["random"],
+        metavar="KIND [ARG]",
+        help="'random'; 'preset FILE' (grasping-invisible or visual-pushing-grasping "
+        "format, recognised from its lines); 'case NAME' (built-in: "
+        f"{', '.join(case_names())}) or 'case FILE.yaml'",
+    )
     scene.add_argument("--objects", type=int, default=10, help="objects in a random scene")
     scene.add_argument("--seed", type=int, default=0, help="random-scene seed")
-    scene.add_argument("--mesh-dir", type=Path, default=None,
-                       help="random scenes: draw half the objects from this folder of OBJ meshes (scales in its "
-                            "meshes.yaml: file name -> scale to metres)")
-    scene.add_argument("--target", choices=sorted(TARGET_COLORS), default=None,
-                       help="target colour (default: drawn from the seed for random scenes, the "
-                            "file's one coloured object for presets)")
-    scene.add_argument("--target-index", type=int, default=None,
-                       help="target by 0-based object-line index (visual-pushing-grasping presets)")
-    scene.add_argument("--preset-shift", type=float, nargs=2, default=(0.0, 0.0), metavar=("DX", "DY"),
-                       help="move a preset file's objects by (DX, DY) metres in the table plane "
-                            "(peer simulators load the same files at different offsets)")
+    scene.add_argument(
+        "--mesh-dir",
+        type=Path,
+        default=None,
+        help="random scenes: draw half the objects from this folder of OBJ meshes (scales in its "
+        "meshes.yaml: file name -> scale to metres)",
+    )
+    scene.add_argument(
+        "--target",
+        choices=sorted(TARGET_COLORS),
+        default=None,
+        help="target color (default: drawn from the seed for random scenes, the file's one colored object for presets)",
+    )
+    scene.add_argument(
+        "--target-index",
+        type=int,
+        default=None,
+        help="target by 0-based object-line index (visual-pushing-grasping presets)",
+    )
+    scene.add_argument(
+        "--preset-shift",
+        type=float,
+        nargs=2,
+        default=(0.0, 0.0),
+        metavar=("DX", "DY"),
+        help="move a preset file's objects by (DX, DY) metres in the table plane "
+        "(peer simulators load the same files at different offsets)",
+    )
     run = parser.add_argument_group("run")
     run.add_argument("--max-motions", type=int, default=5, help="action budget; 0 only settles and observes")
-    run.add_argument("--policy", choices=POLICIES, default="ge",
-                     help="ge (GE-Grasp: generators, model check, evaluators, conditional greedy), one of its "
-                          "ablations, baseline (centroid grasp) or sct (model-checked nearest SCT grasp)")
-    run.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS,
-                     help="evaluator weights: a folder holding grasp/ and push/ (model.safetensors, card.json); "
-                          "default: the shipped ones")
-    run.add_argument("--rule", choices=("paper", "reference"), default="paper",
-                     help="GE-Grasp's rule below a best grasp of 1.0: the best candidate (paper) or a push (reference)")
+    run.add_argument(
+        "--policy",
+        choices=POLICIES,
+        default="ge",
+        help="ge (GE-Grasp: generators, model check, evaluators, conditional greedy), one of its "
+        "ablations, baseline (centroid grasp) or sct (model-checked nearest SCT grasp)",
+    )
+    run.add_argument(
+        "--weights",
+        type=Path,
+        default=DEFAULT_WEIGHTS,
+        help="evaluator weights: a folder holding grasp/ and push/ (model.safetensors, card.json); "
+        "default: the shipped ones",
+    )
+    run.add_argument(
+        "--rule",
+        choices=("paper", "reference"),
+        default="paper",
+        help="GE-Grasp's rule below a best grasp of 1.0: the best candidate (paper) or a push (reference)",
+    )
     run.add_argument("--policy-seed", type=int, default=0, help="seed of the policy's candidate sampling")
-    run.add_argument("--plots", action="store_true",
-                     help="with --out: step_KK.png of each decision (the scored candidates coloured by value)")
+    run.add_argument(
+        "--plots",
+        action="store_true",
+        help="with --out: step_KK.png of each decision (the scored candidates colored by value)",
+    )
     run.add_argument("--out", type=Path, default=None, help="write step_KK.npz and episode.json here")
     run.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
-    run.add_argument("--export", type=Path, default=None,
-                     help="write the executed actions as UR5e files (CSV, URScript, ROS 2 YAML) here")
+    run.add_argument(
+        "--export",
+        type=Path,
+        default=None,
+        help="write the executed actions as UR5e files (CSV, URScript, ROS 2 YAML) here",
+    )
     run.add_argument("--export-rate", type=int, default=500, choices=[500, 125], help="export sample rate (Hz)")
     run.add_argument("--meshcat", action="store_true", help="show the station in Meshcat (localhost)")
     run.add_argument("--html", type=Path, default=None, help="save a Meshcat recording a browser can open offline")
-    run.add_argument("--check-inputs", action="store_true",
-                     help="check the scene, configuration, weights and output paths, print the scene, and exit")
+    run.add_argument(
+        "--check-inputs",
+        action="store_true",
+        help="check the scene, configuration, weights and output paths, print the scene, and exit",
+    )
     return parser
 
 
@@ -108,15 +152,21 @@ def scene_from_args(args: argparse.Namespace, config) -> SceneSpec:
         if rest:
             raise SceneError("--scene", "'random' takes no argument; use --objects and --seed")
         meshes = mesh_folder(args.mesh_dir) if args.mesh_dir is not None else ()
-        return random_scene(args.objects, args.seed, target=args.target,
-                            workspace=config.workspace, scene=config.scene, meshes=meshes)
+        return random_scene(
+            args.objects, args.seed, target=args.target, workspace=config.workspace, scene=config.scene, meshes=meshes
+        )
     if kind == "preset":
         if len(rest) != 1:
             raise SceneError("--scene", "expected 'preset FILE'")
         if not all(math.isfinite(v) for v in args.preset_shift):
             raise SceneError("--preset-shift", f"expected two finite numbers (m), got {list(args.preset_shift)}")
-        return load_preset(rest[0], target=args.target, target_index=args.target_index,
-                           workspace=config.workspace, shift_xy=tuple(args.preset_shift))
+        return load_preset(
+            rest[0],
+            target=args.target,
+            target_index=args.target_index,
+            workspace=config.workspace,
+            shift_xy=tuple(args.preset_shift),
+        )
     if kind == "case":
         if len(rest) != 1:
             raise SceneError("--scene", f"expected 'case NAME' with NAME one of {case_names()}")
@@ -128,11 +178,12 @@ def summary_line(spec: SceneSpec, record) -> str:
     result = record.result
     settle = record.settle
     actions = ", ".join(f"{a['primitive']}:{a['outcome']}" for a in record.actions) or "none"
-    return (f"{spec.name}: target {spec.target.label} {shape_label(spec.target.shape)}; "
-            f"{'SUCCESS' if result['success'] else 'no success'} after {result['motions']} motion(s) "
-            f"[{actions}]; settled={settle['settled']} in {settle['sim_time_s']:.2f} s sim; "
-            f"wall {result['wall_time_s']:.1f} s"
-            + (f"; {result['stop_reason']}" if result.get("stop_reason") else ""))
+    return (
+        f"{spec.name}: target {spec.target.label} {shape_label(spec.target.shape)}; "
+        f"{'SUCCESS' if result['success'] else 'no success'} after {result['motions']} motion(s) "
+        f"[{actions}]; settled={settle['settled']} in {settle['sim_time_s']:.2f} s sim; "
+        f"wall {result['wall_time_s']:.1f} s" + (f"; {result['stop_reason']}" if result.get("stop_reason") else "")
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -154,8 +205,10 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         executor = execute
     if args.check_inputs:
-        print(f"inputs ok: {spec.name}: {len(spec.objects)} objects, target {spec.target.label} "
-              f"{shape_label(spec.target.shape)}")
+        print(
+            f"inputs ok: {spec.name}: {len(spec.objects)} objects, target {spec.target.label} "
+            f"{shape_label(spec.target.shape)}"
+        )
         return 0
     meshcat = None
     if args.meshcat or args.html:
@@ -163,9 +216,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"meshcat: {meshcat.web_url()}")
     cache = StationCache(config, meshcat=meshcat)
     story = None if meshcat is None else functools.partial(EpisodeStory, budget=args.max_motions)
-    record = run_episode(cache, spec, max_motions=args.max_motions, out_dir=args.out,
-                         policy=policy, executor=executor, story=story,
-                         on_decision=decision_plotter(args.out, spec.name) if args.plots else None)
+    record = run_episode(
+        cache,
+        spec,
+        max_motions=args.max_motions,
+        out_dir=args.out,
+        policy=policy,
+        executor=executor,
+        story=story,
+        on_decision=decision_plotter(args.out, spec.name) if args.plots else None,
+    )
     if meshcat is not None:
         cache.station.visualizer.PublishRecording()  # recorded by the story
         if args.html:

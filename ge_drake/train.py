@@ -34,8 +34,9 @@ torch.set_flush_denormal(True)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="python -m ge_drake.train", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = OneLineParser(
+        prog="python -m ge_drake.train", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--data", type=Path, required=True, help="a dataset folder (with its cache)")
     parser.add_argument("--primitive", choices=("grasp", "push"), required=True)
     parser.add_argument("--arch", choices=sorted(ARCHITECTURES), default="fast")
@@ -47,13 +48,24 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--weight-decay", type=float, default=TrainOptions.weight_decay)
     parser.add_argument("--optimizer", choices=("sgd", "adam"), default="sgd")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--scene-fraction", type=float, default=1.0,
-                        help="train on this seeded fraction of the training scenes (learning curves)")
+    parser.add_argument(
+        "--scene-fraction",
+        type=float,
+        default=1.0,
+        help="train on this seeded fraction of the training scenes (learning curves)",
+    )
     parser.add_argument("--no-augment", action="store_true", help="no rotations and mirrorings")
-    parser.add_argument("--balance", action="store_true",
-                        help="draw training samples label-balanced (each label equally often per epoch)")
-    parser.add_argument("--input-px", type=int, default=TrainOptions.input_px,
-                        help="densenet: resize the 224 px maps to this many pixels before the network")
+    parser.add_argument(
+        "--balance",
+        action="store_true",
+        help="draw training samples label-balanced (each label equally often per epoch)",
+    )
+    parser.add_argument(
+        "--input-px",
+        type=int,
+        default=TrainOptions.input_px,
+        help="densenet: resize the 224 px maps to this many pixels before the network",
+    )
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
     parser.add_argument("--quiet", action="store_true")
     return parser
@@ -79,16 +91,35 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--scene-fraction: expected a number in (0, 1], got {args.scene_fraction}")
         read_dataset(args.data)
         output_folder(args.out, "--out")
-        options = TrainOptions(args.primitive, args.arch, args.epochs, args.batch, args.lr, args.momentum,
-                               args.weight_decay, args.optimizer, args.seed, args.scene_fraction, not args.no_augment,
-                               args.balance, args.input_px)
-        card = train(args.data, args.out, options, command="python -m ge_drake.train " + " ".join(sys.argv[1:]),
-                     progress=not args.quiet)
+        options = TrainOptions(
+            args.primitive,
+            args.arch,
+            args.epochs,
+            args.batch,
+            args.lr,
+            args.momentum,
+            args.weight_decay,
+            args.optimizer,
+            args.seed,
+            args.scene_fraction,
+            not args.no_augment,
+            args.balance,
+            args.input_px,
+        )
+        card = train(
+            args.data,
+            args.out,
+            options,
+            command="python -m ge_drake.train " + " ".join(sys.argv[1:]),
+            progress=not args.quiet,
+        )
     except (ValueError, EvaluatorError) as error:
         print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
-    print(f"{args.out}: {card['architecture']} {card['primitive']}, best epoch {card['best_epoch']} of "
-          f"{card['epochs']}: {json.dumps({k: round(v, 4) for k, v in card['validation'].items()})}")
+    print(
+        f"{args.out}: {card['architecture']} {card['primitive']}, best epoch {card['best_epoch']} of "
+        f"{card['epochs']}: {json.dumps({k: round(v, 4) for k, v in card['validation'].items()})}"
+    )
     return 0
 
 

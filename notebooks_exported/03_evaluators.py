@@ -14,23 +14,23 @@
 # `python -m ge_drake.train` on the project's own data) value every candidate that passed the
 # model check: 2 for a grasp that lifts the target, 1 for an effective non-target grasp or push,
 # 0 for one that achieves nothing (after calibration, the value is the expected label). Here:
-# one decision's candidates coloured by value, then the weights' validation figures and
+# one decision's candidates colored by value, then the weights' validation figures and
 # learning curves.
 
 # %%
 import json
 
-import matplotlib.pyplot as plt
 import matplotlib.image as mpimg
-
+import matplotlib.pyplot as plt
 from _common import QUICK, figures_dir, save
+
 from ge_drake.core.config import Config
+from ge_drake.core.scene import random_scene
+from ge_drake.planning.policy import DEFAULT_WEIGHTS, make_policy
 from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.observe import observe
-from ge_drake.study.plots import decision_figure
-from ge_drake.planning.policy import DEFAULT_WEIGHTS, make_policy
-from ge_drake.core.scene import random_scene
 from ge_drake.sim.station import StationCache
+from ge_drake.study.plots import decision_figure
 
 FIGURES = figures_dir("03_evaluators")
 cache = StationCache(Config())
@@ -41,12 +41,20 @@ obs = observe(station, spec)
 policy = make_policy("ge", DEFAULT_WEIGHTS)
 decision = policy(obs, station, spec)
 log = policy.last_log
-print(f"best grasp {log.best_grasp_value:.2f}, best push {log.best_push_value}, rule {log.rule}: "
-      f"{decision.primitive} at {decision.pixel}, value {decision.score:.2f}")
+print(
+    f"best grasp {log.best_grasp_value:.2f}, best push {log.best_push_value}, rule {log.rule}: "
+    f"{decision.primitive} at {decision.pixel}, value {decision.score:.2f}"
+)
 
 # %%
-decision_figure(obs.color_heightmap, obs.target_mask, policy.last_scored, decision, FIGURES / "decision_values.png",
-                title=f"{spec.name}: candidates by value; chosen in red ({log.rule})")
+decision_figure(
+    obs.color_heightmap,
+    obs.target_mask,
+    policy.last_scored,
+    decision,
+    FIGURES / "decision_values.png",
+    title=f"{spec.name}: candidates by value; chosen in red ({log.rule})",
+)
 print(f"figure: {FIGURES / 'decision_values.png'}")
 
 # %% [markdown]
@@ -57,8 +65,10 @@ figure, axes = plt.subplots(1, 2, figsize=(12, 4))
 for axis, primitive in zip(axes, ("grasp", "push")):
     card = json.loads((DEFAULT_WEIGHTS / primitive / "card.json").read_text())
     v = card["validation"]
-    print(f"{primitive}: {card['architecture']}, {card['train_samples']} training samples, best epoch "
-          f"{card['best_epoch']} of {card['epochs']}: AUC {v['auc']:.3f}, MAE {v['mae']:.3f}")
+    print(
+        f"{primitive}: {card['architecture']}, {card['train_samples']} training samples, best epoch "
+        f"{card['best_epoch']} of {card['epochs']}: AUC {v['auc']:.3f}, MAE {v['mae']:.3f}"
+    )
     curves = DEFAULT_WEIGHTS / primitive / "learning_curves.png"
     axis.imshow(mpimg.imread(curves))
     axis.set_title(f"{primitive}: learning curves")

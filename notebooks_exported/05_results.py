@@ -20,13 +20,18 @@ import json
 
 import matplotlib.pyplot as plt
 import numpy as np
-
 from _common import REPO, figures_dir, save
 
 FIGURES = figures_dir("05_results")
-PAPER = {("random", "ge"): 98.8, ("random", "no_push"): 98.1, ("random", "no_nontarget_grasp"): 94.2,
-         ("random", "random_sampler"): 85.0, ("random", "random_choice"): 81.2,
-         ("gi", "ge"): 95.0, ("gi", "no_push"): 77.2}
+PAPER = {
+    ("random", "ge"): 98.8,
+    ("random", "no_push"): 98.1,
+    ("random", "no_nontarget_grasp"): 94.2,
+    ("random", "random_sampler"): 85.0,
+    ("random", "random_choice"): 81.2,
+    ("gi", "ge"): 95.0,
+    ("gi", "no_push"): 77.2,
+}
 runs = [REPO / "benchmarks" / "results" / name for name in ("table1-v2", "table2-v2", "novel-v2")]
 runs = [run for run in runs if (run / "summary.json").is_file()]
 
@@ -51,7 +56,9 @@ for axis, run in zip(axes[0], runs):
     axis.legend(fontsize=8, loc="lower left")
     for policy in policies:
         f = summary["policies"][policy]["all"]
-        print(f"{run.name} {policy}: SR {100 * f['sr']:.1f}% [{100 * f['sr_low']:.1f}, {100 * f['sr_high']:.1f}] "
-              f"of {f['trials']}, {f['motions_per_success']:.2f} motions per success, {f['motions_all']:.2f} over all, "
-              f"strikes {f.get('strikes_on_descent', 0)}")
+        print(
+            f"{run.name} {policy}: SR {100 * f['sr']:.1f}% [{100 * f['sr_low']:.1f}, {100 * f['sr_high']:.1f}] "
+            f"of {f['trials']}, {f['motions_per_success']:.2f} motions per success, {f['motions_all']:.2f} over all, "
+            f"strikes {f.get('strikes_on_descent', 0)}"
+        )
 save(figure, FIGURES, "success_rates_vs_paper.png")

@@ -21,23 +21,29 @@ import subprocess
 import sys
 
 import matplotlib.pyplot as plt
-
 from _common import QUICK, figures_dir, save
+
 from ge_drake.core.config import Config
-from ge_drake.sim.episode import run_episode
-from ge_drake.sim.execution import execute
-from ge_drake.export.limits import VELOCITY_LIMIT_RAD_S, ur5e_limits
+from ge_drake.core.scene import random_scene
 from ge_drake.export.checks import check_dir, read_csv
+from ge_drake.export.limits import VELOCITY_LIMIT_RAD_S, ur5e_limits
 from ge_drake.export.writers import export_episode
 from ge_drake.planning.policy import DEFAULT_WEIGHTS, make_policy
-from ge_drake.core.scene import random_scene
+from ge_drake.sim.episode import run_episode
+from ge_drake.sim.execution import execute
 from ge_drake.sim.station import ARM_JOINTS, StationCache
 
 FIGURES = figures_dir("06_real_arm_export")
 cache = StationCache(Config())
 spec = random_scene(10, seed=0)  # the default episode: its export passes the check
-record = run_episode(cache, spec, max_motions=1 if QUICK else 2, out_dir=None,
-                     policy=make_policy("ge", DEFAULT_WEIGHTS), executor=execute)
+record = run_episode(
+    cache,
+    spec,
+    max_motions=1 if QUICK else 2,
+    out_dir=None,
+    policy=make_policy("ge", DEFAULT_WEIGHTS),
+    executor=execute,
+)
 export = FIGURES / "export"
 index = export_episode(cache.station, record, export)
 print(f"exported {len(record.executed)} action(s): {index}")

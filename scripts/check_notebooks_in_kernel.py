@@ -28,17 +28,22 @@ def main() -> int:
     os.environ.setdefault("GE_DRAKE_FIGURES", str(out / "figures"))
     for script in sorted(NOTEBOOKS.glob("0*.py")):
         notebook = out / f"{script.stem}.ipynb"
-        subprocess.run(["jupytext", "--to", "notebook", str(script), "-o", str(notebook)], check=True,
-                       capture_output=True)
+        subprocess.run(
+            ["jupytext", "--to", "notebook", str(script), "-o", str(notebook)], check=True, capture_output=True
+        )
         nb = nbformat.read(notebook, as_version=4)
         start = time.perf_counter()
         try:  # the kernel starts in notebooks_exported/, as Jupyter opened there would
-            NotebookClient(nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS)}}).execute()
+            NotebookClient(
+                nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS)}}
+            ).execute()
         except CellExecutionError as error:
             print(f"{script.name}: error: {str(error).splitlines()[0]}", file=sys.stderr)
             return 1
         nbformat.write(nb, notebook)
-        print(f"{script.name}: {len(nb.cells)} cells ran in a kernel in {time.perf_counter() - start:.0f} s -> {notebook}")
+        print(
+            f"{script.name}: {len(nb.cells)} cells ran in a kernel in {time.perf_counter() - start:.0f} s -> {notebook}"
+        )
     return 0
 
 

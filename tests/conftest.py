@@ -27,6 +27,7 @@ IN_CI = os.environ.get("CI", "").lower() == "true"
 if os.environ.get("PYTEST_XDIST_WORKER"):
     # Two workers share two cores: torch's own thread pool in each would fight the other worker.
     import torch
+
     torch.set_num_threads(1)
 
 
@@ -77,8 +78,7 @@ def pytest_runtest_makereport(item, call):
 @pytest.fixture(scope="session")
 def peer_cases() -> Path:
     if not PEER_CASES.is_dir():
-        pytest.skip(f"peer test scenes not found at {PEER_CASES} (they ship beside the repository, "
-                    "not in it)")
+        pytest.skip(f"peer test scenes not found at {PEER_CASES} (they ship beside the repository, not in it)")
     return PEER_CASES
 
 
@@ -88,6 +88,7 @@ def cache():
     little per build."""
     from ge_drake.core.config import Config
     from ge_drake.sim.station import StationCache
+
     return StationCache(Config())
 
 
@@ -123,8 +124,13 @@ def run_cli(command: str, *args: str | Path) -> CliResult:
 def run_subprocess(command: str, *args: str | Path, timeout: float = 600, **kwargs) -> subprocess.CompletedProcess:
     """`python -m ge_drake.COMMAND ARGS` as a person runs it, in a fresh interpreter: for the few
     tests that prove the console entry itself works."""
-    return subprocess.run([sys.executable, "-m", f"ge_drake.{command}", *map(str, args)], capture_output=True,
-                          text=True, timeout=timeout, **kwargs)
+    return subprocess.run(
+        [sys.executable, "-m", f"ge_drake.{command}", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        **kwargs,
+    )
 
 
 # ------------------------------------------------------------------ made once per session
@@ -132,6 +138,7 @@ def made_once(tmp_path_factory, name: str, make) -> Path:
     """A folder `make(folder)` fills once per test session, shared by pytest-xdist's workers (the
     first to ask makes it under a lock; the others wait and read it)."""
     from filelock import FileLock
+
     root = tmp_path_factory.getbasetemp()
     if os.environ.get("PYTEST_XDIST_WORKER"):
         root = root.parent  # the session's folder, above each worker's own
@@ -149,8 +156,12 @@ def _two_default_runs(folder: Path) -> None:
     """One run in a fresh interpreter, as a person runs it; the other in this test process at the
     same time, after whatever the process ran before it."""
     runs = [folder / f"run_{k}" for k in range(2)]
-    process = subprocess.Popen([sys.executable, "-m", "ge_drake.run_episode", "--out", str(runs[0]), "--export",
-                                str(runs[0] / "export")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "ge_drake.run_episode", "--out", str(runs[0]), "--export", str(runs[0] / "export")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     here = run_cli("run_episode", "--out", runs[1], "--export", runs[1] / "export")
     stdout, stderr = process.communicate(timeout=900)
     assert process.returncode == 0, stderr[-3000:]

@@ -41,8 +41,12 @@ class _Posed:
         self.pads = set()
         for name in ("finger_left", "finger_right"):  # the SDF's fingers, not the housing
             self.pads |= set(plant.GetCollisionGeometriesForBody(plant.GetBodyByName(name, station.gripper)))
-        self.blocks = {g: k for k, o in enumerate(station.blocks.active) if o.in_scene
-                       for g in plant.GetCollisionGeometriesForBody(o.body)}
+        self.blocks = {
+            g: k
+            for k, o in enumerate(station.blocks.active)
+            if o.in_scene
+            for g in plant.GetCollisionGeometriesForBody(o.body)
+        }
         self.q = None
 
     def pose(self, X_WT: RigidTransform, half_opening_m: float):
@@ -70,11 +74,17 @@ class _Posed:
     def distances(self, query, parts: set, max_distance_m: float) -> list[tuple[int, float, float]]:
         """(block, signed distance, horizontal share of the gap) of every part-block pair within
         `max_distance_m`; penetration counts as a negative distance."""
-        found = [(self.blocks[b], -pair.depth, 1.0) for pair in query.ComputePointPairPenetration()
-                 for a, b in ((pair.id_A, pair.id_B), (pair.id_B, pair.id_A)) if a in parts and b in self.blocks]
+        found = [
+            (self.blocks[b], -pair.depth, 1.0)
+            for pair in query.ComputePointPairPenetration()
+            for a, b in ((pair.id_A, pair.id_B), (pair.id_B, pair.id_A))
+            if a in parts and b in self.blocks
+        ]
         for pair in query.ComputeSignedDistancePairwiseClosestPoints(max_distance=max_distance_m):
-            for a, b, p_aC, p_bC in ((pair.id_A, pair.id_B, pair.p_ACa, pair.p_BCb),
-                                     (pair.id_B, pair.id_A, pair.p_BCb, pair.p_ACa)):
+            for a, b, p_aC, p_bC in (
+                (pair.id_A, pair.id_B, pair.p_ACa, pair.p_BCb),
+                (pair.id_B, pair.id_A, pair.p_BCb, pair.p_ACa),
+            ):
                 if a in parts and b in self.blocks and pair.distance > 0:
                     gap = query.GetPoseInWorld(b) @ p_bC - query.GetPoseInWorld(a) @ p_aC
                     found.append((self.blocks[b], pair.distance, float(np.linalg.norm(gap[:2]) / pair.distance)))
@@ -147,8 +157,9 @@ def _least(found, into: dict, sideways: dict | None = None) -> None:
             sideways[block] = min(sideways.get(block, np.inf), distance)
 
 
-def candidate_verdict(station, decision, depth_heightmap_m: np.ndarray, reach_m: float = 0.006,
-                      samples: int = 31) -> Verdict:
+def candidate_verdict(
+    station, decision, depth_heightmap_m: np.ndarray, reach_m: float = 0.006, samples: int = 31
+) -> Verdict:
     """Drake's measurements of one grasp or push (`decision`, with its opening), blocks within
     `reach_m` of the gripper."""
     plan = make_plan(decision, depth_heightmap_m, station, ExecutionConfig())

@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 from pydrake.math import RotationMatrix
 
-from ge_drake.sim.sleeping_blocks import Sleeper
 from ge_drake.core.blocks import LABEL_COLORS
-from ge_drake.sim.observe import observe
-from ge_drake.sim.episode import prepare_scene
 from ge_drake.core.decisions import Decision
-from ge_drake.sim.execution import execute
 from ge_drake.core.scene import ObjectSpec, SceneSpec, resting_z_m
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.execution import execute
+from ge_drake.sim.observe import observe
+from ge_drake.sim.sleeping_blocks import Sleeper
 
 
 def cubes(*xy) -> SceneSpec:

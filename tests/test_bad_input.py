@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import importlib
 import os
 import re
 import shutil
@@ -28,10 +27,14 @@ from ge_drake.core.config import DEFAULT_CONFIG
 
 SCRIPT_TOLERANCE_RAD = 2e-6  # README: each servoj within 2e-6 rad of its CSV sample
 
-GOOD_GI = ("red 8.obj -0.5046 -0.0121 0.0260 1.5710 -0.5003 -1.5701\n"
-           "block 4.obj -0.6398 -0.0022 0.0260 -1.5741 -1.0352 3.1377\n")
-GOOD_CASE = ("name: two\nobjects:\n  - {shape: cube, color: red, xy: [-0.5, 0.0], target: true}\n"
-             "  - {shape: cube, color: block, xy: [-0.6, 0.05]}\n")
+GOOD_GI = (
+    "red 8.obj -0.5046 -0.0121 0.0260 1.5710 -0.5003 -1.5701\n"
+    "block 4.obj -0.6398 -0.0022 0.0260 -1.5741 -1.0352 3.1377\n"
+)
+GOOD_CASE = (
+    "name: two\nobjects:\n  - {shape: cube, color: red, xy: [-0.5, 0.0], target: true}\n"
+    "  - {shape: cube, color: block, xy: [-0.6, 0.05]}\n"
+)
 READ_ONLY = Path("/sys/ge_drake_cannot_write_here")  # sysfs: no new files, even for root
 
 
@@ -85,11 +88,11 @@ FILES = {  # name -> content (str or bytes), written once into the corpus folder
     "config_bool_for_int.yaml": "sim:\n  pool_per_shape: true\n",
     "report_garbage.json": "{not json",
     "report_list.json": "[1, 2, 3]",
-    "run_json_garbage/run.json": "{\"protocol\": ",
+    "run_json_garbage/run.json": '{"protocol": ',
     "garbage.obj": "v 0 0 0\nv 1 0 0\nf 1 2 9\n",
     "flat.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n",
     "cube.obj": "".join(f"v {x} {y} {z}\n" for x in (0, 1) for y in (0, 1) for z in (0, 1))
-                + "f 1 3 4 2\nf 5 6 8 7\nf 1 2 6 5\nf 3 7 8 4\nf 1 5 7 3\nf 2 4 8 6\n",
+    + "f 1 3 4 2\nf 5 6 8 7\nf 1 2 6 5\nf 3 7 8 4\nf 1 5 7 3\nf 2 4 8 6\n",
     "mesh_missing.txt": gi("red nothing_here.obj -0.5 0.0 0.026 0 0 0"),
     "mesh_garbage.txt": gi("red garbage.obj -0.5 0.0 0.026 0 0 0"),
     "mesh_flat.txt": gi("red flat.obj@0.05 -0.5 0.0 0.026 0 0 0"),
@@ -122,27 +125,55 @@ CORPUS = [
     ("run_episode", "--scene preset {seven_fields.txt} --out {out}", r"seven_fields\.txt:1: expected 8 fields"),
     ("run_episode", "--scene preset {huge_angle.txt} --out {out}", r"huge_angle\.txt:1: angle .* out of range"),
     ("run_episode", "--scene preset {target_outside.txt} --out {out}", r"target_outside\.txt:1: the target .* outside"),
-    ("run_episode", "--scene preset {two_targets.txt} --out {out}", r"two_targets\.txt: expected exactly one coloured"),
+    ("run_episode", "--scene preset {two_targets.txt} --out {out}", r"two_targets\.txt: expected exactly one colored"),
     ("run_episode", "--scene preset {mixed_formats.txt} --out {out}", r"mixed_formats\.txt:3: lines mix"),
-    ("run_episode", "--scene preset {good.txt} --target-index 9 --out {out}", r"--target-index: 9 is not an object line"),
-    ("run_episode", "--scene preset {good.txt} --preset-shift nan 0 --out {out}", r"--preset-shift: expected two finite"),
+    (
+        "run_episode",
+        "--scene preset {good.txt} --target-index 9 --out {out}",
+        r"--target-index: 9 is not an object line",
+    ),
+    (
+        "run_episode",
+        "--scene preset {good.txt} --preset-shift nan 0 --out {out}",
+        r"--preset-shift: expected two finite",
+    ),
     ("run_episode", "--scene case {binary.bin} --out {out}", r"binary\.bin: is a binary file"),
     ("run_episode", "--scene case {case_bad_yaml.yaml} --out {out}", r"case_bad_yaml\.yaml:\d+: not valid YAML"),
-    ("run_episode", "--scene case {case_rpy_text.yaml} --out {out}", r"objects\[0\]\.rpy_deg\[0\]: 'abc' is not a number"),
+    (
+        "run_episode",
+        "--scene case {case_rpy_text.yaml} --out {out}",
+        r"objects\[0\]\.rpy_deg\[0\]: 'abc' is not a number",
+    ),
     ("run_episode", "--scene case {case_xy_nan.yaml} --out {out}", r"objects\[0\]\.xy\[0\]: nan is not finite"),
     ("run_episode", "--scene case {case_xyz_inf.yaml} --out {out}", r"objects\[0\]\.xyz\[2\]: inf is not finite"),
-    ("run_episode", "--scene case {case_no_target.yaml} --out {out}", r"expected exactly one object with 'target: true'"),
+    (
+        "run_episode",
+        "--scene case {case_no_target.yaml} --out {out}",
+        r"expected exactly one object with 'target: true'",
+    ),
     ("run_episode", "--scene case {case_list_shape.yaml} --out {out}", r"objects\[0\]: unknown shape \['cube'\]"),
     ("run_episode", "--scene case {case_outside.yaml} --out {out}", r"objects\[0\]: object at x=-2\.0000.*outside"),
     ("run_episode", "--scene case {case_unknown_key.yaml} --out {out}", r"objects\[0\]: unknown key\(s\) \['mass'\]"),
     ("run_episode", "--scene case {case_not_mapping.yaml} --out {out}", r"case_not_mapping\.yaml: expected a mapping"),
     ("run_episode", "--scene case no_such_case --out {out}", r"no_such_case: unknown case"),
     ("run_episode", "--scene bogus --out {out}", r"--scene: unknown scene kind 'bogus'"),
-    ("run_episode", "--scene preset {mesh_missing.txt} --out {out}", r"mesh_missing\.txt:1: unknown mesh 'nothing_here\.obj'"),
+    (
+        "run_episode",
+        "--scene preset {mesh_missing.txt} --out {out}",
+        r"mesh_missing\.txt:1: unknown mesh 'nothing_here\.obj'",
+    ),
     ("run_episode", "--scene preset {mesh_garbage.txt} --out {out}", r"garbage\.obj:3: malformed 'f' line"),
     ("run_episode", "--scene preset {mesh_flat.txt} --out {out}", r"flat\.obj: its vertices are flat"),
-    ("run_episode", "--scene preset {mesh_huge.txt} --out {out}", r"cube\.obj@10: the scaled mesh is 10000\.0 mm across"),
-    ("run_episode", "--scene preset {mesh_negative_scale.txt} --out {out}", r"mesh_negative_scale\.txt:1: scale -0\.04"),
+    (
+        "run_episode",
+        "--scene preset {mesh_huge.txt} --out {out}",
+        r"cube\.obj@10: the scaled mesh is 10000\.0 mm across",
+    ),
+    (
+        "run_episode",
+        "--scene preset {mesh_negative_scale.txt} --out {out}",
+        r"mesh_negative_scale\.txt:1: scale -0\.04",
+    ),
     ("run_episode", "--scene preset {mesh_text_scale.txt} --out {out}", r"cube\.obj@big: 'big' is not a number"),
     ("run_episode", "--scene case {case_shape_and_mesh.yaml} --out {out}", r"names both or neither of shape and mesh"),
     ("run_episode", "--mesh-dir {dir}/no_meshes --out {out}", r"--mesh-dir: .*no_meshes is not a folder"),
@@ -168,7 +199,11 @@ CORPUS = [
     ("run_episode", "--config {config_negative_dt.yaml} --out {out}", r"sim\.time_step_s: -0\.004 is out of range"),
     ("run_episode", "--config {config_zero_dt.yaml} --out {out}", r"sim\.time_step_s: 0\.0 is out of range"),
     ("run_episode", "--config {config_nan.yaml} --out {out}", r"sim\.friction: expected a finite number"),
-    ("run_episode", "--config {config_text.yaml} --out {out}", r"sim\.time_step_s: expected a finite number, got 'fast'"),
+    (
+        "run_episode",
+        "--config {config_text.yaml} --out {out}",
+        r"sim\.time_step_s: expected a finite number, got 'fast'",
+    ),
     ("run_episode", "--config {config_unknown_section.yaml} --out {out}", r"unknown key\(s\) \['physics'\]"),
     ("run_episode", "--config {config_unknown_key.yaml} --out {out}", r"sim: unknown key\(s\) \['time_step'\]"),
     ("run_episode", "--config {config_list.yaml} --out {out}", r"config_list\.yaml: expected a mapping"),
@@ -220,7 +255,11 @@ CORPUS = [
     ("collect", "--out {file}", r"--out: .* is an existing file"),
     ("collect", "--out {ro}", r"--out: .* is not writable"),
     ("collect", "--config {config_bad_yaml.yaml} --out {out}", r"config_bad_yaml\.yaml:\d+: not valid YAML"),
-    ("train", "--data {dir}/no_data --primitive grasp --out {out}", r"no_data/manifest\.json: not found; expected a dataset"),
+    (
+        "train",
+        "--data {dir}/no_data --primitive grasp --out {out}",
+        r"no_data/manifest\.json: not found; expected a dataset",
+    ),
     ("train", "--data {dir}/no_data --primitive grasp --epochs 0 --out {out}", r"--epochs: expected a positive"),
     ("train", "--data {dir}/no_data --primitive grasp --lr nan --out {out}", r"--lr: expected a finite number"),
     ("train", "--data {dir}/no_data --primitive lift --out {out}", r"argument --primitive: invalid choice"),
@@ -260,8 +299,9 @@ def _export_corruptions(good: Path, corpus: Path) -> None:
     lines = script.read_text().splitlines()
     k = [i for i, line in enumerate(lines) if "servoj(" in line][50]
     # twice the stated tolerance off the CSV's value, printed as the export prints it
-    lines[k] = re.sub(r"\[([-0-9.]+),", lambda m: f"[{float(m.group(1)) + 2 * SCRIPT_TOLERANCE_RAD:.6f},", lines[k],
-                      count=1)
+    lines[k] = re.sub(
+        r"\[([-0-9.]+),", lambda m: f"[{float(m.group(1)) + 2 * SCRIPT_TOLERANCE_RAD:.6f},", lines[k], count=1
+    )
     script.write_text("\n".join(lines) + "\n")
     (copy("yaml_garbage") / "action_00.yaml").write_text("{[: garbage\n")
     (copy("index_list") / "index.json").write_text("[1, 2, 3]")
@@ -298,6 +338,7 @@ def _expand(arguments: str, corpus: Path, out: Path) -> list[str]:
         if key.startswith("export:"):
             return str(corpus / f"export_{key.split(':')[1]}")
         return str(corpus / key)
+
     return [re.sub(r"\{([^}]+)\}", value, token) for token in arguments.split()]
 
 
@@ -352,8 +393,16 @@ def corpus_results(corpus, tmp_path_factory):
 def test_a_patched_station_builder_fails_a_row_that_would_simulate(corpus, tmp_path):
     """The guard itself: a good input reaches the builder, and the patched builder fails it."""
     with nothing_simulates(), pytest.raises(AssertionError, match="reached the simulation"):
-        run_cli("run_episode", "--scene", "preset", str(corpus / "good.txt"), "--max-motions", "0",
-                "--out", str(tmp_path / "o"))
+        run_cli(
+            "run_episode",
+            "--scene",
+            "preset",
+            str(corpus / "good.txt"),
+            "--max-motions",
+            "0",
+            "--out",
+            str(tmp_path / "o"),
+        )
 
 
 def test_every_command_module_exits_with_its_mains_code():
@@ -361,6 +410,7 @@ def test_every_command_module_exits_with_its_mains_code():
     test `main`, and this the one line between it and the console (three commands also run in
     fresh interpreters below; run_episode's quick start does in tests/test_execution.py)."""
     import ast
+
     for command in COMMANDS:
         tree = ast.parse(Path(cli_module(command).__file__).read_text())
         guard = tree.body[-1]
@@ -413,7 +463,7 @@ def _corrupt(text: str, rng: np.random.Generator) -> bytes:
     kind = int(rng.integers(9))
     if kind == 0 and lines:  # a line cut short
         k = int(rng.integers(len(lines)))
-        lines[k] = lines[k][:int(rng.integers(len(lines[k]) + 1))]
+        lines[k] = lines[k][: int(rng.integers(len(lines[k]) + 1))]
     elif kind == 1 and lines:  # two fields swapped
         k = int(rng.integers(len(lines)))
         fields = lines[k].split()
@@ -424,15 +474,37 @@ def _corrupt(text: str, rng: np.random.Generator) -> bytes:
     elif kind == 2:  # random bytes somewhere
         data = bytearray("\n".join(lines).encode())
         at = int(rng.integers(len(data) + 1))
-        return bytes(data[:at]) + rng.integers(0, 256, int(rng.integers(1, 40)), dtype=np.uint8).tobytes() + bytes(data[at:])
+        return (
+            bytes(data[:at])
+            + rng.integers(0, 256, int(rng.integers(1, 40)), dtype=np.uint8).tobytes()
+            + bytes(data[at:])
+        )
     elif kind == 3 and lines:  # an extreme number in place of one
-        extreme = str(rng.choice(["1e308", "-1e308", "nan", "inf", "-inf", "1e-320", "0", "-0", "99999999999999999999",
-                                  ".nan", ".inf", "1e400", "-1e300", "0x10"]))
+        extreme = str(
+            rng.choice(
+                [
+                    "1e308",
+                    "-1e308",
+                    "nan",
+                    "inf",
+                    "-inf",
+                    "1e-320",
+                    "0",
+                    "-0",
+                    "99999999999999999999",
+                    ".nan",
+                    ".inf",
+                    "1e400",
+                    "-1e300",
+                    "0x10",
+                ]
+            )
+        )
         k = int(rng.integers(len(lines)))
         numbers = list(re.finditer(r"-?\d+\.?\d*(e[-+]?\d+)?", lines[k]))
         if numbers:
             m = numbers[int(rng.integers(len(numbers)))]
-            lines[k] = lines[k][:m.start()] + extreme + lines[k][m.end():]
+            lines[k] = lines[k][: m.start()] + extreme + lines[k][m.end() :]
     elif kind == 4 and lines:
         del lines[int(rng.integers(len(lines)))]
     elif kind == 5 and lines:
@@ -451,6 +523,7 @@ def _fuzz_bases() -> list[tuple[str, str]]:
     """(kind, text): preset files (the peer cases when present, the test data, a case file) and
     a full configuration file."""
     from ge_drake.study.benchmark import DEFAULT_GI_DIR
+
     bases = [("preset", GOOD_GI), ("case", GOOD_CASE)]
     bases += [("preset", p.read_text()) for p in sorted(Path(__file__).parent.joinpath("data").glob("*.txt"))]
     bases += [("preset", p.read_text()) for p in sorted(DEFAULT_GI_DIR.glob("*.txt"))[:3]]
@@ -480,8 +553,11 @@ def test_fuzzed_preset_case_and_configuration_files_are_accepted_or_refused_in_o
         kind, text = bases[k % len(bases)]
         path = tmp_path / f"fuzz_{k:03d}.{'yaml' if kind != 'preset' else 'txt'}"
         path.write_bytes(_corrupt(text, rng))
-        args = {"preset": ["--scene", "preset", str(path)], "case": ["--scene", "case", str(path)],
-                "config": ["--config", str(path)]}[kind]
+        args = {
+            "preset": ["--scene", "preset", str(path)],
+            "case": ["--scene", "case", str(path)],
+            "config": ["--config", str(path)],
+        }[kind]
         signal.alarm(10)
         try:
             code = main([*args, "--max-motions", "0", "--check-inputs"])
@@ -504,7 +580,8 @@ def test_a_sample_of_the_fuzz_through_the_command_line(tmp_path):
     rng = np.random.default_rng(7)
     path = tmp_path / "cli.txt"
     path.write_bytes(_corrupt([b for b in _fuzz_bases() if b[0] == "preset"][0][1], rng))
-    result = run_subprocess("run_episode", "--scene", "preset", path, "--max-motions", "0", "--check-inputs",
-                            timeout=120)
+    result = run_subprocess(
+        "run_episode", "--scene", "preset", path, "--max-motions", "0", "--check-inputs", timeout=120
+    )
     assert result.returncode in (0, 2) and "Traceback" not in result.stderr, result.stderr
     assert result.returncode == 0 or len(result.stderr.strip().splitlines()) == 1, result.stderr

@@ -8,15 +8,16 @@ import shutil
 import numpy as np
 import pytest
 
-from ge_drake.study.benchmark import DEFAULT_GI_DIR as GI_DIR, Protocol, failure_of, jittered, left_workspace
-from ge_drake.study.summary import figures
-from ge_drake.core.config import Config
-from ge_drake.sim.observe import observe
-from ge_drake.sim.episode import prepare_scene
-from ge_drake.perception.masks import mask_centre
-from ge_drake.sim.observe import visible_target
-from ge_drake.core.scene_files import case_names, load_case
 from conftest import run_cli
+from ge_drake.core.config import Config
+from ge_drake.core.scene_files import case_names, load_case
+from ge_drake.perception.masks import mask_center
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.observe import observe, visible_target
+from ge_drake.sim.outcomes import ActionOutcome, Failure
+from ge_drake.study.benchmark import DEFAULT_GI_DIR as GI_DIR
+from ge_drake.study.benchmark import FAILURES, Protocol, TrialFailure, failure_of, jittered
+from ge_drake.study.summary import figures
 from test_recording import story_paths
 
 
@@ -29,10 +30,11 @@ def grasp(lifted):
 
 
 def test_figures_count_both_motion_conventions_and_wilson_intervals():
-    trials = [trial(True, 1, actions=[grasp(True)]), trial(True, 3, actions=[grasp(False), {"primitive": "push",
-                                                                                         "lifted_target": False},
-                                                                         grasp(True)]),
-              trial(False, 5, "budget_spent", actions=[grasp(False)] * 5)]
+    trials = [
+        trial(True, 1, actions=[grasp(True)]),
+        trial(True, 3, actions=[grasp(False), {"primitive": "push", "lifted_target": False}, grasp(True)]),
+        trial(False, 5, "budget_spent", actions=[grasp(False)] * 5),
+    ]
     f = figures(trials, budget=5, crashed=1)
     assert f["trials"] == 4 and f["successes"] == 2 and f["sr"] == 0.5
     assert f["sr_low"] < 0.5 < f["sr_high"]
@@ -45,16 +47,32 @@ def test_figures_count_both_motion_conventions_and_wilson_intervals():
     assert figures(trials, budget=5)["strikes_on_descent"] == 1
 
 
-def test_failures_are_named_from_the_episode_record():
+def test_failures_are_named_from_the_episode_records_fields():
     assert failure_of({"success": True}, [], 5) is None
-    assert failure_of({"success": False, "stop_reason": "stopped: target_lifted_with_another: [2, 4]"}, [], 5) \
-        == "target_lifted_with_another"
-    assert failure_of({"success": False, "stop_reason": "no_action: the policy found no target in view"},
-                      [{"target_left_workspace": True}], 5) == "target_out_of_workspace"
-    assert failure_of({"success": False, "stop_reason": "no_action: the policy found no target in view"},
-                      [{"target_left_workspace": False}], 5) == "no_target_in_view"
-    assert failure_of({"success": False, "stop_reason": None}, [{"reason": ""}] * 5, 5) == "budget_spent"
-    assert left_workspace("object_left_workspace: [3, 12]") == [3, 12] and left_workspace("") == []
+    stopped = {"success": False, "stop": "action_stopped"}
+    assert failure_of({**stopped, "stop_failure": "target_lifted_with_another"}, [], 5) == "target_lifted_with_another"
+    assert failure_of({**stopped, "stop_failure": "simulator_fault"}, [], 5) == "simulator_fault"
+    assert failure_of({"success": False, "stop": None}, [{"failure": "ik_failed"}], 5) == "ik_failure"
+    no_target = {"success": False, "stop": "no_target_in_view"}
+    assert failure_of(no_target, [{"target_left_workspace": True}], 5) == "target_out_of_workspace"
+    assert failure_of(no_target, [{"target_left_workspace": False}], 5) == "no_target_in_view"
+    assert failure_of({"success": False, "stop": "no_action"}, [], 5) == "no_action_left"
+    assert failure_of({"success": False, "stop": None}, [{"failure": None}] * 5, 5) == "budget_spent"
+    # Message text is for people: a record whose only clue is its text is not parsed.
+    text_only = {"success": False, "stop_reason": "stopped: target_lifted_with_another: [2, 4]"}
+    assert failure_of(text_only, [], 5) == "budget_spent"
+    assert set(FAILURES) == {f.value for f in TrialFailure}
+
+
+def test_an_outcomes_failure_is_a_field_and_its_reason_the_same_text_as_before():
+    outcome = ActionOutcome("grasp", (10, 20), 0.0, "failed")
+    assert outcome.reason == "" and outcome.to_json()["failure"] is None
+    outcome.fail(Failure.HELD_SEVERAL_OBJECTS, "[2, 4]")
+    outcome.left_workspace = [3, 12]
+    record = outcome.to_json()
+    assert record["failure"] == "held_several_objects" and record["left_workspace"] == [3, 12]
+    assert record["reason"] == outcome.reason == "held_several_objects: [2, 4]"
+    assert json.loads(json.dumps(record))["failure"] == "held_several_objects"
 
 
 def test_trial_zero_is_the_scene_as_given_and_later_trials_are_jittered_within_bounds():
@@ -74,8 +92,20 @@ def test_random_protocol_jobs_number_cases_and_trials():
     assert len(protocol.scene(10001, Config()).objects) == 20
 
 
-SMALL = ["run", "--protocol", "random", "--objects", "4", "--trials", "2", "--budget", "1", "--policy", "baseline",
-         "--quiet"]
+SMALL = [
+    "run",
+    "--protocol",
+    "random",
+    "--objects",
+    "4",
+    "--trials",
+    "2",
+    "--budget",
+    "1",
+    "--policy",
+    "baseline",
+    "--quiet",
+]
 
 
 @pytest.fixture(scope="module")
@@ -96,10 +126,11 @@ def copy_of(run, tmp_path):
 def hand_wilson(successes: int, n: int) -> tuple[float, float]:
     """The Wilson score interval from its formula (95%: z the normal's 97.5% quantile)."""
     from statistics import NormalDist
+
     z = NormalDist().inv_cdf(0.975)
-    centre = (successes + z * z / 2) / (n + z * z)
+    center = (successes + z * z / 2) / (n + z * z)
     half = z * math.sqrt(successes * (n - successes) / n + z * z / 4) / (n + z * z)
-    return centre - half, centre + half
+    return center - half, center + half
 
 
 def test_a_small_run_reports_what_its_trial_log_holds_and_a_rerun_runs_nothing(small_run, tmp_path):
@@ -145,6 +176,7 @@ def test_a_trial_gives_the_same_record_in_another_process(small_run, tmp_path):
     def records(run):
         rows = [json.loads(line) for line in (run / "baseline" / "trials.jsonl").read_text().splitlines()]
         return sorted((without_timings(r) for r in rows), key=lambda r: r["job"])
+
     first, again = records(small_run), records(tmp_path / "again")
     assert len(first) == 2 and first == again
 
@@ -159,20 +191,27 @@ def test_two_policies_logs_hold_the_same_scenes_trial_by_trial(small_run, tmp_pa
     def scenes(policy):
         rows = [json.loads(line)["result"] for line in (run_dir / policy / "trials.jsonl").read_text().splitlines()]
         return {r["trial"]: (r["scene"], r["target_index"], r["scene_sha256"]) for r in rows}
+
     baseline, sct = scenes("baseline"), scenes("sct")
     assert sorted(baseline) == [0, 1] and baseline == sct
     assert len({digest for _, _, digest in baseline.values()}) == 2, "two trials, two scenes"
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--objects", "abc"], "--objects"), (["--trials", "0"], "--trials"),
-    (["--protocol", "files"], "--files"), (["--protocol", "gi", "--cases-dir", "/nonexistent"], "--cases-dir"),
-    (["--policy", "ge", "--weights", "/nonexistent"], "not found"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--objects", "abc"], "--objects"),
+        (["--trials", "0"], "--trials"),
+        (["--protocol", "files"], "--files"),
+        (["--protocol", "gi", "--cases-dir", "/nonexistent"], "--cases-dir"),
+        (["--policy", "ge", "--weights", "/nonexistent"], "not found"),
+    ],
+)
 def test_bad_input_is_refused_with_one_line(tmp_path, args, message):
     result = run_cli("benchmark", "run", "--out", tmp_path / "o", *args)
-    assert result.returncode == 2 and message in result.stderr and len(result.stderr.strip().splitlines()) == 1, \
+    assert result.returncode == 2 and message in result.stderr and len(result.stderr.strip().splitlines()) == 1, (
         result.stderr
+    )
 
 
 def test_a_random_trial_whose_drawn_target_ends_buried_gets_one_in_view(cache):
@@ -180,15 +219,16 @@ def test_a_random_trial_whose_drawn_target_ends_buried_gets_one_in_view(cache):
     spec = Protocol("random", ("objects20",), trials=8).scene(7, Config())
     station = cache.for_scene(spec)
     prepare_scene(station, spec)
-    assert mask_centre(observe(station, spec).target_mask) is None
+    assert mask_center(observe(station, spec).target_mask) is None
     chosen = visible_target(station, spec, np.random.default_rng([7, 1]))
     assert chosen.target_index != spec.target_index
-    assert mask_centre(observe(station, chosen).target_mask) is not None
+    assert mask_center(observe(station, chosen).target_mask) is not None
 
 
 def test_wilson_interval_against_hand_computed_values():
     """Wilson score interval, z = 1.96: values worked by hand (and method_notes' 240-trial figure)."""
     from ge_drake.study.stats import wilson_interval
+
     assert wilson_interval(2, 4) == pytest.approx((0.15004, 0.84996), abs=1e-4)
     assert wilson_interval(95, 100) == pytest.approx((0.88825, 0.97846), abs=1e-4)
     assert wilson_interval(0, 10) == pytest.approx((0.0, 0.27753), abs=1e-4)
@@ -197,12 +237,20 @@ def test_wilson_interval_against_hand_computed_values():
 
 def test_worker_memory_is_summarised_per_process_first_and_last_trial():
     from ge_drake.study.summary import memory_of, motions_histogram
-    records = [{"worker": {"pid": 1, "rss_mb": 600.0}}, {"worker": {"pid": 2, "rss_mb": 610.0}},
-               {"worker": {"pid": 1, "rss_mb": 630.0}}, {"ok": False}, {"worker": {"pid": 1, "rss_mb": 640.0}}]
+
+    records = [
+        {"worker": {"pid": 1, "rss_mb": 600.0}},
+        {"worker": {"pid": 2, "rss_mb": 610.0}},
+        {"worker": {"pid": 1, "rss_mb": 630.0}},
+        {"ok": False},
+        {"worker": {"pid": 1, "rss_mb": 640.0}},
+    ]
     memory = memory_of(records)
     assert memory["max_growth_mb"] == 40.0 and memory["max_trials_per_worker"] == 3
-    assert {w["pid"]: (w["rss_first_mb"], w["rss_last_mb"]) for w in memory["workers"]} == {1: (600.0, 640.0),
-                                                                                            2: (610.0, 610.0)}
+    assert {w["pid"]: (w["rss_first_mb"], w["rss_last_mb"]) for w in memory["workers"]} == {
+        1: (600.0, 640.0),
+        2: (610.0, 610.0),
+    }
     trials = [trial(True, 1), trial(True, 3), trial(True, 1), trial(False, 5, "budget_spent")]
     assert motions_histogram(trials, 5) == {"1": 2, "2": 0, "3": 1, "4": 0, "5": 0, "failed": 1}
 
@@ -211,7 +259,8 @@ def recorded_command_types(html: str) -> list[bytes]:
     """The Meshcat commands embedded in a StaticHtml page (msgpack, base64): their type strings."""
     import base64
     import re
-    payloads = re.findall(r'data:application/octet-binary;base64,([A-Za-z0-9+/=]+)', html)
+
+    payloads = re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html)
     return [re.search(rb"type.([a-z_]+)", base64.b64decode(p)[:40]).group(1) for p in payloads]
 
 
@@ -220,8 +269,26 @@ def test_a_failed_trial_keeps_a_meshcat_recording(tmp_path):
     """One baseline motion on a grasping-invisible case cannot lift the target: the trial fails
     and its recording (with the animation) is kept beside the log."""
     preset = sorted(GI_DIR.glob("*.txt"))[0]
-    result = run_cli("benchmark", "run", "--protocol", "files", "--files", preset, "--trials", "1", "--budget", "1",
-                     "--policy", "baseline", "--workers", "1", "--quiet", "--record-failures", "--out", tmp_path)
+    result = run_cli(
+        "benchmark",
+        "run",
+        "--protocol",
+        "files",
+        "--files",
+        preset,
+        "--trials",
+        "1",
+        "--budget",
+        "1",
+        "--policy",
+        "baseline",
+        "--workers",
+        "1",
+        "--quiet",
+        "--record-failures",
+        "--out",
+        tmp_path,
+    )
     assert result.returncode == 0, result.stderr
     (record,) = [json.loads(line) for line in (tmp_path / "baseline" / "trials.jsonl").read_text().splitlines()]
     assert not record["result"]["success"] and record["result"]["recording"] == f"{preset.stem}_trial000.html"
@@ -237,6 +304,7 @@ def test_a_failed_trial_keeps_a_meshcat_recording(tmp_path):
 def test_a_run_refuses_trials_made_with_other_policy_settings(small_run, tmp_path):
     """A policy whose settings changed since its trials ran is refused, not mixed in."""
     from ge_drake.planning.policy import policy_settings
+
     run_dir = copy_of(small_run, tmp_path)
     run = json.loads((run_dir / "run.json").read_text())
     assert run["policy_settings"]["baseline"] == policy_settings("baseline")
@@ -263,7 +331,9 @@ def test_a_run_extends_to_more_trials_and_refuses_another_protocol(small_run, tm
 
 def test_the_novel_protocol_mixes_blocks_and_meshes_and_aims_at_a_mesh():
     from pathlib import Path
+
     from ge_drake.core.scene_files import mesh_folder
+
     meshes = mesh_folder(Path(__file__).parent / "data" / "meshes")
     protocol = Protocol("novel", ("objects10",), trials=4, meshes=meshes)
     for job in protocol.jobs():

@@ -13,9 +13,10 @@ from pathlib import Path
 import pytest
 
 from conftest import run_cli
-from ge_drake.learning.collection import CollectOptions, build_cache, collect
 from ge_drake.core.config import Config
+from ge_drake.learning.collection import build_cache, collect
 from ge_drake.learning.dataset import EvaluatorSamples, is_validation_episode, read_dataset
+from ge_drake.learning.manifest import CollectOptions
 
 pytestmark = pytest.mark.slow  # real collections with worker processes: scheduled first
 
@@ -25,8 +26,13 @@ OPTIONS = CollectOptions(seed=5, objects=(4, 5), steps=3)
 
 def run_collect(out: Path) -> subprocess.Popen:
     """The collector as a person starts it, in a session of its own (a kill takes its workers)."""
-    return subprocess.Popen([sys.executable, "-m", "ge_drake.collect", "--out", str(out), "--workers", "1", *ARGS],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "ge_drake.collect", "--out", str(out), "--workers", "1", *ARGS],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
 
 
 def dataset_samples(out: Path) -> list:
@@ -75,10 +81,15 @@ def test_a_collector_killed_mid_run_and_restarted_ends_with_the_same_samples(uni
 def test_ray_gives_the_same_samples_as_the_process_pool(uninterrupted, tmp_path):
     ray = pytest.importorskip("ray", reason="the cluster extra is not installed (pip install -e .[cluster])")
     try:
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
-                 runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}})
-        collect(tmp_path / "ray", samples=8, workers=2, options=OPTIONS, config=Config(), ray_address="auto",
-                progress=False)
+        ray.init(
+            num_cpus=2,
+            include_dashboard=False,
+            log_to_driver=False,
+            runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}},
+        )
+        collect(
+            tmp_path / "ray", samples=8, workers=2, options=OPTIONS, config=Config(), ray_address="auto", progress=False
+        )
     finally:
         ray.shutdown()
     assert dataset_samples(tmp_path / "ray") == dataset_samples(uninterrupted)
@@ -116,6 +127,7 @@ def test_a_tampered_fingerprint_is_reported_by_the_cache(uninterrupted, tmp_path
     """One sample's recorded fingerprint changed: the cache's re-render of that episode names
     that step, and of another episode nothing."""
     import shutil
+
     copy = tmp_path / "tampered"
     shutil.copytree(uninterrupted, copy, ignore=shutil.ignore_patterns("cache"))
     log = copy / "episodes.jsonl"
@@ -127,6 +139,7 @@ def test_a_tampered_fingerprint_is_reported_by_the_cache(uninterrupted, tmp_path
     log.write_text("\n".join(lines) + "\n")
     from ge_drake.learning.collection import pool_capacity_for
     from ge_drake.learning.dataset import RenderTask
+
     task = RenderTask(str(copy), pool_capacity_for(OPTIONS, Config()))  # the cache's own task, in this process
     task.setup()
     assert task.run(record["job"])["mismatched_steps"] == [sample["step"]]

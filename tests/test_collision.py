@@ -14,16 +14,16 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from ge_drake.planning.model_check import TABLE, ExactChecker, scene_from_boxes, scene_from_heightmap
-from ge_drake.sim.truth import scene_from_station
 from ge_drake.core.config import DEFAULT_CONFIG
 from ge_drake.core.decisions import Decision, NoAction
-from ge_drake.sim.observe import observe
-from ge_drake.sim.episode import prepare_scene
-from ge_drake.planning.generators import SCTConfig, fallback_push, grasp_sct, push_sct, roi_pixels
-from ge_drake.planning.baselines import _fallback, sct_grasp_policy
-from ge_drake.planning.primitives import PrimitiveConfig
 from ge_drake.core.scene import random_scene
+from ge_drake.planning.baselines import _fallback, sct_grasp_policy
+from ge_drake.planning.generators import SCTConfig, fallback_push, grasp_sct, push_sct, roi_pixels
+from ge_drake.planning.model_check import TABLE, ExactChecker, scene_from_boxes, scene_from_heightmap
+from ge_drake.planning.primitives import PrimitiveConfig
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.observe import observe
+from ge_drake.sim.truth import scene_from_station
 from independent_check import descent_strikes
 
 WS = DEFAULT_CONFIG.workspace
@@ -32,7 +32,7 @@ WS = DEFAULT_CONFIG.workspace
 def rasterise(boxes) -> np.ndarray:
     """The heightmap a perfect top-down camera gives of axis-aligned boxes on the table."""
     hm = np.zeros((WS.cells, WS.cells), np.float32)
-    rows, cols = np.mgrid[0:WS.cells, 0:WS.cells]
+    rows, cols = np.mgrid[0 : WS.cells, 0 : WS.cells]
     x = WS.x_min_m + (cols + 0.5) * WS.resolution_m
     y = WS.y_min_m + (rows + 0.5) * WS.resolution_m
     for (sx, sy, sz), (cx, cy, cz) in boxes:
@@ -51,32 +51,32 @@ def verdicts(boxes, pixel, angle):
 
 
 CUBE = ((0.05, 0.05, 0.05), (-0.5, 0.0, 0.025))
-CENTRE = WS.pixel_of_xy(-0.5, 0.0)
+CENTER = WS.pixel_of_xy(-0.5, 0.0)
 
 
 def test_block_between_open_fingers_is_valid_for_both():
-    sct, (descent_free, closes) = verdicts([CUBE], CENTRE, 0.0)
+    sct, (descent_free, closes) = verdicts([CUBE], CENTER, 0.0)
     assert sct and descent_free and closes
 
 
 def test_grasp_over_empty_table_closes_on_nothing():
-    sct, (descent_free, closes) = verdicts([CUBE], (CENTRE[0] + 60, CENTRE[1]), 0.0)
+    sct, (descent_free, closes) = verdicts([CUBE], (CENTER[0] + 60, CENTER[1]), 0.0)
     assert not sct and descent_free and not closes
 
 
 def test_neighbour_under_a_finger_is_rejected_by_both():
     neighbour = ((0.03, 0.05, 0.05), (-0.5 + 0.062, 0.0, 0.025))
-    sct, (descent_free, closes) = verdicts([CUBE, neighbour], CENTRE, 0.0)
+    sct, (descent_free, closes) = verdicts([CUBE, neighbour], CENTER, 0.0)
     assert not sct and not descent_free
 
 
 def test_thin_wall_between_the_sct_samples():
-    """A 4 mm wall standing 6.2 cm from the centre, between the finger zone's two sample rows
+    """A 4 mm wall standing 6.2 cm from the center, between the finger zone's two sample rows
     (5.6 and 6.8 cm): the SCT's samples read the table on both sides of it and accept; the exact
     check finds the finger descending onto the wall and rejects. This is the SCT's known blind
     spot, and why model-checked mode exists."""
     wall = ((0.004, 0.06, 0.08), (-0.5 + 0.062, 0.0, 0.04))
-    sct, (descent_free, closes) = verdicts([CUBE, wall], CENTRE, 0.0)
+    sct, (descent_free, closes) = verdicts([CUBE, wall], CENTER, 0.0)
     assert sct, "the SCT samples straddle the wall"
     assert not descent_free and closes
 
@@ -84,7 +84,7 @@ def test_thin_wall_between_the_sct_samples():
 def test_heightmap_geometry_agrees_with_true_geometry_on_boxes():
     boxes = [CUBE, ((0.1, 0.05, 0.025), (-0.42, 0.05, 0.0125))]
     hm = rasterise(boxes)
-    pixels = roi_pixels(CENTRE, 40, WS.cells)
+    pixels = roi_pixels(CENTER, 40, WS.cells)
     grasps = grasp_sct(hm, pixels)
     pick = np.random.default_rng(0).choice(len(grasps), 2000, replace=False)
     subset = grasps.subset(pick)
@@ -96,8 +96,8 @@ def test_heightmap_geometry_agrees_with_true_geometry_on_boxes():
 def test_push_start_on_free_table_beside_a_cube():
     hm = rasterise([CUBE])
     checker = ExactChecker(scene_from_boxes([CUBE]), hm)
-    pushes = push_sct(hm, roi_pixels(CENTRE, 100, WS.cells), CENTRE)
-    beside = np.flatnonzero(np.all(pushes.pixels == (CENTRE[0], CENTRE[1] - 30), axis=1))
+    pushes = push_sct(hm, roi_pixels(CENTER, 100, WS.cells), CENTER)
+    beside = np.flatnonzero(np.all(pushes.pixels == (CENTER[0], CENTER[1] - 30), axis=1))
     assert pushes.valid[beside].all()
     assert checker.check(pushes.subset(beside)).all()
 
@@ -135,8 +135,8 @@ def test_model_checked_fallback_says_no_action_when_every_candidate_fails():
     2 cm up at the least, meets nothing) with a tall block beside the cell where the fixed
     fallback push would start: nothing may go on, and the answer says why."""
     target = ((0.04, 0.04, 0.01), (-0.5, 0.0, 0.005))
-    centre = WS.pixel_of_xy(-0.5, 0.0)
-    start_row, start_col = fallback_push(centre, WS.cells).pixels[0]
+    center = WS.pixel_of_xy(-0.5, 0.0)
+    start_row, start_col = fallback_push(center, WS.cells).pixels[0]
     xy = WS.xy_of_pixel(start_row + 12, start_col)  # beside the start cell, under the closed gripper
     wall = ((0.04, 0.04, 0.08), (float(xy[0]), float(xy[1]), 0.04))
     hm = rasterise([target, wall])
@@ -144,14 +144,14 @@ def test_model_checked_fallback_says_no_action_when_every_candidate_fails():
     mask[rasterise([target]) > 0] = True
     obs = SimpleNamespace(target_mask=mask & (hm < 0.02), depth_heightmap_m=hm)
     checker = ExactChecker(scene_from_boxes([target, wall]), hm)
-    answer = _fallback(obs, centre, roi_pixels(centre, 100, WS.cells), checker, SCTConfig(), WS)
+    answer = _fallback(obs, center, roi_pixels(center, 100, WS.cells), checker, SCTConfig(), WS)
     assert isinstance(answer, NoAction) and "rejected every" in answer.reason
-    unchecked = _fallback(obs, centre, roi_pixels(centre, 100, WS.cells), None, SCTConfig(), WS)
+    unchecked = _fallback(obs, center, roi_pixels(center, 100, WS.cells), None, SCTConfig(), WS)
     assert unchecked.source == "baseline_fallback"
 
 
 # SCT known answers: an obstacle under one finger zone at a time (either finger, either edge of
-# the pad or its centre line), at several orientations. Guards: the SCT tests both fingers.
+# the pad or its center line), at several orientations. Guards: the SCT tests both fingers.
 SCT_CASES = [(k, side, across) for k in (0, 3, 6, 10, 13) for side in (+1, -1) for across in (-6, 0, 6)]
 
 
@@ -160,8 +160,8 @@ def _obstacle_map(k: int, side: int, across_px: int) -> np.ndarray:
     theta = k * np.pi / 16
     u = np.array([np.sin(theta), np.cos(theta)])  # the jaw axis as (d_row, d_col)
     v = np.array([np.cos(theta), -np.sin(theta)])  # across it
-    rows, cols = np.mgrid[0:WS.cells, 0:WS.cells]
-    d = np.stack([rows - CENTRE[0], cols - CENTRE[1]], axis=-1).astype(float)
+    rows, cols = np.mgrid[0 : WS.cells, 0 : WS.cells]
+    d = np.stack([rows - CENTER[0], cols - CENTER[1]], axis=-1).astype(float)
     along, side_off = d @ u, d @ v
     pillar = (side * along >= 26) & (side * along <= 36) & (np.abs(side_off - across_px) <= 2.5)
     hm[pillar] = 0.05
@@ -172,29 +172,29 @@ def test_sct_rejects_an_obstacle_under_either_finger_at_every_orientation_and_th
     wrong = []
     for k, side, across in SCT_CASES:
         hm = _obstacle_map(k, side, across)
-        sct = grasp_sct(hm, roi_pixels(CENTRE, 1, WS.cells))
+        sct = grasp_sct(hm, roi_pixels(CENTER, 1, WS.cells))
         checker = ExactChecker(scene_from_heightmap(hm), hm)
         angle = k * np.pi / 16
-        exact_blocked = not checker.grasp(CENTRE, angle)[0]
-        exact_across_ok = all(checker.grasp(CENTRE, angle + np.pi / 2))
+        exact_blocked = not checker.grasp(CENTER, angle)[0]
+        exact_across_ok = all(checker.grasp(CENTER, angle + np.pi / 2))
         if sct.valid[k] or not sct.valid[(k + 8) % 16] or not exact_blocked or not exact_across_ok:
-            wrong.append((k, side, across, bool(sct.valid[k]), bool(sct.valid[(k + 8) % 16]),
-                          exact_blocked, exact_across_ok))
+            wrong.append(
+                (k, side, across, bool(sct.valid[k]), bool(sct.valid[(k + 8) % 16]), exact_blocked, exact_across_ok)
+            )
     assert not wrong, wrong
-
-
 
 
 def test_the_exact_check_finds_the_widest_opening_that_clears_the_neighbours():
     """The block of the ladder test in the generators, as true boxes: the fully open fingers'
     descent hits a neighbour, 90 mm still does (fingers 45-58 mm out, neighbours from 52 mm),
     70 mm passes; with no neighbours the full stroke passes."""
-    from ge_drake.planning.generators import Candidates
     from ge_drake.core.gripper import RG2
+    from ge_drake.planning.generators import Candidates
+
     ws = DEFAULT_CONFIG.workspace
-    centre = ws.xy_of_pixel(112, 112)
-    block = ((0.05, 0.05, 0.05), (centre[0], centre[1], 0.025))
-    neighbours = [((0.046, 0.05, 0.05), (centre[0] + s * 0.075, centre[1], 0.025)) for s in (-1, 1)]
+    center = ws.xy_of_pixel(112, 112)
+    block = ((0.05, 0.05, 0.05), (center[0], center[1], 0.025))
+    neighbours = [((0.046, 0.05, 0.05), (center[0] + s * 0.075, center[1], 0.025)) for s in (-1, 1)]
     depth = np.zeros((ws.cells, ws.cells))
     depth[100:125, 100:125] = 0.05
     grasp_x = Candidates("grasp", np.array([[112, 112]]), np.array([0.0]), np.array([True]))
@@ -215,11 +215,11 @@ def test_a_target_beside_a_block_between_the_pads_is_refused_when_the_check_know
     boxes = [CUBE, neighbour]
     scene, hm = scene_from_boxes(boxes), rasterise(boxes)
     blind, knowing = ExactChecker(scene, hm), ExactChecker(scene, hm, target=0)
-    assert blind.closing_owners(CENTRE, 0.0) == {0, 1}
-    assert blind.grasp(CENTRE, 0.0) == (True, True)
-    assert knowing.grasp(CENTRE, 0.0) == (True, False)
-    assert knowing.closing_owners(CENTRE, np.pi / 2) == {0}
-    assert knowing.grasp(CENTRE, np.pi / 2) == (True, True)
+    assert blind.closing_owners(CENTER, 0.0) == {0, 1}
+    assert blind.grasp(CENTER, 0.0) == (True, True)
+    assert knowing.grasp(CENTER, 0.0) == (True, False)
+    assert knowing.closing_owners(CENTER, np.pi / 2) == {0}
+    assert knowing.grasp(CENTER, np.pi / 2) == (True, True)
     # The neighbour alone between the pads is a grasp of a non-target block: still fine.
     beside = WS.pixel_of_xy(-0.5 + 0.045, 0.0)  # the closing region (24 mm wide) clear of the cube
     assert knowing.closing_owners(beside, np.pi / 2) == {1}
@@ -230,16 +230,15 @@ def test_the_descent_names_the_blocks_it_strikes():
     """The ladder scene: the fully open fingers strike both neighbours (objects 1 and 2) across
     x and nothing across y; a grasp pressed into the table names the table."""
     ws = DEFAULT_CONFIG.workspace
-    centre = ws.xy_of_pixel(112, 112)
-    block = ((0.05, 0.05, 0.05), (centre[0], centre[1], 0.025))
-    neighbours = [((0.046, 0.05, 0.05), (centre[0] + s * 0.075, centre[1], 0.025)) for s in (-1, 1)]
+    center = ws.xy_of_pixel(112, 112)
+    block = ((0.05, 0.05, 0.05), (center[0], center[1], 0.025))
+    neighbours = [((0.046, 0.05, 0.05), (center[0] + s * 0.075, center[1], 0.025)) for s in (-1, 1)]
     boxes = [block, *neighbours]
     checker = ExactChecker(scene_from_boxes(boxes, ws), rasterise(boxes), workspace=ws)
     assert checker.descent_blockers((112, 112), 0.0) == {1, 2}
     assert checker.descent_blockers((112, 112), np.pi / 2) == set()
     deep = PrimitiveConfig(grasp_min_height_m=-0.01)  # lets the pads go below the table top
-    sunk = ExactChecker(scene_from_boxes(boxes, ws), np.zeros((ws.cells, ws.cells)), workspace=ws,
-                        primitives=deep)
+    sunk = ExactChecker(scene_from_boxes(boxes, ws), np.zeros((ws.cells, ws.cells)), workspace=ws, primitives=deep)
     assert TABLE in sunk.descent_blockers((10, 10), 0.0)
 
 
@@ -250,14 +249,15 @@ def test_the_3mm_clearance_changes_the_verdict_on_a_block_2mm_from_a_finger(gap_
     policy's clearance; 4 mm away it passes both."""
     from ge_drake.core.gripper import RG2
     from ge_drake.planning.candidates import MODEL_CHECK_CLEARANCE_M
+
     assert MODEL_CHECK_CLEARANCE_M == 0.003
-    centre = WS.xy_of_pixel(*CENTRE)
+    center = WS.xy_of_pixel(*CENTER)
     outer_face = RG2.max_opening_m / 2 + RG2.finger_thickness_m  # x_G of the right finger's outer face
-    neighbour = ((0.02, 0.05, 0.05), (centre[0] + outer_face + gap_mm / 1000 + 0.01, centre[1], 0.025))
-    boxes = [((0.05, 0.05, 0.05), (centre[0], centre[1], 0.025)), neighbour]
+    neighbour = ((0.02, 0.05, 0.05), (center[0] + outer_face + gap_mm / 1000 + 0.01, center[1], 0.025))
+    boxes = [((0.05, 0.05, 0.05), (center[0], center[1], 0.025)), neighbour]
     scene, hm = scene_from_boxes(boxes), rasterise(boxes)
     exact = ExactChecker(scene, hm)
     checked = ExactChecker(scene, hm, clearance_m=MODEL_CHECK_CLEARANCE_M)
-    assert exact.grasp(CENTRE, 0.0) == (True, True)
-    assert checked.grasp(CENTRE, 0.0) == (free_at_3mm, True)
-    assert checked.grasp(CENTRE, np.pi / 2) == (True, True)  # across the other axis the block is far
+    assert exact.grasp(CENTER, 0.0) == (True, True)
+    assert checked.grasp(CENTER, 0.0) == (free_at_3mm, True)
+    assert checked.grasp(CENTER, np.pi / 2) == (True, True)  # across the other axis the block is far

@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ge_drake.study.crosscheck import row_of_scene, summarise
-from ge_drake.sim.episode import prepare_scene
 from ge_drake.core.scene import ObjectSpec, SceneSpec, random_scene
+from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.station import load_scene
+from ge_drake.study.crosscheck import row_of_scene, summarise
 from ge_drake.study.scenes import SettledScene, observed_scene
 
 # The 20 scenes' settled poses (tests/data/make_crosscheck_scenes.py): the drops are simulated
@@ -30,8 +30,9 @@ PINS = json.loads((Path(__file__).parent / "data" / "crosscheck_scenes.json").re
 
 
 def pinned_spec(entry: dict) -> SceneSpec:
-    objects = tuple(ObjectSpec(o["shape"], o["label"], tuple(o["rgb"]), tuple(o["xyz"]), tuple(o["rpy"]))
-                    for o in entry["objects"])
+    objects = tuple(
+        ObjectSpec(o["shape"], o["label"], tuple(o["rgb"]), tuple(o["xyz"]), tuple(o["rpy"])) for o in entry["objects"]
+    )
     return SceneSpec("case", entry["name"], objects, entry["target_index"])
 
 
@@ -52,11 +53,19 @@ def test_the_pinned_scenes_are_what_the_station_settles_today(cache):
     prepare_scene(station, spec)
     for o, X in zip(entry["objects"], station.object_poses()):
         assert np.abs(X.translation() - o["xyz"]).max() < 1e-9, (o["shape"], X.translation(), o["xyz"])
-        assert np.abs(X.rotation().matrix() - ObjectSpec("", "", (0, 0, 0), (0, 0, 0), tuple(o["rpy"]))
-                      .X_WO.rotation().matrix()).max() < 1e-9, o["shape"]
+        assert (
+            np.abs(
+                X.rotation().matrix()
+                - ObjectSpec("", "", (0, 0, 0), (0, 0, 0), tuple(o["rpy"])).X_WO.rotation().matrix()
+            ).max()
+            < 1e-9
+        ), o["shape"]
 
-BOUNDS = {"grasp": {"unsafe_rate": (0.20, 0.38), "missed_rate": (0.65, 0.79)},
-          "push": {"unsafe_rate": (0.12, 0.24), "missed_rate": (0.27, 0.39)}}
+
+BOUNDS = {
+    "grasp": {"unsafe_rate": (0.20, 0.38), "missed_rate": (0.65, 0.79)},
+    "push": {"unsafe_rate": (0.12, 0.24), "missed_rate": (0.27, 0.39)},
+}
 
 
 @pytest.mark.slow
@@ -65,8 +74,9 @@ def test_seeded_scene_set_rates_stay_inside_their_bounds(cache):
     for entry in PINS["scenes"]:  # each row made while its scene is the station's
         scene = pinned_scene(cache, entry)
         if scene is not None:
-            rows.append(row_of_scene(scene, entry["k"], PINS["objects"], PINS["seed"], cache.config,
-                                     max_candidates=600))
+            rows.append(
+                row_of_scene(scene, entry["k"], PINS["objects"], PINS["seed"], cache.config, max_candidates=600)
+            )
     assert len(rows) >= 20
     report = summarise(rows)
     for kind, bounds in BOUNDS.items():

@@ -8,32 +8,39 @@ import numpy as np
 import pytest
 import torch
 
-from ge_drake.planning.evaluators.weights import EvaluatorError
-from ge_drake.planning.evaluators.calibration import apply_calibration, fit_calibration
+from ge_drake.learning.training import TrainOptions, balanced_sampler, dihedral, metrics, same_run, train
 from ge_drake.planning.evaluators import load_evaluator
+from ge_drake.planning.evaluators.calibration import apply_calibration, fit_calibration
 from ge_drake.planning.evaluators.nets import DenseNetEvaluator
+from ge_drake.planning.evaluators.weights import EvaluatorError
 from ge_drake.planning.generators import Candidates, grasp_mask
 from ge_drake.study.stats import auc
-from ge_drake.learning.training import TrainOptions, balanced_sampler, dihedral, metrics, same_run, train
 
 CELLS = 224
 
 
 def synthetic_samples(n: int, seed: int) -> list[dict]:
     """A 5 cm cube (the target) somewhere; a grasp at a random pixel and angle near it; the
-    simple rule to learn: 2 when the grasp's centre lies on the cube, else 0."""
+    simple rule to learn: 2 when the grasp's center lies on the cube, else 0."""
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(n):
         hm = np.zeros((CELLS, CELLS), np.float32)
         r, c = rng.integers(40, 184, size=2)
-        hm[r - 12:r + 13, c - 12:c + 13] = 0.05
+        hm[r - 12 : r + 13, c - 12 : c + 13] = 0.05
         pixel = (int(r + rng.integers(-24, 25)), int(c + rng.integers(-24, 25)))
         angle = float(rng.uniform(0, np.pi))
         on = abs(pixel[0] - r) <= 12 and abs(pixel[1] - c) <= 12
-        out.append({"heightmap": torch.from_numpy(hm)[None], "target_mask": torch.from_numpy((hm > 0).astype(np.float32))[None],
-                    "action_mask": torch.from_numpy(grasp_mask(pixel, angle, CELLS))[None],
-                    "label": torch.tensor(2.0 if on else 0.0), "pixel": torch.tensor(pixel), "angle_rad": torch.tensor(angle)})
+        out.append(
+            {
+                "heightmap": torch.from_numpy(hm)[None],
+                "target_mask": torch.from_numpy((hm > 0).astype(np.float32))[None],
+                "action_mask": torch.from_numpy(grasp_mask(pixel, angle, CELLS))[None],
+                "label": torch.tensor(2.0 if on else 0.0),
+                "pixel": torch.tensor(pixel),
+                "angle_rad": torch.tensor(angle),
+            }
+        )
     return out
 
 
@@ -48,8 +55,14 @@ def trained(tmp_path_factory):
     """The fast grasp evaluator trained for seconds on 320 samples of the simple rule (Adam at
     3e-3: the paper's SGD at 1e-4 takes hours, not seconds)."""
     out = tmp_path_factory.mktemp("fast")
-    card = train(None, out, TrainOptions("grasp", "fast", epochs=8, batch=16, lr=3e-3, optimizer="adam"),
-                 progress=False, train_data=synthetic_samples(320, 0), val_data=synthetic_samples(120, 1))
+    card = train(
+        None,
+        out,
+        TrainOptions("grasp", "fast", epochs=8, batch=16, lr=3e-3, optimizer="adam"),
+        progress=False,
+        train_data=synthetic_samples(320, 0),
+        val_data=synthetic_samples(120, 1),
+    )
     return out, card
 
 
@@ -72,26 +85,34 @@ def test_output_shape_and_batch_order_invariance(trained):
     assert values.shape == (40,) and np.allclose(values[order], shuffled, atol=1e-5)
     dense = DenseNetEvaluator().eval()
     with torch.inference_mode():
-        two = dense(sample["heightmap"].expand(2, -1, -1, -1), sample["target_mask"].expand(2, -1, -1, -1),
-                    torch.stack([sample["action_mask"], torch.flip(sample["action_mask"], [-1])]))
-        one = dense(sample["heightmap"][None], sample["target_mask"][None], torch.flip(sample["action_mask"], [-1])[None])
+        two = dense(
+            sample["heightmap"].expand(2, -1, -1, -1),
+            sample["target_mask"].expand(2, -1, -1, -1),
+            torch.stack([sample["action_mask"], torch.flip(sample["action_mask"], [-1])]),
+        )
+        one = dense(
+            sample["heightmap"][None], sample["target_mask"][None], torch.flip(sample["action_mask"], [-1])[None]
+        )
     assert two.shape == (2,) and torch.allclose(two[1:], one, atol=1e-4)
 
 
 def test_a_quarter_turn_of_scene_and_action_keeps_the_value_after_training(trained):
     """Tolerance (values on a 0-2 scale): median change under 0.05 and mean under 0.15 over 64
     grasps, for each turn and mirror. The window turns with the action, but the trunk's stride-4
-    grid does not, so a grasp whose centre sits on the cube's edge can change its verdict with a
+    grid does not, so a grasp whose center sits on the cube's edge can change its verdict with a
     pixel's shift (measured: median 0.003-0.007, mean 0.04-0.08, max up to 0.75 there)."""
     net = load_evaluator(trained[0]).net
-    batch = {k: torch.stack([s[k] for s in synthetic_samples(64, 3)]) for k in
-             ("heightmap", "target_mask", "action_mask", "label", "pixel", "angle_rad")}
+    batch = {
+        k: torch.stack([s[k] for s in synthetic_samples(64, 3)])
+        for k in ("heightmap", "target_mask", "action_mask", "label", "pixel", "angle_rad")
+    }
     with torch.inference_mode():
         plain = net(batch["heightmap"], batch["target_mask"], batch["pixel"], batch["angle_rad"], torch.arange(64))
         for k, mirror in ((1, False), (2, False), (3, True), (0, True)):
             turned = dihedral(batch, k, mirror)
-            moved = net(turned["heightmap"], turned["target_mask"], turned["pixel"], turned["angle_rad"],
-                        torch.arange(64))
+            moved = net(
+                turned["heightmap"], turned["target_mask"], turned["pixel"], turned["angle_rad"], torch.arange(64)
+            )
             change = (moved - plain).abs()
             assert change.median() < 0.05 and change.mean() < 0.15, (k, mirror, change.median(), change.mean())
 
@@ -104,7 +125,9 @@ def test_the_dihedral_transform_moves_maps_and_actions_together():
         pixel = tuple(int(v) for v in turned["pixel"][0])
         redrawn = grasp_mask(pixel, float(turned["angle_rad"][0]), CELLS)
         assert np.mean(redrawn != turned["action_mask"][0, 0].numpy()) < 0.002
-        assert float(turned["heightmap"][0, 0][pixel]) == float(batch["heightmap"][0, 0][tuple(sample["pixel"].tolist())])
+        assert float(turned["heightmap"][0, 0][pixel]) == float(
+            batch["heightmap"][0, 0][tuple(sample["pixel"].tolist())]
+        )
 
 
 def test_weights_round_trip_and_corrupt_files_are_refused_with_one_line(trained, tmp_path):
@@ -142,9 +165,13 @@ def test_the_balanced_sampler_draws_each_label_about_equally_often():
     """Pushes are 76% label 0: under L1 a net learns the median, 0, unless the draws are balanced."""
     labels = [{"label": torch.tensor(float(k))} for k in [0] * 80 + [1] * 15 + [2] * 5]
     drawn = np.array([int(labels[i]["label"]) for i in balanced_sampler(labels, torch.Generator().manual_seed(0))])
-    drawn = np.concatenate([drawn] + [np.array([int(labels[i]["label"]) for i in
-                                                balanced_sampler(labels, torch.Generator().manual_seed(s))])
-                                      for s in range(1, 30)])
+    drawn = np.concatenate(
+        [drawn]
+        + [
+            np.array([int(labels[i]["label"]) for i in balanced_sampler(labels, torch.Generator().manual_seed(s))])
+            for s in range(1, 30)
+        ]
+    )
     share = np.bincount(drawn, minlength=3) / len(drawn)
     assert np.all(np.abs(share - 1 / 3) < 0.04), share
 
@@ -183,13 +210,20 @@ def test_the_evaluator_returns_calibrated_values(trained):
     out, card = trained
     evaluator = load_evaluator(out)
     sample = synthetic_samples(1, 11)[0]
-    candidates = Candidates("grasp", np.array([[100, 100], [120, 90], [60, 60]]), np.array([0.3, 1.2, 2.0]),
-                            np.ones(3, bool))
+    candidates = Candidates(
+        "grasp", np.array([[100, 100], [120, 90], [60, 60]]), np.array([0.3, 1.2, 2.0]), np.ones(3, bool)
+    )
     with torch.inference_mode():
-        raw = evaluator.net(sample["heightmap"][None], sample["target_mask"][None],
-                            torch.from_numpy(candidates.pixels), torch.from_numpy(candidates.angles_rad).float())
+        raw = evaluator.net(
+            sample["heightmap"][None],
+            sample["target_mask"][None],
+            torch.from_numpy(candidates.pixels),
+            torch.from_numpy(candidates.angles_rad).float(),
+        )
     assert card["calibration"]["raw"] and "validation_calibrated" in card
-    assert np.allclose(evaluator(Obs(sample), candidates), apply_calibration(raw.numpy(), card["calibration"]), atol=1e-5)
+    assert np.allclose(
+        evaluator(Obs(sample), candidates), apply_calibration(raw.numpy(), card["calibration"]), atol=1e-5
+    )
 
 
 @pytest.mark.parametrize("primitive", ["grasp", "push"])
@@ -201,10 +235,13 @@ def test_the_shipped_evaluators_card_matches_its_files_and_the_dataset(primitive
     import hashlib
     import json
     from pathlib import Path
+
+    from safetensors.torch import load_file
+
     from ge_drake.learning.dataset import is_validation_episode, read_dataset
     from ge_drake.planning.evaluators.weights import load_weights, manifest_hash
     from ge_drake.planning.policy import DEFAULT_WEIGHTS
-    from safetensors.torch import load_file
+
     folder = DEFAULT_WEIGHTS / primitive
     card = json.loads((folder / "card.json").read_text())
     weights = (folder / "model.safetensors").read_bytes()
@@ -213,8 +250,9 @@ def test_the_shipped_evaluators_card_matches_its_files_and_the_dataset(primitive
     assert card["parameters"] == sum(p.numel() for p in net.parameters())
     assert 91_500 <= card["parameters"] <= 92_499  # "92k"
     assert 185e3 <= len(weights) <= 191e3  # "188 kB"
-    assert {str(t.dtype) for t in load_file(str(folder / "model.safetensors")).values()
-            if t.is_floating_point()} == {f"torch.{card['dtype']}"}
+    assert {str(t.dtype) for t in load_file(str(folder / "model.safetensors")).values() if t.is_floating_point()} == {
+        f"torch.{card['dtype']}"
+    }
     data = Path(__file__).resolve().parents[1] / card["dataset"]
     assert card["dataset_manifest_sha256"] == manifest_hash(data)
     _, episodes = read_dataset(data)

@@ -16,15 +16,16 @@ from pydrake.systems.analysis import Simulator
 
 from conftest import run_cli
 from ge_drake.core.blocks import BLOCK_SHAPES, LABEL_COLORS
-from ge_drake.sim.observe import observe
-from ge_drake.sim.episode import prepare_scene, run_episode
-from ge_drake.core.decisions import Decision
-from ge_drake.sim.execution import execute, solve_ik
-from ge_drake.planning.baselines import baseline_policy
 from ge_drake.core.config import Workspace
+from ge_drake.core.decisions import Decision
 from ge_drake.core.gripper import RG2
-from ge_drake.planning.primitives import PrimitiveConfig, plan_grasp
 from ge_drake.core.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
+from ge_drake.planning.baselines import baseline_policy
+from ge_drake.planning.primitives import PrimitiveConfig, plan_grasp
+from ge_drake.sim.episode import prepare_scene, run_episode
+from ge_drake.sim.execution import execute, solve_ik
+from ge_drake.sim.observe import observe
+from ge_drake.sim.outcomes import Failure
 
 RESTING = {name: RotationMatrix() for name in BLOCK_SHAPES}
 RESTING["tile"] = RotationMatrix.MakeYRotation(np.pi / 2)
@@ -32,13 +33,14 @@ RESTING["tile"] = RotationMatrix.MakeYRotation(np.pi / 2)
 
 def lone_block(shape: str, x: float, y: float, yaw: float) -> SceneSpec:
     R = RotationMatrix.MakeZRotation(yaw) @ RESTING[shape]
-    obj = ObjectSpec(shape, "red", LABEL_COLORS["red"], (x, y, resting_z_m(shape, R) + 0.001),
-                     tuple(RollPitchYaw(R).vector()))
+    obj = ObjectSpec(
+        shape, "red", LABEL_COLORS["red"], (x, y, resting_z_m(shape, R) + 0.001), tuple(RollPitchYaw(R).vector())
+    )
     return SceneSpec("case", f"lone-{shape}", (obj,), 0)
 
 
 @pytest.mark.slow
-def test_isolated_blocks_of_every_shape_are_lifted_by_a_centre_grasp(cache):
+def test_isolated_blocks_of_every_shape_are_lifted_by_a_center_grasp(cache):
     rng = np.random.default_rng(11)
     results = []
     for shape in BLOCK_SHAPES:
@@ -61,7 +63,7 @@ def test_grasp_over_empty_table_is_reported_failed(cache):
     obs = observe(station, spec)
     outcome = execute(station, spec, Decision("grasp", (112, 112), 0.0), obs.depth_heightmap_m)
     assert outcome.outcome == "failed" and not outcome.lifted_target
-    assert outcome.reason == "fingers_closed_fully"
+    assert outcome.failure is Failure.FINGERS_CLOSED_FULLY and outcome.reason == "fingers_closed_fully"
     assert outcome.joint_trajectory.shape[1] == 7 and len(outcome.joint_trajectory) > 100
 
 
@@ -85,6 +87,7 @@ def test_a_scene_plays_out_bit_identically_whatever_the_process_ran_before(cache
 
 def test_planners_are_looked_up_by_kind_and_key_poses_by_name():
     from ge_drake.planning.primitives import planner_for
+
     ws = Workspace()
     flat = np.zeros((ws.cells, ws.cells), np.float32)
     with pytest.raises(ValueError, match=r"unknown primitive 'poke'; expected one of \['edge_push', 'grasp', 'push'\]"):
@@ -100,7 +103,7 @@ def test_planners_are_looked_up_by_kind_and_key_poses_by_name():
 def test_the_free_stretch_of_a_descent_ends_its_clearance_above_the_highest_block_in_reach():
     ws, cfg = Workspace(), PrimitiveConfig()
     heightmap = np.zeros((ws.cells, ws.cells))
-    heightmap[100:125, 100:125] = 0.05  # a 5 cm block, 5 cells from the grasp's centre
+    heightmap[100:125, 100:125] = 0.05  # a 5 cm block, 5 cells from the grasp's center
     plan = plan_grasp((95, 95), 0.0, heightmap, ws, cfg)
     pregrasp, grasp = plan.key_poses[:2]
     z_free = pregrasp.X_WT.translation()[2] - plan.free_descent_s / grasp.t * cfg.approach_height_m
@@ -132,12 +135,16 @@ def test_a_kinematic_stretch_of_descent_is_in_the_recorded_trajectory(cache):
 
 def slab_across_target(x0: float = -0.50, y0: float = 0.0) -> SceneSpec:
     """A red long block lying along y; a grey slab lying across its top (along x), off its
-    centre toward +y, so that a grasp at the target's -y end closes on the target alone."""
+    center toward +y, so that a grasp at the target's -y end closes on the target alone."""
     R_lying = RotationMatrix(RollPitchYaw(np.pi / 2, 0.0, 0.0))
-    target = ObjectSpec("long_block", "red", LABEL_COLORS["red"],
-                        (x0, y0, resting_z_m("long_block", R_lying) + 0.0005), (np.pi / 2, 0.0, 0.0))
-    slab = ObjectSpec("slab", "block", LABEL_COLORS["block"], (x0, y0 + 0.01, 0.05 + 0.0125 + 0.001),
-                      (0.0, 0.0, 0.0))
+    target = ObjectSpec(
+        "long_block",
+        "red",
+        LABEL_COLORS["red"],
+        (x0, y0, resting_z_m("long_block", R_lying) + 0.0005),
+        (np.pi / 2, 0.0, 0.0),
+    )
+    slab = ObjectSpec("slab", "block", LABEL_COLORS["block"], (x0, y0 + 0.01, 0.05 + 0.0125 + 0.001), (0.0, 0.0, 0.0))
     return SceneSpec("case", "slab-across-target", (target, slab), 0)
 
 
@@ -157,12 +164,12 @@ def test_a_grasp_removes_only_the_object_between_the_pads_and_the_rest_falls_bac
     target, slab = station.blocks.active
     assert not target.in_scene and slab.in_scene
     slab_z = station.plant.EvalBodyPoseInWorld(station.plant_context, slab.body).translation()[2]
-    assert slab_z < 0.02  # fell back onto the table (a lying slab's centre is 1.25 cm up)
+    assert slab_z < 0.02  # fell back onto the table (a lying slab's center is 1.25 cm up)
 
 
 def test_the_same_grasp_on_the_resting_block_lifts_it_and_leaves_the_target(cache):
     spec = slab_across_target()
-    station, outcome = _grasp_at(cache, spec, (-0.50, 0.01))  # the slab's centre, jaws on its ends
+    station, outcome = _grasp_at(cache, spec, (-0.50, 0.01))  # the slab's center, jaws on its ends
     assert outcome.outcome == "success" and not outcome.lifted_target
     assert outcome.lifted_object == 1 and outcome.held_objects == [1] and outcome.fell_back == []
     assert station.blocks.active[0].in_scene and not station.blocks.active[1].in_scene
@@ -175,7 +182,8 @@ def test_two_blocks_side_by_side_between_the_pads_are_held_together(cache):
     spec = SceneSpec("case", "pair", (red, grey), 0)
     station, outcome = _grasp_at(cache, spec, (-0.50, y0))  # jaws along x, around both cubes
     assert outcome.held_objects == [0, 1] and not outcome.lifted_target
-    assert outcome.reason.startswith("target_lifted_with_another") and outcome.stop_episode
+    assert outcome.failure is Failure.TARGET_LIFTED_WITH_ANOTHER and outcome.stop_episode
+    assert outcome.reason == f"target_lifted_with_another: {outcome.held_objects}"
     assert not any(o.in_scene for o in station.blocks.active)
 
 
@@ -183,7 +191,7 @@ def test_two_blocks_side_by_side_between_the_pads_are_held_together(cache):
 def test_the_strike_detector_reports_a_finger_landing_on_a_block_and_not_a_free_descent(cache, neighbour_x, struck):
     """README: the strike detector counts a finger pad touching a block before the close. A
     cube 6 cm from the target along the jaw axis sits under the fully open right finger (its
-    centre 61.5 mm out): struck. The same cube 12 cm away: a free descent, and the target lifted."""
+    center 61.5 mm out): struck. The same cube 12 cm away: a free descent, and the target lifted."""
     target = ObjectSpec("cube", "red", LABEL_COLORS["red"], (-0.5, 0.0, 0.0255), (0.0, 0.0, 0.0))
     block = ObjectSpec("cube", "block", LABEL_COLORS["block"], (-0.5 + neighbour_x, 0.0, 0.0255), (0.0, 0.0, 0.0))
     station, outcome = _grasp_at(cache, SceneSpec("case", f"strike-{neighbour_x}", (target, block), 0), (-0.5, 0.0))
@@ -273,8 +281,9 @@ def test_run_episode_on_its_defaults_tells_the_quick_starts_story_and_its_export
     accepts (the baseline's grasp at seed 0 once put the gripper housing inside a block)."""
     folder = default_runs[0]
     stdout = (folder / "stdout.txt").read_text()
-    assert re.search(r"^random-10-seed0: target .*; SUCCESS after 2 motion\(s\) \[grasp:success, grasp:success\]",
-                     stdout, re.M), stdout
+    assert re.search(
+        r"^random-10-seed0: target .*; SUCCESS after 2 motion\(s\) \[grasp:success, grasp:success\]", stdout, re.M
+    ), stdout
     checked = run_cli("export", "check", folder / "export")
     assert checked.returncode == 0 and "agree; ok" in checked.stdout, checked.stdout + checked.stderr
     record = json.loads((folder / "episode.json").read_text())
@@ -286,8 +295,16 @@ def test_run_episode_on_its_defaults_tells_the_quick_starts_story_and_its_export
     assert record["result"]["success"] and all(a["decision"]["rule"] for a in record["actions"])
     assert record["result"]["motions"] == len(record["actions"]) == 2
     for action in record["actions"]:
-        assert {"primitive", "pixel", "angle_rad", "outcome", "reason", "sim_time_s",
-                "wall_time_s", "key_poses"} <= set(action)
+        assert {
+            "primitive",
+            "pixel",
+            "angle_rad",
+            "outcome",
+            "reason",
+            "sim_time_s",
+            "wall_time_s",
+            "key_poses",
+        } <= set(action)
     for k in range(record["result"]["motions"] + 1):  # one before every action, and one after the last
         step = np.load(folder / f"step_{k:02d}.npz")
         assert step["color_heightmap"].shape == (224, 224, 3)

@@ -18,31 +18,29 @@ import shutil
 
 import numpy as np
 import pytest
-
 from pydrake.math import RollPitchYaw, RotationMatrix
 
+from conftest import run_cli
 from ge_drake.core.blocks import LABEL_COLORS
 from ge_drake.core.config import Workspace
 from ge_drake.core.decisions import Decision
-from ge_drake.sim.observe import observe
+from ge_drake.core.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
+from ge_drake.export.checks import check_dir, read_csv
+from ge_drake.export.limits import ACCELERATION_CAP_RAD_S2, VELOCITY_LIMIT_RAD_S, ExportError, ur5e_limits
+from ge_drake.export.replay import replay_dir
+from ge_drake.export.writers import export_episode
+from ge_drake.planning.baselines import baseline_policy
+from ge_drake.planning.primitives import plan_grasp
 from ge_drake.sim.episode import prepare_scene, run_episode
 from ge_drake.sim.execution import execute, solve_ik
-from conftest import run_cli
-from ge_drake.export.limits import ACCELERATION_CAP_RAD_S2, VELOCITY_LIMIT_RAD_S, ExportError, ur5e_limits
-from ge_drake.export.checks import check_dir, read_csv
-from ge_drake.export.writers import export_episode
-from ge_drake.export.replay import replay_dir
+from ge_drake.sim.observe import observe
+from ge_drake.sim.station import arm_collisions_at, copy_scene_positions, geometry_context
+from test_models import dh_forward_kinematics
 
 # The check's tolerances as README states them (servoj within 2e-6 rad of the CSV, the ROS 2 YAML
 # within 2e-9) and as the URScript writes widths (to 0.1 mm: the check allows 0.06 mm). Written
 # here, not imported: a check loosened in the code must fail the refusal tests below.
 SCRIPT_TOLERANCE_RAD, YAML_TOLERANCE_RAD, WIDTH_TOLERANCE_MM = 2e-6, 2e-9, 0.06
-from ge_drake.planning.primitives import plan_grasp
-from ge_drake.core.scene import ObjectSpec, SceneSpec, resting_z_m
-from ge_drake.sim.station import arm_collisions_at, copy_scene_positions, geometry_context
-from ge_drake.planning.baselines import baseline_policy
-from ge_drake.core.scene import random_scene
-from test_models import dh_forward_kinematics
 
 
 @pytest.fixture(scope="module")
@@ -54,8 +52,7 @@ def episodes(cache, tmp_path_factory):
     for seed in (1, 4):
         spec = random_scene(10, seed)
         steps = tmp_path_factory.mktemp(f"episode{seed}")
-        record = run_episode(cache, spec, max_motions=2, out_dir=steps, policy=baseline_policy,
-                             executor=execute)
+        record = run_episode(cache, spec, max_motions=2, out_dir=steps, policy=baseline_policy, executor=execute)
         directory = tmp_path_factory.mktemp(f"export{seed}")
         export_episode(cache.station, record, directory)
         out.append((record, steps, directory))
@@ -72,8 +69,13 @@ def housing_meets_tower() -> tuple[SceneSpec, Decision]:
     clear of the fingers' path by 2 mm but 4 mm inside the RG2 housing's footprint, and 10 cm
     tall: at the grasp pose the housing's underside (9.5 cm up) sits inside it."""
     R_edge = RotationMatrix.MakeXRotation(np.pi / 2)
-    slab = ObjectSpec("slab", "red", LABEL_COLORS["red"], (-0.5, 0.0, resting_z_m("slab", R_edge) + 0.0005),
-                      tuple(RollPitchYaw(R_edge).vector()))
+    slab = ObjectSpec(
+        "slab",
+        "red",
+        LABEL_COLORS["red"],
+        (-0.5, 0.0, resting_z_m("slab", R_edge) + 0.0005),
+        tuple(RollPitchYaw(R_edge).vector()),
+    )
     tower = ObjectSpec("long_block", "block", LABEL_COLORS["block"], (-0.5 + 0.039, 0.0395, 0.0505), (0, 0, 0))
     pixel = Workspace().pixel_of_xy(-0.5, 0.0)
     return SceneSpec("case", "housing-meets-tower", (slab, tower), 0), Decision("grasp", pixel, np.pi / 2)
@@ -112,14 +114,21 @@ def planned_tool_points(action: dict, depth_heightmap_m: np.ndarray) -> dict[str
     x, y = ws.xy_of_pixel(*pixel)
     if action["primitive"] == "grasp":
         z = max(surface - 0.04, 0.02)
-        return {"pregrasp": (np.array([x, y, z + 0.15]), angle), "grasp": (np.array([x, y, z]), angle), "grasp_closed": (np.array([x, y, z]), angle),
-                "lift": (np.array([x, y, z + 0.15]), angle)}
+        return {
+            "pregrasp": (np.array([x, y, z + 0.15]), angle),
+            "grasp": (np.array([x, y, z]), angle),
+            "grasp_closed": (np.array([x, y, z]), angle),
+            "lift": (np.array([x, y, z + 0.15]), angle),
+        }
     z = surface + 0.02
-    end = np.clip([x + 0.1 * np.cos(angle), y + 0.1 * np.sin(angle)],
-                  [ws.x_min_m, ws.y_min_m], [ws.x_max_m, ws.y_max_m])
-    return {"push_pre": (np.array([x, y, z + 0.15]), angle + np.pi / 2),
-            "push_start": (np.array([x, y, z]), angle + np.pi / 2),
-            "push_end": (np.array([*end, z]), angle + np.pi / 2)}
+    end = np.clip(
+        [x + 0.1 * np.cos(angle), y + 0.1 * np.sin(angle)], [ws.x_min_m, ws.y_min_m], [ws.x_max_m, ws.y_max_m]
+    )
+    return {
+        "push_pre": (np.array([x, y, z + 0.15]), angle + np.pi / 2),
+        "push_start": (np.array([x, y, z]), angle + np.pi / 2),
+        "push_end": (np.array([*end, z]), angle + np.pi / 2),
+    }
 
 
 # Key poses where the arm is at rest (the start, the grasp after its closing dwell) are reached
@@ -179,8 +188,9 @@ def exports_to_check(exported, default_runs) -> list:
 
 def servoj_rows(script_path) -> list[list[float]]:
     lines = script_path.read_text().splitlines()
-    return [[float(v) for v in m.group(1).split(",")] for line in lines
-            if (m := re.search(r"servoj\(\[([^\]]*)\]", line))]
+    return [
+        [float(v) for v in m.group(1).split(",")] for line in lines if (m := re.search(r"servoj\(\[([^\]]*)\]", line))
+    ]
 
 
 def test_limits_hold_on_every_exported_sample_by_finite_differences(exported, default_runs):
@@ -188,6 +198,7 @@ def test_limits_hold_on_every_exported_sample_by_finite_differences(exported, de
     acceleration) within the UR5e's limits, and the velocity column too; every servoj line and
     every ROS 2 point says what the CSV says."""
     import yaml
+
     limits = ur5e_limits()
     for directory in exports_to_check(exported, default_runs):
         check_dir(directory)  # raises on any violation
@@ -200,12 +211,16 @@ def test_limits_hold_on_every_exported_sample_by_finite_differences(exported, de
             velocity = np.diff(q, axis=0) / dt
             acceleration = np.diff(velocity, axis=0) / dt
             assert np.abs(velocity).max() <= VELOCITY_LIMIT_RAD_S * 1.001, (directory.name, np.abs(velocity).max())
-            assert np.abs(acceleration).max() <= ACCELERATION_CAP_RAD_S2 * 1.02, (directory.name,
-                                                                                 np.abs(acceleration).max())
+            assert np.abs(acceleration).max() <= ACCELERATION_CAP_RAD_S2 * 1.02, (
+                directory.name,
+                np.abs(acceleration).max(),
+            )
             assert np.abs(qd).max() <= VELOCITY_LIMIT_RAD_S + 1e-9
             # The velocity column is the positions' derivative (servoj follows q; ROS gets both).
-            assert np.abs(velocity - (qd[1:] + qd[:-1]) / 2).max() <= 0.02, (directory.name,
-                                                                             np.abs(velocity - (qd[1:] + qd[:-1]) / 2).max())
+            assert np.abs(velocity - (qd[1:] + qd[:-1]) / 2).max() <= 0.02, (
+                directory.name,
+                np.abs(velocity - (qd[1:] + qd[:-1]) / 2).max(),
+            )
             assert np.abs(np.diff(qd, axis=0)).max() / dt <= ACCELERATION_CAP_RAD_S2 + 1e-6
             servo = np.array(servoj_rows(directory / action["files"]["urscript"]))
             assert servo.shape == q.shape and np.abs(servo - q).max() <= SCRIPT_TOLERANCE_RAD
@@ -222,6 +237,7 @@ def test_limits_hold_on_every_exported_sample_by_finite_differences(exported, de
 
 def test_urscript_and_ros2_files_are_well_formed(exported):
     import yaml
+
     directory = exported[0]
     script = (directory / "action_00.script").read_text()
     assert script.count("servoj(") == len(read_csv(directory / "action_00.csv")[0])
@@ -257,10 +273,12 @@ JUMP_LIMIT_RAD = VELOCITY_LIMIT_RAD_S * 0.002 * 1.5  # export.validate: 1.5 samp
 
 def test_check_rejects_a_jump(exported, tmp_path):
     """A step 10% over the jump limit in one sample (no joint limit, no velocity column touched)."""
+
     def edit(rows):
         before, here = float(rows[39][1]), float(rows[40][1])
         direction = 1.0 if here >= before else -1.0
         rows[40][1] = f"{before + direction * 1.1 * JUMP_LIMIT_RAD:.9f}"  # the file's row 41 (row 1 is the header)
+
     error = corrupt(exported[0], tmp_path, edit)
     assert "action_00.csv" in error and "row 41" in error and "jumps" in error
 
@@ -271,6 +289,7 @@ def test_check_rejects_a_limit_violation(exported, tmp_path):
     def edit(rows):
         rows[30][3] = f"{upper + 1e-3:.9f}"  # the elbow 1 mrad past its limit, in the file's rows 31 and 32
         rows[31][3] = f"{upper + 1e-3:.9f}"
+
     error = corrupt(exported[0], tmp_path, edit)
     assert "action_00.csv" in error and "row 31" in error and "elbow_joint" in error and "limits" in error
 
@@ -279,9 +298,11 @@ def test_check_rejects_a_joint_column_shifted_in_every_row(exported, tmp_path):
     """Guards `export check`'s key-pose check: +0.005 rad on shoulder_pan everywhere (no jump, no
     limit) moves the tool 2-3 mm (at 0.4-0.6 m from the base's axis) from where index.json says it
     was planned: twice the 1 mm tolerance."""
+
     def edit(rows):
         for row in rows[1:]:
             row[1] = f"{float(row[1]) + 0.005:.9f}"
+
     error = corrupt(exported[0], tmp_path, edit)
     assert "action_00.csv" in error and "key pose" in error and "mm" in error
 
@@ -290,6 +311,7 @@ def test_check_rejects_a_missing_column(exported, tmp_path):
     def edit(rows):
         for row in rows:
             del row[12]
+
     error = corrupt(exported[0], tmp_path, edit)
     assert "action_00.csv" in error and "row 1" in error and "qd5" in error
 
@@ -298,9 +320,10 @@ def test_an_adaptive_grasp_plans_and_exports_its_own_opening():
     """A grasp opened to 70 mm: the plan opens to 70 mm, closes sooner (the pads travel 40 mm
     less), and the URScript tells the RG2 70 mm, not the full stroke."""
     from ge_drake.core.config import DEFAULT_CONFIG
-    from ge_drake.export.writers import urscript_text
     from ge_drake.core.gripper import RG2
+    from ge_drake.export.writers import urscript_text
     from ge_drake.planning.primitives import plan_grasp
+
     ws = DEFAULT_CONFIG.workspace
     depth = np.zeros((ws.cells, ws.cells))
     depth[100:125, 100:125] = 0.05
@@ -338,22 +361,25 @@ def test_check_passes_the_export_as_written_and_names_the_three_files_agreeing(e
         assert all("CSV, URScript and ROS 2 YAML agree" in line for line in check_dir(directory))
 
 
-@pytest.mark.parametrize("corruption, message", [
-    ("nan_joint", "row 51: q2 is nan"),
-    ("csv_cut_short", "cut short"),
-    ("script_differs", "servoj differs from the CSV's row 101"),
-    ("script_drops_a_sample", "servoj samples"),
-    ("script_wrong_width", "RG2 width"),
-    ("yaml_garbage", "not valid YAML"),
-    ("yaml_differs", "points[20]: differs from the CSV's row 22"),
-    ("yaml_binary", "not UTF-8"),
-    ("index_list", "holds a list"),
-    ("index_bad_rate", "rate_hz"),
-    ("index_nan_key_pose", "X_BF"),
-    ("index_missing_file", "listed in index.json but missing"),
-    ("index_path_escape", "files"),
-    ("index_garbage", "not valid JSON"),
-])
+@pytest.mark.parametrize(
+    "corruption, message",
+    [
+        ("nan_joint", "row 51: q2 is nan"),
+        ("csv_cut_short", "cut short"),
+        ("script_differs", "servoj differs from the CSV's row 101"),
+        ("script_drops_a_sample", "servoj samples"),
+        ("script_wrong_width", "RG2 width"),
+        ("yaml_garbage", "not valid YAML"),
+        ("yaml_differs", "points[20]: differs from the CSV's row 22"),
+        ("yaml_binary", "not UTF-8"),
+        ("index_list", "holds a list"),
+        ("index_bad_rate", "rate_hz"),
+        ("index_nan_key_pose", "X_BF"),
+        ("index_missing_file", "listed in index.json but missing"),
+        ("index_path_escape", "files"),
+        ("index_garbage", "not valid JSON"),
+    ],
+)
 def test_check_refuses_every_hand_corrupted_file(exported, tmp_path, corruption, message):
     """Each fault a controller must never receive, made by hand in one file of a good export."""
     d = copy_export(exported[0], tmp_path)
@@ -385,11 +411,17 @@ def test_check_refuses_every_hand_corrupted_file(exported, tmp_path, corruption,
     elif corruption == "script_drops_a_sample":
         lines = script.read_text().splitlines()
         servo = [k for k, line in enumerate(lines) if "servoj(" in line][10]
-        script.write_text("\n".join(lines[:servo] + lines[servo + 1:]) + "\n")
+        script.write_text("\n".join(lines[:servo] + lines[servo + 1 :]) + "\n")
     elif corruption == "script_wrong_width":  # the first width twice the tolerance off
-        edit_text(script, lambda s: re.sub(r"ge_rg2_set_width\(([-0-9.]+),",
-                                           lambda m: f"ge_rg2_set_width({float(m.group(1)) + 2 * WIDTH_TOLERANCE_MM:.2f},",
-                                           s, count=1))
+        edit_text(
+            script,
+            lambda s: re.sub(
+                r"ge_rg2_set_width\(([-0-9.]+),",
+                lambda m: f"ge_rg2_set_width({float(m.group(1)) + 2 * WIDTH_TOLERANCE_MM:.2f},",
+                s,
+                count=1,
+            ),
+        )
     elif corruption == "yaml_garbage":
         ros2.write_text("{[: garbage\n")
     elif corruption == "yaml_differs":
@@ -405,16 +437,20 @@ def test_check_refuses_every_hand_corrupted_file(exported, tmp_path, corruption,
     elif corruption == "index_bad_rate":
         index_edit(lambda data: {**data, "rate_hz": 250})
     elif corruption == "index_nan_key_pose":
+
         def nan_pose(data):
             data["actions"][0]["key_poses"][0]["X_BF"][0][3] = float("nan")
             return data
+
         index_edit(nan_pose)
     elif corruption == "index_missing_file":
         ros2.unlink()
     elif corruption == "index_path_escape":
+
         def escape(data):
             data["actions"][0]["files"]["csv"] = "../../etc/passwd"
             return data
+
         index_edit(escape)
     elif corruption == "index_garbage":
         index.write_text("{not json")

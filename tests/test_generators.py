@@ -4,22 +4,36 @@ import numpy as np
 import pytest
 
 from ge_drake.core.config import DEFAULT_CONFIG
-from ge_drake.planning.generators import SCTConfig, fallback_push, generate, grasp_mask, grasp_sample_offsets, grasp_sct, mask_sizes_px, push_mask, push_sct, quadrant_sample, roi_pixels
 from ge_drake.core.gripper import RG2
+from ge_drake.planning.generators import (
+    SCTConfig,
+    fallback_push,
+    generate,
+    grasp_mask,
+    grasp_sample_offsets,
+    grasp_sct,
+    mask_sizes_px,
+    push_mask,
+    push_sct,
+    quadrant_sample,
+    roi_pixels,
+)
 
 WS = DEFAULT_CONFIG.workspace
 
 
-def cube_map(centre=(112, 112), half=12, h=0.05):
+def cube_map(center=(112, 112), half=12, h=0.05):
     hm = np.zeros((224, 224), np.float32)
-    hm[centre[0] - half:centre[0] + half + 1, centre[1] - half:centre[1] + half + 1] = h
+    hm[center[0] - half : center[0] + half + 1, center[1] - half : center[1] + half + 1] = h
     return hm
 
 
 def test_offsets_derive_from_the_gripper_model():
     inner, outer = RG2.finger_zone_offsets_px(WS.resolution_m)
-    assert (inner, outer) == (round(RG2.max_opening_m / 2 / 0.002),
-                              round((RG2.max_opening_m / 2 + RG2.finger_thickness_m) / 0.002))
+    assert (inner, outer) == (
+        round(RG2.max_opening_m / 2 / 0.002),
+        round((RG2.max_opening_m / 2 + RG2.finger_thickness_m) / 0.002),
+    )
     offsets = grasp_sample_offsets(SCTConfig(), RG2, WS)
     assert offsets.shape == (16, 15, 2)
     along = np.abs(offsets[0, 3:, 1])  # angle 0: the jaw axis is +col
@@ -35,10 +49,10 @@ def test_roi_is_clipped_and_candidates_cover_every_pixel_and_orientation():
     assert len(grasps) == 100 * 100 * 16
 
 
-def test_grasp_sct_accepts_a_lone_cube_at_its_centre_in_every_orientation():
+def test_grasp_sct_accepts_a_lone_cube_at_its_center_in_every_orientation():
     grasps = grasp_sct(cube_map(), roi_pixels((112, 112), 100, 224))
-    at_centre = np.all(grasps.pixels == (112, 112), axis=1)
-    assert grasps.valid[at_centre].all()
+    at_center = np.all(grasps.pixels == (112, 112), axis=1)
+    assert grasps.valid[at_center].all()
     far = np.all(grasps.pixels == (70, 70), axis=1)
     assert not grasps.valid[far].any()
 
@@ -47,8 +61,8 @@ def test_grasp_sct_rejects_a_finger_over_a_neighbour():
     hm = cube_map()
     hm[106:119, 140:147] = 0.05  # a block where the +x finger of a 0-degree grasp lands
     grasps = grasp_sct(hm, roi_pixels((112, 112), 3, 224))
-    centre = np.all(grasps.pixels == (112, 112), axis=1)
-    by_angle = dict(zip(np.round(np.degrees(grasps.angles_rad[centre]), 1), grasps.valid[centre]))
+    center = np.all(grasps.pixels == (112, 112), axis=1)
+    by_angle = dict(zip(np.round(np.degrees(grasps.angles_rad[center]), 1), grasps.valid[center]))
     assert not by_angle[0.0] and by_angle[90.0]
 
 
@@ -78,7 +92,7 @@ def test_generate_falls_back_to_the_fixed_push_when_no_start_is_valid():
     gen = generate(hm, (112, 60), np.random.default_rng(1))
     assert gen.used_fallback_push and len(gen.pushes) == 1
     start = gen.pushes.pixels[0]
-    assert start[1] > 60 and abs(int(start[1]) - 60) == 25  # towards the map centre
+    assert start[1] > 60 and abs(int(start[1]) - 60) == 25  # towards the map center
     assert fallback_push((112, 60), 224).pixels[0].tolist() == start.tolist()
 
 
@@ -97,7 +111,10 @@ def test_action_masks_have_the_derived_sizes():
 
 def test_sct_options_refuse_a_typo_instead_of_taking_the_default():
     import pytest
-    with pytest.raises(ValueError, match=r"SCTConfig.finger_offsets: 'referense' is not one of \['derived', 'reference'\]"):
+
+    with pytest.raises(
+        ValueError, match=r"SCTConfig.finger_offsets: 'referense' is not one of \['derived', 'reference'\]"
+    ):
         SCTConfig(finger_offsets="referense")
     with pytest.raises(ValueError, match=r"SCTConfig.sampling: 'papr' is not one of \['paper', 'reference'\]"):
         SCTConfig(sampling="papr")
@@ -107,11 +124,12 @@ def test_the_sct_at_each_opening_finds_the_grasp_a_fully_open_hand_has_no_room_f
     """A 50 mm block with neighbours 26 mm from its sides: the fully open fingers' zones (56-68 mm
     out) and the 90 mm ones (44-58 mm) fall on the neighbours, the 70 mm ones (36-48 mm) between.
     The ladder's verdict is the widest opening that passes."""
-    from ge_drake.planning.generators import grasp_sct, roi_pixels, SCTConfig
     from ge_drake.core.gripper import RG2
+    from ge_drake.planning.generators import SCTConfig, grasp_sct, roi_pixels
+
     ws = DEFAULT_CONFIG.workspace
     depth = np.zeros((ws.cells, ws.cells))
-    depth[100:125, 100:125] = 0.05  # the block, 50 mm square, centre (112, 112)
+    depth[100:125, 100:125] = 0.05  # the block, 50 mm square, center (112, 112)
     depth[100:125, 64:87] = 0.05  # neighbours along x (columns), from 50 mm out
     depth[100:125, 138:161] = 0.05
     pixels = roi_pixels((112, 112), 1, ws.cells)
@@ -123,4 +141,5 @@ def test_the_sct_at_each_opening_finds_the_grasp_a_fully_open_hand_has_no_room_f
     along_y = int(np.argmin(np.abs(paper.angles_rad - np.pi / 2)))  # jaw axis along y: open table
     assert paper.valid[along_y] and ladder.openings_m[along_y] == pytest.approx(RG2.max_opening_m)
     assert RG2.pregrasp_openings_m[0] == RG2.max_opening_m and list(RG2.pregrasp_openings_m) == sorted(
-        RG2.pregrasp_openings_m, reverse=True)
+        RG2.pregrasp_openings_m, reverse=True
+    )

@@ -6,11 +6,11 @@ import pytest
 from ge_drake.core.blocks import LABEL_COLORS
 from ge_drake.core.config import LabelConfig, Workspace
 from ge_drake.core.decisions import Decision
-from ge_drake.sim.observe import observe
+from ge_drake.core.scene import ObjectSpec, SceneSpec
+from ge_drake.learning.labels import aimed_at_target, label_action, ring_occupancy
 from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.execution import execute
-from ge_drake.learning.labels import aimed_at_target, label_action, ring_occupancy
-from ge_drake.core.scene import ObjectSpec, SceneSpec
+from ge_drake.sim.observe import observe
 from test_execution import slab_across_target
 
 WS = Workspace()
@@ -70,10 +70,11 @@ def test_the_reference_rule_credits_any_grasp_aimed_at_the_target(cache):
     station = cache.for_scene(spec)
     prepare_scene(station, spec)
     before = observe(station, spec)
-    # A grasp at the target's centre whose fingers closed on nothing (as if it slipped): the
+    # A grasp at the target's center whose fingers closed on nothing (as if it slipped): the
     # paper's rule says 0, the reference's 1.
-    from ge_drake.sim.execution import ActionOutcome
-    outcome = ActionOutcome("grasp", WS.pixel_of_xy(-0.5, 0.0), 0.0, "failed", "fingers_closed_fully")
+    from ge_drake.sim.outcomes import ActionOutcome, Failure
+
+    outcome = ActionOutcome("grasp", WS.pixel_of_xy(-0.5, 0.0), 0.0, "failed", Failure.FINGERS_CLOSED_FULLY)
     assert label_action(before, before, outcome).value == 0
     reference = LabelConfig(rule="reference", occlusion_growth=0.25)
     assert label_action(before, before, outcome, reference).value == 1

@@ -15,20 +15,25 @@ import pytest
 
 from ge_drake.core.blocks import LABEL_COLORS, SHAPES
 from ge_drake.core.config import Config
-from ge_drake.sim.observe import observe
-from ge_drake.sim.episode import prepare_scene, run_episode
-from ge_drake.sim.execution import execute
 from ge_drake.core.meshes import load_mesh_pieces, mesh_shape_name, read_obj
-from ge_drake.planning.baselines import baseline_policy
 from ge_drake.core.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
 from ge_drake.core.scene_files import load_case, load_preset, mesh_folder
+from ge_drake.planning.baselines import baseline_policy
+from ge_drake.sim.episode import prepare_scene, run_episode
+from ge_drake.sim.execution import execute
+from ge_drake.sim.observe import observe
 from ge_drake.sim.station import StationCache, build_station, capacity_for
 
 MESH_DIR = Path(__file__).parent / "data" / "meshes"
 SCALES = {"mug": 0.6, "bunny": 0.04, "duck": 0.04, "teddy": 0.07, "shape_sorter": 0.15}
 # Each mesh's start orientation (roll, pitch, yaw, degrees): upright as its file has it.
-UPRIGHT_DEG = {"mug": (0, 0, 0), "bunny": (90, 0, 0), "duck": (90, 0, 0), "teddy": (90, 0, 0),
-               "shape_sorter": (0, 0, 0)}
+UPRIGHT_DEG = {
+    "mug": (0, 0, 0),
+    "bunny": (90, 0, 0),
+    "duck": (90, 0, 0),
+    "teddy": (90, 0, 0),
+    "shape_sorter": (0, 0, 0),
+}
 
 
 @pytest.fixture(scope="module")
@@ -43,6 +48,7 @@ def single(name: str, yaw_deg: float = 0.0, xy=(-0.5, 0.0)) -> SceneSpec:
     shape = mesh_shape_name(MESH_DIR / f"{name}.obj", SCALES[name])
     roll, pitch, yaw = np.deg2rad(UPRIGHT_DEG[name]) + np.deg2rad([0, 0, yaw_deg])
     from pydrake.math import RollPitchYaw
+
     z = resting_z_m(shape, RollPitchYaw(roll, pitch, yaw).ToRotationMatrix()) + 0.002
     obj = ObjectSpec(shape, "red", LABEL_COLORS["red"], (xy[0], xy[1], z), (float(roll), float(pitch), float(yaw)))
     return SceneSpec("case", f"{name}-alone-yaw{yaw_deg:g}", (obj,), 0)
@@ -52,6 +58,7 @@ def test_the_decomposition_is_made_once_and_then_read_from_the_cache(tmp_path, m
     """A real CoACD run in an empty cache; the second load reads the entry the first wrote and
     runs no decomposition."""
     import ge_drake.core.meshes as meshes
+
     monkeypatch.setenv("GE_DRAKE_CACHE", str(tmp_path))
     runs, decompose = [], meshes._coacd_pieces
     monkeypatch.setattr(meshes, "_coacd_pieces", lambda *a: runs.append(1) or decompose(*a))
@@ -70,6 +77,7 @@ def test_the_shipped_pieces_are_the_ones_the_recipe_names():
     """tests/data/mesh_cache holds an entry for each test mesh under the cache key of today's
     recipe (a changed recipe needs `python tests/data/make_mesh_cache.py`)."""
     from conftest import MESH_CACHE
+
     for name, scale in SCALES.items():
         made = load_mesh_pieces(MESH_DIR / f"{name}.obj", scale)
         assert (MESH_CACHE / made.cache_dir.name / "pieces.npz").is_file(), made.cache_dir.name
@@ -91,8 +99,9 @@ def test_a_cube_mesh_is_its_own_hull(tmp_path):
     corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
     faces = [(1, 3, 4, 2), (5, 6, 8, 7), (1, 2, 6, 5), (3, 7, 8, 4), (1, 5, 7, 3), (2, 4, 8, 6)]
     path = tmp_path / "box.obj"
-    path.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners) + "".join(
-        "f " + " ".join(map(str, f)) + "\n" for f in faces))
+    path.write_text(
+        "".join(f"v {x} {y} {z}\n" for x, y, z in corners) + "".join("f " + " ".join(map(str, f)) + "\n" for f in faces)
+    )
     made = load_mesh_pieces(path, 0.04)
     assert made.method == "convex_hull" and len(made.pieces) == 1
     assert np.allclose(made.extent_m, 0.04)
@@ -155,14 +164,15 @@ def test_random_clutter_draws_half_its_objects_from_a_mesh_folder_and_can_aim_at
 def test_the_exact_checker_sees_a_mesh_through_its_pieces(cache):
     from ge_drake.planning.model_check import ExactChecker
     from ge_drake.sim.truth import scene_from_station
+
     spec = single("mug")
     station = cache.for_scene(spec)
     prepare_scene(station, spec)
     obs = observe(station, spec)
     checker = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=station.config.workspace)
     rows, cols = np.nonzero(obs.target_mask)
-    centre = (int(np.median(rows)), int(np.median(cols)))
-    closes = [checker.grasp(centre, a)[1] for a in np.linspace(0, np.pi, 8, endpoint=False)]
+    center = (int(np.median(rows)), int(np.median(cols)))
+    closes = [checker.grasp(center, a)[1] for a in np.linspace(0, np.pi, 8, endpoint=False)]
     assert any(closes)  # the pads' closing region meets the mug's pieces
-    far = (centre[0], min(centre[1] + 80, 223))
+    far = (center[0], min(center[1] + 80, 223))
     assert not checker.grasp(far, 0.0)[1]

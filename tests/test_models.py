@@ -17,16 +17,14 @@ def dh_forward_kinematics(q: np.ndarray) -> np.ndarray:
     T = np.eye(4)
     for theta, d, a, alpha in zip(q, DH_D, DH_A, DH_ALPHA):
         ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
-        T = T @ np.array([[ct, -st * ca, st * sa, a * ct],
-                          [st, ct * ca, -ct * sa, a * st],
-                          [0, sa, ca, d],
-                          [0, 0, 0, 1]])
+        T = T @ np.array(
+            [[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d], [0, 0, 0, 1]]
+        )
     return T
 
 
 def test_generated_model_files_are_fresh():
-    stale = [str(path) for path, text in all_model_files().items()
-             if not path.exists() or path.read_text() != text]
+    stale = [str(path) for path, text in all_model_files().items() if not path.exists() or path.read_text() != text]
     assert not stale, f"run `python -m ge_drake.models`; stale: {stale}"
 
 
@@ -50,8 +48,9 @@ def test_forward_kinematics_matches_dh_over_1000_configurations():
 
 def test_joint_limits_are_the_ur5e_limits():
     plant, _ = make_control_plant()
-    assert [plant.get_joint(i).name() for i in plant.GetJointIndices()
-            if plant.get_joint(i).num_positions() == 1] == list(ARM_JOINTS)
+    assert [
+        plant.get_joint(i).name() for i in plant.GetJointIndices() if plant.get_joint(i).num_positions() == 1
+    ] == list(ARM_JOINTS)
     np.testing.assert_allclose(plant.GetVelocityUpperLimits(), np.full(6, np.pi))
     upper = plant.GetPositionUpperLimits()
     np.testing.assert_allclose(upper, [2 * np.pi, 2 * np.pi, np.pi, 2 * np.pi, 2 * np.pi, 2 * np.pi])
@@ -62,8 +61,10 @@ def test_joint_limits_are_the_ur5e_limits():
 def test_gripper_geometry_drives_the_drake_model():
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import MultibodyPlant
+
     from ge_drake.core.gripper import RG2
     from ge_drake.sim.model_files import RG2_SDF
+
     plant = MultibodyPlant(0.0)
     model = Parser(plant).AddModels(str(RG2_SDF))[0]
     plant.Finalize()

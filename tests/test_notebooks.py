@@ -21,8 +21,14 @@ matplotlib.use("Agg")
 
 NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks_exported"
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("0*.py"))
-STEMS = ["01_station_and_heightmaps", "02_generators_and_model_check", "03_evaluators", "04_episode",
-         "05_results", "06_real_arm_export"]
+STEMS = [
+    "01_station_and_heightmaps",
+    "02_generators_and_model_check",
+    "03_evaluators",
+    "04_episode",
+    "05_results",
+    "06_real_arm_export",
+]
 
 
 def test_there_are_six_notebooks_in_jupytext_percent_format():
@@ -44,6 +50,7 @@ def ran(tmp_path_factory):
     cwd = Path.cwd()
     try:
         import _common
+
         save = _common.save
         results = {}
         for path in NOTEBOOKS:
@@ -52,6 +59,7 @@ def ran(tmp_path_factory):
             def recording_save(figure, folder, name, figures=figures):
                 figures[name] = figure
                 return save(figure, folder, name)
+
             _common.save = recording_save
             os.chdir(NOTEBOOK_DIR)
             try:
@@ -100,6 +108,7 @@ def test_02_draws_every_sct_verdict_where_the_exact_check_put_it(ran):
 
 def test_03_shows_the_shipped_cards_learning_curves_and_the_scored_decision(ran):
     import matplotlib.image as mpimg
+
     namespace, figures, folder = ran["03_evaluators"]
     weights = namespace["DEFAULT_WEIGHTS"]
     for axis, primitive in zip(figures["learning_curves.png"].axes, ("grasp", "push")):
@@ -133,6 +142,7 @@ def test_05_bars_are_the_committed_benchmarks_success_rates(ran):
 
 def test_06_plots_the_exported_csvs_joints(ran):
     from ge_drake.export.checks import read_csv
+
     namespace, figures, folder = ran["06_real_arm_export"]
     _, q, qd = read_csv(folder / "export" / "action_00.csv")
     axes = figures["joints_vs_limits.png"].axes

@@ -7,14 +7,14 @@ Which test guards which claim (benchmarks/mutation_audit.py breaks each in a cop
 
 import numpy as np
 import pytest
+from pydrake.math import RotationMatrix
 
 from ge_drake.core.blocks import LABEL_COLORS, TARGET_COLORS
-from ge_drake.sim.observe import observe
-from ge_drake.sim.episode import prepare_scene
-from ge_drake.perception.masks import iou
 from ge_drake.core.scene import ObjectSpec, SceneSpec, resting_z_m
 from ge_drake.core.scene_files import load_preset
-from pydrake.math import RotationMatrix
+from ge_drake.perception.masks import iou
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.observe import observe
 
 WS_X0, WS_Y0, RES = -0.724, -0.224, 0.002
 
@@ -42,7 +42,7 @@ def readme_cell(x: float, y: float) -> tuple[int, int]:
 
 
 def test_a_single_cube_fills_exactly_the_cells_of_its_footprint_over_the_whole_map(cache):
-    """A 5 cm cube placed with its edges on cell centres (1 mm from every cell boundary), every
+    """A 5 cm cube placed with its edges on cell centers (1 mm from every cell boundary), every
     cell of the map judged by the README's formula against its settled top face: the 24 x 24
     cells wholly inside the face read its height within 2 mm and are in the target mask; every
     cell wholly outside reads the table (below 1 mm) and is not; the ring of cells the edges
@@ -57,12 +57,14 @@ def test_a_single_cube_fills_exactly_the_cells_of_its_footprint_over_the_whole_m
     corners = X_WO.multiply(np.array([[sx, sy, 0.025] for sx in (-0.025, 0.025) for sy in (-0.025, 0.025)]).T)
     low, high = corners[:2].min(axis=1), corners[:2].max(axis=1)
     margins = np.concatenate([(low - [WS_X0, WS_Y0]) % RES, (high - [WS_X0, WS_Y0]) % RES])
-    assert np.all((margins > 0.0004) & (margins < RES - 0.0004)), "the settled cube's edges stay off the cell boundaries"
+    assert np.all((margins > 0.0004) & (margins < RES - 0.0004)), (
+        "the settled cube's edges stay off the cell boundaries"
+    )
     (first_row, first_col), (last_row, last_col) = readme_cell(*low), readme_cell(*high)
     touched = np.zeros_like(obs.target_mask)
-    touched[first_row:last_row + 1, first_col:last_col + 1] = True
+    touched[first_row : last_row + 1, first_col : last_col + 1] = True
     inside = np.zeros_like(touched)
-    inside[first_row + 1:last_row, first_col + 1:last_col] = True
+    inside[first_row + 1 : last_row, first_col + 1 : last_col] = True
     ring = touched & ~inside
     assert inside.sum() == 24 * 24 and ring.sum() == 4 * 25
     top = float(corners[2].max())
@@ -75,10 +77,18 @@ def test_a_single_cube_fills_exactly_the_cells_of_its_footprint_over_the_whole_m
     # where they fall; so the map's cell of a world point is checked against the formula itself,
     # on points all over the workspace and just either side of cell boundaries.
     rng = np.random.default_rng(0)
-    xs = np.concatenate([rng.uniform(WS_X0, WS_X0 + 224 * RES, 5000), WS_X0 + RES * np.arange(224) + 1e-9,
-                         WS_X0 + RES * np.arange(1, 224) - 1e-9])
-    ys = rng.permutation(np.resize(np.concatenate([rng.uniform(WS_Y0, WS_Y0 + 224 * RES, 5000),
-                                                    WS_Y0 + RES * np.arange(224) + 1e-9]), len(xs)))
+    xs = np.concatenate(
+        [
+            rng.uniform(WS_X0, WS_X0 + 224 * RES, 5000),
+            WS_X0 + RES * np.arange(224) + 1e-9,
+            WS_X0 + RES * np.arange(1, 224) - 1e-9,
+        ]
+    )
+    ys = rng.permutation(
+        np.resize(
+            np.concatenate([rng.uniform(WS_Y0, WS_Y0 + 224 * RES, 5000), WS_Y0 + RES * np.arange(224) + 1e-9]), len(xs)
+        )
+    )
     rows, cols = station.config.workspace.cells_of_xy(xs, ys)
     expected_cells = np.array([readme_cell(x_, y_) for x_, y_ in zip(xs, ys)])
     assert np.array_equal(np.stack([rows, cols], 1), expected_cells)
@@ -87,7 +97,7 @@ def test_a_single_cube_fills_exactly_the_cells_of_its_footprint_over_the_whole_m
 def test_coordination_04_shows_each_cube_where_the_file_puts_it(cache, peer_cases):
     """Guards the heightmap's registration (a map shifted by a few cells still shows every cube
     somewhere): each cube's footprint centroid in the label heightmap within one cell of the
-    cell centre its file position falls in, and 5 cm tall there."""
+    cell center its file position falls in, and 5 cm tall there."""
     path = peer_cases / "gi_coordination" / "coordination-04.txt"
     spec = load_preset(path)
     station = cache.for_scene(spec)
@@ -106,22 +116,30 @@ def test_coordination_04_shows_each_cube_where_the_file_puts_it(cache, peer_case
         assert np.median(obs.depth_heightmap_m[rows, cols]) == pytest.approx(0.05, abs=0.003), tokens
 
 
-def test_colour_segmenter_agrees_with_the_label_mask_for_every_colour(cache):
-    colours = list(TARGET_COLORS)
+def test_color_segmenter_agrees_with_the_label_mask_for_every_color(cache):
+    colors = list(TARGET_COLORS)
     shapes = ["cube", "arch", "cylinder", "slab", "prism", "tile", "half_cylinder"]
     objects = []
-    for i, (colour, shape) in enumerate(zip(colours, shapes)):
+    for i, (color, shape) in enumerate(zip(colors, shapes)):
         R = RotationMatrix.MakeYRotation(np.pi / 2) if shape == "tile" else RotationMatrix()
         x, y = -0.62 + 0.08 * (i % 4), -0.08 + 0.16 * (i // 4)
         from pydrake.math import RollPitchYaw
-        objects.append(ObjectSpec(shape, colour, LABEL_COLORS[colour],
-                                  (x, y, resting_z_m(shape, R) + 0.002), tuple(RollPitchYaw(R).vector())))
+
+        objects.append(
+            ObjectSpec(
+                shape,
+                color,
+                LABEL_COLORS[color],
+                (x, y, resting_z_m(shape, R) + 0.002),
+                tuple(RollPitchYaw(R).vector()),
+            )
+        )
     objects.append(ObjectSpec("cube", "block", LABEL_COLORS["block"], (-0.35, 0.15, 0.026), (0, 0, 0.3)))
-    for target in range(len(colours)):
+    for target in range(len(colors)):
         spec = scene_of(*objects, target=target)
         station = cache.for_scene(spec)
         if target == 0:
             prepare_scene(station, spec)
         obs = observe(station, spec)
-        assert obs.target_mask.sum() > 100, colours[target]
-        assert iou(obs.target_mask, obs.target_mask_segmented) > 0.9, colours[target]
+        assert obs.target_mask.sum() > 100, colors[target]
+        assert iou(obs.target_mask, obs.target_mask_segmented) > 0.9, colors[target]

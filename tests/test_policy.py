@@ -6,15 +6,23 @@ from dataclasses import asdict
 import numpy as np
 import pytest
 
-from ge_drake.planning.model_check import ExactChecker, scene_from_boxes
 from ge_drake.core.config import DEFAULT_CONFIG
 from ge_drake.core.decisions import Decision
-from ge_drake.planning.generators import Candidates, fallback_push
-from ge_drake.sim.observe import observe
-from ge_drake.sim.episode import prepare_scene
-from ge_drake.planning.policy import ABLATIONS, POLICIES, GEConfig, GEPolicy, choose, failed_grasps_in_a_row, policy_settings
-from ge_drake.planning.blockers import BLOCKER_RULE, blocker_grasp, blocker_weights, target_probe_grasps
 from ge_drake.core.scene import random_scene
+from ge_drake.planning.blockers import BLOCKER_RULE, blocker_grasp, blocker_weights, target_probe_grasps
+from ge_drake.planning.generators import Candidates, fallback_push
+from ge_drake.planning.model_check import ExactChecker, scene_from_boxes
+from ge_drake.planning.policy import (
+    ABLATIONS,
+    POLICIES,
+    GEConfig,
+    GEPolicy,
+    choose,
+    failed_grasps_in_a_row,
+    policy_settings,
+)
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.observe import observe
 from independent_check import CLEARANCE_TIE_M, candidate_verdict, descent_strikes
 
 PAPER, REFERENCE = GEConfig(), GEConfig(rule="reference")
@@ -29,7 +37,11 @@ def test_each_ablation_changes_what_it_names_and_nothing_else(name):
 
 
 def test_the_best_grasp_at_or_above_one_is_taken():
-    assert choose(np.array([0.2, 1.0, 0.7]), np.array([1.9]), PAPER, False) == ("grasp", 1, "best_grasp_at_or_above_threshold")
+    assert choose(np.array([0.2, 1.0, 0.7]), np.array([1.9]), PAPER, False) == (
+        "grasp",
+        1,
+        "best_grasp_at_or_above_threshold",
+    )
 
 
 def test_below_one_the_best_candidate_of_either_kind_is_taken():
@@ -69,13 +81,15 @@ class Scripted:
 
 
 def spy_on_generate(monkeypatch) -> list:
-    """What the generators proposed to each decision (the policy's own `generate`, recorded)."""
-    import ge_drake.planning.policy as policy_module
+    """What the generators proposed to each decision (`generate` as the candidate check calls it, recorded)."""
+    import ge_drake.planning.candidates as policy_module
+
     proposed, generate = [], policy_module.generate
 
     def recording(*args, **kwargs):
         proposed.append(generate(*args, **kwargs))
         return proposed[-1]
+
     monkeypatch.setattr(policy_module, "generate", recording)
     return proposed
 
@@ -95,16 +109,21 @@ def drake_verdicts(station, obs, candidates, chosen, rng):
     """`candidate_verdict` on a seeded sample of `candidates` (indices `chosen`)."""
     verdicts = []
     for k in rng.permutation(np.asarray(chosen, int))[:SAMPLE]:
-        decision = Decision(candidates.kind, tuple(int(v) for v in candidates.pixels[k]),
-                            float(candidates.angles_rad[k]), opening_m=candidates.opening_m(k))
+        decision = Decision(
+            candidates.kind,
+            tuple(int(v) for v in candidates.pixels[k]),
+            float(candidates.angles_rad[k]),
+            opening_m=candidates.opening_m(k),
+        )
         verdicts.append((decision, candidate_verdict(station, decision, obs.depth_heightmap_m)))
     return verdicts
 
 
 @pytest.mark.parametrize("policy_name", ["ge", "random_choice"])
 @pytest.mark.parametrize("n_objects, seed", [(10, 7000), (15, 7003)])
-def test_model_checked_mode_scores_only_candidates_drakes_geometry_passes(cache, monkeypatch, policy_name,
-                                                                          n_objects, seed):
+def test_model_checked_mode_scores_only_candidates_drakes_geometry_passes(
+    cache, monkeypatch, policy_name, n_objects, seed
+):
     """A sample of the candidates the policy scored pass an independent check (Drake's geometry
     of the RG2 posed by IK: the descent keeps the clearance sideways, the pads close on a block
     and not on the target beside another), and a sample of the ones the model check removed
@@ -144,7 +163,7 @@ def test_model_checked_mode_scores_only_candidates_drakes_geometry_passes(cache,
             assert decision.score == pytest.approx(evaluator(obs, evaluator.seen[0]).max())
 
 
-EDGES = {  # the target's centre 6 cm inside each edge, and the inward direction the rule must push
+EDGES = {  # the target's center 6 cm inside each edge, and the inward direction the rule must push
     "x_min": ((-0.724 + 0.06, 0.0), (1.0, 0.0)),
     "x_max": ((-0.276 - 0.06, 0.0), (-1.0, 0.0)),
     "y_min": ((-0.5, -0.224 + 0.06), (0.0, 1.0)),
@@ -156,15 +175,20 @@ EDGES = {  # the target's centre 6 cm inside each edge, and the inward direction
 @pytest.mark.parametrize("edge", sorted(EDGES))
 def test_the_edge_rule_pushes_a_target_near_each_edge_back_in(cache, edge):
     from ge_drake.core.blocks import LABEL_COLORS
-    from ge_drake.sim.execution import execute
     from ge_drake.core.scene import ObjectSpec, SceneSpec
+    from ge_drake.sim.execution import execute
+
     (x, y), inward = EDGES[edge]
-    spec = SceneSpec("case", f"edge-{edge}", (ObjectSpec("cube", "red", LABEL_COLORS["red"], (x, y, 0.0255),
-                                                         (0.0, 0.0, 0.0)),), 0)
+    spec = SceneSpec(
+        "case", f"edge-{edge}", (ObjectSpec("cube", "red", LABEL_COLORS["red"], (x, y, 0.0255), (0.0, 0.0, 0.0)),), 0
+    )
     station = cache.for_scene(spec)
     prepare_scene(station, spec)
     obs = observe(station, spec)
-    flat = lambda kind, value: type("Flat", (), {"__call__": lambda self, o, c: np.full(len(c), value)})()
+
+    def flat(kind, value):
+        return type("Flat", (), {"__call__": lambda self, o, c: np.full(len(c), value)})()
+
     policy = GEPolicy(flat("grasp", 0.2), flat("push", 0.6), GEConfig(), seed=0)  # below 1.0: the push wins
     decision = policy(obs, station, spec, None)
     assert decision.primitive == "edge_push" and policy.last_log.rule.endswith("+edge_rule"), policy.last_log.rule
@@ -179,6 +203,7 @@ def test_the_edge_rule_pushes_a_target_near_each_edge_back_in(cache, edge):
 
 def test_run_episode_refuses_missing_weights_with_one_line(tmp_path):
     from conftest import run_cli
+
     result = run_cli("run_episode", "--policy", "ge", "--weights", tmp_path / "none", "--max-motions", "1")
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
@@ -187,13 +212,22 @@ def test_run_episode_refuses_missing_weights_with_one_line(tmp_path):
 
 @pytest.mark.slow
 def test_the_random_choice_ablation_runs_an_episode_and_records_its_decisions(cache, tmp_path):
+    from ge_drake.planning.policy import make_policy
     from ge_drake.sim.episode import run_episode
     from ge_drake.sim.execution import execute
-    from ge_drake.planning.policy import make_policy
+
     policy = make_policy("random_choice", None, "paper", 0)
     from ge_drake.study.plots import decision_plotter
-    record = run_episode(cache, random_scene(10, 0), max_motions=2, out_dir=tmp_path, policy=policy, executor=execute,
-                         on_decision=decision_plotter(tmp_path, "random-10"))
+
+    record = run_episode(
+        cache,
+        random_scene(10, 0),
+        max_motions=2,
+        out_dir=tmp_path,
+        policy=policy,
+        executor=execute,
+        on_decision=decision_plotter(tmp_path, "random-10"),
+    )
     assert (tmp_path / "step_00.png").stat().st_size > 10_000  # the decision's picture
     assert record.actions and all("decision" in a for a in record.actions)
     for action in record.actions:
@@ -211,13 +245,12 @@ class MapOnly:
 
 def test_with_no_valid_push_start_the_fallback_push_is_scored_and_chosen(cache):
     """Everything as tall as the target: no SCT push start anywhere, so the one candidate push is
-    the fixed fallback, 25 px towards the map's centre; scripted values that make a push win."""
+    the fixed fallback, 25 px towards the map's center; scripted values that make a push win."""
     depth = np.full((224, 224), 0.05, np.float32)
     target = np.zeros((224, 224), bool)
-    target[106:119, 54:67] = True  # centred at (112, 60)
+    target[106:119, 54:67] = True  # centered at (112, 60)
     station = cache.for_scene(random_scene(4, 0))
-    policy = GEPolicy(Scripted("grasp", (0, 0), scale=1.0), Scripted("push", (112, 85)),
-                      GEConfig(model_checked=False))
+    policy = GEPolicy(Scripted("grasp", (0, 0), scale=1.0), Scripted("push", (112, 85)), GEConfig(model_checked=False))
     decision = policy(MapOnly(depth, target), station)
     assert policy.last_log.fallback_push and policy.last_log.push.scored == 1
     assert decision.primitive == "push" and decision.pixel == tuple(fallback_push((112, 60), 224).pixels[0])
@@ -225,7 +258,7 @@ def test_with_no_valid_push_start_the_fallback_push_is_scored_and_chosen(cache):
 
 # ------------------------------------------------------------------ the model check's object knowledge
 def ringed_target(walls: tuple[int, ...]):
-    """A 5 cm target (object 0) at the map's centre, the chosen walls of a ring around it
+    """A 5 cm target (object 0) at the map's center, the chosen walls of a ring around it
     (1: +x, 2: -x, 3: +y, 4: -y; 2 cm thick, 15-35 mm from its faces) and a free block (5) 15 cm
     away: the checker (3 mm clearance, knowing the target), the heightmap and the target mask."""
     ws = DEFAULT_CONFIG.workspace
@@ -233,9 +266,15 @@ def ringed_target(walls: tuple[int, ...]):
 
     def box(sx, sy, x, y):
         return (sx, sy, 0.05), (cx + x, cy + y, 0.025)
-    ring = [box(0.02, 0.10, 0.045, 0), box(0.02, 0.10, -0.045, 0), box(0.06, 0.02, 0, 0.045), box(0.06, 0.02, 0, -0.045)]
+
+    ring = [
+        box(0.02, 0.10, 0.045, 0),
+        box(0.02, 0.10, -0.045, 0),
+        box(0.06, 0.02, 0, 0.045),
+        box(0.06, 0.02, 0, -0.045),
+    ]
     boxes = [box(0.05, 0.05, 0, 0), *[ring[k - 1] for k in walls], box(0.04, 0.04, 0.15, 0)]
-    rows, cols = np.mgrid[0:ws.cells, 0:ws.cells]
+    rows, cols = np.mgrid[0 : ws.cells, 0 : ws.cells]
     x, y = ws.x_min_m + (cols + 0.5) * ws.resolution_m, ws.y_min_m + (rows + 0.5) * ws.resolution_m
     hm = np.zeros((ws.cells, ws.cells))
     for (sx, sy, sz), (bx, by, bz) in boxes:
@@ -265,23 +304,34 @@ def test_a_ringed_target_has_no_free_grasp_and_the_grasp_chosen_lifts_a_wall():
     weights = blocker_weights(checker, mask, (112, 112), 0, cfg)
     assert set(weights) <= {1, 2, 3, 4} and weights, "the walls block the target; the free block does not"
     ws = DEFAULT_CONFIG.workspace
-    on_free_block, on_wall = ws.pixel_of_xy(*(ws.xy_of_pixel(112, 112) + [0.15, 0])), ws.pixel_of_xy(
-        *(ws.xy_of_pixel(112, 112) + [0.045, 0]))
-    grasps = Candidates("grasp", np.array([on_free_block, on_wall]), np.array([0.0, np.pi / 2]), np.ones(2, bool),
-                        np.array([0.11, 0.11]))
+    on_free_block, on_wall = (
+        ws.pixel_of_xy(*(ws.xy_of_pixel(112, 112) + [0.15, 0])),
+        ws.pixel_of_xy(*(ws.xy_of_pixel(112, 112) + [0.045, 0])),
+    )
+    grasps = Candidates(
+        "grasp",
+        np.array([on_free_block, on_wall]),
+        np.array([0.0, np.pi / 2]),
+        np.ones(2, bool),
+        np.array([0.11, 0.11]),
+    )
     assert blocker_grasp(checker, mask, (112, 112), 0, grasps, np.array([1.0, 0.4]), cfg) == 1
     # Below the value floor the wall's grasp is not taken; with a free target grasp, no blocker rule.
     assert blocker_grasp(checker, mask, (112, 112), 0, grasps, np.array([1.0, 0.2]), cfg) is None
     open_side, _, mask = ringed_target((1, 2))
     probes = target_probe_grasps(open_side, mask, (112, 112), 0, cfg)
-    assert blocker_grasp(open_side, mask, (112, 112), 0, grasps.concat(probes),
-                         np.ones(2 + len(probes)), cfg) is None
+    assert blocker_grasp(open_side, mask, (112, 112), 0, grasps.concat(probes), np.ones(2 + len(probes)), cfg) is None
 
 
 def test_a_grasp_that_lifted_the_blocker_it_was_chosen_for_ends_the_run_of_failures():
     missed = {"primitive": "grasp", "lifted_target": False, "lifted_object": None}
     blocker = {"primitive": "grasp", "lifted_target": False, "lifted_object": 3, "decision": {"rule": BLOCKER_RULE}}
-    other = {"primitive": "grasp", "lifted_target": False, "lifted_object": 3, "decision": {"rule": "best_candidate_is_a_grasp"}}
+    other = {
+        "primitive": "grasp",
+        "lifted_target": False,
+        "lifted_object": 3,
+        "decision": {"rule": "best_candidate_is_a_grasp"},
+    }
     assert failed_grasps_in_a_row([missed, blocker]) == 0
     assert failed_grasps_in_a_row([blocker, missed, other]) == 2
     assert failed_grasps_in_a_row([missed, {**blocker, "lifted_object": None}]) == 2

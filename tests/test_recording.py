@@ -1,6 +1,6 @@
 """Meshcat recordings that tell the episode's story (recording.EpisodeStory): the labels, the
 framing, the commands in the HTML, and the page rendered in headless Chromium, where the
-target's colour and the other scene colours must be on screen (grey blocks fail)."""
+target's color and the other scene colors must be on screen (grey blocks fail)."""
 
 from __future__ import annotations
 
@@ -17,8 +17,8 @@ import pytest
 from conftest import run_cli
 from ge_drake.core.blocks import GREY_RGB
 from ge_drake.core.config import DEFAULT_CONFIG
-from ge_drake.sim.recording import CameraFraming, describe_step, facing, write_label_mesh
 from ge_drake.core.scene import random_scene
+from ge_drake.sim.recording import CameraFraming, describe_step, facing, write_label_mesh
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 SCENE = ["--scene", "random", "--objects", "8", "--seed", "4"]
@@ -42,8 +42,13 @@ def test_a_label_mesh_is_a_textured_quad(tmp_path):
 
 
 def test_a_step_label_says_what_was_chosen_and_what_came_of_it():
-    action = {"primitive": "grasp", "outcome": "success", "lifted_target": False, "lifted_object": 3,
-              "decision": {"rule": "grasp_lifts_blocker", "chosen": {"value": 0.734}}}
+    action = {
+        "primitive": "grasp",
+        "outcome": "success",
+        "lifted_target": False,
+        "lifted_object": 3,
+        "decision": {"rule": "grasp_lifts_blocker", "chosen": {"value": 0.734}},
+    }
     assert describe_step(1, 5, action) == "step 2/5: grasp, value 0.73, grasp lifts blocker -> lifted object 3"
     push = {"primitive": "edge_push", "outcome": "done"}
     assert describe_step(0, 5, push) == "step 1/5: edge push -> done"
@@ -52,7 +57,7 @@ def test_a_step_label_says_what_was_chosen_and_what_came_of_it():
 def story_paths(html: str) -> set[str]:
     """The /drake/story/... paths named in a StaticHtml page's embedded Meshcat commands."""
     paths: set[str] = set()
-    for payload in re.findall(r'data:application/octet-binary;base64,([A-Za-z0-9+/=]+)', html):
+    for payload in re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html):
         paths |= {m.decode() for m in re.findall(rb"/drake/story/[a-z_0-9/]+", base64.b64decode(payload))}
     return paths
 
@@ -107,29 +112,43 @@ def at_frame(recording: Path, folder: Path, frame: str) -> Path:
     html = recording.read_text()
     cut = html.rindex("</body>")
     copy = folder / f"{frame}_frame.html"
-    copy.write_text(html[:cut] + SEEK.replace("SEEK_TIME", FRAMES[frame]) + html[cut + len("</body>"):])
+    copy.write_text(html[:cut] + SEEK.replace("SEEK_TIME", FRAMES[frame]) + html[cut + len("</body>") :])
     return copy
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (scripts/install.sh installs Debian's "
-                                             "chromium where apt-get can)")
+@pytest.mark.skipif(
+    CHROMIUM is None,
+    reason="Chromium is not installed (scripts/install.sh installs Debian's chromium where apt-get can)",
+)
 @pytest.mark.parametrize("frame", FRAMES)
-def test_chromium_shows_the_target_in_its_colour_among_the_scene_colours(recording, tmp_path, frame):
+def test_chromium_shows_the_target_in_its_color_among_the_scene_colors(recording, tmp_path, frame):
     """In Chromium's WebGL, the recording's first frame (the settled scene, the cone over the
-    target) and its last (the target lifted between the fingers): the target's colour and the
-    other blocks' colours are on screen. Grey blocks, or a first frame before the blocks have
+    target) and its last (the target lifted between the fingers): the target's color and the
+    other blocks' colors are on screen. Grey blocks, or a first frame before the blocks have
     settled onto the table, fail."""
     shot = tmp_path / "shot.png"
-    result = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--enable-unsafe-swiftshader",
-                             "--use-angle=swiftshader", "--window-size=1280,800", "--timeout=20000",
-                             f"--screenshot={shot}", at_frame(recording, tmp_path, frame).as_uri()],
-                            capture_output=True, text=True, timeout=180)
+    result = subprocess.run(
+        [
+            CHROMIUM,
+            "--headless",
+            "--no-sandbox",
+            "--enable-unsafe-swiftshader",
+            "--use-angle=swiftshader",
+            "--window-size=1280,800",
+            "--timeout=20000",
+            f"--screenshot={shot}",
+            at_frame(recording, tmp_path, frame).as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert shot.is_file(), result.stderr[-2000:]
     image = cv2.imread(str(shot))
     assert image.std() > 5, "the recording's animation loaded within the timeout (the page stays blank until then)"
     spec = random_scene(8, 4)
     target = spec.target.rgb
-    assert hue_pixels(image, target) > 300, f"the target's colour {target} is on screen"
+    assert hue_pixels(image, target) > 300, f"the target's color {target} is on screen"
     others = {o.rgb for k, o in enumerate(spec.objects) if k != spec.target_index and o.rgb != GREY_RGB}
     shown = [rgb for rgb in others if hue_pixels(image, rgb) > 300]
-    assert len(shown) >= len(others) - 1, f"other scene colours on screen: {shown} of {sorted(others)}"
+    assert len(shown) >= len(others) - 1, f"other scene colors on screen: {shown} of {sorted(others)}"

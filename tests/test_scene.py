@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from pydrake.math import RotationMatrix
 
 from conftest import run_cli
@@ -44,9 +43,11 @@ def test_all_coordination_cases_load(peer_cases):
 
 def test_vpg_format_skips_parked_lines_and_takes_the_target_index(tmp_path):
     path = tmp_path / "case.txt"
-    path.write_text("objects/blocks/4.obj 0.1 0.2 0.3 -0.5 0.0 0.026 0 0 0\n"
-                    "objects/blocks/6.obj 0.9 0.9 0.9 -0.6 0.1 -0.5 0 0 0\n"
-                    "objects/blocks/8.obj 0.0 1.0 0.0 -0.4 -0.1 0.026 0 0 0\n")
+    path.write_text(
+        "objects/blocks/4.obj 0.1 0.2 0.3 -0.5 0.0 0.026 0 0 0\n"
+        "objects/blocks/6.obj 0.9 0.9 0.9 -0.6 0.1 -0.5 0 0 0\n"
+        "objects/blocks/8.obj 0.0 1.0 0.0 -0.4 -0.1 0.026 0 0 0\n"
+    )
     spec = load_preset(path, target_index=2)
     assert len(spec.objects) == 2 and spec.target.shape == "cylinder"
     assert spec.target.rgb == (0, 255, 0)
@@ -124,8 +125,7 @@ def test_vpg_objects_outside_the_workspace_rest_on_the_table_out_of_view_or_are_
     left_out = [n for n in spec.notes if "beyond the table, left out" in n]
     assert len(placed) == 4 and len(left_out) == 1 and any("parked" in n for n in spec.notes)
     assert len(spec.objects) == 7 and spec.target_index == 0
-    assert sum(not (-0.724 <= o.p_WO[0] <= -0.276 and -0.224 <= o.p_WO[1] <= 0.224)
-               for o in spec.objects) == 4
+    assert sum(not (-0.724 <= o.p_WO[0] <= -0.276 and -0.224 <= o.p_WO[1] <= 0.224) for o in spec.objects) == 4
     assert all(abs(o.p_WO[0] + 0.1) > 1e-9 for o in spec.objects)  # the one beyond the table
 
 
@@ -154,8 +154,18 @@ def test_bounds_in_messages_print_rounded(tmp_path):
 
 @pytest.mark.slow
 def test_cli_runs_a_vpg_file_with_out_of_view_lines_and_records_what_it_did_with_them(tmp_path):
-    result = run_episode_cli("--scene", "preset", str(VPG_OUT_OF_VIEW), "--max-motions", "1",
-                     "--preset-shift", "0.0", "0.01", "--out", str(tmp_path))
+    result = run_episode_cli(
+        "--scene",
+        "preset",
+        str(VPG_OUT_OF_VIEW),
+        "--max-motions",
+        "1",
+        "--preset-shift",
+        "0.0",
+        "0.01",
+        "--out",
+        str(tmp_path),
+    )
     assert result.returncode == 0, result.stderr
     record = json.loads((tmp_path / "episode.json").read_text())
     assert record["settle"]["settled"] and sorted(record["settle"]["outside_workspace"]) == [3, 4, 5, 6]
@@ -165,7 +175,9 @@ def test_cli_runs_a_vpg_file_with_out_of_view_lines_and_records_what_it_did_with
 
 
 def test_cli_preset_shift_must_be_finite_and_is_for_presets_only():
-    result = run_episode_cli("--scene", "preset", str(VPG_OUT_OF_VIEW), "--preset-shift", "nan", "0", "--max-motions", "0")
+    result = run_episode_cli(
+        "--scene", "preset", str(VPG_OUT_OF_VIEW), "--preset-shift", "nan", "0", "--max-motions", "0"
+    )
     assert result.returncode == 2 and "--preset-shift" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
     result = run_episode_cli("--preset-shift", "0.1", "0", "--max-motions", "0")
@@ -173,18 +185,18 @@ def test_cli_preset_shift_must_be_finite_and_is_for_presets_only():
 
 
 def _obj_vertices(path: Path) -> np.ndarray:
-    return np.array([[float(v) for v in line.split()[1:4]] for line in path.read_text().splitlines()
-                     if line.startswith("v ")])
+    return np.array(
+        [[float(v) for v in line.split()[1:4]] for line in path.read_text().splitlines() if line.startswith("v ")]
+    )
 
 
 def _peer_world_box(mesh_dir: Path, mesh: str, numbers: list[float]) -> np.ndarray:
     """(2, 3) world bounding box of the raw peer mesh placed as the original simulator did:
-    centred on its bounding box, pre-rotated where it was, then the file's pose."""
+    centered on its bounding box, pre-rotated where it was, then the file's pose."""
     v = _obj_vertices(mesh_dir / mesh)
     v = v - (v.min(axis=0) + v.max(axis=0)) / 2
     x, y, z, a, b, c = numbers
-    R = (RotationMatrix.MakeXRotation(a) @ RotationMatrix.MakeYRotation(b)
-         @ RotationMatrix.MakeZRotation(c)).matrix()
+    R = (RotationMatrix.MakeXRotation(a) @ RotationMatrix.MakeYRotation(b) @ RotationMatrix.MakeZRotation(c)).matrix()
     if mesh in PEER_PREROTATED:
         R = R @ RotationMatrix.MakeYRotation(np.pi / 2).matrix()
     w = v @ R.T + [x, y, z]
@@ -198,7 +210,7 @@ def _spec_world_box(obj) -> np.ndarray:
 
 def _assert_frames_match(path: Path, mesh_dir: Path, mesh_at: int) -> int:
     """Compares every non-cube object of a preset file (the mesh name at token `mesh_at`, the
-    pose in the six tokens after it for the 8-field format, after the colour for the 10-field
+    pose in the six tokens after it for the 8-field format, after the color for the 10-field
     one) with the raw mesh; returns how many it compared."""
     numbers_at = mesh_at + 1 if mesh_at == 1 else mesh_at + 4
     spec = load_preset(path)
@@ -208,7 +220,7 @@ def _assert_frames_match(path: Path, mesh_dir: Path, mesh_at: int) -> int:
         mesh = Path(tokens[mesh_at]).name
         if mesh == "4.obj":
             continue  # a cube looks the same in every frame
-        expected = _peer_world_box(mesh_dir, mesh, [float(t) for t in tokens[numbers_at:numbers_at + 6]])
+        expected = _peer_world_box(mesh_dir, mesh, [float(t) for t in tokens[numbers_at : numbers_at + 6]])
         got = _spec_world_box(obj)
         assert np.abs(got - expected).max() < 0.004, (obj.source, mesh, got.round(3), expected.round(3))
         checked += 1
@@ -218,8 +230,10 @@ def _assert_frames_match(path: Path, mesh_dir: Path, mesh_at: int) -> int:
 def test_peer_frame_correction_puts_every_non_cube_of_the_coordination_cases_where_the_mesh_was(peer_cases):
     """Guards the frame correction for pre-rotated meshes (an arch stood 10 cm tall without it):
     each non-cube's footprint and height against the raw peer mesh placed by the documented rule."""
-    checked = sum(_assert_frames_match(path, peer_cases / "blocks", 1)
-                  for path in sorted((peer_cases / "gi_coordination").glob("*.txt")))
+    checked = sum(
+        _assert_frames_match(path, peer_cases / "blocks", 1)
+        for path in sorted((peer_cases / "gi_coordination").glob("*.txt"))
+    )
     assert checked >= 30
 
 

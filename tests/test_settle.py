@@ -5,8 +5,8 @@ import pytest
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 from ge_drake.core.blocks import BLOCK_SHAPES, LABEL_COLORS
-from ge_drake.sim.episode import prepare_scene
 from ge_drake.core.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
+from ge_drake.sim.episode import prepare_scene
 
 # Each shape on the face it rests on (the tile's frame stands it on edge).
 RESTING = {name: RotationMatrix() for name in BLOCK_SHAPES}
@@ -18,8 +18,15 @@ def test_every_shape_settles_at_its_expected_height(cache):
     for i, name in enumerate(BLOCK_SHAPES):
         R = RESTING[name]
         x, y = -0.62 + 0.12 * (i % 4), -0.1 + 0.2 * (i // 4)
-        objects.append(ObjectSpec(name, "red" if i == 0 else "block", LABEL_COLORS["block"],
-                                  (x, y, resting_z_m(name, R) + 0.01), tuple(RollPitchYaw(R).vector())))
+        objects.append(
+            ObjectSpec(
+                name,
+                "red" if i == 0 else "block",
+                LABEL_COLORS["block"],
+                (x, y, resting_z_m(name, R) + 0.01),
+                tuple(RollPitchYaw(R).vector()),
+            )
+        )
     spec = SceneSpec("case", "shapes", tuple(objects), 0)
     station = cache.for_scene(spec)
     settle_record, _ = prepare_scene(station, spec)

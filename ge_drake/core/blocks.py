@@ -1,6 +1,6 @@
 """The eight toy-block shapes, built from convex pieces at the sizes of the paper's block set.
 
-Each shape's frame O is centred on its bounding box, with the axes of the peer meshes
+Each shape's frame O is centered on its bounding box, with the axes of the peer meshes
 (`shared/peer_cases/blocks/N.obj`), so that the peer preset files' poses, with the frame
 correction of `shared/peer_cases/README.md`, apply to these shapes unchanged. Non-convex shapes
 (the arch) are unions of convex pieces so that hydroelastic contact applies to every piece.
@@ -96,7 +96,7 @@ def _extrude_yz(polygon_yz: list[tuple[float, float]], half_x: float) -> ConvexP
 
 
 def _arch() -> BlockShape:
-    """10 x 5 x 5 cm arch, opening down: a semicircular cut-out of radius 2.5 cm centred on the
+    """10 x 5 x 5 cm arch, opening down: a semicircular cut-out of radius 2.5 cm centered on the
     bottom face, as four convex pieces, each bounded below by the chord of 45 degrees of arc
     (1.9 mm from the true circle at most, under one heightmap cell). The outer two include the
     pillars. Fewer pieces matter: with ten (eight 22.5-degree slices and two pillars) a resting
@@ -123,15 +123,22 @@ def _tile() -> BlockShape:
     that pack tiles edge to edge stay packed."""
     side, thickness, chamfer = 0.048, 0.025, 0.004
     h = side / 2
-    octagon = [(h - chamfer, h), (-h + chamfer, h), (-h, h - chamfer), (-h, -h + chamfer),
-               (-h + chamfer, -h), (h - chamfer, -h), (h, -h + chamfer), (h, h - chamfer)]
+    octagon = [
+        (h - chamfer, h),
+        (-h + chamfer, h),
+        (-h, h - chamfer),
+        (-h, -h + chamfer),
+        (-h + chamfer, -h),
+        (h - chamfer, -h),
+        (h, -h + chamfer),
+        (h, h - chamfer),
+    ]
     turn = np.deg2rad(17.8)
     c, s = np.cos(turn), np.sin(turn)
     turned = [(c * y - s * z, s * y + c * z) for (y, z) in octagon]
     piece = _extrude_yz(turned, thickness / 2)
     extent_yz = np.ptp(np.asarray(turned), axis=0)
-    return BlockShape("tile", "2.obj", False, (piece,),
-                      (thickness, float(extent_yz[0]), float(extent_yz[1])))
+    return BlockShape("tile", "2.obj", False, (piece,), (thickness, float(extent_yz[0]), float(extent_yz[1])))
 
 
 def _half_cylinder() -> BlockShape:
@@ -139,8 +146,7 @@ def _half_cylinder() -> BlockShape:
     radius, length = 0.025, 0.05
     angles = np.linspace(0.0, np.pi, 17)
     polygon = [(radius * np.cos(a), -radius / 2 + radius * np.sin(a)) for a in angles]
-    return BlockShape("half_cylinder", "7.obj", True, (_extrude_xz(polygon, length / 2),),
-                      (2 * radius, length, radius))
+    return BlockShape("half_cylinder", "7.obj", True, (_extrude_xz(polygon, length / 2),), (2 * radius, length, radius))
 
 
 def _cylinder() -> BlockShape:
@@ -149,18 +155,15 @@ def _cylinder() -> BlockShape:
     has no rolling resistance), a real wooden one stops."""
     radius, length, sides = 0.0224, 0.05, 24
     angles = np.arange(sides) * 2 * np.pi / sides
-    vertices = [(radius * np.cos(a), radius * np.sin(a), z) for a in angles
-                for z in (-length / 2, length / 2)]
-    return BlockShape("cylinder", "8.obj", True, (ConvexPiece(tuple(vertices)),),
-                      (2 * radius, 2 * radius, length))
+    vertices = [(radius * np.cos(a), radius * np.sin(a), z) for a in angles for z in (-length / 2, length / 2)]
+    return BlockShape("cylinder", "8.obj", True, (ConvexPiece(tuple(vertices)),), (2 * radius, 2 * radius, length))
 
 
 def _prism() -> BlockShape:
     """Triangular prism: 9.3 cm base, 4.9 cm tall, 5 cm deep; apex up (+z), extruded along y."""
     base, height, depth = 0.093, 0.049, 0.05
     triangle = [(-base / 2, -height / 2), (base / 2, -height / 2), (0.0, height / 2)]
-    return BlockShape("prism", "0.obj", True, (_extrude_xz(triangle, depth / 2),),
-                      (base, depth, height))
+    return BlockShape("prism", "0.obj", True, (_extrude_xz(triangle, depth / 2),), (base, depth, height))
 
 
 def _make_shapes() -> dict[str, BlockShape]:
@@ -169,8 +172,7 @@ def _make_shapes() -> dict[str, BlockShape]:
         _tile(),
         BlockShape("slab", "3.obj", True, (BoxPiece((0.10, 0.05, 0.025)),), (0.10, 0.05, 0.025)),
         BlockShape("cube", "4.obj", False, (BoxPiece((0.05, 0.05, 0.05)),), (0.05, 0.05, 0.05)),
-        BlockShape("long_block", "6.obj", False, (BoxPiece((0.05, 0.05, 0.10)),),
-                   (0.05, 0.05, 0.10)),
+        BlockShape("long_block", "6.obj", False, (BoxPiece((0.05, 0.05, 0.10)),), (0.05, 0.05, 0.10)),
         _cylinder(),
         _prism(),
         _half_cylinder(),
@@ -218,7 +220,7 @@ BLOCK_SHAPES: dict[str, BlockShape] = _make_shapes()
 SHAPES: ShapeRegistry = ShapeRegistry(BLOCK_SHAPES)
 SHAPE_BY_PEER_MESH: dict[str, str] = {s.peer_mesh: s.name for s in BLOCK_SHAPES.values()}
 
-# The paper's colours (0-255). Grey blocks are distractors; the seven others are targets.
+# The paper's colors (0-255). Grey blocks are distractors; the seven others are targets.
 GREY_RGB = (184, 179, 168)
 TARGET_COLORS: dict[str, tuple[int, int, int]] = {
     "red": (255, 0, 0),
@@ -244,4 +246,3 @@ def outward_hull_triangles(vertices: np.ndarray) -> np.ndarray:
             simplex = simplex[[0, 2, 1]]
         triangles.append(simplex)
     return np.array(triangles, dtype=np.int64)
-

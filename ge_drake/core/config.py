@@ -56,12 +56,14 @@ class Workspace:
         return np.array([self.x_min_m + half, self.y_min_m + half])
 
     def contains_xy(self, x: float, y: float, margin_m: float = 0.0) -> bool:
-        return (self.x_min_m - margin_m <= x <= self.x_max_m + margin_m
-                and self.y_min_m - margin_m <= y <= self.y_max_m + margin_m)
+        return (
+            self.x_min_m - margin_m <= x <= self.x_max_m + margin_m
+            and self.y_min_m - margin_m <= y <= self.y_max_m + margin_m
+        )
 
     @property
     def table_size_m(self) -> float:
-        """Side of the square table top, centred on the workspace."""
+        """Side of the square table top, centered on the workspace."""
         return self.size_m + 2 * self.table_margin_m
 
     def table_holds_xy(self, x: float, y: float, radius_m: float = 0.0) -> bool:
@@ -70,8 +72,7 @@ class Workspace:
 
     def bounds_text(self) -> str:
         """The workspace's bounds as a person reads them (rounded to 0.1 mm)."""
-        return (f"x in [{self.x_min_m:.4g}, {self.x_max_m:.4g}], "
-                f"y in [{self.y_min_m:.4g}, {self.y_max_m:.4g}]")
+        return f"x in [{self.x_min_m:.4g}, {self.x_max_m:.4g}], y in [{self.y_min_m:.4g}, {self.y_max_m:.4g}]"
 
     def cells_of_xy(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(rows, cols) int64 of the cells holding world points (x, y) (arrays; unclipped)."""
@@ -85,14 +86,15 @@ class Workspace:
         return int(row), int(col)
 
     def xy_of_pixel(self, row: float, col: float) -> np.ndarray:
-        """World (x, y) of a cell's centre: the inverse of pixel_of_xy."""
-        return np.array([self.x_min_m + (col + 0.5) * self.resolution_m,
-                         self.y_min_m + (row + 0.5) * self.resolution_m])
+        """World (x, y) of a cell's center: the inverse of pixel_of_xy."""
+        return np.array(
+            [self.x_min_m + (col + 0.5) * self.resolution_m, self.y_min_m + (row + 0.5) * self.resolution_m]
+        )
 
 
 @dataclass(frozen=True)
 class CameraConfig:
-    """Top-down RGB-D camera: 0.5 m above the workspace centre, looking straight down."""
+    """Top-down RGB-D camera: 0.5 m above the workspace center, looking straight down."""
 
     height_above_table_m: float = 0.5
     width_px: int = 400
@@ -208,8 +210,9 @@ def _from_plain(cls: type, data: Any, where: str) -> Any:
         raise ValueError(f"{where}: unknown key(s) {sorted(unknown)}; expected some of {sorted(known)}")
     hints = typing.get_type_hints(cls, globalns={**globals(), "ShapeName": ShapeName})
     defaults = cls()
-    kwargs = {name: _typed(hints[name], getattr(defaults, name), value, _key(where, name))
-              for name, value in data.items()}
+    kwargs = {
+        name: _typed(hints[name], getattr(defaults, name), value, _key(where, name)) for name, value in data.items()
+    }
     return cls(**kwargs)
 
 
@@ -254,21 +257,42 @@ def _typed(hint: Any, default: Any, value: Any, where: str) -> Any:
 # Where a value can be wrong although finite: the ranges a configuration file may set (section.key:
 # low, high). Outside them the plant asserts, the simulation hangs or the camera sees nothing.
 RANGES: dict[str, tuple[float, float]] = {
-    "sim.time_step_s": (1e-4, 0.02), "sim.settle_window_s": (0.01, 5.0), "sim.settle_translation_tol_m": (1e-6, 0.05),
-    "sim.settle_rotation_tol_rad": (1e-5, 1.0), "sim.settle_time_cap_s": (0.01, 60.0), "sim.pool_per_shape": (1, 40),
-    "sim.object_hydroelastic_modulus_pa": (1e4, 1e10), "sim.object_dissipation_s_per_m": (0.0, 100.0),
-    "sim.friction": (0.0, 5.0), "sim.block_density_kg_m3": (10.0, 20000.0),
-    "sleep.check_period_s": (1e-3, 1.0), "sleep.robot_margin_m": (0.0, 0.5), "sleep.contact_margin_m": (0.0, 0.1),
-    "sleep.lookahead_checks": (0.0, 100.0), "sleep.rest_checks": (1, 100),
-    "camera.height_above_table_m": (0.2, 2.0), "camera.width_px": (16, 4096), "camera.height_px": (16, 4096),
-    "camera.fov_y_rad": (0.1, 3.0), "camera.near_m": (0.001, 1.0), "camera.far_m": (0.5, 10.0),
-    "workspace.size_m": (0.1, 2.0), "workspace.resolution_m": (0.0005, 0.02), "workspace.table_margin_m": (0.0, 1.0),
-    "workspace.table_thickness_m": (0.005, 0.5), "workspace.x_min_m": (-2.0, 2.0), "workspace.y_min_m": (-2.0, 2.0),
+    "sim.time_step_s": (1e-4, 0.02),
+    "sim.settle_window_s": (0.01, 5.0),
+    "sim.settle_translation_tol_m": (1e-6, 0.05),
+    "sim.settle_rotation_tol_rad": (1e-5, 1.0),
+    "sim.settle_time_cap_s": (0.01, 60.0),
+    "sim.pool_per_shape": (1, 40),
+    "sim.object_hydroelastic_modulus_pa": (1e4, 1e10),
+    "sim.object_dissipation_s_per_m": (0.0, 100.0),
+    "sim.friction": (0.0, 5.0),
+    "sim.block_density_kg_m3": (10.0, 20000.0),
+    "sleep.check_period_s": (1e-3, 1.0),
+    "sleep.robot_margin_m": (0.0, 0.5),
+    "sleep.contact_margin_m": (0.0, 0.1),
+    "sleep.lookahead_checks": (0.0, 100.0),
+    "sleep.rest_checks": (1, 100),
+    "camera.height_above_table_m": (0.2, 2.0),
+    "camera.width_px": (16, 4096),
+    "camera.height_px": (16, 4096),
+    "camera.fov_y_rad": (0.1, 3.0),
+    "camera.near_m": (0.001, 1.0),
+    "camera.far_m": (0.5, 10.0),
+    "workspace.size_m": (0.1, 2.0),
+    "workspace.resolution_m": (0.0005, 0.02),
+    "workspace.table_margin_m": (0.0, 1.0),
+    "workspace.table_thickness_m": (0.005, 0.5),
+    "workspace.x_min_m": (-2.0, 2.0),
+    "workspace.y_min_m": (-2.0, 2.0),
     "workspace.table_top_z_m": (-0.5, 0.5),
-    "scene.drop_height_m": (0.0, 0.4), "scene.drop_inset_m": (0.0, 0.2),
+    "scene.drop_height_m": (0.0, 0.4),
+    "scene.drop_inset_m": (0.0, 0.2),
     "perception.min_class_pixels": (1, 10000),
-    "labels.occlusion_growth": (0.0, 10.0), "labels.ring_px": (1, 100), "labels.ring_min_height_m": (0.0, 0.5),
-    "labels.ring_max_height_m": (0.0, 1.0), "labels.crowdedness_drop": (0.0, 1.0),
+    "labels.occlusion_growth": (0.0, 10.0),
+    "labels.ring_px": (1, 100),
+    "labels.ring_min_height_m": (0.0, 0.5),
+    "labels.ring_max_height_m": (0.0, 1.0),
+    "labels.crowdedness_drop": (0.0, 1.0),
 }
 
 
@@ -280,8 +304,11 @@ def _check_ranges(config: "Config", where: str) -> None:
             raise InputError(f"{where}: {key}", f"{value!r} is out of range", f"a value from {low:g} to {high:g}")
     ws = config.workspace
     if ws.size_m / ws.resolution_m > 2048:
-        raise InputError(f"{where}: workspace", f"{ws.size_m / ws.resolution_m:.0f} cells a side",
-                         "at most 2048 (size_m / resolution_m)")
+        raise InputError(
+            f"{where}: workspace",
+            f"{ws.size_m / ws.resolution_m:.0f} cells a side",
+            "at most 2048 (size_m / resolution_m)",
+        )
 
 
 def config_from_dict(data: Any, where: str) -> Config:
@@ -303,8 +330,11 @@ def load_config(path: str | Path | None) -> Config:
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
-        raise InputError(where, f"not valid YAML ({one_line(getattr(error, 'problem', None) or error)})",
-                         "a mapping of configuration sections") from None
+        raise InputError(
+            where,
+            f"not valid YAML ({one_line(getattr(error, 'problem', None) or error)})",
+            "a mapping of configuration sections",
+        ) from None
     return config_from_dict(data if data is not None else {}, str(path))
 
 

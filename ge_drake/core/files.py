@@ -81,6 +81,8 @@ def _json_default(value: Any) -> Any:
 def pose_record(X: RigidTransform) -> dict[str, Any]:
     """A pose as JSON: xyz (m), roll-pitch-yaw (rad) and the quaternion (w, x, y, z)."""
     q = X.rotation().ToQuaternion()
-    return {"xyz": [float(v) for v in X.translation()],
-            "rpy": [float(v) for v in RollPitchYaw(X.rotation()).vector()],
-            "quaternion_wxyz": [q.w(), q.x(), q.y(), q.z()]}
+    return {
+        "xyz": [float(v) for v in X.translation()],
+        "rpy": [float(v) for v in RollPitchYaw(X.rotation()).vector()],
+        "quaternion_wxyz": [q.w(), q.x(), q.y(), q.z()],
+    }

@@ -21,7 +21,7 @@ import numpy as np
 
 @dataclass(frozen=True)
 class BoxPart:
-    """An axis-aligned box in frame G: centre p_GBo (m) and full size (m)."""
+    """An axis-aligned box in frame G: center p_GBo (m) and full size (m)."""
 
     name: str
     p_GBo: tuple[float, float, float]
@@ -82,7 +82,7 @@ class RG2Geometry:
         return self.max_opening_m / 2
 
     def finger_center_x_m(self, opening_m: float) -> float:
-        """x_G of the right finger's centre for a given opening between the pads."""
+        """x_G of the right finger's center for a given opening between the pads."""
         return opening_m / 2 + self.finger_thickness_m / 2
 
     def finger_box(self, side: int, opening_m: float) -> BoxPart:
@@ -100,16 +100,16 @@ class RG2Geometry:
 
     def parts(self, opening_m: float) -> list[BoxPart]:
         """The gripper as boxes (coupling approximated by its bounding box) at an opening."""
-        coupling = BoxPart(name="coupling",
-                           p_GBo=(0.0, 0.0, self.coupling_length_m / 2),
-                           size=(2 * self.coupling_radius_m, 2 * self.coupling_radius_m,
-                                 self.coupling_length_m))
-        return [coupling, self.body_box(), self.finger_box(+1, opening_m),
-                self.finger_box(-1, opening_m)]
+        coupling = BoxPart(
+            name="coupling",
+            p_GBo=(0.0, 0.0, self.coupling_length_m / 2),
+            size=(2 * self.coupling_radius_m, 2 * self.coupling_radius_m, self.coupling_length_m),
+        )
+        return [coupling, self.body_box(), self.finger_box(+1, opening_m), self.finger_box(-1, opening_m)]
 
     # --- derived heightmap quantities (cells) ---
     def finger_zone_offsets_px(self, resolution_m: float, opening_m: float | None = None) -> tuple[int, int]:
-        """Distances from the grasp centre, along the jaw axis, of the two sample rows of each
+        """Distances from the grasp center, along the jaw axis, of the two sample rows of each
         finger zone: the open finger's inner face and outer face (at the full stroke unless
         `opening_m` is given)."""
         inner = self.opening_or_max(opening_m) / 2
@@ -117,7 +117,7 @@ class RG2Geometry:
         return int(round(inner / resolution_m)), int(round(outer / resolution_m))
 
     def across_offsets_px(self, resolution_m: float) -> tuple[int, int, int]:
-        """Sample offsets across the jaw axis: the finger's centre line and its two edges."""
+        """Sample offsets across the jaw axis: the finger's center line and its two edges."""
         half = int(round(self.finger_width_m / 2 / resolution_m))
         return -half, 0, half
 

@@ -23,7 +23,6 @@ import json
 import multiprocessing
 import os
 import sys
-import time
 import traceback
 from collections import deque
 from collections.abc import Callable, Iterable
@@ -31,6 +30,8 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any, Protocol
+
+from ge_drake.core.timing import Stopwatch
 
 
 class Task(Protocol):
@@ -95,17 +96,26 @@ def _run_in_worker(job_id: int) -> dict[str, Any]:
 
 
 def _execute(task: Task, job_id: int) -> dict[str, Any]:
-    start = time.perf_counter()
+    clock = Stopwatch()
     try:
         result = task.run(job_id)
     except Exception as error:  # one job's failure is its record, not the run's end
         last = traceback.extract_tb(error.__traceback__)[-1]
-        return {"job": job_id, "ok": False, "wall_s": time.perf_counter() - start,
-                "error": f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''} "
-                         f"(at {Path(last.filename).name}:{last.lineno})"}
+        return {
+            "job": job_id,
+            "ok": False,
+            "wall_s": clock.elapsed_s,
+            "error": f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''} "
+            f"(at {Path(last.filename).name}:{last.lineno})",
+        }
     release_free_memory()
-    return {"job": job_id, "ok": True, "result": result, "wall_s": time.perf_counter() - start,
-            "worker": {"pid": os.getpid(), "rss_mb": resident_mb()}}
+    return {
+        "job": job_id,
+        "ok": True,
+        "result": result,
+        "wall_s": clock.elapsed_s,
+        "worker": {"pid": os.getpid(), "rss_mb": resident_mb()},
+    }
 
 
 def _libc():
@@ -137,9 +147,16 @@ def resident_mb() -> float | None:
 
 
 # ------------------------------------------------------------------ the driver side
-def run_jobs(task: Task, jobs: Iterable[int], log: ResultLog, *, workers: int = 1,
-             ray_address: str | None = None, on_record: Callable[[dict[str, Any]], None] | None = None,
-             stop: Callable[[], bool] | None = None) -> dict[int, dict[str, Any]]:
+def run_jobs(
+    task: Task,
+    jobs: Iterable[int],
+    log: ResultLog,
+    *,
+    workers: int = 1,
+    ray_address: str | None = None,
+    on_record: Callable[[dict[str, Any]], None] | None = None,
+    stop: Callable[[], bool] | None = None,
+) -> dict[int, dict[str, Any]]:
     """Runs the jobs not yet in `log`, appending each record as it finishes, and calls
     `on_record` with it; `stop()` (checked after each record) ends the run early, once the jobs
     in flight have finished. Returns every record in the log."""
@@ -167,8 +184,16 @@ def _run_local(task: Task, todo: list[int], log: ResultLog, workers: int, on_rec
         # one that kills it again is recorded as crashed.
         for job in suspects:
             if _run_pool(task, deque([job]), log, 1, on_record, None):
-                _record(log, {"job": job, "ok": False, "wall_s": 0.0,
-                              "error": "WorkerDied: the worker process running it died (twice)"}, on_record)
+                _record(
+                    log,
+                    {
+                        "job": job,
+                        "ok": False,
+                        "wall_s": 0.0,
+                        "error": "WorkerDied: the worker process running it died (twice)",
+                    },
+                    on_record,
+                )
         if stop is not None and stop():
             return
 
@@ -177,8 +202,7 @@ def _run_pool(task: Task, pending: deque, log: ResultLog, workers: int, on_recor
     """Runs jobs from `pending` (taken off as they are submitted) until it is empty or `stop()`;
     returns the jobs in flight if a worker process died (their records are not written)."""
     context = multiprocessing.get_context("spawn")  # a fresh interpreter: no forked Drake state
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker,
-                               initargs=(task,))
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker, initargs=(task,))
     in_flight: dict = {}
     try:
         while True:
@@ -209,8 +233,12 @@ def _run_ray(task: Task, todo: list[int], log: ResultLog, address: str, workers:
         if address == "local":
             # Workers started here import what this process can (the tests' own modules too).
             path = os.pathsep.join(p for p in sys.path if p)
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
-                     runtime_env={"env_vars": {"PYTHONPATH": path}})
+            ray.init(
+                num_cpus=workers,
+                include_dashboard=False,
+                log_to_driver=False,
+                runtime_env={"env_vars": {"PYTHONPATH": path}},
+            )
         else:
             ray.init(address=address, include_dashboard=False, log_to_driver=False)
     remote = ray.remote(num_cpus=1, max_retries=1)(_ray_job)
@@ -230,8 +258,12 @@ def _run_ray(task: Task, todo: list[int], log: ResultLog, address: str, workers:
             try:
                 record = ray.get(ref)
             except Exception as error:  # the Ray worker died: recorded, the run goes on
-                record = {"job": job, "ok": False, "wall_s": 0.0,
-                          "error": f"WorkerDied: {type(error).__name__}: {str(error).splitlines()[0][:200]}"}
+                record = {
+                    "job": job,
+                    "ok": False,
+                    "wall_s": 0.0,
+                    "error": f"WorkerDied: {type(error).__name__}: {str(error).splitlines()[0][:200]}",
+                }
             _record(log, record, on_record)
 
 

@@ -1,13 +1,13 @@
-"""Any OBJ mesh as a scene object: read, scaled, centred on its bounding box, and split into
+"""Any OBJ mesh as a scene object: read, scaled, centered on its bounding box, and split into
 convex pieces for contact and for the exact checker, made once and cached.
 
 A mesh object is named `mesh:<absolute path>@<scale>` (`mesh_shape_name`); `blocks.SHAPES`
 makes its `BlockShape` on first use from `load_mesh_pieces`. Its frame O is the mesh's own
-frame moved to the centre of its (scaled) bounding box, as for the blocks.
+frame moved to the center of its (scaled) bounding box, as for the blocks.
 
 Collision pieces: the convex hull when the mesh is convex (its volume within
 `CONVEX_VOLUME_TOLERANCE` of the hull's), else a CoACD decomposition (`coacd`, threshold
-`COACD_THRESHOLD`). The visual is the mesh itself (scaled and centred, `visual.obj` in the
+`COACD_THRESHOLD`). The visual is the mesh itself (scaled and centered, `visual.obj` in the
 cache). The cache folder is `$GE_DRAKE_CACHE/meshes` (default `~/.cache/ge_drake/meshes`), one
 sub-folder per (file content, scale, decomposition settings).
 """
@@ -17,7 +17,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,6 +25,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from ge_drake.core.files import atomic_write_text
+from ge_drake.core.timing import Stopwatch
 from ge_drake.core.validation import InputError, read_text
 
 MESH_PREFIX = "mesh:"
@@ -63,7 +63,7 @@ def is_mesh_shape(name: object) -> bool:
 
 
 def parse_mesh_shape_name(name: str) -> tuple[Path, float]:
-    body = name[len(MESH_PREFIX):]
+    body = name[len(MESH_PREFIX) :]
     path, _, scale = body.rpartition("@")
     return Path(path), float(scale)
 
@@ -95,8 +95,11 @@ def read_obj(path: Path, text: str | None = None) -> tuple[np.ndarray, np.ndarra
                     raise ValueError
                 triangles += [[corners[0], corners[k], corners[k + 1]] for k in range(1, len(corners) - 1)]
         except ValueError:
-            raise InputError(f"{path}:{number}", f"malformed {fields[0]!r} line", "an OBJ vertex (v x y z) or face "
-                             "(f i j k, 1-based indices of vertices above)") from None
+            raise InputError(
+                f"{path}:{number}",
+                f"malformed {fields[0]!r} line",
+                "an OBJ vertex (v x y z) or face (f i j k, 1-based indices of vertices above)",
+            ) from None
     v = np.array(vertices, float)
     if len(v) < 4 or not triangles:
         raise InputError(str(path), f"{len(v)} vertices and {len(triangles)} faces", "a mesh with faces")
@@ -115,7 +118,7 @@ def mesh_volume(vertices: np.ndarray, triangles: np.ndarray) -> float:
 def load_mesh_pieces(path: str | Path, scale: float = 1.0) -> MeshPieces:
     """The convex pieces of an OBJ file at a scale: from the cache when they were made before,
     else made now and cached (atomically: a killed run leaves no half entry)."""
-    start = time.perf_counter()
+    clock = Stopwatch()
     path = Path(path).resolve()
     if not (np.isfinite(scale) and scale > 0):
         raise InputError(f"{path}@{scale}", "the scale is not a positive number", "a scale such as 0.001 (mm to m)")
@@ -129,20 +132,22 @@ def load_mesh_pieces(path: str | Path, scale: float = 1.0) -> MeshPieces:
     stored = np.load(folder / "pieces.npz")
     meta = json.loads((folder / "meta.json").read_text())
     pieces = tuple(stored[f"piece_{k}"] for k in range(meta["pieces"]))
-    return MeshPieces(pieces, folder / "visual.obj", tuple(meta["extent_m"]), meta["method"], folder,
-                      time.perf_counter() - start)
+    return MeshPieces(pieces, folder / "visual.obj", tuple(meta["extent_m"]), meta["method"], folder, clock.elapsed_s)
 
 
 def _make_pieces(path: Path, text: str, scale: float, folder: Path) -> None:
     vertices, triangles = read_obj(path, text)
     vertices = vertices * scale
     low, high = vertices.min(axis=0), vertices.max(axis=0)
-    vertices = vertices - (low + high) / 2  # O: the bounding box's centre
+    vertices = vertices - (low + high) / 2  # O: the bounding box's center
     extent = high - low
     if not MESH_SIZE_RANGE_M[0] <= extent.max() <= MESH_SIZE_RANGE_M[1]:
-        raise InputError(f"{path}@{scale:g}", f"the scaled mesh is {1000 * extent.max():.1f} mm across",
-                         f"{1000 * MESH_SIZE_RANGE_M[0]:g} to {1000 * MESH_SIZE_RANGE_M[1]:g} mm: give a scale "
-                         "that makes the file's units metres")
+        raise InputError(
+            f"{path}@{scale:g}",
+            f"the scaled mesh is {1000 * extent.max():.1f} mm across",
+            f"{1000 * MESH_SIZE_RANGE_M[0]:g} to {1000 * MESH_SIZE_RANGE_M[1]:g} mm: give a scale "
+            "that makes the file's units metres",
+        )
     try:
         hull = ConvexHull(vertices)
     except QhullError:
@@ -156,10 +161,24 @@ def _make_pieces(path: Path, text: str, scale: float, folder: Path) -> None:
     staging = folder.parent / f".{folder.name}.{os.getpid()}"
     staging.mkdir(exist_ok=True)
     np.savez(staging / "pieces.npz", **{f"piece_{k}": p for k, p in enumerate(pieces)})
-    atomic_write_text(staging / "visual.obj", _obj_text(vertices, triangles, f"{path.name} x {scale:g}, centred"))
-    atomic_write_text(staging / "meta.json", json.dumps(
-        {"source": str(path), "scale": scale, "pieces": len(pieces), "method": method, "extent_m": extent.tolist(),
-         "mesh_volume_m3": volume, "hull_volume_m3": float(hull.volume)}, indent=1))
+    atomic_write_text(
+        staging / "visual.obj", _obj_text(vertices, triangles, f"{path.name} x {scale:g}, centred")
+    )  # the cached header, as written
+    atomic_write_text(
+        staging / "meta.json",
+        json.dumps(
+            {
+                "source": str(path),
+                "scale": scale,
+                "pieces": len(pieces),
+                "method": method,
+                "extent_m": extent.tolist(),
+                "mesh_volume_m3": volume,
+                "hull_volume_m3": float(hull.volume),
+            },
+            indent=1,
+        ),
+    )
     try:
         staging.rename(folder)
     except OSError:  # another process made it first: theirs is the same
@@ -170,8 +189,13 @@ def _make_pieces(path: Path, text: str, scale: float, folder: Path) -> None:
 
 def _coacd_pieces(vertices: np.ndarray, triangles: np.ndarray) -> list[np.ndarray]:
     coacd.set_log_level("error")
-    parts = coacd.run_coacd(coacd.Mesh(vertices, triangles), threshold=COACD_THRESHOLD,
-                            max_convex_hull=COACD_MAX_PIECES, seed=0, **COACD_SEARCH)
+    parts = coacd.run_coacd(
+        coacd.Mesh(vertices, triangles),
+        threshold=COACD_THRESHOLD,
+        max_convex_hull=COACD_MAX_PIECES,
+        seed=0,
+        **COACD_SEARCH,
+    )
     pieces = []
     for part_vertices, _ in parts:
         part = np.asarray(part_vertices, float)

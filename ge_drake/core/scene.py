@@ -1,4 +1,4 @@
-"""Scene descriptions: which blocks, of what colour, where. Pure data, no simulation.
+"""Scene descriptions: which blocks, of what color, where. Pure data, no simulation.
 
 A `SceneSpec` comes from `random_scene` (the paper's random-clutter protocol, method_notes.md)
 or from a file (`scene_files`: peer presets and YAML cases).
@@ -31,7 +31,9 @@ def parse_object_counts(text: str, where: str = "--objects") -> tuple[int, ...]:
     try:
         values = tuple(int(v) for v in text.split(","))
     except ValueError:
-        raise SceneError(where, f"{text!r} is not a list of integers", "comma-separated integers such as 10,15,20") from None
+        raise SceneError(
+            where, f"{text!r} is not a list of integers", "comma-separated integers such as 10,15,20"
+        ) from None
     low, high = OBJECT_COUNT_RANGE
     if not values or any(not low <= v <= high for v in values):
         raise SceneError(where, f"{text!r} is out of range", f"object counts from {low} to {high}")
@@ -40,10 +42,10 @@ def parse_object_counts(text: str, where: str = "--objects") -> tuple[int, ...]:
 
 @dataclass(frozen=True)
 class ObjectSpec:
-    """One block. X_WO is the pose of the shape frame O (bounding-box centre) in W."""
+    """One block. X_WO is the pose of the shape frame O (bounding-box center) in W."""
 
     shape: str
-    label: str  # "block" (grey), a target colour name, or "custom"
+    label: str  # "block" (grey), a target color name, or "custom"
     rgb: tuple[int, int, int]  # 0-255
     p_WO: tuple[float, float, float]
     rpy_WO: tuple[float, float, float]  # roll, pitch, yaw (rad) of R_WO
@@ -81,36 +83,48 @@ def bounding_radius_m(shape_name: str) -> float:
 
 
 # ------------------------------------------------------------------ random clutter
-def random_scene(n_objects: int, seed: int, *, target: str | None = None,
-                 workspace: Workspace = DEFAULT_CONFIG.workspace,
-                 scene: SceneConfig = DEFAULT_CONFIG.scene, meshes: tuple[str, ...] = (),
-                 mesh_fraction: float = 0.5, target_is_mesh: bool = False) -> SceneSpec:
-    """The paper's random clutter: the seven target colours first, grey blocks after, each a
+def _mesh_slots(n_objects: int, seed: int, mesh_fraction: float, target_is_mesh: bool, n_colors: int) -> set[int]:
+    """The seeded objects of a random scene drawn from meshes; with `target_is_mesh`, one of
+    them colored (a target)."""
+    n_mesh = max(1, int(round(mesh_fraction * n_objects)))
+    slots = {int(k) for k in np.random.default_rng([seed, 7]).permutation(n_objects)[:n_mesh]}
+    if target_is_mesh and not slots & set(range(min(n_objects, n_colors))):
+        slots = (slots - {max(slots)}) | {0}  # a colored mesh to be the target
+    return slots
+
+
+def random_scene(
+    n_objects: int,
+    seed: int,
+    *,
+    target: str | None = None,
+    workspace: Workspace = DEFAULT_CONFIG.workspace,
+    scene: SceneConfig = DEFAULT_CONFIG.scene,
+    meshes: tuple[str, ...] = (),
+    mesh_fraction: float = 0.5,
+    target_is_mesh: bool = False,
+) -> SceneSpec:
+    """The paper's random clutter: the seven target colors first, grey blocks after, each a
     shape drawn from the random set, uniform in the workspace inset by `drop_inset_m`, uniform
     random Euler angles, dropped from `drop_height_m`. The station drops them in waves of blocks
     that cannot touch in the air, each wave over the blocks already down (`SceneSpec.drop`).
 
     `meshes` (mesh objects, `mesh_folder`): a seeded `mesh_fraction` of the objects are drawn
-    from them instead of the blocks; with `target_is_mesh` the target is a coloured mesh."""
+    from them instead of the blocks; with `target_is_mesh` the target is a colored mesh."""
     low, high = OBJECT_COUNT_RANGE
     if not low <= n_objects <= high:
         raise SceneError("--objects", f"{n_objects} objects is out of range", f"from {low} to {high}")
-    colours = list(TARGET_COLORS)
+    colors = list(TARGET_COLORS)
     if target is not None and target not in TARGET_COLORS:
-        raise SceneError("--target", f"unknown colour {target!r}; expected one of {colours}")
+        raise SceneError("--target", f"unknown color {target!r}; expected one of {colors}")
     rng = np.random.default_rng(seed)
-    labels = colours[:n_objects] + ["block"] * max(0, n_objects - len(colours))
+    labels = colors[:n_objects] + ["block"] * max(0, n_objects - len(colors))
     if target is not None and target not in labels:
-        labels[0] = target  # fewer objects than colours: make sure the asked-for one is there
+        labels[0] = target  # fewer objects than colors: make sure the asked-for one is there
     objects = []
     lo = np.array([workspace.x_min_m, workspace.y_min_m]) + scene.drop_inset_m
     hi = np.array([workspace.x_max_m, workspace.y_max_m]) - scene.drop_inset_m
-    mesh_slots = set()
-    if meshes:
-        n_mesh = max(1, int(round(mesh_fraction * n_objects)))
-        mesh_slots = {int(k) for k in np.random.default_rng([seed, 7]).permutation(n_objects)[:n_mesh]}
-        if target_is_mesh and not mesh_slots & set(range(min(n_objects, len(colours)))):
-            mesh_slots = (mesh_slots - {max(mesh_slots)}) | {0}  # a coloured mesh to be the target
+    mesh_slots = _mesh_slots(n_objects, seed, mesh_fraction, target_is_mesh, len(colors)) if meshes else set()
     for i, label in enumerate(labels):
         shape = scene.random_shapes[int(rng.integers(len(scene.random_shapes)))]
         if i in mesh_slots:
@@ -119,12 +133,19 @@ def random_scene(n_objects: int, seed: int, *, target: str | None = None,
         rpy = rng.uniform(-np.pi, np.pi, size=3)
         # z is the drop height; the station raises it over blocks already dropped.
         z = workspace.table_top_z_m + scene.drop_height_m + bounding_radius_m(shape)
-        objects.append(ObjectSpec(shape, label, LABEL_COLORS[label], (float(xy[0]), float(xy[1]), float(z)),
-                                  tuple(float(a) for a in rpy), source=f"random[{i}]"))
-    target_label = target if target is not None else colours[int(rng.integers(min(n_objects, len(colours))))]
+        objects.append(
+            ObjectSpec(
+                shape,
+                label,
+                LABEL_COLORS[label],
+                (float(xy[0]), float(xy[1]), float(z)),
+                tuple(float(a) for a in rpy),
+                source=f"random[{i}]",
+            )
+        )
+    target_label = target if target is not None else colors[int(rng.integers(min(n_objects, len(colors))))]
     if target_is_mesh and meshes:
-        coloured_meshes = sorted(i for i in mesh_slots if i < min(n_objects, len(colours)))
-        target_label = labels[coloured_meshes[int(np.random.default_rng([seed, 13]).integers(len(coloured_meshes)))]]
+        colored_meshes = sorted(i for i in mesh_slots if i < min(n_objects, len(colors)))
+        target_label = labels[colored_meshes[int(np.random.default_rng([seed, 13]).integers(len(colored_meshes)))]]
     target_index = next(i for i, o in enumerate(objects) if o.label == target_label)
-    return SceneSpec("random", f"random-{n_objects}-seed{seed}", tuple(objects), target_index,
-                     seed=seed, drop=True)
+    return SceneSpec("random", f"random-{n_objects}-seed{seed}", tuple(objects), target_index, seed=seed, drop=True)

@@ -42,8 +42,7 @@ def _peer_pose(shape: str, numbers: list[float]) -> tuple[tuple[float, ...], tup
     """The peer files' pose (x y z, intrinsic X-Y-Z Euler a b c) as the pose of our frame O,
     with the frame correction world = p + R * Ry(+90 deg) * (v - c) for the pre-rotated meshes."""
     x, y, z, a, b, c = numbers
-    R = (RotationMatrix.MakeXRotation(a) @ RotationMatrix.MakeYRotation(b)
-         @ RotationMatrix.MakeZRotation(c))
+    R = RotationMatrix.MakeXRotation(a) @ RotationMatrix.MakeYRotation(b) @ RotationMatrix.MakeZRotation(c)
     if SHAPES[shape].peer_prerotate_y90:
         R = R @ RotationMatrix.MakeYRotation(np.pi / 2)
     rpy = RollPitchYaw(R).vector()
@@ -56,14 +55,17 @@ def _parse_floats(tokens: list[str], where: str, what: str) -> list[float]:
     except ValueError:
         raise SceneError(where, f"not all numbers: {' '.join(tokens)!r}", f"{len(tokens)} numbers ({what})") from None
     if not all(np.isfinite(values)):
-        raise SceneError(where, f"a value is not finite: {' '.join(tokens)!r}", f"{len(tokens)} finite numbers ({what})")
+        raise SceneError(
+            where, f"a value is not finite: {' '.join(tokens)!r}", f"{len(tokens)} finite numbers ({what})"
+        )
     return values
 
 
 def _check_angles(angles: tuple[float, ...] | list[float], where: str, limit: float, unit: str) -> None:
     if any(abs(a) > limit for a in angles):
-        raise SceneError(where, f"angle {max(angles, key=abs):g} {unit} is out of range",
-                         f"angles within +-{limit:.4g} {unit}")
+        raise SceneError(
+            where, f"angle {max(angles, key=abs):g} {unit} is out of range", f"angles within +-{limit:.4g} {unit}"
+        )
 
 
 def _shape_of_mesh(token: str, where: str, folder: Path | None = None) -> str:
@@ -114,14 +116,21 @@ def mesh_folder(folder: str | Path, where: str = "--mesh-dir") -> tuple[str, ...
     files = sorted(folder.glob("*.obj"))
     if not files:
         raise SceneError(where, f"{folder} holds no .obj files", "a folder of OBJ files")
-    return tuple(mesh_object(f, finite_number(scales.get(f.name, 1.0), f"{folder / 'meshes.yaml'}: {f.name}",
-                                                 "a positive scale"), f"{where}: {f.name}") for f in files)
+    return tuple(
+        mesh_object(
+            f,
+            finite_number(scales.get(f.name, 1.0), f"{folder / 'meshes.yaml'}: {f.name}", "a positive scale"),
+            f"{where}: {f.name}",
+        )
+        for f in files
+    )
 
 
 def _check_in_workspace(p: tuple[float, ...], where: str, workspace: Workspace) -> None:
     if not workspace.contains_xy(p[0], p[1]):
-        raise SceneError(where, f"object at x={p[0]:.4f}, y={p[1]:.4f} is outside the workspace "
-                                f"{workspace.bounds_text()}")
+        raise SceneError(
+            where, f"object at x={p[0]:.4f}, y={p[1]:.4f} is outside the workspace {workspace.bounds_text()}"
+        )
     _check_height(p, where)
 
 
@@ -130,8 +139,9 @@ def _check_height(p: tuple[float, ...], where: str) -> None:
     if p[2] > high:
         raise SceneError(where, f"object at z={p[2]:.4g} m is above the camera's working range", f"z <= {high} m")
     if p[2] < low:
-        raise SceneError(where, f"object at z={p[2]:.4g} m is inside or below the table",
-                         f"z >= {low} m (the table top is z = 0)")
+        raise SceneError(
+            where, f"object at z={p[2]:.4g} m is inside or below the table", f"z >= {low} m (the table top is z = 0)"
+        )
 
 
 def _preset_format(lines: list[tuple[int, list[str]]], path: Path) -> str:
@@ -142,15 +152,35 @@ def _preset_format(lines: list[tuple[int, list[str]]], path: Path) -> str:
         return "visual-pushing-grasping"
     for number, tokens in lines:
         if len(tokens) not in (8, 10):
-            raise SceneError(f"{path}:{number}", f"expected 8 fields (label mesh x y z a b c) or 10 "
-                                                 f"(mesh r g b x y z a b c), got {len(tokens)}")
+            raise SceneError(
+                f"{path}:{number}",
+                f"expected 8 fields (label mesh x y z a b c) or 10 (mesh r g b x y z a b c), got {len(tokens)}",
+            )
     number = next(n for n, t in lines if len(t) != len(lines[0][1]))
     raise SceneError(f"{path}:{number}", "lines mix the 8-field and the 10-field preset formats")
 
 
-def load_preset(path: str | Path, *, target: str | None = None, target_index: int | None = None,
-                workspace: Workspace = DEFAULT_CONFIG.workspace,
-                shift_xy: tuple[float, float] = (0.0, 0.0)) -> SceneSpec:
+def _preset_lines(path: Path) -> list[tuple[int, list[str]]]:
+    """The object lines of a preset file (blank lines and comments left out), numbered, split."""
+    text = read_text(path, "a preset file (label mesh x y z a b c, or mesh r g b x y z a b c)")
+    lines = [
+        (n, line.split())
+        for n, line in enumerate(text.splitlines(), start=1)
+        if line.strip() and not line.lstrip().startswith("#")
+    ]
+    if not lines:
+        raise SceneError(str(path), "preset file has no object lines")
+    return lines
+
+
+def load_preset(
+    path: str | Path,
+    *,
+    target: str | None = None,
+    target_index: int | None = None,
+    workspace: Workspace = DEFAULT_CONFIG.workspace,
+    shift_xy: tuple[float, float] = (0.0, 0.0),
+) -> SceneSpec:
     """A peer preset file. `shift_xy` (m) moves every object in the table plane first: peer
     simulators load the same files at different offsets. The peer simulators keep objects on
     the table outside the camera's view; so does this loader: an object outside the workspace
@@ -158,30 +188,16 @@ def load_preset(path: str | Path, *, target: str | None = None, target_index: in
     left out, each with a note (`SceneSpec.notes`, written to episode.json). The target must be
     in view."""
     path = Path(path)
-    text = read_text(path, "a preset file (label mesh x y z a b c, or mesh r g b x y z a b c)")
-    lines = [(n, line.split()) for n, line in enumerate(text.splitlines(), start=1)
-             if line.strip() and not line.lstrip().startswith("#")]
-    if not lines:
-        raise SceneError(str(path), "preset file has no object lines")
+    lines = _preset_lines(path)
     fmt = _preset_format(lines, path)
     objects: list[ObjectSpec] = []
     line_of_object: list[int] = []
     notes: list[str] = []
     out_of_view: dict[int, str] = {}  # object index -> why it is not in the camera's view
+    left_out: set[int] = set()  # beyond the table
     for k, (number, tokens) in enumerate(lines):
         where = f"{path}:{number}"
-        if fmt == "grasping-invisible":
-            label, mesh, numbers = tokens[0], tokens[1], tokens[2:]
-            if label not in LABEL_COLORS:
-                raise SceneError(where, f"unknown label {label!r}; expected one of {sorted(LABEL_COLORS)}")
-            rgb = LABEL_COLORS[label]
-        else:
-            mesh, rgb_tokens, numbers = tokens[0], tokens[1:4], tokens[4:]
-            rgb01 = _parse_floats(rgb_tokens, where, "r g b in 0-1")
-            if not all(0.0 <= c <= 1.0 for c in rgb01):
-                raise SceneError(where, f"colour {rgb01} is outside 0-1")
-            rgb = tuple(int(round(255 * c)) for c in rgb01)
-            label = "custom"
+        label, rgb, mesh, numbers = _preset_line(tokens, fmt, where)
         shape = _shape_of_mesh(mesh, where, path.parent)
         values = _parse_floats(numbers, where, "x y z a b c")
         _check_angles(values[3:], where, ANGLE_LIMIT_RAD, "rad")
@@ -195,41 +211,64 @@ def load_preset(path: str | Path, *, target: str | None = None, target_index: in
         _check_height(p_WO, where)
         if not workspace.contains_xy(p_WO[0], p_WO[1]):
             on_table = workspace.table_holds_xy(p_WO[0], p_WO[1], bounding_radius_m(shape))
-            out_of_view[len(objects)] = (
-                f"{where}: outside the workspace at x={p_WO[0]:.4f}, y={p_WO[1]:.4f}: "
-                + ("placed on the table, out of view" if on_table else "beyond the table, left out"))
+            if not on_table:
+                left_out.add(len(objects))
+            out_of_view[len(objects)] = f"{where}: outside the workspace at x={p_WO[0]:.4f}, y={p_WO[1]:.4f}: " + (
+                "placed on the table, out of view" if on_table else "beyond the table, left out"
+            )
         objects.append(ObjectSpec(shape, label, rgb, p_WO, rpy, source=where))
         line_of_object.append(k)
     index = _preset_target(objects, line_of_object, fmt, path, target, target_index)
     if index in out_of_view:
         p = objects[index].p_WO
-        raise SceneError(objects[index].source, f"the target at x={p[0]:.4f}, y={p[1]:.4f} is outside "
-                                                f"the workspace {workspace.bounds_text()}; expected the target in view")
+        raise SceneError(
+            objects[index].source,
+            f"the target at x={p[0]:.4f}, y={p[1]:.4f} is outside "
+            f"the workspace {workspace.bounds_text()}; expected the target in view",
+        )
     notes += [out_of_view[i] for i in sorted(out_of_view)]
-    kept = [i for i in range(len(objects)) if "left out" not in out_of_view.get(i, "")]
-    return SceneSpec("preset", path.name, tuple(objects[i] for i in kept), kept.index(index),
-                     description=fmt, notes=tuple(notes))
+    kept = [i for i in range(len(objects)) if i not in left_out]
+    return SceneSpec(
+        "preset", path.name, tuple(objects[i] for i in kept), kept.index(index), description=fmt, notes=tuple(notes)
+    )
+
+
+def _preset_line(tokens: list[str], fmt: str, where: str) -> tuple[str, tuple[int, int, int], str, list[str]]:
+    """A preset line's label, color (0-255), mesh token and pose tokens."""
+    if fmt == "grasping-invisible":
+        label, mesh, numbers = tokens[0], tokens[1], tokens[2:]
+        if label not in LABEL_COLORS:
+            raise SceneError(where, f"unknown label {label!r}; expected one of {sorted(LABEL_COLORS)}")
+        return label, LABEL_COLORS[label], mesh, numbers
+    mesh, rgb_tokens, numbers = tokens[0], tokens[1:4], tokens[4:]
+    rgb01 = _parse_floats(rgb_tokens, where, "r g b in 0-1")
+    if not all(0.0 <= c <= 1.0 for c in rgb01):
+        raise SceneError(where, f"color {rgb01} is outside 0-1")
+    return "custom", tuple(int(round(255 * c)) for c in rgb01), mesh, numbers
 
 
 def _preset_target(objects, line_of_object, fmt, path, target, target_index) -> int:
-    """The target's object index: by line index, by colour, or the file's one coloured object."""
+    """The target's object index: by line index, by color, or the file's one colored object."""
     if target_index is not None:
         if target_index not in line_of_object:
-            raise SceneError("--target-index", f"{target_index} is not an object line of {path} "
-                                               f"(0-based over its {len(line_of_object)} object lines)")
+            raise SceneError(
+                "--target-index",
+                f"{target_index} is not an object line of {path} (0-based over its {len(line_of_object)} object lines)",
+            )
         return line_of_object.index(target_index)
-    coloured = [i for i, o in enumerate(objects) if o.label in TARGET_COLORS]
+    colored = [i for i, o in enumerate(objects) if o.label in TARGET_COLORS]
     if target is not None:
-        matches = [i for i in coloured if objects[i].label == target]
+        matches = [i for i in colored if objects[i].label == target]
         if len(matches) != 1:
             raise SceneError("--target", f"{path} has {len(matches)} objects labelled {target!r}")
         return matches[0]
     if fmt == "visual-pushing-grasping":
-        return 0  # its colours are not the target colours; line 0 unless --target-index says
-    if len(coloured) != 1:
-        raise SceneError(str(path), f"expected exactly one coloured target object, found {len(coloured)}; "
-                                    "name one with --target")
-    return coloured[0]
+        return 0  # its colors are not the target colors; line 0 unless --target-index says
+    if len(colored) != 1:
+        raise SceneError(
+            str(path), f"expected exactly one colored target object, found {len(colored)}; name one with --target"
+        )
+    return colored[0]
 
 
 # ------------------------------------------------------------------ YAML cases
@@ -262,8 +301,13 @@ def load_case(name_or_path: str | Path, *, workspace: Workspace = DEFAULT_CONFIG
             targets.append(i)
     if len(targets) != 1:
         raise SceneError(str(path), f"expected exactly one object with 'target: true', found {len(targets)}")
-    return SceneSpec("case", str(data.get("name", path.stem)), tuple(objects), targets[0],
-                     description=str(data.get("description", "")).strip())
+    return SceneSpec(
+        "case",
+        str(data.get("name", path.stem)),
+        tuple(objects),
+        targets[0],
+        description=str(data.get("description", "")).strip(),
+    )
 
 
 _CASE_KEYS = {"shape", "mesh", "scale", "color", "xy", "xyz", "rpy_deg", "target"}
@@ -277,7 +321,9 @@ def _case_object(entry: Any, where: str, workspace: Workspace, folder: Path) -> 
     if unknown:
         raise SceneError(where, f"unknown key(s) {sorted(unknown)}; expected some of {sorted(_CASE_KEYS)}")
     if ("shape" in entry) == ("mesh" in entry):
-        raise SceneError(where, "names both or neither of shape and mesh", "shape: BLOCK, or mesh: FILE.obj (and scale)")
+        raise SceneError(
+            where, "names both or neither of shape and mesh", "shape: BLOCK, or mesh: FILE.obj (and scale)"
+        )
     if "mesh" in entry:
         mesh = entry["mesh"]
         if not isinstance(mesh, str) or not mesh.lower().endswith(".obj"):
@@ -285,15 +331,16 @@ def _case_object(entry: Any, where: str, workspace: Workspace, folder: Path) -> 
         path = Path(mesh) if Path(mesh).is_absolute() else folder / mesh
         if not path.is_file():
             raise SceneError(f"{where}.mesh", f"{path} is not a file", "an OBJ file")
-        shape = mesh_object(path, finite_number(entry.get("scale", 1.0), f"{where}.scale", "a positive scale"),
-                            f"{where}.mesh")
+        shape = mesh_object(
+            path, finite_number(entry.get("scale", 1.0), f"{where}.scale", "a positive scale"), f"{where}.mesh"
+        )
     else:
         shape = entry.get("shape")
         if not isinstance(shape, str) or shape not in BLOCK_SHAPES:
             raise SceneError(where, f"unknown shape {shape!r}; expected one of {sorted(BLOCK_SHAPES)}")
-    colour = entry.get("color", "block")
-    if not isinstance(colour, str) or colour not in LABEL_COLORS:
-        raise SceneError(where, f"unknown color {colour!r}; expected one of {sorted(LABEL_COLORS)}")
+    color = entry.get("color", "block")
+    if not isinstance(color, str) or color not in LABEL_COLORS:
+        raise SceneError(where, f"unknown color {color!r}; expected one of {sorted(LABEL_COLORS)}")
     rpy_deg = entry.get("rpy_deg", [0.0, 0.0, 0.0])
     if not (isinstance(rpy_deg, list) and len(rpy_deg) == 3):
         raise SceneError(where, f"rpy_deg is {rpy_deg!r}", "a list of 3 numbers (degrees)")
@@ -315,4 +362,4 @@ def _case_object(entry: Any, where: str, workspace: Workspace, folder: Path) -> 
     else:
         raise SceneError(where, "needs a position: xy (resting on the table) or xyz")
     _check_in_workspace(p_WO, where, workspace)
-    return ObjectSpec(shape, colour, LABEL_COLORS[colour], p_WO, rpy, source=where)
+    return ObjectSpec(shape, color, LABEL_COLORS[color], p_WO, rpy, source=where)

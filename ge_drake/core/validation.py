@@ -18,10 +18,9 @@ from typing import Any
 
 # ------------------------------------------------------------------ the limits, stated once
 OBJECT_COUNT_RANGE = (1, 40)  # objects in a random scene (the block pool and the table hold this many)
-SCENE_Z_RANGE_M = (-0.02, 0.5)  # an object's centre: not inside the table, not above the camera's range
+SCENE_Z_RANGE_M = (-0.02, 0.5)  # an object's center: not inside the table, not above the camera's range
 ANGLE_LIMIT_RAD = 4 * math.pi  # preset angles are radians; beyond this they are degrees or garbage
 ANGLE_LIMIT_DEG = 720.0  # YAML scene files give degrees
-COORDINATE_LIMIT_M = 10.0  # any x or y beyond this is not a table-top position
 SEED_RANGE = (0, 2**63 - 1)
 MAX_MOTIONS_RANGE = (0, 100)
 MAX_TEXT_BYTES = 16 * 2**20  # a scene or configuration file larger than this is not one
@@ -61,7 +60,7 @@ def read_text(path: str | Path, what: str) -> str:
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as error:
-        line = data[:error.start].count(b"\n") + 1
+        line = data[: error.start].count(b"\n") + 1
         raise InputError(f"{path}:{line}", "is not UTF-8 text", f"{what} (text)") from None
 
 
@@ -112,8 +111,9 @@ def _writable_folder(folder: Path, path: Path, flag: str, expected: str) -> None
         os.close(handle)
         os.unlink(probe)
     except OSError as error:
-        raise InputError(flag, f"{path}: {existing} is not writable ({error.strerror or one_line(error)})",
-                         expected) from None
+        raise InputError(
+            flag, f"{path}: {existing} is not writable ({error.strerror or one_line(error)})", expected
+        ) from None
 
 
 def output_folder(path: Path | None, flag: str) -> Path | None:

@@ -1,1 +1,9 @@
-"""Export."""
+"""Export: what the simulated arm did, as files a real UR5e runs.
+
+Owns the arm's limits and the validation every motion passes (`limits`), resampling and
+TOPP-RA retiming (`retiming`), the CSV / URScript / ROS 2 writers (`writers`), the read-back
+checks (`checks`), the replay through the station (`replay`) and the command
+(`python -m ge_drake.export`, `__main__`). Conventions and formats: `writers`' docstring.
+
+May import: `core`, `sim`.
+"""

@@ -1,5 +1,4 @@
-"""python -m ge_drake.export check DIR | replay DIR (see `ge_drake.export`).
-"""
+"""python -m ge_drake.export check DIR | replay DIR (see `ge_drake.export`)."""
 
 from __future__ import annotations
 
@@ -13,11 +12,12 @@ from ge_drake.export.replay import replay_dir
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = OneLineParser(prog="python -m ge_drake.export",
-                                     description="Check or replay an exported UR5e action set.")
+    parser = OneLineParser(prog="python -m ge_drake.export", description="Check or replay an exported UR5e action set.")
     sub = parser.add_subparsers(dest="command", required=True)
-    for name, text in (("check", "validate every file against the UR5e's limits"),
-                       ("replay", "drive the station's arm along the files; report the flange deviation")):
+    for name, text in (
+        ("check", "validate every file against the UR5e's limits"),
+        ("replay", "drive the station's arm along the files; report the flange deviation"),
+    ):
         p = sub.add_parser(name, help=text)
         p.add_argument("dir", type=Path)
     args = parser.parse_args(argv)

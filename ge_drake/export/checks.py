@@ -27,8 +27,10 @@ def read_csv(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise ExportError(f"{path.name}: is not UTF-8 text; expected the CSV export wrote") from None
     if not rows or rows[0] != CSV_COLUMNS:
         missing = [c for c in CSV_COLUMNS if c not in (rows[0] if rows else [])]
-        raise ExportError(f"{path.name}: row 1: header {rows[0] if rows else []} lacks columns {missing}; "
-                          f"expected {','.join(CSV_COLUMNS)}")
+        raise ExportError(
+            f"{path.name}: row 1: header {rows[0] if rows else []} lacks columns {missing}; "
+            f"expected {','.join(CSV_COLUMNS)}"
+        )
     values = []
     for number, row in enumerate(rows[1:], start=2):
         if len(row) != len(CSV_COLUMNS):
@@ -39,8 +41,10 @@ def read_csv(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             raise ExportError(f"{path.name}: row {number}: not a number in {row}") from None
         if not all(np.isfinite(values[-1])):
             column = CSV_COLUMNS[int(np.flatnonzero(~np.isfinite(values[-1]))[0])]
-            raise ExportError(f"{path.name}: row {number}: {column} is {values[-1][CSV_COLUMNS.index(column)]}; "
-                              "expected finite values")
+            raise ExportError(
+                f"{path.name}: row {number}: {column} is {values[-1][CSV_COLUMNS.index(column)]}; "
+                "expected finite values"
+            )
     if not values:
         raise ExportError(f"{path.name}: no samples after the header; expected at least 2")
     data = np.array(values)
@@ -120,8 +124,9 @@ def read_index(directory: Path) -> dict:
         raise _fail(f"{path}: rate_hz", f"{index.get('rate_hz')!r}", f"one of {list(SERVO_RATES_HZ)}")
     if index.get("joint_names") != list(ARM_JOINTS):
         raise _fail(f"{path}: joint_names", f"{index.get('joint_names')!r}", f"{list(ARM_JOINTS)}")
-    cap = _finite_number(index.get("acceleration_cap_rad_s2"), f"{path}: acceleration_cap_rad_s2",
-                         "the acceleration cap (rad/s^2)")
+    cap = _finite_number(
+        index.get("acceleration_cap_rad_s2"), f"{path}: acceleration_cap_rad_s2", "the acceleration cap (rad/s^2)"
+    )
     if not 0 < cap <= ACCELERATION_CAP_RAD_S2:
         raise _fail(f"{path}: acceleration_cap_rad_s2", f"{cap:g}", f"a cap in (0, {ACCELERATION_CAP_RAD_S2:g}]")
     actions = index.get("actions")
@@ -138,8 +143,11 @@ def _check_action_entry(action, where: str) -> None:
     if not isinstance(action.get("name"), str):
         raise _fail(f"{where}.name", f"{action.get('name')!r}", "a string")
     files = action.get("files")
-    if not isinstance(files, dict) or set(files) != {"csv", "urscript", "ros2"} or \
-            not all(isinstance(v, str) and v and Path(v).name == v for v in files.values()):
+    if (
+        not isinstance(files, dict)
+        or set(files) != {"csv", "urscript", "ros2"}
+        or not all(isinstance(v, str) and v and Path(v).name == v for v in files.values())
+    ):
         raise _fail(f"{where}.files", f"{files!r}", "{csv, urscript, ros2}: file names in the export folder")
     _finite_number(action.get("duration_s"), f"{where}.duration_s", "the action's duration (s)")
     events = action.get("gripper_events")
@@ -150,8 +158,11 @@ def _check_action_entry(action, where: str) -> None:
         if not isinstance(event, dict) or event.get("command") not in ("open", "close"):
             raise _fail(at, f"{event!r}", "{t, command: open or close, opening_m}")
         _finite_number(event.get("t"), f"{at}.t", "a time (s)")
-        opening = _finite_number(event.get("opening_m", RG2.max_opening_m if event["command"] == "open" else 0.0),
-                                 f"{at}.opening_m", "an opening (m)")
+        opening = _finite_number(
+            event.get("opening_m", RG2.max_opening_m if event["command"] == "open" else 0.0),
+            f"{at}.opening_m",
+            "an opening (m)",
+        )
         if not 0.0 <= opening <= RG2.max_opening_m + 1e-9:
             raise _fail(f"{at}.opening_m", f"{opening:g}", f"an opening from 0 to {RG2.max_opening_m} m")
     poses = action.get("key_poses")
@@ -163,8 +174,9 @@ def _check_action_entry(action, where: str) -> None:
             raise _fail(at, f"{pose!r}", "{name, t, X_BF}")
         _finite_number(pose.get("t"), f"{at}.t", "a time (s)")
         X = np.asarray(pose.get("X_BF"), dtype=object)
-        if X.shape != (4, 4) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
-                                        for v in X.reshape(-1)):
+        if X.shape != (4, 4) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in X.reshape(-1)
+        ):
             raise _fail(f"{at}.X_BF", "is not a finite 4 x 4 matrix", "the flange pose in B (4 x 4, row-major)")
 
 
@@ -177,11 +189,16 @@ def check_extent(name: str, t: np.ndarray, action: dict, rate_hz: int) -> None:
     if abs(t[0]) > TIME_TOLERANCE_S:
         raise _fail(f"{name}: row 2", f"starts at t = {t[0]:.6f} s", "t = 0")
     if abs((t[1] - t[0]) - period) > TIME_TOLERANCE_S:
-        raise _fail(f"{name}: row 3", f"sample period {t[1] - t[0]:.6f} s", f"{period:.6f} s ({rate_hz} Hz, index.json)")
+        raise _fail(
+            f"{name}: row 3", f"sample period {t[1] - t[0]:.6f} s", f"{period:.6f} s ({rate_hz} Hz, index.json)"
+        )
     duration = float(action["duration_s"])
     if abs(t[-1] - duration) > period / 2:
-        raise _fail(name, f"ends at t = {t[-1]:.4f} s ({len(t)} samples)",
-                    f"{duration:.4f} s as index.json says ({int(round(duration * rate_hz)) + 1} samples): cut short?")
+        raise _fail(
+            name,
+            f"ends at t = {t[-1]:.4f} s ({len(t)} samples)",
+            f"{duration:.4f} s as index.json says ({int(round(duration * rate_hz)) + 1} samples): cut short?",
+        )
 
 
 def _joint_values(text: str) -> list[float]:
@@ -192,6 +209,19 @@ def check_urscript(path: Path, t: np.ndarray, q: np.ndarray, events: list[dict],
     """The URScript parsed: one function; movej to the first sample; one servoj per CSV sample,
     at the CSV's joint values and the sample period; the RG2 widths of the gripper events, in
     order, each before the sample it falls on."""
+    samples, widths, start = _parsed_urscript(path)
+    if start is None or len(start[1]) != 6 or not np.allclose(start[1], q[0], atol=SCRIPT_TOLERANCE_RAD, rtol=0):
+        raise _fail(
+            path.name,
+            "its movej is missing or does not go to the CSV's first sample",
+            f"movej to the first sample within {SCRIPT_TOLERANCE_RAD:g} rad",
+        )
+    _check_servo_samples(path, samples, t, q, period)
+    _check_widths(path, widths, t, events)
+
+
+def _parsed_urscript(path: Path):
+    """(servoj samples: (line, joints, t), RG2 widths: (line, mm, samples before it), movej: (line, joints))."""
     try:
         lines = path.read_text(encoding="utf-8").splitlines()
     except UnicodeDecodeError:
@@ -213,9 +243,10 @@ def check_urscript(path: Path, t: np.ndarray, q: np.ndarray, events: list[dict],
                 start = (number, _joint_values(m.group(1)))
     except ValueError:
         raise _fail(f"{path.name}:{number}", "a joint value is not a number", "servoj/movej with 6 numbers") from None
-    if start is None or len(start[1]) != 6 or not np.allclose(start[1], q[0], atol=SCRIPT_TOLERANCE_RAD, rtol=0):
-        raise _fail(path.name, "its movej is missing or does not go to the CSV's first sample",
-                    f"movej to the first sample within {SCRIPT_TOLERANCE_RAD:g} rad")
+    return samples, widths, start
+
+
+def _check_servo_samples(path: Path, samples, t: np.ndarray, q: np.ndarray, period: float) -> None:
     if len(samples) != len(t):
         raise _fail(path.name, f"{len(samples)} servoj samples", f"{len(t)}, one per CSV sample")
     for k, (number, values, dt) in enumerate(samples):
@@ -223,21 +254,32 @@ def check_urscript(path: Path, t: np.ndarray, q: np.ndarray, events: list[dict],
             raise _fail(f"{path.name}:{number}", f"joint values {values}", "6 finite numbers")
         error = float(np.max(np.abs(np.asarray(values) - q[k])))
         if error > SCRIPT_TOLERANCE_RAD:
-            raise _fail(f"{path.name}:{number}", f"servoj differs from the CSV's row {k + 2} by {error:.2e} rad",
-                        f"at most {SCRIPT_TOLERANCE_RAD:g} rad")
+            raise _fail(
+                f"{path.name}:{number}",
+                f"servoj differs from the CSV's row {k + 2} by {error:.2e} rad",
+                f"at most {SCRIPT_TOLERANCE_RAD:g} rad",
+            )
         if abs(dt - period) > TIME_TOLERANCE_S * 100:
             raise _fail(f"{path.name}:{number}", f"servoj t = {dt}", f"the sample period {period:.4f} s")
+
+
+def _check_widths(path: Path, widths, t: np.ndarray, events: list[dict]) -> None:
     ordered = sorted(events, key=lambda e: e["t"])
     if len(widths) != len(ordered):
-        raise _fail(path.name, f"{len(widths)} RG2 width commands", f"{len(ordered)}, one per gripper event in index.json")
+        raise _fail(
+            path.name, f"{len(widths)} RG2 width commands", f"{len(ordered)}, one per gripper event in index.json"
+        )
     for (number, width_mm, before_sample), event in zip(widths, ordered):
         wanted = 1000 * (event.get("opening_m", RG2.max_opening_m) if event["command"] == "open" else 0.0)
         if abs(width_mm - wanted) > WIDTH_TOLERANCE_MM:
             raise _fail(f"{path.name}:{number}", f"RG2 width {width_mm} mm", f"{wanted:.1f} mm ({event['command']})")
         due = int(np.searchsorted(t, event["t"] - 1e-9))
         if before_sample != min(due, len(t)):
-            raise _fail(f"{path.name}:{number}", f"the RG2 command comes before sample {before_sample}",
-                        f"before sample {due} (t = {event['t']:.3f} s)")
+            raise _fail(
+                f"{path.name}:{number}",
+                f"the RG2 command comes before sample {before_sample}",
+                f"before sample {due} (t = {event['t']:.3f} s)",
+            )
 
 
 def check_ros2_yaml(path: Path, t: np.ndarray, q: np.ndarray, qd: np.ndarray) -> None:
@@ -249,12 +291,19 @@ def check_ros2_yaml(path: Path, t: np.ndarray, q: np.ndarray, qd: np.ndarray) ->
         raise _fail(path.name, "is not UTF-8 text", "the ROS 2 YAML export wrote") from None
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
-        raise _fail(f"{path.name}:{mark.line + 1}" if mark else path.name, "not valid YAML",
-                    "a trajectory_msgs/JointTrajectory") from None
-    if not isinstance(message, dict) or message.get("joint_names") != list(ARM_JOINTS) \
-            or not isinstance(message.get("points"), list):
-        raise _fail(path.name, "is not a JointTrajectory of the UR5e's joints",
-                    f"joint_names {list(ARM_JOINTS)} and a list of points")
+        raise _fail(
+            f"{path.name}:{mark.line + 1}" if mark else path.name, "not valid YAML", "a trajectory_msgs/JointTrajectory"
+        ) from None
+    if (
+        not isinstance(message, dict)
+        or message.get("joint_names") != list(ARM_JOINTS)
+        or not isinstance(message.get("points"), list)
+    ):
+        raise _fail(
+            path.name,
+            "is not a JointTrajectory of the UR5e's joints",
+            f"joint_names {list(ARM_JOINTS)} and a list of points",
+        )
     points = message["points"]
     if len(points) != len(t):
         raise _fail(path.name, f"{len(points)} points", f"{len(t)}, one per CSV sample")
@@ -269,10 +318,15 @@ def check_ros2_yaml(path: Path, t: np.ndarray, q: np.ndarray, qd: np.ndarray) ->
             raise _fail(f"{path.name}: points[{k}]", "positions or velocities are not 6 finite numbers", "6 each")
         error = max(float(np.max(np.abs(p - q[k]))), float(np.max(np.abs(v - qd[k]))))
         if error > YAML_TOLERANCE_RAD:
-            raise _fail(f"{path.name}: points[{k}]", f"differs from the CSV's row {k + 2} by {error:.2e}",
-                        f"at most {YAML_TOLERANCE_RAD:g} (rad, rad/s)")
+            raise _fail(
+                f"{path.name}: points[{k}]",
+                f"differs from the CSV's row {k + 2} by {error:.2e}",
+                f"at most {YAML_TOLERANCE_RAD:g} (rad, rad/s)",
+            )
         if abs(stamp - t[k]) > TIME_TOLERANCE_S:
-            raise _fail(f"{path.name}: points[{k}]", f"time_from_start {stamp:.6f} s", f"{t[k]:.6f} s (the CSV's row {k + 2})")
+            raise _fail(
+                f"{path.name}: points[{k}]", f"time_from_start {stamp:.6f} s", f"{t[k]:.6f} s (the CSV's row {k + 2})"
+            )
 
 
 KEY_POSE_TOLERANCE_M = 1e-3
@@ -293,7 +347,9 @@ def check_key_poses(name: str, t: np.ndarray, q: np.ndarray, key_poses: list[dic
         cos = (np.trace(X[:3, :3].T @ X_index[:3, :3]) - 1) / 2
         turned = float(np.arccos(np.clip(cos, -1.0, 1.0)))
         if moved > KEY_POSE_TOLERANCE_M or turned > KEY_POSE_TOLERANCE_RAD:
-            raise ExportError(f"{name}: key pose {pose['name']!r} at t={pose['t']:.3f} s: the joint samples put "
-                              f"the flange {1000 * moved:.1f} mm and {np.degrees(turned):.2f} deg from index.json's "
-                              f"X_BF; expected within {1000 * KEY_POSE_TOLERANCE_M:.0f} mm and "
-                              f"{np.degrees(KEY_POSE_TOLERANCE_RAD):.1f} deg")
+            raise ExportError(
+                f"{name}: key pose {pose['name']!r} at t={pose['t']:.3f} s: the joint samples put "
+                f"the flange {1000 * moved:.1f} mm and {np.degrees(turned):.2f} deg from index.json's "
+                f"X_BF; expected within {1000 * KEY_POSE_TOLERANCE_M:.0f} mm and "
+                f"{np.degrees(KEY_POSE_TOLERANCE_RAD):.1f} deg"
+            )

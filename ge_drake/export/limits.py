@@ -46,19 +46,28 @@ def validate(name: str, t: np.ndarray, q: np.ndarray, qd: np.ndarray, limits: Li
     period = float(np.median(dt))
     bad = np.flatnonzero(np.abs(dt - period) > 1e-6)
     if len(bad):
-        raise ExportError(f"{name}: row {bad[0] + 3}: time stamps not uniform "
-                          f"(step {dt[bad[0]]:.6f} s, expected {period:.6f} s)")
+        raise ExportError(
+            f"{name}: row {bad[0] + 3}: time stamps not uniform (step {dt[bad[0]]:.6f} s, expected {period:.6f} s)"
+        )
     for row, joint in zip(*np.nonzero((q < limits.lower) | (q > limits.upper))):
-        raise ExportError(f"{name}: row {row + 2}: {ARM_JOINTS[joint]} = {q[row, joint]:.4f} rad outside "
-                          f"the joint limits [{limits.lower[joint]:.4f}, {limits.upper[joint]:.4f}]")
+        raise ExportError(
+            f"{name}: row {row + 2}: {ARM_JOINTS[joint]} = {q[row, joint]:.4f} rad outside "
+            f"the joint limits [{limits.lower[joint]:.4f}, {limits.upper[joint]:.4f}]"
+        )
     for row, joint in zip(*np.nonzero(np.abs(qd) > limits.velocity + 1e-9)):
-        raise ExportError(f"{name}: row {row + 2}: {ARM_JOINTS[joint]} velocity {qd[row, joint]:.4f} rad/s "
-                          f"exceeds the limit {limits.velocity:.4f} rad/s")
+        raise ExportError(
+            f"{name}: row {row + 2}: {ARM_JOINTS[joint]} velocity {qd[row, joint]:.4f} rad/s "
+            f"exceeds the limit {limits.velocity:.4f} rad/s"
+        )
     step = np.abs(np.diff(q, axis=0))
     for row, joint in zip(*np.nonzero(step > limits.velocity * period * 1.5 + 1e-9)):
-        raise ExportError(f"{name}: row {row + 3}: {ARM_JOINTS[joint]} jumps {step[row, joint]:.4f} rad in one "
-                          f"sample (at most {limits.velocity * period:.4f} rad at {limits.velocity:.4f} rad/s)")
+        raise ExportError(
+            f"{name}: row {row + 3}: {ARM_JOINTS[joint]} jumps {step[row, joint]:.4f} rad in one "
+            f"sample (at most {limits.velocity * period:.4f} rad at {limits.velocity:.4f} rad/s)"
+        )
     accel = np.abs(np.diff(qd, axis=0)) / period
     for row, joint in zip(*np.nonzero(accel > limits.acceleration + 1e-9)):
-        raise ExportError(f"{name}: row {row + 3}: {ARM_JOINTS[joint]} acceleration {accel[row, joint]:.2f} "
-                          f"rad/s^2 exceeds the cap {limits.acceleration:.2f} rad/s^2")
+        raise ExportError(
+            f"{name}: row {row + 3}: {ARM_JOINTS[joint]} acceleration {accel[row, joint]:.2f} "
+            f"rad/s^2 exceeds the cap {limits.acceleration:.2f} rad/s^2"
+        )

@@ -23,8 +23,12 @@ def replay_dir(directory: Path) -> list[dict]:
     flange deviation from the recorded key poses."""
     check_dir(directory)  # nothing the check refuses is driven
     index = read_index(Path(directory))
-    spec = SceneSpec("case", "replay", (ObjectSpec("cube", "block", LABEL_COLORS["block"], (-0.70, 0.20, 0.025),
-                                                   (0.0, 0.0, 0.0)),), 0)
+    spec = SceneSpec(
+        "case",
+        "replay",
+        (ObjectSpec("cube", "block", LABEL_COLORS["block"], (-0.70, 0.20, 0.025), (0.0, 0.0, 0.0)),),
+        0,
+    )
     station = StationCache(Config()).for_scene(spec)
     load_scene(station, spec)
     plant, _ = make_control_plant()
@@ -35,14 +39,14 @@ def replay_dir(directory: Path) -> list[dict]:
         hold_arm(station, q[0], RG2.max_opening_m)
         start = station.context.get_time()
         trajectory = PiecewisePolynomial.CubicHermite(start + t, q.T, qd.T)
-        station.selector.use_joint_trajectory(station.selector.GetMyMutableContextFromRoot(station.context),
-                                              trajectory)
+        station.selector.use_joint_trajectory(station.selector.GetMyMutableContextFromRoot(station.context), trajectory)
         deviations = []
         for pose in action["key_poses"]:
             station.simulator.AdvanceTo(start + pose["t"])
             X = flange_pose_in_base(station.arm_q(), plant, context)
             deviations.append(float(np.linalg.norm(X[:3, 3] - np.array(pose["X_BF"])[:3, 3])))
         hold_arm(station, station.arm_q(), teleport=False)
-        results.append({"action": action["name"], "max_flange_deviation_m": max(deviations),
-                        "deviations_m": deviations})
+        results.append(
+            {"action": action["name"], "max_flange_deviation_m": max(deviations), "deviations_m": deviations}
+        )
     return results

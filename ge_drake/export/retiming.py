@@ -34,7 +34,8 @@ def smooth_executed(t: np.ndarray, q: np.ndarray, rate_hz: int) -> tuple[np.ndar
     t, q, knot_rows = _smoothing_knots(t, q)
     knots, q_knots = knot_rows[:, 0], knot_rows[:, 1:]
     spline = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
-        knots, q_knots.T, np.zeros(q.shape[1]), np.zeros(q.shape[1]))
+        knots, q_knots.T, np.zeros(q.shape[1]), np.zeros(q.shape[1])
+    )
     n = int(np.floor((t[-1] - t[0]) * rate_hz + 1e-6)) + 1
     times = t[0] + np.arange(n) / rate_hz
     positions = np.array([spline.value(s)[:, 0] for s in times])
@@ -113,19 +114,6 @@ def _sample_retimed(path, s_of_t, rate_hz: int, n_joints: int, tau0: float):
         return float(np.interp(tau_value + tau0, tau, times))
 
     return times, positions, velocities, time_of
-
-
-def resample(t: np.ndarray, q: np.ndarray, qd: np.ndarray, rate_hz: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Cubic Hermite through the executed samples (positions and velocities), at rate_hz."""
-    t = np.asarray(t, float)
-    keep = np.r_[True, np.diff(t) > 1e-9]
-    t, q, qd = t[keep], q[keep], qd[keep]
-    trajectory = PiecewisePolynomial.CubicHermite(t, q.T, qd.T)
-    n = int(np.floor((t[-1] - t[0]) * rate_hz + 1e-6)) + 1
-    times = t[0] + np.arange(n) / rate_hz
-    positions = np.array([trajectory.value(s)[:, 0] for s in times])
-    velocities = np.array([trajectory.EvalDerivative(s, 1)[:, 0] for s in times])
-    return times - t[0], positions, velocities
 
 
 def retime_factor(q: np.ndarray, qd: np.ndarray, dt: float, limits: Limits) -> float:

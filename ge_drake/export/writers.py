@@ -46,7 +46,7 @@ import yaml
 
 from ge_drake.core.files import atomic_write_json, atomic_write_text
 from ge_drake.core.gripper import RG2
-from ge_drake.export.limits import SERVO_RATES_HZ, ExportError, ur5e_limits, validate
+from ge_drake.export.limits import SERVO_RATES_HZ, ExportError, Limits, ur5e_limits, validate
 from ge_drake.export.retiming import retime_factor, retime_toppra, smooth_executed
 from ge_drake.sim.station import ARM_JOINTS, X_WB, make_control_plant
 
@@ -73,12 +73,14 @@ def csv_text(t, q, qd) -> str:
 
 
 def urscript_text(name: str, t, q, events: list[dict], period: float) -> str:
-    lines = [f"def {name}():",
-             "  # RG2 hook: replace the body with your RG2 URCap's call, e.g. rg_grip(width_mm, force_n).",
-             "  def ge_rg2_set_width(width_mm, force_n):",
-             '    textmsg("ge_drake RG2 width (mm): ", width_mm)',
-             "  end",
-             f"  movej([{', '.join(f'{v:.6f}' for v in q[0])}], a=1.0, v=0.5)"]
+    lines = [
+        f"def {name}():",
+        "  # RG2 hook: replace the body with your RG2 URCap's call, e.g. rg_grip(width_mm, force_n).",
+        "  def ge_rg2_set_width(width_mm, force_n):",
+        '    textmsg("ge_drake RG2 width (mm): ", width_mm)',
+        "  end",
+        f"  movej([{', '.join(f'{v:.6f}' for v in q[0])}], a=1.0, v=0.5)",
+    ]
     pending = sorted(events, key=lambda e: e["t"])
     force = RG2.max_grip_force_n
     for k, (tk, qk) in enumerate(zip(t, q)):
@@ -86,8 +88,7 @@ def urscript_text(name: str, t, q, events: list[dict], period: float) -> str:
             event = pending.pop(0)
             width = 1000 * (event.get("opening_m", RG2.max_opening_m) if event["command"] == "open" else 0.0)
             lines.append(f"  ge_rg2_set_width({width:.1f}, {force:.1f})  # t = {event['t']:.3f} s")
-        lines.append(f"  servoj([{', '.join(f'{v:.6f}' for v in qk)}], t={period:.4f}, "
-                     "lookahead_time=0.1, gain=300)")
+        lines.append(f"  servoj([{', '.join(f'{v:.6f}' for v in qk)}], t={period:.4f}, lookahead_time=0.1, gain=300)")
     lines.append("  stopj(2.0)")
     lines.append("end")
     lines.append(f"{name}()")
@@ -98,10 +99,67 @@ def ros2_yaml_text(t, q, qd) -> str:
     points = []
     for tk, qk, vk in zip(t, q, qd):
         sec = int(np.floor(tk + 1e-12))
-        points.append({"positions": [float(v) for v in qk], "velocities": [float(v) for v in vk],
-                       "time_from_start": {"sec": sec, "nanosec": int(round((tk - sec) * 1e9))}})
+        points.append(
+            {
+                "positions": [float(v) for v in qk],
+                "velocities": [float(v) for v in vk],
+                "time_from_start": {"sec": sec, "nanosec": int(round((tk - sec) * 1e9))},
+            }
+        )
     message = {"header": {"frame_id": "base"}, "joint_names": list(ARM_JOINTS), "points": points}
     return "# trajectory_msgs/JointTrajectory\n" + yaml.safe_dump(message, sort_keys=False)
+
+
+def _retimed_motion(name: str, action, rate_hz: int, limits: Limits):
+    """The executed motion at the servo rate, retimed by TOPP-RA where too fast: (t, q, qd, the
+    gripper events and key-pose times on the new clock, how it was retimed, the executed
+    duration, the smoothing's largest deviation)."""
+    t, q, qd, smoothing = smooth_executed(action.joint_trajectory[:, 0], action.joint_trajectory[:, 1:], rate_hz)
+    events = [dict(e) for e in action.gripper_events]
+    key_times = [kp["t"] for kp in action.key_poses]
+    duration_executed, retimed = float(t[-1]), "none"
+    if retime_factor(q, qd, 1.0 / rate_hz, limits) > 1.0:
+        toppra = retime_toppra(action.joint_trajectory[:, 0], action.joint_trajectory[:, 1:], rate_hz, limits)
+        if toppra is None:
+            raise ExportError(f"{name}: TOPP-RA found no timing within the UR5e's limits")
+        t, q, qd, time_of = toppra
+        events = [{**e, "t": time_of(e["t"])} for e in events]
+        key_times = [time_of(kt) for kt in key_times]
+        retimed = "toppra"
+    return t, q, qd, events, key_times, retimed, duration_executed, smoothing
+
+
+def _exported_action(name: str, action, rate_hz: int, limits: Limits, plant, context) -> tuple[dict, dict]:
+    """One action's files (name -> text) and its index.json entry, validated first."""
+    t, q, qd, events, key_times, retimed, duration_executed, smoothing = _retimed_motion(name, action, rate_hz, limits)
+    validate(f"{name}.csv", t, q, qd, limits)
+    if action.key_pose_collisions:
+        raise ExportError(f"{name}: the arm overlaps {sorted(set(action.key_pose_collisions))} at a key pose")
+    key_poses = []
+    for pose, kt in zip(action.key_poses, key_times):
+        qk = np.array([np.interp(kt, t, q[:, j]) for j in range(6)])
+        key_poses.append(
+            {"name": pose["name"], "t": float(kt), "X_BF": flange_pose_in_base(qk, plant, context).tolist()}
+        )
+    files = {
+        f"{name}.csv": csv_text(t, q, qd),
+        f"{name}.script": urscript_text(f"ge_drake_{name}", t, q, events, 1.0 / rate_hz),
+        f"{name}.yaml": ros2_yaml_text(t, q, qd),
+    }
+    entry = {
+        "name": name,
+        "primitive": action.primitive,
+        "retimed": retimed,
+        "duration_executed_s": duration_executed,
+        "duration_s": float(t[-1]),
+        "max_smoothing_deviation_rad": smoothing,
+        "files": {"csv": f"{name}.csv", "urscript": f"{name}.script", "ros2": f"{name}.yaml"},
+        "gripper_events": [
+            {"t": float(e["t"]), "command": e["command"], "opening_m": float(e.get("opening_m", 0.0))} for e in events
+        ],
+        "key_poses": key_poses,
+    }
+    return files, entry
 
 
 def export_episode(station, record, out_dir: Path, *, rate_hz: int = 500) -> Path:
@@ -113,46 +171,20 @@ def export_episode(station, record, out_dir: Path, *, rate_hz: int = 500) -> Pat
     plant, _ = make_control_plant()
     context = plant.CreateDefaultContext()
     files: dict[Path, str] = {}
-    index = {"format": "ge_drake.export/1", "rate_hz": rate_hz, "joint_names": list(ARM_JOINTS),
-             "X_WB": X_WB.GetAsMatrix4().tolist(), "p_FT_m": [float(v) for v in RG2.p_GT],
-             "acceleration_cap_rad_s2": limits.acceleration, "actions": []}
-    period = 1.0 / rate_hz
+    index = {
+        "format": "ge_drake.export/1",
+        "rate_hz": rate_hz,
+        "joint_names": list(ARM_JOINTS),
+        "X_WB": X_WB.GetAsMatrix4().tolist(),
+        "p_FT_m": [float(v) for v in RG2.p_GT],
+        "acceleration_cap_rad_s2": limits.acceleration,
+        "actions": [],
+    }
     for k, action in enumerate(record.executed):
         name = f"action_{k:02d}"
-        t, q, qd, smoothing = smooth_executed(action.joint_trajectory[:, 0],
-                                              action.joint_trajectory[:, 1:], rate_hz)
-        events = [dict(e) for e in action.gripper_events]
-        key_times = [kp["t"] for kp in action.key_poses]
-        duration_executed = float(t[-1])
-        retimed = "none"
-        if retime_factor(q, qd, period, limits) > 1.0:
-            toppra = retime_toppra(action.joint_trajectory[:, 0], action.joint_trajectory[:, 1:], rate_hz, limits)
-            if toppra is None:
-                raise ExportError(f"{name}: TOPP-RA found no timing within the UR5e's limits")
-            t, q, qd, time_of = toppra
-            events = [{**e, "t": time_of(e["t"])} for e in events]
-            key_times = [time_of(kt) for kt in key_times]
-            retimed = "toppra"
-        validate(f"{name}.csv", t, q, qd, limits)
-        collisions = action.key_pose_collisions
-        if collisions:
-            raise ExportError(f"{name}: the arm overlaps {sorted(set(collisions))} at a key pose")
-        key_poses = []
-        for pose, kt in zip(action.key_poses, key_times):
-            qk = np.array([np.interp(kt, t, q[:, j]) for j in range(6)])
-            key_poses.append({"name": pose["name"], "t": float(kt),
-                              "X_BF": flange_pose_in_base(qk, plant, context).tolist()})
-        files[out_dir / f"{name}.csv"] = csv_text(t, q, qd)
-        files[out_dir / f"{name}.script"] = urscript_text(f"ge_drake_{name}", t, q, events, period)
-        files[out_dir / f"{name}.yaml"] = ros2_yaml_text(t, q, qd)
-        index["actions"].append({"name": name, "primitive": action.primitive, "retimed": retimed,
-                                 "duration_executed_s": duration_executed, "duration_s": float(t[-1]),
-                                 "max_smoothing_deviation_rad": smoothing,
-                                 "files": {"csv": f"{name}.csv", "urscript": f"{name}.script",
-                                           "ros2": f"{name}.yaml"},
-                                 "gripper_events": [{"t": float(e["t"]), "command": e["command"],
-                                                     "opening_m": float(e.get("opening_m", 0.0))} for e in events],
-                                 "key_poses": key_poses})
+        texts, entry = _exported_action(name, action, rate_hz, limits, plant, context)
+        files.update({out_dir / file: text for file, text in texts.items()})
+        index["actions"].append(entry)
     for path, text in files.items():
         atomic_write_text(path, text)
     atomic_write_json(out_dir / "index.json", index)

@@ -1,1 +1,7 @@
-"""Learning."""
+"""Learning: data for the evaluators and their training.
+
+Owns the labels of an executed action (`labels`), the data collection (`collection`), the
+dataset on disk and its observation cache (`dataset`) and training (`training`).
+
+May import: `core`, `perception`, `planning`, `sim`, `study` (its statistics).
+"""

@@ -1,8 +1,9 @@
 """Reading the training data: the observation cache and a torch Dataset over it.
 
-The canonical dataset (collect.py) stores scene states, not images. `python -m ge_drake.collect
-cache --data DIR` (collect.build_cache, with `RenderTask`) re-renders every sample's observation in the station from its exact stored
-state and writes DIR/cache/episode_KKKKKK.npz (heightmaps as float16 metres, target masks);
+The canonical dataset (learning.collection) stores scene states, not images.
+`python -m ge_drake.collect cache --data DIR` (collection.build_cache, with `RenderTask`)
+re-renders every sample's observation in the station from its exact stored state and writes
+DIR/cache/episode_KKKKKK.npz (heightmaps as float16 metres, target masks);
 each re-rendered depth heightmap and target mask is compared with the fingerprint taken at
 collection, and a mismatch is reported (the cache command exits 1).
 
@@ -64,10 +65,13 @@ def scene_of_sample(episode: dict[str, Any], sample: dict[str, Any]) -> SceneSpe
     """The scene as the sample found it: the objects then in the scene, in scene order, the
     target among them (their poses are set exactly afterwards, by `restore_state`)."""
     indices = [entry["index"] for entry in sample["state"]]
-    objects = tuple(ObjectSpec(o["shape"], o["label"], tuple(o["rgb"]), (0.0, 0.0, 0.1), (0.0, 0.0, 0.0))
-                    for o in (episode["objects"][k] for k in indices))
-    return SceneSpec("case", f"episode-{episode['episode']}-step-{sample['step']}", objects,
-                     indices.index(sample["target_index"]))
+    objects = tuple(
+        ObjectSpec(o["shape"], o["label"], tuple(o["rgb"]), (0.0, 0.0, 0.1), (0.0, 0.0, 0.0))
+        for o in (episode["objects"][k] for k in indices)
+    )
+    return SceneSpec(
+        "case", f"episode-{episode['episode']}-step-{sample['step']}", objects, indices.index(sample["target_index"])
+    )
 
 
 def restore_state(station: Station, sample: dict[str, Any]) -> None:
@@ -125,8 +129,12 @@ class RenderTask:
                 mismatches.append(sample["step"])
             depth.append(obs.depth_heightmap_m.astype(np.float16))
             masks.append(obs.target_mask)
-        atomic_save_npz(cache_path(Path(self.data_dir), job), depth_heightmap_m=np.array(depth),
-                        target_mask=np.array(masks), steps=np.array([s["step"] for s in episode["samples"]]))
+        atomic_save_npz(
+            cache_path(Path(self.data_dir), job),
+            depth_heightmap_m=np.array(depth),
+            target_mask=np.array(masks),
+            steps=np.array([s["step"] for s in episode["samples"]]),
+        )
         return {"samples": len(episode["samples"]), "mismatched_steps": mismatches}
 
 
@@ -141,8 +149,9 @@ class EvaluatorSamples(torch.utils.data.Dataset):
     maps are read into memory once (float16 heights, boolean masks: about 150 kB a sample), so
     that an epoch's shuffled reads do not decompress an episode file per sample."""
 
-    def __init__(self, data_dir: Path, primitive: str, split: str = "train",
-                 validation_fraction: float = VALIDATION_FRACTION) -> None:
+    def __init__(
+        self, data_dir: Path, primitive: str, split: str = "train", validation_fraction: float = VALIDATION_FRACTION
+    ) -> None:
         if primitive not in ("grasp", "push"):
             raise ValueError(f"primitive: {primitive!r}; expected 'grasp' or 'push'")
         if split not in ("train", "val", "all"):
@@ -161,8 +170,10 @@ class EvaluatorSamples(torch.utils.data.Dataset):
                     self.items.append((episode["episode"], position, sample))
         missing = sorted({e for e, _, _ in self.items if not cache_path(self.data_dir, e).exists()})
         if missing:
-            raise ValueError(f"{self.data_dir / 'cache'}: {len(missing)} episode(s) not rendered (first "
-                             f"{missing[0]}); expected python -m ge_drake.collect cache --data {self.data_dir}")
+            raise ValueError(
+                f"{self.data_dir / 'cache'}: {len(missing)} episode(s) not rendered (first "
+                f"{missing[0]}); expected python -m ge_drake.collect cache --data {self.data_dir}"
+            )
         self.heightmaps, self.target_masks = self._read_maps()
 
     def _read_maps(self) -> tuple[np.ndarray, np.ndarray]:
@@ -194,9 +205,13 @@ class EvaluatorSamples(torch.utils.data.Dataset):
         action = sample["action"]
         draw = grasp_mask if action["primitive"] == "grasp" else push_mask
         mask = draw(tuple(action["pixel"]), action["angle_rad"], cells, workspace=self.config.workspace)
-        return {"heightmap": torch.from_numpy(self.heightmaps[i].astype(np.float32))[None],
-                "target_mask": torch.from_numpy(self.target_masks[i].astype(np.float32))[None],
-                "action_mask": torch.from_numpy(mask.astype(np.float32))[None],
-                "label": torch.tensor(float(sample["label"])),
-                "pixel": torch.tensor(action["pixel"]), "angle_rad": torch.tensor(action["angle_rad"]),
-                "episode": episode, "step": sample["step"]}
+        return {
+            "heightmap": torch.from_numpy(self.heightmaps[i].astype(np.float32))[None],
+            "target_mask": torch.from_numpy(self.target_masks[i].astype(np.float32))[None],
+            "action_mask": torch.from_numpy(mask.astype(np.float32))[None],
+            "label": torch.tensor(float(sample["label"])),
+            "pixel": torch.tensor(action["pixel"]),
+            "angle_rad": torch.tensor(action["angle_rad"]),
+            "episode": episode,
+            "step": sample["step"],
+        }

@@ -3,7 +3,7 @@
 - 2: a grasp that lifted the target (alone between the pads);
 - 1: an effective action: occlusion decreased (the target mask grew by more than
   `occlusion_growth`) or crowdedness decreased (the occupied fraction of the ring around the
-  target fell by more than `crowdedness_drop`); a non-target grasp (its centre outside the
+  target fell by more than `crowdedness_drop`); a non-target grasp (its center outside the
   target mask's convex hull) must also have lifted its object, and a grasp that lifted the
   target together with another block is a 0;
 - 0: anything else.
@@ -12,7 +12,7 @@ The ring is the target mask dilated by `ring_px` pixels with a diamond (4-connec
 less the mask; a ring cell is occupied when its height lies between `ring_min_height_m` and
 `ring_max_height_m`. Each observation's ring is its own target's. The reference rule
 (`LabelConfig(rule="reference", occlusion_growth=0.25)`) also gives 1 to any grasp aimed at the
-target (its centre inside the convex hull of the target mask), effective or not.
+target (its center inside the convex hull of the target mask), effective or not.
 
 Every label keeps its evidence (`Label.evidence`): the target's pixels and ring occupancy before
 and after, what was lifted, and which test decided.
@@ -27,7 +27,7 @@ import numpy as np
 
 from ge_drake.core.config import LabelConfig
 from ge_drake.perception.observation import Observation
-from ge_drake.sim.execution import ActionOutcome
+from ge_drake.sim.outcomes import ActionOutcome, Failure
 
 DIAMOND = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 
@@ -42,7 +42,7 @@ class Evidence:
     lifted_target: bool
     occlusion_decreased: bool
     crowdedness_decreased: bool
-    aimed_at_target: bool  # the grasp centre inside the target mask's convex hull
+    aimed_at_target: bool  # the grasp center inside the target mask's convex hull
     decided_by: str  # "lifted_target", "occlusion", "crowdedness", "aimed_at_target", "none", ...
 
 
@@ -75,8 +75,9 @@ def aimed_at_target(pixel: tuple[int, int], target_mask: np.ndarray) -> bool:
     return cv2.pointPolygonTest(hull, (float(pixel[1]), float(pixel[0])), False) >= 0
 
 
-def label_action(before: Observation, after: Observation, outcome: ActionOutcome,
-                 cfg: LabelConfig = LabelConfig()) -> Label:
+def label_action(
+    before: Observation, after: Observation, outcome: ActionOutcome, cfg: LabelConfig = LabelConfig()
+) -> Label:
     """The label of an action from the observations before and after it and its outcome.
     `after` is the observation once the scene has settled (its target mask is empty when the
     target left the scene or the camera's view)."""
@@ -90,7 +91,7 @@ def label_action(before: Observation, after: Observation, outcome: ActionOutcome
     aimed = is_grasp and aimed_at_target(outcome.pixel, before.target_mask)
     if is_grasp and outcome.lifted_target:
         value, decided = 2, "lifted_target"
-    elif is_grasp and outcome.reason.startswith("target_lifted_with_another"):
+    elif is_grasp and outcome.failure is Failure.TARGET_LIFTED_WITH_ANOTHER:
         value, decided = 0, "target_lifted_with_another"
     elif is_grasp and not aimed and not outcome.held_objects:
         value, decided = 0, "non_target_grasp_lifted_nothing"
@@ -102,6 +103,18 @@ def label_action(before: Observation, after: Observation, outcome: ActionOutcome
         value, decided = 0, "none"
     if cfg.rule == "reference" and value == 0 and aimed:
         value, decided = 1, "aimed_at_target"
-    return Label(value, Evidence(pixels_before, pixels_after, ring_before, ring_after, outcome.lifted_object,
-                                 bool(outcome.lifted_target), bool(occlusion), bool(crowdedness), bool(aimed),
-                                 decided))
+    return Label(
+        value,
+        Evidence(
+            pixels_before,
+            pixels_after,
+            ring_before,
+            ring_after,
+            outcome.lifted_object,
+            bool(outcome.lifted_target),
+            bool(occlusion),
+            bool(crowdedness),
+            bool(aimed),
+            decided,
+        ),
+    )

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import io
 import math
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -28,6 +27,7 @@ from torch.utils.data import DataLoader, Subset, WeightedRandomSampler
 from tqdm import tqdm
 
 from ge_drake.core.files import atomic_save_figure, atomic_write_bytes
+from ge_drake.core.timing import Stopwatch
 from ge_drake.learning.dataset import EvaluatorSamples
 from ge_drake.planning.evaluators.calibration import apply_calibration, fit_calibration
 from ge_drake.planning.evaluators.nets import ARCHITECTURES, FastEvaluator
@@ -58,7 +58,7 @@ class TrainOptions:
 
 # ------------------------------------------------------------------ the dihedral augmentation
 def dihedral(batch: dict[str, torch.Tensor], k: int, mirror: bool) -> dict[str, torch.Tensor]:
-    """The batch with its world turned by k * 90 degrees about the workspace centre, then mirrored
+    """The batch with its world turned by k * 90 degrees about the workspace center, then mirrored
     in x (col) if `mirror`: maps, pixels and angles together. Pixel (row, col) is world (y, x):
     a quarter turn takes (row, col) to (col, W - 1 - row) and an angle a to a + pi/2; the mirror
     takes col to W - 1 - col and a to pi - a."""
@@ -80,8 +80,13 @@ def dihedral(batch: dict[str, torch.Tensor], k: int, mirror: bool) -> dict[str, 
 
 def forward(net: torch.nn.Module, batch: dict[str, torch.Tensor]) -> torch.Tensor:
     if isinstance(net, FastEvaluator):
-        return net(batch["heightmap"], batch["target_mask"], batch["pixel"], batch["angle_rad"],
-                   torch.arange(len(batch["pixel"])))
+        return net(
+            batch["heightmap"],
+            batch["target_mask"],
+            batch["pixel"],
+            batch["angle_rad"],
+            torch.arange(len(batch["pixel"])),
+        )
     # bf16 autocast: these cores have AMX, and DenseNet-121 ran 2-3x faster than fp32 with it.
     with torch.autocast("cpu", dtype=torch.bfloat16):
         values = net(batch["heightmap"], batch["target_mask"], batch["action_mask"])
@@ -141,95 +146,155 @@ def training_subset(train: EvaluatorSamples, fraction: float, seed: int):
     if fraction >= 1.0:
         return train
     episodes = np.unique(train.episodes())
-    keep = set(np.random.default_rng(seed).permutation(episodes)[:max(1, int(round(fraction * len(episodes))))])
+    keep = set(np.random.default_rng(seed).permutation(episodes)[: max(1, int(round(fraction * len(episodes))))])
     return Subset(train, [i for i, e in enumerate(train.episodes()) if e in keep])
 
 
 # ------------------------------------------------------------------ the loop
-def train(data_dir: Path, out: Path, options: TrainOptions, *, command: str = "", progress: bool = True,
-          train_data=None, val_data=None) -> dict[str, Any]:
+def train(
+    data_dir: Path,
+    out: Path,
+    options: TrainOptions,
+    *,
+    command: str = "",
+    progress: bool = True,
+    train_data=None,
+    val_data=None,
+) -> dict[str, Any]:
     """Trains (or resumes) and writes OUT; returns the card. `train_data`/`val_data` replace the
     dataset's splits (tests)."""
     if options.arch not in ARCHITECTURES:
         raise ValueError(f"--arch: {options.arch!r}; expected one of {sorted(ARCHITECTURES)}")
     out = Path(out)
-    train_set = train_data if train_data is not None else training_subset(
-        EvaluatorSamples(data_dir, options.primitive, "train"), options.scene_fraction, options.seed)
+    train_set = (
+        train_data
+        if train_data is not None
+        else training_subset(
+            EvaluatorSamples(data_dir, options.primitive, "train"), options.scene_fraction, options.seed
+        )
+    )
     val_set = val_data if val_data is not None else EvaluatorSamples(data_dir, options.primitive, "val")
     val_labels = np.array([float(val_set[i]["label"]) for i in range(len(val_set))])
     torch.manual_seed(options.seed)
-    arguments = {"primitive": options.primitive}
-    if options.arch == "densenet":
-        arguments["input_px"] = options.input_px
-    net = ARCHITECTURES[options.arch](**arguments)
-    opt = (torch.optim.SGD(net.parameters(), lr=options.lr, momentum=options.momentum,
-                           weight_decay=options.weight_decay) if options.optimizer == "sgd"
-           else torch.optim.Adam(net.parameters(), lr=options.lr, weight_decay=options.weight_decay))
+    net, arguments, opt = _network_and_optimizer(options)
     checkpoint = out / "checkpoint.pt"
-    history: list[dict[str, Any]] = []
-    best: dict[str, Any] | None = None
-    if checkpoint.exists():
-        state = torch.load(checkpoint, weights_only=False)
-        if not same_run(state["options"], asdict(options)):
-            raise ValueError(f"{checkpoint}: made with other options {state['options']}; expected the same "
-                             "(only --epochs may grow), or another --out")
-        net.load_state_dict(state["net"])
-        opt.load_state_dict(state["optimizer"])
-        history, best = state["history"], state["best"]
-        torch.set_rng_state(state["torch_rng"])
+    history, best = _resume(checkpoint, net, opt, options)
     rng = np.random.default_rng([options.seed, len(history)])
-    started = time.perf_counter()
+    clock = Stopwatch()
     bar = tqdm(range(len(history), options.epochs), desc=f"{options.arch} {options.primitive}", disable=not progress)
     for epoch in bar:
-        net.train()
-        losses = []
-        generator = torch.Generator().manual_seed(options.seed * 1000 + epoch)
-        if options.balance:
-            loader = DataLoader(train_set, batch_size=options.batch, collate_fn=_collate,
-                                sampler=balanced_sampler(train_set, generator))
-        else:
-            loader = DataLoader(train_set, batch_size=options.batch, shuffle=True, collate_fn=_collate,
-                                generator=generator)
-        for batch in loader:
-            if options.augment:
-                batch = dihedral(batch, int(rng.integers(4)), bool(rng.integers(2)))
-            loss = torch.nn.functional.l1_loss(forward(net, batch), batch["label"].float())
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            losses.append(float(loss.detach()))
-        values = predict(net, val_set)
-        figures = metrics(options.primitive, values, val_labels)
-        history.append({"epoch": epoch + 1, "train_l1": float(np.mean(losses)) if losses else float("nan"),
-                        **{f"val_{k}": v for k, v in figures.items()}, "wall_s": time.perf_counter() - started})
+        losses = _train_epoch(net, opt, train_set, options, epoch, rng)
+        figures = metrics(options.primitive, predict(net, val_set), val_labels)
+        history.append(
+            {
+                "epoch": epoch + 1,
+                "train_l1": float(np.mean(losses)) if losses else float("nan"),
+                **{f"val_{k}": v for k, v in figures.items()},
+                "wall_s": clock.elapsed_s,
+            }
+        )
         if best is None or _better(figures, best["metrics"]):
-            best = {"epoch": epoch + 1, "metrics": figures,
-                    "net": {k: v.detach().clone() for k, v in net.state_dict().items()}}
-        bar.set_postfix_str(f"loss {history[-1]['train_l1']:.3f} val mae {figures['mae']:.3f} "
-                            f"auc {figures['auc']:.3f}")
+            best = {
+                "epoch": epoch + 1,
+                "metrics": figures,
+                "net": {k: v.detach().clone() for k, v in net.state_dict().items()},
+            }
+        bar.set_postfix_str(f"loss {history[-1]['train_l1']:.3f} val mae {figures['mae']:.3f} auc {figures['auc']:.3f}")
         _save_checkpoint(checkpoint, net, opt, options, history, best)
     bar.close()
     net.load_state_dict(best["net"])
-    # The map from raw value to expected label on the training split's frequencies (calibration.py).
-    calibration = fit_calibration(predict(net, train_set), labels_of(train_set))
-    card = {"architecture": options.arch, "arguments": arguments, "primitive": options.primitive,
-            "dataset": str(data_dir), "dataset_manifest_sha256": manifest_hash(data_dir) if data_dir else None,
-            "training": asdict(options), "epochs": len(history), "best_epoch": best["epoch"],
-            "validation": best["metrics"], "history": history, "command": command,
-            "calibration": calibration,
-            "validation_calibrated": metrics(options.primitive, apply_calibration(predict(net, val_set), calibration),
-                                             val_labels),
-            "train_samples": len(train_set), "val_samples": len(val_set)}
+    card = _card(net, arguments, options, data_dir, history, best, train_set, val_set, val_labels, command)
     save_weights(out, net, card)
     plot_curves(history, out / "learning_curves.png", f"{options.arch} {options.primitive}", options.balance)
     return card
 
 
+def _network_and_optimizer(options: TrainOptions):
+    """The untrained network, its constructor's arguments, and the optimiser."""
+    arguments = {"primitive": options.primitive}
+    if options.arch == "densenet":
+        arguments["input_px"] = options.input_px
+    net = ARCHITECTURES[options.arch](**arguments)
+    opt = (
+        torch.optim.SGD(net.parameters(), lr=options.lr, momentum=options.momentum, weight_decay=options.weight_decay)
+        if options.optimizer == "sgd"
+        else torch.optim.Adam(net.parameters(), lr=options.lr, weight_decay=options.weight_decay)
+    )
+    return net, arguments, opt
+
+
+def _resume(checkpoint: Path, net, opt, options: TrainOptions) -> tuple[list[dict[str, Any]], dict[str, Any] | None]:
+    """The history and best epoch so far, the network, optimiser and torch RNG restored from the
+    checkpoint (none: a fresh start)."""
+    if not checkpoint.exists():
+        return [], None
+    state = torch.load(checkpoint, weights_only=False)
+    if not same_run(state["options"], asdict(options)):
+        raise ValueError(
+            f"{checkpoint}: made with other options {state['options']}; expected the same "
+            "(only --epochs may grow), or another --out"
+        )
+    net.load_state_dict(state["net"])
+    opt.load_state_dict(state["optimizer"])
+    torch.set_rng_state(state["torch_rng"])
+    return state["history"], state["best"]
+
+
+def _train_epoch(net, opt, train_set, options: TrainOptions, epoch: int, rng: np.random.Generator) -> list[float]:
+    """One pass over the training set (balanced or shuffled, seeded by the epoch); the losses."""
+    net.train()
+    losses = []
+    generator = torch.Generator().manual_seed(options.seed * 1000 + epoch)
+    if options.balance:
+        loader = DataLoader(
+            train_set, batch_size=options.batch, collate_fn=_collate, sampler=balanced_sampler(train_set, generator)
+        )
+    else:
+        loader = DataLoader(train_set, batch_size=options.batch, shuffle=True, collate_fn=_collate, generator=generator)
+    for batch in loader:
+        if options.augment:
+            batch = dihedral(batch, int(rng.integers(4)), bool(rng.integers(2)))
+        loss = torch.nn.functional.l1_loss(forward(net, batch), batch["label"].float())
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(float(loss.detach()))
+    return losses
+
+
+def _card(
+    net, arguments, options: TrainOptions, data_dir, history, best, train_set, val_set, val_labels, command: str
+) -> dict[str, Any]:
+    """card.json: how the weights were made and what they scored, with the calibration fitted on
+    the training split's frequencies (calibration.py)."""
+    calibration = fit_calibration(predict(net, train_set), labels_of(train_set))
+    return {
+        "architecture": options.arch,
+        "arguments": arguments,
+        "primitive": options.primitive,
+        "dataset": str(data_dir),
+        "dataset_manifest_sha256": manifest_hash(data_dir) if data_dir else None,
+        "training": asdict(options),
+        "epochs": len(history),
+        "best_epoch": best["epoch"],
+        "validation": best["metrics"],
+        "history": history,
+        "command": command,
+        "calibration": calibration,
+        "validation_calibrated": metrics(
+            options.primitive, apply_calibration(predict(net, val_set), calibration), val_labels
+        ),
+        "train_samples": len(train_set),
+        "val_samples": len(val_set),
+    }
+
+
 def same_run(saved: dict[str, Any], asked: dict[str, Any]) -> bool:
     """Whether a checkpoint's options are the asked ones, but for more epochs (a run extended)."""
     saved = {**TrainOptions(primitive=asked["primitive"]).__dict__, **saved}  # options added since
-    return ({k: v for k, v in saved.items() if k != "epochs"} == {k: v for k, v in asked.items() if k != "epochs"}
-            and asked["epochs"] >= saved["epochs"])
+    return {k: v for k, v in saved.items() if k != "epochs"} == {
+        k: v for k, v in asked.items() if k != "epochs"
+    } and asked["epochs"] >= saved["epochs"]
 
 
 def _better(a: dict[str, float], b: dict[str, float]) -> bool:
@@ -241,16 +306,28 @@ def _better(a: dict[str, float], b: dict[str, float]) -> bool:
 
 def _save_checkpoint(path: Path, net, opt, options: TrainOptions, history, best) -> None:
     buffer = io.BytesIO()
-    torch.save({"net": net.state_dict(), "optimizer": opt.state_dict(), "options": asdict(options),
-                "history": history, "best": best, "torch_rng": torch.get_rng_state()}, buffer)
+    torch.save(
+        {
+            "net": net.state_dict(),
+            "optimizer": opt.state_dict(),
+            "options": asdict(options),
+            "history": history,
+            "best": best,
+            "torch_rng": torch.get_rng_state(),
+        },
+        buffer,
+    )
     atomic_write_bytes(path, buffer.getvalue())
 
 
 def plot_curves(history: list[dict[str, Any]], path: Path, title: str, balanced: bool = False) -> None:
     epochs = [h["epoch"] for h in history]
     figure, (left, right) = plt.subplots(1, 2, figsize=(9, 3.5))
-    left.plot(epochs, [h["train_l1"] for h in history],
-              label="training L1 (label-balanced draws)" if balanced else "training L1")
+    left.plot(
+        epochs,
+        [h["train_l1"] for h in history],
+        label="training L1 (label-balanced draws)" if balanced else "training L1",
+    )
     left.plot(epochs, [h["val_mae"] for h in history], label="validation MAE")
     left.set_xlabel("epoch")
     left.legend()

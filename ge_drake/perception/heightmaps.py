@@ -37,15 +37,18 @@ def back_project(depth_m: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray]:
     valid = np.isfinite(z) & (z > 0)
     flat = np.flatnonzero(valid)
     z = z[flat]
-    p_C = np.stack([(u.reshape(-1)[flat] - camera.cx) * z / camera.fx,
-                    (v.reshape(-1)[flat] - camera.cy) * z / camera.fy, z], axis=1)
+    p_C = np.stack(
+        [(u.reshape(-1)[flat] - camera.cx) * z / camera.fx, (v.reshape(-1)[flat] - camera.cy) * z / camera.fy, z],
+        axis=1,
+    )
     X = camera.X_WC
     p_W = p_C @ X.rotation().matrix().T + X.translation()
     return p_W, flat
 
 
-def make_heightmaps(rgb: np.ndarray, depth_m: np.ndarray, label: np.ndarray, camera,
-                    workspace: Workspace) -> Heightmaps:
+def make_heightmaps(
+    rgb: np.ndarray, depth_m: np.ndarray, label: np.ndarray, camera, workspace: Workspace
+) -> Heightmaps:
     """rgb (h, w, 3|4) uint8, depth_m (h, w) float32 z-depth, label (h, w) int render labels."""
     n = workspace.cells
     p_W, flat = back_project(depth_m, camera)

@@ -21,7 +21,7 @@ def label_mask(heightmaps: Heightmaps, label: int, perception: PerceptionConfig 
     return keep_if_large(heightmaps.label_heightmap == label, perception)
 
 
-def mask_centre(mask: np.ndarray) -> tuple[int, int] | None:
+def mask_center(mask: np.ndarray) -> tuple[int, int] | None:
     """Integer mean (row, col) of a mask's pixels, or None for an empty mask."""
     rows, cols = np.nonzero(mask)
     if len(rows) == 0:

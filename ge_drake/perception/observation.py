@@ -1,5 +1,4 @@
-"""The `Observation` a policy reads: heightmaps and the target's masks.
-"""
+"""The `Observation` a policy reads: heightmaps and the target's masks."""
 
 from __future__ import annotations
 
@@ -15,8 +14,8 @@ from ge_drake.perception.masks import iou
 class Observation:
     """What the policy sees. color_heightmap (224, 224, 3) uint8 RGB; depth_heightmap_m
     (224, 224) float32 metres above the table; target_mask (224, 224) bool, from the label image;
-    target_mask_segmented (224, 224) bool from the colour segmenter (None for a non-target
-    colour); label_heightmap (224, 224) int32 render labels (ground truth, for labelling)."""
+    target_mask_segmented (224, 224) bool from the color segmenter (None for a non-target
+    color); label_heightmap (224, 224) int32 render labels (ground truth, for labelling)."""
 
     color_heightmap: np.ndarray
     depth_heightmap_m: np.ndarray

@@ -9,11 +9,10 @@ from __future__ import annotations
 import numpy as np
 
 from ge_drake.core.decisions import Decision, NoAction
-from ge_drake.perception.masks import mask_centre
-from ge_drake.planning.candidates import MODEL_CHECK_CLEARANCE_M
+from ge_drake.perception.masks import mask_center
+from ge_drake.planning.candidates import MODEL_CHECK_CLEARANCE_M, model_checker
 from ge_drake.planning.generators import SCTConfig, fallback_push, grasp_sct, push_sct, roi_pixels
 from ge_drake.planning.model_check import ExactChecker
-from ge_drake.sim.truth import scene_from_station
 
 MODEL_CHECKED_DEFAULT = True
 
@@ -32,16 +31,17 @@ def narrow_axis_angle_rad(mask: np.ndarray) -> float:
 
 
 def baseline_policy(obs, station=None, spec=None, record=None) -> Decision | None:
-    centre = mask_centre(obs.target_mask)
-    if centre is None:
+    center = mask_center(obs.target_mask)
+    if center is None:
         return None
-    return Decision("grasp", centre, narrow_axis_angle_rad(obs.target_mask), source="baseline")
+    return Decision("grasp", center, narrow_axis_angle_rad(obs.target_mask), source="baseline")
 
 
-def sct_grasp_policy(obs, station, spec=None, record=None, *, model_checked: bool = MODEL_CHECKED_DEFAULT,
-                     log: list | None = None) -> Decision | NoAction | None:
+def sct_grasp_policy(
+    obs, station, spec=None, record=None, *, model_checked: bool = MODEL_CHECKED_DEFAULT, log: list | None = None
+) -> Decision | NoAction | None:
     """The baseline on the generators: of the SCT-valid grasps (whole region of interest, every
-    orientation) whose centre lies on the target, the one nearest the target's centre; in
+    orientation) whose center lies on the target, the one nearest the target's center; in
     model-checked mode the nearest that the exact checker (true geometry) also confirms, the
     rejected ones counted.
 
@@ -51,20 +51,18 @@ def sct_grasp_policy(obs, station, spec=None, record=None, *, model_checked: boo
     fallback push when no start is SCT-valid), else `NoAction` with the reason.
     `log` receives {"sct": accepted on target, "removed_by_exact": n, "kept": 0 or 1,
     "fallback": None or the source of the fallback decision}."""
-    centre = mask_centre(obs.target_mask)
-    if centre is None:
+    center = mask_center(obs.target_mask)
+    if center is None:
         return None
     ws = station.config.workspace
     cfg = SCTConfig()
-    roi = roi_pixels(centre, cfg.roi_size_px, ws.cells)
+    roi = roi_pixels(center, cfg.roi_size_px, ws.cells)
     grasps = grasp_sct(obs.depth_heightmap_m, roi, cfg, workspace=ws)
     on_target = grasps.valid & obs.target_mask[grasps.pixels[:, 0], grasps.pixels[:, 1]]
     grasps = grasps.subset(np.flatnonzero(on_target))
-    order = np.argsort(np.linalg.norm(grasps.pixels - np.asarray(centre), axis=1), kind="stable")
+    order = np.argsort(np.linalg.norm(grasps.pixels - np.asarray(center), axis=1), kind="stable")
     chosen, removed = None, 0
-    checker = (ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws,
-                            clearance_m=MODEL_CHECK_CLEARANCE_M)
-               if model_checked else None)
+    checker = model_checker(station, obs.depth_heightmap_m, MODEL_CHECK_CLEARANCE_M) if model_checked else None
     for index in order:
         pixel, angle = tuple(int(v) for v in grasps.pixels[index]), float(grasps.angles_rad[index])
         if checker is not None and not all(checker.grasp(pixel, angle)):
@@ -74,54 +72,62 @@ def sct_grasp_policy(obs, station, spec=None, record=None, *, model_checked: boo
         break
     kept = chosen is not None
     if chosen is None:
-        chosen = _fallback(obs, centre, roi, checker, cfg, ws)
+        chosen = _fallback(obs, center, roi, checker, cfg, ws)
     if log is not None:
-        log.append({"sct": int(len(grasps)), "removed_by_exact": removed, "kept": int(kept),
-                    "fallback": None if kept else getattr(chosen, "source", "no_action")})
+        log.append(
+            {
+                "sct": int(len(grasps)),
+                "removed_by_exact": removed,
+                "kept": int(kept),
+                "fallback": None if kept else getattr(chosen, "source", "no_action"),
+            }
+        )
     return chosen
 
 
-def _fallback(obs, centre, roi, checker: ExactChecker | None, cfg: SCTConfig, ws) -> Decision | NoAction:
+def _fallback(obs, center, roi, checker: ExactChecker | None, cfg: SCTConfig, ws) -> Decision | NoAction:
     """What `sct_grasp_policy` does when no SCT grasp is left (see there)."""
     grasp = baseline_policy(obs)
     if checker is None:
         return Decision(grasp.primitive, grasp.pixel, grasp.angle_rad, source="baseline_fallback")
     if all(checker.grasp(grasp.pixel, grasp.angle_rad)):
         return Decision(grasp.primitive, grasp.pixel, grasp.angle_rad, source="baseline_fallback_model_checked")
-    pushes = push_sct(obs.depth_heightmap_m, roi, centre, cfg, workspace=ws)
+    pushes = push_sct(obs.depth_heightmap_m, roi, center, cfg, workspace=ws)
     pushes = pushes.subset(np.flatnonzero(pushes.valid))
     if len(pushes) == 0:
-        pushes = fallback_push(centre, ws.cells, cfg)
-    order = np.argsort(np.linalg.norm(pushes.pixels - np.asarray(centre), axis=1), kind="stable")
+        pushes = fallback_push(center, ws.cells, cfg)
+    order = np.argsort(np.linalg.norm(pushes.pixels - np.asarray(center), axis=1), kind="stable")
     for index in order:
         pixel, angle = tuple(int(v) for v in pushes.pixels[index]), float(pushes.angles_rad[index])
         if checker.push(pixel, angle):
             return Decision("push", pixel, angle, source="push_fallback_model_checked")
-    return NoAction("model check: the exact check rejected every SCT grasp on the target, the "
-                    "baseline grasp and every push start")
+    return NoAction(
+        "model check: the exact check rejected every SCT grasp on the target, the baseline grasp and every push start"
+    )
 
 
 # ------------------------------------------------------------------ the benchmarks' seeded choices
 def random_object_grasp(obs, rng: np.random.Generator, min_pixels: int = 150) -> Decision | None:
-    """A grasp at the mask centre of a randomly chosen visible object, across its narrow axis."""
+    """A grasp at the mask center of a randomly chosen visible object, across its narrow axis."""
     labels, counts = np.unique(obs.label_heightmap[obs.depth_heightmap_m > 0.005], return_counts=True)
-    visible = [int(l) for l, c in zip(labels, counts) if c >= min_pixels and l >= 0]
+    visible = [int(label) for label, c in zip(labels, counts) if c >= min_pixels and label >= 0]
     if not visible:
         return None
     label = visible[int(rng.integers(len(visible)))]
     mask = obs.label_heightmap == label
-    return Decision("grasp", mask_centre(mask), narrow_axis_angle_rad(mask), source="random_object")
+    return Decision("grasp", mask_center(mask), narrow_axis_angle_rad(mask), source="random_object")
 
 
-def push_towards_target(obs, rng: np.random.Generator, workspace, before_m: float = 0.09,
-                        tries: int = 12) -> Decision | None:
-    """A push aimed at the target centre from `before_m` away, in a random direction whose
+def push_towards_target(
+    obs, rng: np.random.Generator, workspace, before_m: float = 0.09, tries: int = 12
+) -> Decision | None:
+    """A push aimed at the target center from `before_m` away, in a random direction whose
     start cell is free enough for the closed gripper (the push SCT's height difference)."""
-    centre = mask_centre(obs.target_mask)
-    if centre is None:
+    center = mask_center(obs.target_mask)
+    if center is None:
         return None
-    target_h = float(obs.depth_heightmap_m[centre])
-    p_target = workspace.xy_of_pixel(*centre)
+    target_h = float(obs.depth_heightmap_m[center])
+    p_target = workspace.xy_of_pixel(*center)
     for _ in range(tries):
         angle = float(rng.uniform(-np.pi, np.pi))
         start = p_target - before_m * np.array([np.cos(angle), np.sin(angle)])

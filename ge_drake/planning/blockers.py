@@ -17,42 +17,49 @@ from ge_drake.planning.model_check import TABLE, ExactChecker
 BLOCKER_RULE = "grasp_lifts_blocker"  # the decision rule of a grasp chosen by `blocker_grasp`
 
 
-def probe_pixels(target_mask: np.ndarray, centre: tuple[int, int], n: int) -> np.ndarray:
-    """(n, 2) target pixels for probing its grasps: the centre, then pixels spread over the
-    mask (a stride through them ordered by distance to the centre)."""
+def probe_pixels(target_mask: np.ndarray, center: tuple[int, int], n: int) -> np.ndarray:
+    """(n, 2) target pixels for probing its grasps: the center, then pixels spread over the
+    mask (a stride through them ordered by distance to the center)."""
     rows, cols = np.nonzero(target_mask)
     pixels = np.column_stack([rows, cols])
-    order = np.argsort(np.linalg.norm(pixels - np.asarray(centre), axis=1), kind="stable")
+    order = np.argsort(np.linalg.norm(pixels - np.asarray(center), axis=1), kind="stable")
     picks = order[np.linspace(0, len(order) - 1, min(n, len(order))).round().astype(int)] if len(order) else order
-    return np.vstack([np.asarray(centre)[None], pixels[picks]])[:n]
+    return np.vstack([np.asarray(center)[None], pixels[picks]])[:n]
 
 
-def probe_grasps(target_mask: np.ndarray, centre: tuple[int, int], cfg: GEConfig) -> Candidates:
+def probe_grasps(target_mask: np.ndarray, center: tuple[int, int], cfg: GEConfig) -> Candidates:
     """The target's grasp probes: `blocker_probes` target pixels x `blocker_angles` jaw angles."""
-    pixels = probe_pixels(target_mask, centre, cfg.blocker_probes)
+    pixels = probe_pixels(target_mask, center, cfg.blocker_probes)
     angles = np.arange(cfg.blocker_angles) * np.pi / cfg.blocker_angles
     pixels, angles = np.repeat(pixels, len(angles), axis=0), np.tile(angles, len(pixels))
     return Candidates("grasp", pixels.astype(int), angles, np.ones(len(angles), bool))
 
 
-def target_probe_grasps(checker: ExactChecker, target_mask: np.ndarray, centre: tuple[int, int], target: int,
-                        cfg: GEConfig) -> Candidates:
+def target_probe_grasps(
+    checker: ExactChecker, target_mask: np.ndarray, center: tuple[int, int], target: int, cfg: GEConfig
+) -> Candidates:
     """The probes that pass the model check and close on `target` (alone, when the checker
     knows the target), each at its widest free opening."""
-    probes = probe_grasps(target_mask, centre, cfg)
+    probes = probe_grasps(target_mask, center, cfg)
     if cfg.openings_m is not None:
         probes = probes.with_openings(checker.widest_safe_openings(probes, cfg.openings_m))
         passed = np.isfinite(probes.openings_m)
     else:
         passed = checker.check(probes)
-    keep = [k for k in np.flatnonzero(passed)
-            if target in checker.closing_owners(tuple(int(v) for v in probes.pixels[k]),
-                                                        float(probes.angles_rad[k]), probes.opening_m(k))]
+    keep = [
+        k
+        for k in np.flatnonzero(passed)
+        if target
+        in checker.closing_owners(
+            tuple(int(v) for v in probes.pixels[k]), float(probes.angles_rad[k]), probes.opening_m(k)
+        )
+    ]
     return probes.subset(np.asarray(keep, int))
 
 
-def blocker_weights(checker: ExactChecker, target_mask: np.ndarray, centre: tuple[int, int], target: int,
-                    cfg: GEConfig) -> dict[int, float]:
+def blocker_weights(
+    checker: ExactChecker, target_mask: np.ndarray, center: tuple[int, int], target: int, cfg: GEConfig
+) -> dict[int, float]:
     """What keeps the target's grasps from passing the model check: for each probe (a target
     pixel x an angle, at the narrowest opening) whose pads would close on the target, the
     blocks its descent strikes and the other blocks between its pads (they would be lifted with
@@ -60,7 +67,7 @@ def blocker_weights(checker: ExactChecker, target_mask: np.ndarray, centre: tupl
     table say nothing about blockers."""
     opening = cfg.openings_m[-1] if cfg.openings_m else None
     weights: dict[int, float] = {}
-    for pixel in probe_pixels(target_mask, centre, cfg.blocker_probes):
+    for pixel in probe_pixels(target_mask, center, cfg.blocker_probes):
         pixel = (int(pixel[0]), int(pixel[1]))
         for angle in np.arange(cfg.blocker_angles) * np.pi / cfg.blocker_angles:
             struck = checker.descent_blockers(pixel, float(angle), opening)
@@ -75,17 +82,29 @@ def blocker_weights(checker: ExactChecker, target_mask: np.ndarray, centre: tupl
     return weights
 
 
-def blocker_grasp(checker: ExactChecker, target_mask: np.ndarray, centre: tuple[int, int], target: int,
-                  grasps: Candidates, values: np.ndarray, cfg: GEConfig) -> int | None:
+def blocker_grasp(
+    checker: ExactChecker,
+    target_mask: np.ndarray,
+    center: tuple[int, int],
+    target: int,
+    grasps: Candidates,
+    values: np.ndarray,
+    cfg: GEConfig,
+) -> int | None:
     """The index of the checked grasp that lifts the target's heaviest blocker (its value at
     least `cfg.blocker_min_value`; the best value among equals), or None: when some checked
     grasp would close on the target, when nothing blocks it, or when no grasp lifts a blocker."""
-    owners = [checker.closing_owners(tuple(int(v) for v in p), float(a), grasps.opening_m(k))
-              for k, (p, a) in enumerate(zip(grasps.pixels, grasps.angles_rad))]
+    owners = [
+        checker.closing_owners(tuple(int(v) for v in p), float(a), grasps.opening_m(k))
+        for k, (p, a) in enumerate(zip(grasps.pixels, grasps.angles_rad))
+    ]
     if any(target in met for met in owners):
         return None
-    weights = blocker_weights(checker, target_mask, centre, target, cfg)
-    scored = [(max((weights.get(b, 0.0) for b in met), default=0.0), float(values[k]), k)
-              for k, met in enumerate(owners) if values[k] >= cfg.blocker_min_value]
+    weights = blocker_weights(checker, target_mask, center, target, cfg)
+    scored = [
+        (max((weights.get(b, 0.0) for b in met), default=0.0), float(values[k]), k)
+        for k, met in enumerate(owners)
+        if values[k] >= cfg.blocker_min_value
+    ]
     scored = [s for s in scored if s[0] > 0]
     return max(scored)[2] if scored else None

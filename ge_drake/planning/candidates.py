@@ -1,23 +1,148 @@
-"""Candidates proposed by the generators and model-checked: the one function the policy and
-the data collector share, their differences explicit settings.
+"""Candidates proposed by the generators and model-checked: the one function
+(`checked_candidates`) that GE-Grasp's policy and the data collector share. Where they differ,
+a `CandidateSettings` field says so: the collector's grasps open fully and its check knows the
+scene's geometry only; the policy's grasps open as wide as the scene allows and its check
+removes grasps that would close on the target beside another block.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+from typing import Literal
+
 import numpy as np
 
-from ge_drake.planning.generators import Candidates, SCTConfig, roi_pixels
+from ge_drake.core.config import Workspace
+from ge_drake.core.timing import timed
+from ge_drake.perception.masks import mask_center
+from ge_drake.perception.observation import Observation
+from ge_drake.planning.generators import Candidates, Generated, SCTConfig, generate, roi_pixels
+from ge_drake.planning.model_check import ExactChecker
+from ge_drake.sim.truth import scene_from_station
 
 # Sideways clearance the model check demands of the fingers' descent: the simulated arm tracks
 # its key poses within a few millimetres, so a zero-clearance pass can still graze a block.
 MODEL_CHECK_CLEARANCE_M = 0.003
 
 
-def uniform_candidates(centre: tuple[int, int], n_grasps: int, n_pushes: int, cells: int, sct: SCTConfig,
-                       rng: np.random.Generator) -> tuple[Candidates, Candidates]:
+@dataclass(frozen=True)
+class CandidateSettings:
+    """How one decision's candidates are proposed and checked. The defaults are the collector's."""
+
+    sct: SCTConfig = field(default_factory=SCTConfig)
+    # "uniform": the random-sampler ablation, uniform pixels and angles with no SCT at all.
+    sampler: Literal["generators", "uniform"] = "generators"
+    target_grasps_only: bool = False  # the no-nontarget-grasp ablation
+    pushes: bool = True  # False: the no-push ablation
+    model_checked: bool = True
+    clearance_m: float = MODEL_CHECK_CLEARANCE_M
+    # The openings a grasp may take, widest first: each grasp takes the widest that the check
+    # passes. None: every grasp at the full stroke, checked as it is.
+    openings_m: tuple[float, ...] | None = None
+    # The check knows the target: a grasp whose pads would close on it beside another block
+    # (lifting both, a failure) is removed like a strike.
+    exclusive_target: bool = False
+
+
+COLLECTOR_SETTINGS = CandidateSettings()
+
+
+@dataclass
+class CheckedCandidates:
+    """What the check left (`grasps`, `pushes`), with what the generators proposed."""
+
+    grasps: Candidates
+    pushes: Candidates
+    generated: Generated
+    proposed_grasps: int  # sampled (and ablated), before the check
+    proposed_pushes: int
+    checker: ExactChecker | None  # None when not model-checked
+    wall_s: dict[str, float] = field(default_factory=dict)  # generate, check
+
+
+def model_checker(
+    station, depth_heightmap_m: np.ndarray, clearance_m: float = MODEL_CHECK_CLEARANCE_M, target: int | None = None
+) -> ExactChecker:
+    """The exact checker of the station's scene (the simulator's truth, `sim.truth`, until the
+    planner models the scene from its camera alone: issue 28)."""
+    return ExactChecker(
+        scene_from_station(station),
+        depth_heightmap_m,
+        workspace=station.config.workspace,
+        clearance_m=clearance_m,
+        target=target,
+    )
+
+
+def uniform_candidates(
+    center: tuple[int, int], n_grasps: int, n_pushes: int, cells: int, sct: SCTConfig, rng: np.random.Generator
+) -> tuple[Candidates, Candidates]:
     """The random-sampler ablation: grasps at uniform pixels of the region of interest and
     uniform angles, pushes at uniform pixels in a uniform direction, with no SCT at all."""
-    roi = roi_pixels(centre, sct.roi_size_px, cells)
+    roi = roi_pixels(center, sct.roi_size_px, cells)
     g, p = roi[rng.integers(len(roi), size=n_grasps)], roi[rng.integers(len(roi), size=n_pushes)]
-    return (Candidates("grasp", g, rng.uniform(0, np.pi, n_grasps), np.ones(n_grasps, bool)),
-            Candidates("push", p, rng.uniform(-np.pi, np.pi, n_pushes), np.ones(n_pushes, bool)))
+    return (
+        Candidates("grasp", g, rng.uniform(0, np.pi, n_grasps), np.ones(n_grasps, bool)),
+        Candidates("push", p, rng.uniform(-np.pi, np.pi, n_pushes), np.ones(n_pushes, bool)),
+    )
+
+
+def proposed_candidates(
+    obs: Observation,
+    generated: Generated,
+    center: tuple[int, int],
+    workspace: Workspace,
+    settings: CandidateSettings,
+    rng: np.random.Generator,
+) -> tuple[Candidates, Candidates]:
+    """The generators' sample, less what the settings' ablations take away."""
+    grasps, pushes = generated.grasps, generated.pushes
+    if settings.sampler == "uniform":
+        n = settings.sct.max_candidates
+        grasps, pushes = uniform_candidates(
+            center, len(grasps) or n, len(pushes) or n, workspace.cells, settings.sct, rng
+        )
+    if settings.target_grasps_only:
+        grasps = grasps.subset(np.flatnonzero(obs.target_mask[grasps.pixels[:, 0], grasps.pixels[:, 1]]))
+    if not settings.pushes:
+        pushes = pushes.subset(np.zeros(0, int))
+    return grasps, pushes
+
+
+def passing(
+    checker: ExactChecker, grasps: Candidates, pushes: Candidates, openings_m: tuple[float, ...] | None
+) -> tuple[Candidates, Candidates]:
+    """The candidates the exact check passes; with `openings_m`, each grasp at its widest free
+    opening."""
+    if openings_m is not None and len(grasps):
+        openings = checker.widest_safe_openings(grasps, openings_m)
+        grasps = grasps.with_openings(openings).subset(np.flatnonzero(np.isfinite(openings)))
+    elif len(grasps):
+        grasps = grasps.subset(np.flatnonzero(checker.check(grasps)))
+    pushes = pushes.subset(np.flatnonzero(checker.check(pushes))) if len(pushes) else pushes
+    return grasps, pushes
+
+
+def checked_candidates(
+    obs: Observation, station, rng: np.random.Generator, settings: CandidateSettings, target: int | None = None
+) -> CheckedCandidates:
+    """One decision's candidates around the target's mask center: sampled by the generators,
+    ablated as the settings say, and (model-checked) less every one the exact check rejects.
+    `target`: the target's index, for `exclusive_target`."""
+    center = mask_center(obs.target_mask)
+    workspace = station.config.workspace
+    wall_s: dict[str, float] = {}
+    with timed(wall_s, "generate"):
+        generated = generate(
+            obs.depth_heightmap_m, center, rng, settings.sct, workspace=workspace, openings_m=settings.openings_m
+        )
+        grasps, pushes = proposed_candidates(obs, generated, center, workspace, settings, rng)
+    proposed = len(grasps), len(pushes)
+    checker = None
+    with timed(wall_s, "check"):
+        if settings.model_checked:
+            checker = model_checker(
+                station, obs.depth_heightmap_m, settings.clearance_m, target if settings.exclusive_target else None
+            )
+            grasps, pushes = passing(checker, grasps, pushes, settings.openings_m)
+    return CheckedCandidates(grasps, pushes, generated, *proposed, checker, wall_s)

@@ -78,23 +78,31 @@ class Candidates:
 
         def openings(c: "Candidates") -> np.ndarray:
             return np.full(len(c), np.nan) if c.openings_m is None else c.openings_m
-        both = None if self.openings_m is None and other.openings_m is None else np.concatenate(
-            [openings(self), openings(other)])
+
+        both = (
+            None
+            if self.openings_m is None and other.openings_m is None
+            else np.concatenate([openings(self), openings(other)])
+        )
         if both is not None and np.isnan(both).any():
             raise ValueError("Candidates.concat: one side has openings and the other not")
-        return Candidates(self.kind, np.vstack([self.pixels.reshape(-1, 2), other.pixels.reshape(-1, 2)]).astype(int),
-                          np.concatenate([self.angles_rad, other.angles_rad]),
-                          np.concatenate([self.valid, other.valid]), both)
+        return Candidates(
+            self.kind,
+            np.vstack([self.pixels.reshape(-1, 2), other.pixels.reshape(-1, 2)]).astype(int),
+            np.concatenate([self.angles_rad, other.angles_rad]),
+            np.concatenate([self.valid, other.valid]),
+            both,
+        )
 
     def with_openings(self, openings_m: np.ndarray) -> "Candidates":
         return Candidates(self.kind, self.pixels, self.angles_rad, self.valid, np.asarray(openings_m, float))
 
 
-def roi_pixels(centre: tuple[int, int], size_px: int, cells: int) -> np.ndarray:
-    """(N, 2) pixels of the square region of interest centred on `centre`, clipped to the map."""
+def roi_pixels(center: tuple[int, int], size_px: int, cells: int) -> np.ndarray:
+    """(N, 2) pixels of the square region of interest centered on `center`, clipped to the map."""
     half = size_px // 2
-    r0, r1 = max(0, centre[0] - half), min(cells, centre[0] - half + size_px)
-    c0, c1 = max(0, centre[1] - half), min(cells, centre[1] - half + size_px)
+    r0, r1 = max(0, center[0] - half), min(cells, center[0] - half + size_px)
+    c0, c1 = max(0, center[1] - half), min(cells, center[1] - half + size_px)
     rows, cols = np.mgrid[r0:r1, c0:c1]
     return np.column_stack([rows.ravel(), cols.ravel()])
 
@@ -103,16 +111,18 @@ def grasp_angles_rad(cfg: SCTConfig) -> np.ndarray:
     return np.arange(cfg.n_orientations) * np.pi / cfg.n_orientations
 
 
-def finger_rows_px(cfg: SCTConfig, rg2: RG2Geometry, workspace: Workspace,
-                   opening_m: float | None = None) -> tuple[int, int]:
+def finger_rows_px(
+    cfg: SCTConfig, rg2: RG2Geometry, workspace: Workspace, opening_m: float | None = None
+) -> tuple[int, int]:
     if cfg.finger_offsets == "reference":
         return REFERENCE_FINGER_ROWS_PX
     return rg2.finger_zone_offsets_px(workspace.resolution_m, opening_m)
 
 
-def grasp_sample_offsets(cfg: SCTConfig, rg2: RG2Geometry, workspace: Workspace,
-                         opening_m: float | None = None) -> np.ndarray:
-    """(n_orientations, 15, 2) float pixel offsets (d_row, d_col): 3 centre-strip samples, then
+def grasp_sample_offsets(
+    cfg: SCTConfig, rg2: RG2Geometry, workspace: Workspace, opening_m: float | None = None
+) -> np.ndarray:
+    """(n_orientations, 15, 2) float pixel offsets (d_row, d_col): 3 center-strip samples, then
     6 for one finger (two rows of 3), then 6 for the other (fingers open to `opening_m`, the
     full stroke by default)."""
     across = np.array(rg2.across_offsets_px(workspace.resolution_m), float)
@@ -139,12 +149,17 @@ def _sample(depth_heightmap_m: np.ndarray, points: np.ndarray) -> np.ndarray:
     return np.where(inside, depth_heightmap_m.reshape(-1)[flat], 0.0)
 
 
-def grasp_sct(depth_heightmap_m: np.ndarray, pixels: np.ndarray, cfg: SCTConfig = SCTConfig(),
-              rg2: RG2Geometry = RG2, workspace: Workspace = DEFAULT_CONFIG.workspace,
-              openings_m: tuple[float, ...] | None = None) -> Candidates:
+def grasp_sct(
+    depth_heightmap_m: np.ndarray,
+    pixels: np.ndarray,
+    cfg: SCTConfig = SCTConfig(),
+    rg2: RG2Geometry = RG2,
+    workspace: Workspace = DEFAULT_CONFIG.workspace,
+    openings_m: tuple[float, ...] | None = None,
+) -> Candidates:
     """Every pixel of a rectangular block of pixels (the ROI, row-major as `roi_pixels` gives
     it) x every orientation. Valid when, for both fingers,
-    min(centre strip) - max(finger zone) > grasp_height_diff_m.
+    min(center strip) - max(finger zone) > grasp_height_diff_m.
 
     `openings_m` (widest first): the test at each pre-grasp opening; a candidate is valid when
     it passes at one, and carries the widest at which it does (`Candidates.openings_m`). None:
@@ -154,12 +169,19 @@ def grasp_sct(depth_heightmap_m: np.ndarray, pixels: np.ndarray, cfg: SCTConfig 
     tests = [_grasp_sct_at(depth_heightmap_m, pixels, cfg, rg2, workspace, w) for w in openings_m]
     passed = np.stack([t.valid for t in tests])  # (openings, N)
     widest = np.argmax(passed, axis=0)  # the first (widest) opening that passes; 0 when none does
-    return Candidates("grasp", tests[0].pixels, tests[0].angles_rad, passed.any(axis=0),
-                      np.asarray(openings_m, float)[widest])
+    return Candidates(
+        "grasp", tests[0].pixels, tests[0].angles_rad, passed.any(axis=0), np.asarray(openings_m, float)[widest]
+    )
 
 
-def _grasp_sct_at(depth_heightmap_m: np.ndarray, pixels: np.ndarray, cfg: SCTConfig, rg2: RG2Geometry,
-                  workspace: Workspace, opening_m: float | None) -> Candidates:
+def _grasp_sct_at(
+    depth_heightmap_m: np.ndarray,
+    pixels: np.ndarray,
+    cfg: SCTConfig,
+    rg2: RG2Geometry,
+    workspace: Workspace,
+    opening_m: float | None,
+) -> Candidates:
     offsets = np.rint(grasp_sample_offsets(cfg, rg2, workspace, opening_m)).astype(np.int64)  # (K, 15, 2)
     r0, c0 = pixels.min(axis=0)
     r1, c1 = pixels.max(axis=0) + 1
@@ -171,18 +193,18 @@ def _grasp_sct_at(depth_heightmap_m: np.ndarray, pixels: np.ndarray, cfg: SCTCon
     padded = np.pad(depth_heightmap_m, pad)
 
     def window(dr: int, dc: int) -> np.ndarray:
-        return padded[r0 + pad + dr:r1 + pad + dr, c0 + pad + dc:c1 + pad + dc]
+        return padded[r0 + pad + dr : r1 + pad + dr, c0 + pad + dc : c1 + pad + dc]
 
     valid = np.empty((r1 - r0, c1 - c0, len(offsets)), bool)
     for k, samples in enumerate(offsets):
-        centre = np.minimum.reduce([window(*o) for o in samples[:3]])
+        center = np.minimum.reduce([window(*o) for o in samples[:3]])
         finger_a = np.maximum.reduce([window(*o) for o in samples[3:9]])
         finger_b = np.maximum.reduce([window(*o) for o in samples[9:15]])
-        valid[..., k] = ((centre - finger_a > cfg.grasp_height_diff_m)
-                         & (centre - finger_b > cfg.grasp_height_diff_m))
+        valid[..., k] = (center - finger_a > cfg.grasp_height_diff_m) & (center - finger_b > cfg.grasp_height_diff_m)
     k = len(offsets)
-    return Candidates("grasp", np.repeat(pixels, k, axis=0), np.tile(grasp_angles_rad(cfg), len(pixels)),
-                      valid.reshape(-1))
+    return Candidates(
+        "grasp", np.repeat(pixels, k, axis=0), np.tile(grasp_angles_rad(cfg), len(pixels)), valid.reshape(-1)
+    )
 
 
 def push_start_offsets_px(rg2: RG2Geometry, workspace: Workspace) -> np.ndarray:
@@ -191,16 +213,21 @@ def push_start_offsets_px(rg2: RG2Geometry, workspace: Workspace) -> np.ndarray:
     return np.array([(dr, dc) for dr in (-half, half) for dc in (-half, half)], float)
 
 
-def push_sct(depth_heightmap_m: np.ndarray, pixels: np.ndarray, target_centre: tuple[int, int],
-             cfg: SCTConfig = SCTConfig(), rg2: RG2Geometry = RG2,
-             workspace: Workspace = DEFAULT_CONFIG.workspace) -> Candidates:
-    """Every pixel x the push directions (towards the target centre and +-22.5 degrees). Valid
-    start when height(target centre) - max(height at the footprint corners) >= push_height_diff_m."""
+def push_sct(
+    depth_heightmap_m: np.ndarray,
+    pixels: np.ndarray,
+    target_center: tuple[int, int],
+    cfg: SCTConfig = SCTConfig(),
+    rg2: RG2Geometry = RG2,
+    workspace: Workspace = DEFAULT_CONFIG.workspace,
+) -> Candidates:
+    """Every pixel x the push directions (towards the target center and +-22.5 degrees). Valid
+    start when height(target center) - max(height at the footprint corners) >= push_height_diff_m."""
     corners = pixels[:, None, :].astype(float) + push_start_offsets_px(rg2, workspace)[None]
     start_h = _sample(depth_heightmap_m, corners).max(axis=-1)
-    target_h = float(depth_heightmap_m[target_centre])
+    target_h = float(depth_heightmap_m[target_center])
     valid_start = target_h - start_h >= cfg.push_height_diff_m
-    d = np.asarray(target_centre, float)[None] - pixels
+    d = np.asarray(target_center, float)[None] - pixels
     towards = np.arctan2(d[:, 0], d[:, 1])  # world angle: (dx, dy) = (d_col, d_row)
     offsets = np.deg2rad(np.asarray(cfg.push_direction_offsets_deg))
     angles = (towards[:, None] + offsets[None]).reshape(-1)
@@ -208,23 +235,24 @@ def push_sct(depth_heightmap_m: np.ndarray, pixels: np.ndarray, target_centre: t
     return Candidates("push", np.repeat(pixels, k, axis=0), angles, np.repeat(valid_start, k))
 
 
-def fallback_push(target_centre: tuple[int, int], cells: int, cfg: SCTConfig = SCTConfig()) -> Candidates:
-    """No valid start: a start 25 px from the target on the side of the map centre, pushing
+def fallback_push(target_center: tuple[int, int], cells: int, cfg: SCTConfig = SCTConfig()) -> Candidates:
+    """No valid start: a start 25 px from the target on the side of the map center, pushing
     towards the target."""
-    centre = np.array([cells / 2, cells / 2])
-    t = np.asarray(target_centre, float)
-    d = centre - t
+    center = np.array([cells / 2, cells / 2])
+    t = np.asarray(target_center, float)
+    d = center - t
     d = d / np.linalg.norm(d) if np.linalg.norm(d) > 0 else np.array([0.0, 1.0])
     start = np.clip(np.rint(t + cfg.fallback_push_offset_px * d), 0, cells - 1).astype(int)
     angle = float(np.arctan2(t[0] - start[0], t[1] - start[1]))
     return Candidates("push", start[None], np.array([angle]), np.array([True]))
 
 
-def quadrant_sample(candidates: Candidates, target_centre: tuple[int, int], per_quadrant: int,
-                    rng: np.random.Generator) -> Candidates:
-    """Up to `per_quadrant` valid candidates from each quadrant around the target centre."""
+def quadrant_sample(
+    candidates: Candidates, target_center: tuple[int, int], per_quadrant: int, rng: np.random.Generator
+) -> Candidates:
+    """Up to `per_quadrant` valid candidates from each quadrant around the target center."""
     valid = np.flatnonzero(candidates.valid)
-    d = candidates.pixels[valid] - np.asarray(target_centre)
+    d = candidates.pixels[valid] - np.asarray(target_center)
     quadrant = (d[:, 0] >= 0).astype(int) * 2 + (d[:, 1] >= 0).astype(int)
     chosen = []
     for q in range(4):
@@ -235,12 +263,13 @@ def quadrant_sample(candidates: Candidates, target_centre: tuple[int, int], per_
     return candidates.subset(np.concatenate(chosen).astype(int))
 
 
-def reference_push_sample(candidates: Candidates, target_centre, rng: np.random.Generator,
-                          n_directions: int, per_quadrant: int = 10) -> Candidates:
+def reference_push_sample(
+    candidates: Candidates, target_center, rng: np.random.Generator, n_directions: int, per_quadrant: int = 10
+) -> Candidates:
     """The reference release: one random direction per start, 10 starts per quadrant."""
     n_starts = len(candidates) // n_directions
     pick = np.arange(n_starts) * n_directions + rng.integers(n_directions, size=n_starts)
-    return quadrant_sample(candidates.subset(pick), target_centre, per_quadrant, rng)
+    return quadrant_sample(candidates.subset(pick), target_center, per_quadrant, rng)
 
 
 @dataclass(frozen=True)
@@ -252,45 +281,66 @@ class Generated:
     used_fallback_push: bool
 
 
-def generate(depth_heightmap_m: np.ndarray, target_centre: tuple[int, int], rng: np.random.Generator,
-             cfg: SCTConfig = SCTConfig(), rg2: RG2Geometry = RG2,
-             workspace: Workspace = DEFAULT_CONFIG.workspace,
-             openings_m: tuple[float, ...] | None = None) -> Generated:
+def generate(
+    depth_heightmap_m: np.ndarray,
+    target_center: tuple[int, int],
+    rng: np.random.Generator,
+    cfg: SCTConfig = SCTConfig(),
+    rg2: RG2Geometry = RG2,
+    workspace: Workspace = DEFAULT_CONFIG.workspace,
+    openings_m: tuple[float, ...] | None = None,
+) -> Generated:
     """The sampled candidates of one decision; `openings_m` as in `grasp_sct`."""
-    pixels = roi_pixels(target_centre, cfg.roi_size_px, workspace.cells)
+    pixels = roi_pixels(target_center, cfg.roi_size_px, workspace.cells)
     grasps = grasp_sct(depth_heightmap_m, pixels, cfg, rg2, workspace, openings_m)
-    pushes = push_sct(depth_heightmap_m, pixels, target_centre, cfg, rg2, workspace)
-    sampled_grasps = quadrant_sample(grasps, target_centre, cfg.per_quadrant, rng)
+    pushes = push_sct(depth_heightmap_m, pixels, target_center, cfg, rg2, workspace)
+    sampled_grasps = quadrant_sample(grasps, target_center, cfg.per_quadrant, rng)
     if cfg.sampling == "reference":
-        sampled_pushes = reference_push_sample(pushes, target_centre, rng,
-                                               len(cfg.push_direction_offsets_deg))
+        sampled_pushes = reference_push_sample(pushes, target_center, rng, len(cfg.push_direction_offsets_deg))
     else:
-        sampled_pushes = quadrant_sample(pushes, target_centre, cfg.per_quadrant, rng)
+        sampled_pushes = quadrant_sample(pushes, target_center, cfg.per_quadrant, rng)
     fallback = len(sampled_pushes) == 0
     if fallback:
-        sampled_pushes = fallback_push(target_centre, workspace.cells, cfg)
-    return Generated(sampled_grasps, sampled_pushes, int(grasps.valid.sum()), int(pushes.valid.sum()),
-                     fallback)
+        sampled_pushes = fallback_push(target_center, workspace.cells, cfg)
+    return Generated(sampled_grasps, sampled_pushes, int(grasps.valid.sum()), int(pushes.valid.sum()), fallback)
 
 
 # ------------------------------------------------------------------ action masks
-def grasp_mask(pixel: tuple[int, int], angle_rad: float, cells: int, rg2: RG2Geometry = RG2,
-               workspace: Workspace = DEFAULT_CONFIG.workspace) -> np.ndarray:
+def grasp_mask(
+    pixel: tuple[int, int],
+    angle_rad: float,
+    cells: int,
+    rg2: RG2Geometry = RG2,
+    workspace: Workspace = DEFAULT_CONFIG.workspace,
+) -> np.ndarray:
     """(cells, cells) float32: 1 over the open gripper's footprint."""
     length, width = rg2.grasp_mask_size_px(workspace.resolution_m)
-    return _rectangle_mask(np.asarray(pixel, float), angle_rad, -length / 2, length / 2, width, cells,
-                           lambda s: np.ones_like(s))
+    return _rectangle_mask(
+        np.asarray(pixel, float), angle_rad, -length / 2, length / 2, width, cells, lambda s: np.ones_like(s)
+    )
 
 
-def push_mask(pixel: tuple[int, int], angle_rad: float, cells: int, rg2: RG2Geometry = RG2,
-              workspace: Workspace = DEFAULT_CONFIG.workspace,
-              primitives: PrimitiveConfig = PrimitiveConfig()) -> np.ndarray:
+def push_mask(
+    pixel: tuple[int, int],
+    angle_rad: float,
+    cells: int,
+    rg2: RG2Geometry = RG2,
+    workspace: Workspace = DEFAULT_CONFIG.workspace,
+    primitives: PrimitiveConfig = PrimitiveConfig(),
+) -> np.ndarray:
     """(cells, cells) float32 over the closed fingers' sweep: 0.5 on the first half, 1.0 on the
     second."""
     length, width = rg2.push_mask_size_px(primitives.push_length_m, workspace.resolution_m)
     lead = width / 2  # the footprint reaches half its size behind the start
-    return _rectangle_mask(np.asarray(pixel, float), angle_rad, -lead, length - lead, width, cells,
-                           lambda s: np.where(s < (length / 2 - lead), 0.5, 1.0))
+    return _rectangle_mask(
+        np.asarray(pixel, float),
+        angle_rad,
+        -lead,
+        length - lead,
+        width,
+        cells,
+        lambda s: np.where(s < (length / 2 - lead), 0.5, 1.0),
+    )
 
 
 def _rectangle_mask(pixel, angle_rad, s0, s1, width, cells, value_of_s) -> np.ndarray:
@@ -303,8 +353,12 @@ def _rectangle_mask(pixel, angle_rad, s0, s1, width, cells, value_of_s) -> np.nd
     return np.where(inside, value_of_s(s), 0.0).astype(np.float32)
 
 
-def mask_sizes_px(rg2: RG2Geometry = RG2, workspace: Workspace = DEFAULT_CONFIG.workspace,
-                  primitives: PrimitiveConfig = PrimitiveConfig()) -> dict[str, tuple[int, int]]:
-    return {"grasp": rg2.grasp_mask_size_px(workspace.resolution_m),
-            "push": rg2.push_mask_size_px(primitives.push_length_m, workspace.resolution_m)}
-
+def mask_sizes_px(
+    rg2: RG2Geometry = RG2,
+    workspace: Workspace = DEFAULT_CONFIG.workspace,
+    primitives: PrimitiveConfig = PrimitiveConfig(),
+) -> dict[str, tuple[int, int]]:
+    return {
+        "grasp": rg2.grasp_mask_size_px(workspace.resolution_m),
+        "push": rg2.push_mask_size_px(primitives.push_length_m, workspace.resolution_m),
+    }

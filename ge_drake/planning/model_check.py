@@ -101,8 +101,12 @@ def _scene(parts: list[tuple[object, fcl.Transform, int]], top_z_m: float) -> Fc
     return FclScene(manager, objects, [owner for *_, owner in parts], [g for g, *_ in parts], top_z_m)
 
 
-def scene_from_poses(shapes: list[str], poses: list[RigidTransform],
-                     workspace: Workspace = DEFAULT_CONFIG.workspace, ids: list[int] | None = None) -> FclScene:
+def scene_from_poses(
+    shapes: list[str],
+    poses: list[RigidTransform],
+    workspace: Workspace = DEFAULT_CONFIG.workspace,
+    ids: list[int] | None = None,
+) -> FclScene:
     """The blocks (shape names) at their true poses X_WO, and the table; `ids` names each
     block's scene object (default its position in `shapes`)."""
     ids = list(range(len(shapes))) if ids is None else ids
@@ -114,19 +118,22 @@ def scene_from_poses(shapes: list[str], poses: list[RigidTransform],
     return _scene(parts, top)
 
 
-def scene_from_boxes(boxes: list[tuple[tuple[float, float, float], tuple[float, float, float]]],
-                     workspace: Workspace = DEFAULT_CONFIG.workspace) -> FclScene:
-    """Hand-built scenes: axis-aligned boxes given as (size, centre) in W (m), and the table."""
+def scene_from_boxes(
+    boxes: list[tuple[tuple[float, float, float], tuple[float, float, float]]],
+    workspace: Workspace = DEFAULT_CONFIG.workspace,
+) -> FclScene:
+    """Hand-built scenes: axis-aligned boxes given as (size, center) in W (m), and the table."""
     parts = [_table(workspace)]
     top = workspace.table_top_z_m
-    for k, (size, centre) in enumerate(boxes):
-        parts.append((fcl.Box(*size), fcl.Transform(np.asarray(centre, float)), k))
-        top = max(top, centre[2] + size[2] / 2)
+    for k, (size, center) in enumerate(boxes):
+        parts.append((fcl.Box(*size), fcl.Transform(np.asarray(center, float)), k))
+        top = max(top, center[2] + size[2] / 2)
     return _scene(parts, top)
 
 
-def scene_from_heightmap(depth_heightmap_m: np.ndarray, workspace: Workspace = DEFAULT_CONFIG.workspace,
-                         min_height_m: float = 0.002) -> FclScene:
+def scene_from_heightmap(
+    depth_heightmap_m: np.ndarray, workspace: Workspace = DEFAULT_CONFIG.workspace, min_height_m: float = 0.002
+) -> FclScene:
     """What the camera saw: one box per occupied cell column, all in one triangle BVH (a
     separate FCL object per cell would cost a Python callback per overlapping cell), and the
     table. Every gripper part is wider than a cell, so it cannot sit inside a column without
@@ -140,10 +147,31 @@ def scene_from_heightmap(depth_heightmap_m: np.ndarray, workspace: Workspace = D
         h = depth_heightmap_m[rows, cols].astype(float)
         z0 = np.full_like(h, workspace.table_top_z_m)
         z1 = workspace.table_top_z_m + h
-        corners = np.stack([np.stack([x + dx * res, y + dy * res, np.where(dz, z1, z0)], axis=-1)
-                            for dz in (0, 1) for dy in (0, 1) for dx in (0, 1)], axis=1)  # (N, 8, 3)
-        faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                          [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+        corners = np.stack(
+            [
+                np.stack([x + dx * res, y + dy * res, np.where(dz, z1, z0)], axis=-1)
+                for dz in (0, 1)
+                for dy in (0, 1)
+                for dx in (0, 1)
+            ],
+            axis=1,
+        )  # (N, 8, 3)
+        faces = np.array(
+            [
+                [0, 1, 3],
+                [0, 3, 2],
+                [4, 6, 7],
+                [4, 7, 5],
+                [0, 4, 5],
+                [0, 5, 1],
+                [2, 3, 7],
+                [2, 7, 6],
+                [0, 2, 6],
+                [0, 6, 4],
+                [1, 5, 7],
+                [1, 7, 3],
+            ]
+        )
         triangles = (np.arange(len(rows))[:, None, None] * 8 + faces[None]).reshape(-1, 3)
         mesh = fcl.BVHModel()
         mesh.beginModel(len(rows) * 8, len(triangles))
@@ -188,10 +216,17 @@ class ExactChecker:
     a grasp whose closing region meets it and another block fails (the pads would lift both).
     None: any block in the closing region will do."""
 
-    def __init__(self, scene: FclScene, depth_heightmap_m: np.ndarray, *, rg2: RG2Geometry = RG2,
-                 workspace: Workspace = DEFAULT_CONFIG.workspace,
-                 primitives: PrimitiveConfig = PrimitiveConfig(), clearance_m: float = 0.0,
-                 target: int | None = None) -> None:
+    def __init__(
+        self,
+        scene: FclScene,
+        depth_heightmap_m: np.ndarray,
+        *,
+        rg2: RG2Geometry = RG2,
+        workspace: Workspace = DEFAULT_CONFIG.workspace,
+        primitives: PrimitiveConfig = PrimitiveConfig(),
+        clearance_m: float = 0.0,
+        target: int | None = None,
+    ) -> None:
         self.scene = scene
         self.target = target
         self._owner_by_geometry = scene.owner_by_geometry
@@ -214,8 +249,7 @@ class ExactChecker:
         key = round(opening_m, 6)
         if key not in self._open_at:
             rg2 = self.rg2
-            closing = fcl.CollisionObject(fcl.Box(opening_m, rg2.finger_width_m, rg2.finger_length_m),
-                                          fcl.Transform())
+            closing = fcl.CollisionObject(fcl.Box(opening_m, rg2.finger_width_m, rg2.finger_length_m), fcl.Transform())
             self._open_at[key] = (_SweptParts(rg2, opening_m, self._lift_m, self._clearance_m), closing)
         return self._open_at[key]
 
@@ -241,7 +275,7 @@ class ExactChecker:
         return {owner[id(g)] for c in data.result.contacts for g in (c.o1, c.o2) if id(g) in owner}
 
     def _swept_near(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray):
-        """(part, its centre) for the parts whose sweep reaches down to the blocks or the table."""
+        """(part, its center) for the parts whose sweep reaches down to the blocks or the table."""
         for obj, offset, bottom in zip(parts.objects, parts.offsets_G, parts.bottoms_G):
             if p_WG[2] - bottom > self.scene.top_z_m + TOUCH_TOLERANCE_M:
                 continue  # wholly above every block and the table: no query needed
@@ -311,11 +345,12 @@ class ExactChecker:
         """Exact verdicts (N,) bool for grasp or push candidates."""
         if candidates.kind == "grasp":
             return self.check_grasps(candidates).valid
-        return np.array([self.push(tuple(p), a) for p, a in zip(candidates.pixels, candidates.angles_rad)],
-                        dtype=bool)
+        return np.array([self.push(tuple(p), a) for p, a in zip(candidates.pixels, candidates.angles_rad)], dtype=bool)
 
     def check_grasps(self, candidates: Candidates) -> GraspVerdicts:
-        out = [self.grasp(tuple(p), a, candidates.opening_m(k))
-               for k, (p, a) in enumerate(zip(candidates.pixels, candidates.angles_rad))]
+        out = [
+            self.grasp(tuple(p), a, candidates.opening_m(k))
+            for k, (p, a) in enumerate(zip(candidates.pixels, candidates.angles_rad))
+        ]
         arr = np.array(out, dtype=bool).reshape(-1, 2)
         return GraspVerdicts(arr[:, 0], arr[:, 1])

@@ -5,7 +5,6 @@ evaluators and chosen by the conditional-greedy rule (`choose`); the named ablat
 
 from __future__ import annotations
 
-import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -15,17 +14,21 @@ import numpy as np
 from ge_drake.core.decisions import Decision, NoAction
 from ge_drake.core.files import MODELS_DIR
 from ge_drake.core.gripper import RG2
-from ge_drake.perception.masks import mask_centre
+from ge_drake.core.timing import timed
+from ge_drake.perception.masks import mask_center
 from ge_drake.planning.baselines import baseline_policy, sct_grasp_policy
 from ge_drake.planning.blockers import BLOCKER_RULE, blocker_grasp, target_probe_grasps
-from ge_drake.planning.candidates import MODEL_CHECK_CLEARANCE_M, uniform_candidates
+from ge_drake.planning.candidates import (
+    MODEL_CHECK_CLEARANCE_M,
+    CandidateSettings,
+    CheckedCandidates,
+    checked_candidates,
+)
 from ge_drake.planning.evaluators import load_evaluator
-from ge_drake.planning.generators import Candidates, SCTConfig, generate
+from ge_drake.planning.generators import Candidates, SCTConfig
 from ge_drake.planning.model_check import ExactChecker
-from ge_drake.sim.truth import scene_from_station
 
 
-# ------------------------------------------------------------------ GE-Grasp: generators, evaluators, conditional greedy
 @dataclass(frozen=True)
 class GEConfig:
     """The GE-Grasp decision (method_notes.md, Policy). `rule`: "paper" takes the best grasp when
@@ -35,8 +38,8 @@ class GEConfig:
     rule: Literal["paper", "reference"] = "paper"
     grasp_threshold: float = 1.0
     failed_grasps_before_push: int = 2  # a push is forced after this many grasps that missed the target
-    edge_margin_px: int = 45  # a push for a target centred this close to the map's edge pushes it back in
-    # The paper's ablations (Table I): without pushes; without grasps not centred on the target;
+    edge_margin_px: int = 45  # a push for a target centered this close to the map's edge pushes it back in
+    # The paper's ablations (Table I): without pushes; without grasps not centered on the target;
     # candidates drawn uniformly over the region of interest instead of by the generators; a
     # random choice among the candidates instead of the evaluators'.
     pushes: bool = True
@@ -71,6 +74,20 @@ class GEConfig:
     def openings_m(self) -> tuple[float, ...] | None:
         return RG2.pregrasp_openings_m if self.adaptive_opening else None
 
+    @property
+    def candidates(self) -> CandidateSettings:
+        """How this policy's candidates are proposed and checked (`candidates.checked_candidates`)."""
+        return CandidateSettings(
+            sct=self.sct,
+            sampler=self.sampler,
+            target_grasps_only=not self.nontarget_grasps,
+            pushes=self.pushes,
+            model_checked=self.model_checked,
+            clearance_m=self.clearance_m,
+            openings_m=self.openings_m,
+            exclusive_target=self.exclusive_target_grasps,
+        )
+
 
 @dataclass
 class StageCounts:
@@ -99,7 +116,9 @@ class DecisionLog:
         return asdict(self)
 
 
-def choose(grasp_values: np.ndarray, push_values: np.ndarray, cfg: GEConfig, push_due: bool) -> tuple[str, int, str] | None:
+def choose(
+    grasp_values: np.ndarray, push_values: np.ndarray, cfg: GEConfig, push_due: bool
+) -> tuple[str, int, str] | None:
     """The conditional-greedy rule on scored candidates: (primitive, index, the rule that chose)
     or None when there is nothing to choose from."""
     best_grasp = float(np.max(grasp_values)) if len(grasp_values) else -np.inf
@@ -117,11 +136,11 @@ def choose(grasp_values: np.ndarray, push_values: np.ndarray, cfg: GEConfig, pus
     return "grasp", int(np.argmax(grasp_values)), "best_candidate_is_a_grasp"
 
 
-def edge_push(centre: tuple[int, int], depth_heightmap_m: np.ndarray, cells: int, margin_px: int) -> Decision | None:
-    """The edge rule: for a target centred within `margin_px` of the map's border, a push from
-    outside the nearest edge, straight in through the target's centre (primitives.plan_edge_push);
+def edge_push(center: tuple[int, int], depth_heightmap_m: np.ndarray, cells: int, margin_px: int) -> Decision | None:
+    """The edge rule: for a target centered within `margin_px` of the map's border, a push from
+    outside the nearest edge, straight in through the target's center (primitives.plan_edge_push);
     None when the target is farther in."""
-    row, col = centre
+    row, col = center
     # Distance to each edge, with the inward direction (world angle: col is x, row is y).
     edges = [(col, 0.0), (cells - 1 - col, np.pi), (row, np.pi / 2), (cells - 1 - row, -np.pi / 2)]
     distance, angle = min(edges, key=lambda e: e[0])
@@ -160,95 +179,143 @@ class GEPolicy:
         self.last_checked: dict[str, Candidates] = {}  # the candidates the last decision scored, by kind
 
     def __call__(self, obs, station, spec=None, record=None) -> Decision | NoAction | None:
-        centre = mask_centre(obs.target_mask)
         self.last_log = log = DecisionLog()
         self.last_scored, self.last_checked = {}, {}
-        if centre is None:
+        center = mask_center(obs.target_mask)
+        if center is None:
             return None
-        ws = station.config.workspace
-        start = time.perf_counter()
-        generated = generate(obs.depth_heightmap_m, centre, self.rng, self.cfg.sct, workspace=ws,
-                             openings_m=self.cfg.openings_m)
-        grasps, pushes = generated.grasps, generated.pushes
-        if self.cfg.sampler == "uniform":
-            grasps, pushes = uniform_candidates(centre, len(grasps) or self.cfg.sct.max_candidates,
-                                                len(pushes) or self.cfg.sct.max_candidates, ws.cells, self.cfg.sct,
-                                                self.rng)
-        if not self.cfg.nontarget_grasps:
-            grasps = grasps.subset(np.flatnonzero(obs.target_mask[grasps.pixels[:, 0], grasps.pixels[:, 1]]))
-        if not self.cfg.pushes:
-            pushes = pushes.subset(np.zeros(0, int))
-        log.sct_valid_grasps, log.sct_valid_pushes = generated.n_grasp_valid, generated.n_push_valid
-        log.fallback_push = generated.used_fallback_push
-        log.grasp.proposed, log.push.proposed = len(grasps), len(pushes)
-        log.wall_s["generate"] = time.perf_counter() - start
-        start = time.perf_counter()
         target = spec.target_index if spec is not None else None
-        checker = None
-        if self.cfg.model_checked:
-            checker = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws,
-                                   clearance_m=self.cfg.clearance_m,
-                                   target=target if self.cfg.exclusive_target_grasps else None)
-            if self.cfg.openings_m is not None and len(grasps):
-                openings = checker.widest_safe_openings(grasps, self.cfg.openings_m)
-                keep = np.flatnonzero(np.isfinite(openings))
-                grasps = grasps.with_openings(openings).subset(keep)
-            elif len(grasps):
-                grasps = grasps.subset(np.flatnonzero(checker.check(grasps)))
-            pushes = pushes.subset(np.flatnonzero(checker.check(pushes))) if len(pushes) else pushes
-        if checker is not None and target is not None and self.cfg.probe_target_grasps:
-            probes = target_probe_grasps(checker, obs.target_mask, centre, target, self.cfg)
-            log.grasp.probed = len(probes)
-            grasps = grasps.concat(probes)
-        log.grasp.removed_by_exact = log.grasp.proposed - len(grasps) + log.grasp.probed
-        log.push.removed_by_exact = log.push.proposed - len(pushes)
-        log.wall_s["check"] = time.perf_counter() - start
-        start = time.perf_counter()
-        if self.cfg.choice == "random":  # no evaluators: every candidate alike, a random one chosen
-            grasp_values = self.rng.random(len(grasps)) * 0.5 if len(grasps) else np.zeros(0)
-            push_values = self.rng.random(len(pushes)) * 0.5 if len(pushes) else np.zeros(0)
-            if len(grasps) and len(pushes):  # a grasp or a push with equal odds
-                (grasp_values if self.rng.random() < 0.5 else push_values)[:] += 1.0
-        else:
-            grasp_values = self.grasp_evaluator(obs, grasps) if len(grasps) else np.zeros(0)
-            push_values = self.push_evaluator(obs, pushes) if len(pushes) else np.zeros(0)
+        checked = checked_candidates(obs, station, self.rng, self.cfg.candidates, target)
+        grasps = self._with_target_probes(checked, obs, center, target, log)
+        pushes = checked.pushes
+        log_proposals(log, checked, grasps)
+        with timed(log.wall_s, "evaluate"):
+            grasp_values, push_values = self._values(obs, grasps, pushes)
         log.grasp.scored, log.push.scored = len(grasp_values), len(push_values)
-        self.last_checked = {"grasp": grasps, "push": pushes}
-        log.wall_s["evaluate"] = time.perf_counter() - start
         log.best_grasp_value = float(grasp_values.max()) if len(grasp_values) else None
         log.best_push_value = float(push_values.max()) if len(push_values) else None
+        self.last_checked = {"grasp": grasps, "push": pushes}
+        chosen = self._choice(checked, obs, center, target, grasps, grasp_values, push_values, record, log)
+        if chosen is None:
+            log.rule = "nothing_left"
+            return NoAction(
+                "every candidate was removed by the model check"
+                if self.cfg.model_checked
+                else "the generators proposed no candidate"
+            )
+        self.last_scored = {
+            "grasp": (grasps.pixels, grasps.angles_rad, grasp_values),
+            "push": (pushes.pixels, pushes.angles_rad, push_values),
+        }
+        primitive, k, log.rule = chosen
+        candidates, values = (grasps, grasp_values) if primitive == "grasp" else (pushes, push_values)
+        decision = self._decision(
+            primitive, candidates, values, k, checked.checker, obs, center, station.config.workspace.cells, log
+        )
+        log.chosen = {
+            "primitive": primitive,
+            "pixel": list(decision.pixel),
+            "angle_rad": decision.angle_rad,
+            "value": decision.score,
+            "opening_m": decision.opening_m,
+        }
+        return decision
+
+    def _with_target_probes(
+        self, checked: CheckedCandidates, obs, center, target: int | None, log: DecisionLog
+    ) -> Candidates:
+        """The checked grasps, joined by the target's own probes that pass the check."""
+        if checked.checker is None or target is None or not self.cfg.probe_target_grasps:
+            return checked.grasps
+        with timed(checked.wall_s, "check"):
+            probes = target_probe_grasps(checked.checker, obs.target_mask, center, target, self.cfg)
+        log.grasp.probed = len(probes)
+        return checked.grasps.concat(probes)
+
+    def _values(self, obs, grasps: Candidates, pushes: Candidates) -> tuple[np.ndarray, np.ndarray]:
+        """The evaluators' values; for the random-choice ablation, random values that make a
+        random candidate the best (a grasp or a push with equal odds)."""
+        if self.cfg.choice == "random":
+            grasp_values = self.rng.random(len(grasps)) * 0.5 if len(grasps) else np.zeros(0)
+            push_values = self.rng.random(len(pushes)) * 0.5 if len(pushes) else np.zeros(0)
+            if len(grasps) and len(pushes):
+                (grasp_values if self.rng.random() < 0.5 else push_values)[:] += 1.0
+            return grasp_values, push_values
+        return (
+            self.grasp_evaluator(obs, grasps) if len(grasps) else np.zeros(0),
+            self.push_evaluator(obs, pushes) if len(pushes) else np.zeros(0),
+        )
+
+    def _choice(
+        self,
+        checked: CheckedCandidates,
+        obs,
+        center,
+        target: int | None,
+        grasps: Candidates,
+        grasp_values: np.ndarray,
+        push_values: np.ndarray,
+        record,
+        log: DecisionLog,
+    ):
+        """The conditional-greedy rule's choice, replaced by the grasp that lifts the target's
+        heaviest blocker when the check knows one (blocker_aware)."""
         actions = record.actions if record is not None else []
         push_due = failed_grasps_in_a_row(actions) >= self.cfg.failed_grasps_before_push
         chosen = choose(grasp_values, push_values, self.cfg, push_due)
-        if chosen is not None and not push_due and self.cfg.blocker_aware and checker is not None and target is not None:
-            start = time.perf_counter()
-            k = blocker_grasp(checker, obs.target_mask, centre, target, grasps, grasp_values, self.cfg)
-            log.wall_s["blockers"] = time.perf_counter() - start
-            if k is not None:
-                chosen = ("grasp", k, BLOCKER_RULE)
-        if chosen is None:
-            log.rule = "nothing_left"
-            return NoAction("every candidate was removed by the model check" if self.cfg.model_checked
-                            else "the generators proposed no candidate")
-        self.last_scored = {"grasp": (grasps.pixels, grasps.angles_rad, grasp_values),
-                            "push": (pushes.pixels, pushes.angles_rad, push_values)}
-        primitive, k, log.rule = chosen
-        candidates, values = (grasps, grasp_values) if primitive == "grasp" else (pushes, push_values)
-        decision = Decision(primitive, tuple(int(v) for v in candidates.pixels[k]), float(candidates.angles_rad[k]),
-                            score=float(values[k]), source="ge",
-                            opening_m=candidates.opening_m(k) if primitive == "grasp" else None)
-        if primitive == "push":
-            edge = edge_push(centre, obs.depth_heightmap_m, ws.cells, self.cfg.edge_margin_px)
-            if edge is not None and (not self.cfg.model_checked or checker.edge_push(edge.pixel, edge.angle_rad)):
-                decision, log.rule = edge, log.rule + "+edge_rule"
-        log.chosen = {"primitive": primitive, "pixel": list(decision.pixel), "angle_rad": decision.angle_rad,
-                      "value": decision.score, "opening_m": decision.opening_m}
+        if chosen is None or push_due or not self.cfg.blocker_aware or checked.checker is None or target is None:
+            return chosen
+        with timed(log.wall_s, "blockers"):
+            k = blocker_grasp(checked.checker, obs.target_mask, center, target, grasps, grasp_values, self.cfg)
+        return ("grasp", k, BLOCKER_RULE) if k is not None else chosen
+
+    def _decision(
+        self,
+        primitive: str,
+        candidates: Candidates,
+        values: np.ndarray,
+        k: int,
+        checker: ExactChecker | None,
+        obs,
+        center,
+        cells: int,
+        log: DecisionLog,
+    ) -> Decision:
+        """Candidate k as a Decision; a push for a target near the map's edge becomes the edge
+        rule's push when the check passes it."""
+        decision = Decision(
+            primitive,
+            tuple(int(v) for v in candidates.pixels[k]),
+            float(candidates.angles_rad[k]),
+            score=float(values[k]),
+            source="ge",
+            opening_m=candidates.opening_m(k) if primitive == "grasp" else None,
+        )
+        if primitive != "push":
+            return decision
+        edge = edge_push(center, obs.depth_heightmap_m, cells, self.cfg.edge_margin_px)
+        if edge is not None and (not self.cfg.model_checked or checker.edge_push(edge.pixel, edge.angle_rad)):
+            decision, log.rule = edge, log.rule + "+edge_rule"
         return decision
 
 
+def log_proposals(log: DecisionLog, checked: CheckedCandidates, grasps: Candidates) -> None:
+    """The generate and check stages' counts and times, into the decision's log."""
+    generated = checked.generated
+    log.sct_valid_grasps, log.sct_valid_pushes = generated.n_grasp_valid, generated.n_push_valid
+    log.fallback_push = generated.used_fallback_push
+    log.grasp.proposed, log.push.proposed = checked.proposed_grasps, checked.proposed_pushes
+    log.grasp.removed_by_exact = log.grasp.proposed - len(grasps) + log.grasp.probed
+    log.push.removed_by_exact = log.push.proposed - len(checked.pushes)
+    log.wall_s.update(checked.wall_s)
+
+
 ABLATIONS = {  # --policy NAME: the GEConfig changes of the paper's comparison rows
-    "ge": {}, "no_push": {"pushes": False}, "no_nontarget_grasp": {"nontarget_grasps": False},
-    "random_sampler": {"sampler": "uniform"}, "random_choice": {"choice": "random"},
+    "ge": {},
+    "no_push": {"pushes": False},
+    "no_nontarget_grasp": {"nontarget_grasps": False},
+    "random_sampler": {"sampler": "uniform"},
+    "random_choice": {"choice": "random"},
     # The paper had no model check: GE-Grasp with the SCT's verdicts alone, to measure what it costs.
     "ge_unchecked": {"model_checked": False},
     # Grasps always fully open, as in the paper: what the adaptive opening adds.

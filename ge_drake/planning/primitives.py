@@ -60,8 +60,7 @@ GripperCommand = Literal["open", "close"]
 KEY_POSE_NAMES: dict[str, dict[str, str]] = {
     "grasp": {"approach": "pregrasp", "descended": "grasp", "lift_start": "grasp_closed", "lift_end": "lift"},
     "push": {"approach": "push_pre", "descended": "push_start", "lift_start": "push_end", "lift_end": "push_lift"},
-    "edge_push": {"approach": "push_pre", "descended": "push_start", "lift_start": "push_end",
-                  "lift_end": "push_lift"},
+    "edge_push": {"approach": "push_pre", "descended": "push_start", "lift_start": "push_end", "lift_end": "push_lift"},
 }
 
 
@@ -111,13 +110,19 @@ def surface_height_m(depth_heightmap_m: np.ndarray, pixel: tuple[int, int]) -> f
 
 
 def grasp_tool_height_m(surface_m: float, cfg: PrimitiveConfig, workspace: Workspace) -> float:
-    """T's height for a grasp: 4 cm below the surface at the centre, at least 2 cm above the table."""
+    """T's height for a grasp: 4 cm below the surface at the center, at least 2 cm above the table."""
     return workspace.table_top_z_m + max(surface_m - cfg.grasp_depth_below_surface_m, cfg.grasp_min_height_m)
 
 
-def plan_grasp(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.ndarray,
-               workspace: Workspace, cfg: PrimitiveConfig = PrimitiveConfig(),
-               rg2: RG2Geometry = RG2, opening_m: float | None = None) -> PrimitivePlan:
+def plan_grasp(
+    pixel: tuple[int, int],
+    angle_rad: float,
+    depth_heightmap_m: np.ndarray,
+    workspace: Workspace,
+    cfg: PrimitiveConfig = PrimitiveConfig(),
+    rg2: RG2Geometry = RG2,
+    opening_m: float | None = None,
+) -> PrimitivePlan:
     """Approach 15 cm above, open (to `opening_m`, the full stroke by default), descend, close,
     lift back 15 cm. The times of `grasp_closed` and `lift` assume the fingers close all the
     way; execution moves them earlier when the RG2 detects a grip, as the real gripper's grip
@@ -131,14 +136,23 @@ def plan_grasp(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.n
     t_close = t_down
     t_closed = t_close + opening / rg2.finger_speed_m_s + cfg.settle_after_close_s
     t_lift = t_closed + up / cfg.lift_speed_m_s
-    poses = (KeyPose("pregrasp", RigidTransform(R, [xy[0], xy[1], z + up]), 0.0),
-             KeyPose("grasp", RigidTransform(R, [xy[0], xy[1], z]), t_down),
-             KeyPose("grasp_closed", RigidTransform(R, [xy[0], xy[1], z]), t_closed),
-             KeyPose("lift", RigidTransform(R, [xy[0], xy[1], z + up]), t_lift))
+    poses = (
+        KeyPose("pregrasp", RigidTransform(R, [xy[0], xy[1], z + up]), 0.0),
+        KeyPose("grasp", RigidTransform(R, [xy[0], xy[1], z]), t_down),
+        KeyPose("grasp_closed", RigidTransform(R, [xy[0], xy[1], z]), t_closed),
+        KeyPose("lift", RigidTransform(R, [xy[0], xy[1], z + up]), t_lift),
+    )
     free = free_descent_s(xy, z + up, t_down, opening, depth_heightmap_m, workspace, cfg, rg2)
-    return PrimitivePlan("grasp", tuple(pixel), float(angle_rad), poses,
-                         (GripperEvent(0.0, "open", opening), GripperEvent(t_close, "close")),
-                         opening, t_lift, free)
+    return PrimitivePlan(
+        "grasp",
+        tuple(pixel),
+        float(angle_rad),
+        poses,
+        (GripperEvent(0.0, "open", opening), GripperEvent(t_close, "close")),
+        opening,
+        t_lift,
+        free,
+    )
 
 
 def retime_after_grip(plan: PrimitivePlan, t_grip: float, cfg: PrimitiveConfig = PrimitiveConfig()) -> PrimitivePlan:
@@ -148,8 +162,16 @@ def retime_after_grip(plan: PrimitivePlan, t_grip: float, cfg: PrimitiveConfig =
     t_closed = min(closed.t, t_grip + cfg.settle_after_close_s)
     t_lift = t_closed + (lift.t - closed.t)
     poses = (pregrasp, grasp, KeyPose(closed.name, closed.X_WT, t_closed), KeyPose(lift.name, lift.X_WT, t_lift))
-    return PrimitivePlan(plan.primitive, plan.pixel, plan.angle_rad, poses, plan.gripper_events,
-                         plan.initial_opening_m, t_lift, plan.free_descent_s)
+    return PrimitivePlan(
+        plan.primitive,
+        plan.pixel,
+        plan.angle_rad,
+        poses,
+        plan.gripper_events,
+        plan.initial_opening_m,
+        t_lift,
+        plan.free_descent_s,
+    )
 
 
 def push_end_xy(start_xy: np.ndarray, angle_rad: float, length_m: float, workspace: Workspace) -> np.ndarray:
@@ -157,15 +179,18 @@ def push_end_xy(start_xy: np.ndarray, angle_rad: float, length_m: float, workspa
     return np.clip(end, [workspace.x_min_m, workspace.y_min_m], [workspace.x_max_m, workspace.y_max_m])
 
 
-def push_tool_height_m(surface_m: float, cfg: PrimitiveConfig, rg2: RG2Geometry,
-                       workspace: Workspace) -> float:
-    return (workspace.table_top_z_m + surface_m + cfg.push_fingertip_above_surface_m
-            + rg2.tool_above_fingertip_m)
+def push_tool_height_m(surface_m: float, cfg: PrimitiveConfig, rg2: RG2Geometry, workspace: Workspace) -> float:
+    return workspace.table_top_z_m + surface_m + cfg.push_fingertip_above_surface_m + rg2.tool_above_fingertip_m
 
 
-def plan_push(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.ndarray,
-              workspace: Workspace, cfg: PrimitiveConfig = PrimitiveConfig(),
-              rg2: RG2Geometry = RG2) -> PrimitivePlan:
+def plan_push(
+    pixel: tuple[int, int],
+    angle_rad: float,
+    depth_heightmap_m: np.ndarray,
+    workspace: Workspace,
+    cfg: PrimitiveConfig = PrimitiveConfig(),
+    rg2: RG2Geometry = RG2,
+) -> PrimitivePlan:
     """Closed gripper: descend at the start, straight 0.1 m at constant height (end clamped to
     the workspace), lift. The jaw axis lies across the push, so both fingers push side by side."""
     start = pixel_to_world_xy(pixel, workspace)
@@ -174,55 +199,84 @@ def plan_push(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.nd
     return _straight_push("push", pixel, angle_rad, start, end, z, depth_heightmap_m, workspace, cfg, rg2)
 
 
-def edge_push_geometry(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.ndarray,
-                       workspace: Workspace, cfg: PrimitiveConfig = PrimitiveConfig(),
-                       rg2: RG2Geometry = RG2) -> tuple[np.ndarray, np.ndarray, float]:
-    """The edge rule's push for a target centred at `pixel`, pushed along `angle_rad` (inward,
+def edge_push_geometry(
+    pixel: tuple[int, int],
+    angle_rad: float,
+    depth_heightmap_m: np.ndarray,
+    workspace: Workspace,
+    cfg: PrimitiveConfig = PrimitiveConfig(),
+    rg2: RG2Geometry = RG2,
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """The edge rule's push for a target centered at `pixel`, pushed along `angle_rad` (inward,
     across the nearest edge): (start xy, end xy, T's height). It starts `edge_push_outside_m`
-    outside the workspace on the line through the target's centre, ends `push_length_m` past the
-    centre, with the fingertips `edge_push_below_top_m` below the target's top (method_notes.md)."""
-    centre = pixel_to_world_xy(pixel, workspace)
+    outside the workspace on the line through the target's center, ends `push_length_m` past the
+    center, with the fingertips `edge_push_below_top_m` below the target's top (method_notes.md)."""
+    center = pixel_to_world_xy(pixel, workspace)
     u = np.array([np.cos(angle_rad), np.sin(angle_rad)])
-    # How far back along -u the line through the centre leaves the workspace.
+    # How far back along -u the line through the center leaves the workspace.
     lo = np.array([workspace.x_min_m, workspace.y_min_m])
     hi = np.array([workspace.x_max_m, workspace.y_max_m])
     with np.errstate(divide="ignore"):
-        exits = np.where(u > 1e-9, (centre - lo) / u, np.where(u < -1e-9, (centre - hi) / u, np.inf))
+        exits = np.where(u > 1e-9, (center - lo) / u, np.where(u < -1e-9, (center - hi) / u, np.inf))
     back = float(np.min(exits)) + cfg.edge_push_outside_m
     top = surface_height_m(depth_heightmap_m, pixel)
     fingertip = max(top - cfg.edge_push_below_top_m, cfg.edge_push_min_fingertip_m)
     z = workspace.table_top_z_m + fingertip + rg2.tool_above_fingertip_m
-    return centre - back * u, centre + cfg.push_length_m * u, z
+    return center - back * u, center + cfg.push_length_m * u, z
 
 
-def plan_edge_push(pixel: tuple[int, int], angle_rad: float, depth_heightmap_m: np.ndarray,
-                   workspace: Workspace, cfg: PrimitiveConfig = PrimitiveConfig(),
-                   rg2: RG2Geometry = RG2) -> PrimitivePlan:
+def plan_edge_push(
+    pixel: tuple[int, int],
+    angle_rad: float,
+    depth_heightmap_m: np.ndarray,
+    workspace: Workspace,
+    cfg: PrimitiveConfig = PrimitiveConfig(),
+    rg2: RG2Geometry = RG2,
+) -> PrimitivePlan:
     """The edge rule's push (see `edge_push_geometry`), as a push's key poses."""
     start, end, z = edge_push_geometry(pixel, angle_rad, depth_heightmap_m, workspace, cfg, rg2)
     return _straight_push("edge_push", pixel, angle_rad, start, end, z, depth_heightmap_m, workspace, cfg, rg2)
 
 
-def _straight_push(primitive: str, pixel, angle_rad: float, start: np.ndarray, end: np.ndarray, z: float,
-                   depth_heightmap_m: np.ndarray, workspace: Workspace, cfg: PrimitiveConfig,
-                   rg2: RG2Geometry) -> PrimitivePlan:
+def _straight_push(
+    primitive: str,
+    pixel,
+    angle_rad: float,
+    start: np.ndarray,
+    end: np.ndarray,
+    z: float,
+    depth_heightmap_m: np.ndarray,
+    workspace: Workspace,
+    cfg: PrimitiveConfig,
+    rg2: RG2Geometry,
+) -> PrimitivePlan:
     R = R_WT_top_down(angle_rad + np.pi / 2)
     up = cfg.approach_height_m
     t_down = up / cfg.descend_speed_m_s
     t_end = t_down + float(np.linalg.norm(end - start)) / cfg.push_speed_m_s
     t_lift = t_end + up / cfg.lift_speed_m_s
-    poses = (KeyPose("push_pre", RigidTransform(R, [start[0], start[1], z + up]), 0.0),
-             KeyPose("push_start", RigidTransform(R, [start[0], start[1], z]), t_down),
-             KeyPose("push_end", RigidTransform(R, [end[0], end[1], z]), t_end),
-             KeyPose("push_lift", RigidTransform(R, [end[0], end[1], z + up]), t_lift))
+    poses = (
+        KeyPose("push_pre", RigidTransform(R, [start[0], start[1], z + up]), 0.0),
+        KeyPose("push_start", RigidTransform(R, [start[0], start[1], z]), t_down),
+        KeyPose("push_end", RigidTransform(R, [end[0], end[1], z]), t_end),
+        KeyPose("push_lift", RigidTransform(R, [end[0], end[1], z + up]), t_lift),
+    )
     free = free_descent_s(start, z + up, t_down, 0.0, depth_heightmap_m, workspace, cfg, rg2)
-    return PrimitivePlan(primitive, tuple(pixel), float(angle_rad), poses,
-                         (GripperEvent(0.0, "close"),), 0.0, t_lift, free)
+    return PrimitivePlan(
+        primitive, tuple(pixel), float(angle_rad), poses, (GripperEvent(0.0, "close"),), 0.0, t_lift, free
+    )
 
 
-def free_descent_s(xy: np.ndarray, z_top_m: float, t_down: float, opening_m: float,
-                   depth_heightmap_m: np.ndarray, workspace: Workspace, cfg: PrimitiveConfig,
-                   rg2: RG2Geometry = RG2) -> float:
+def free_descent_s(
+    xy: np.ndarray,
+    z_top_m: float,
+    t_down: float,
+    opening_m: float,
+    depth_heightmap_m: np.ndarray,
+    workspace: Workspace,
+    cfg: PrimitiveConfig,
+    rg2: RG2Geometry = RG2,
+) -> float:
     """How long the vertical descent from T at z_top_m over xy (`approach_height_m` in t_down)
     keeps the fingertips `free_space_clearance_m` above every heightmap cell within the
     gripper's reach: a disc around its widest horizontal extent at this opening, plus a cell."""
@@ -245,4 +299,3 @@ def planner_for(primitive: str):
     if primitive not in PLANNERS:
         raise ValueError(f"unknown primitive {primitive!r}; expected one of {sorted(PLANNERS)}")
     return PLANNERS[primitive]
-

@@ -22,10 +22,10 @@ class PoseTrajectorySource(LeafSystem):
 
     def __init__(self) -> None:
         super().__init__()
-        self._trajectory = self.DeclareAbstractParameter(AbstractValue.Make(
-            PiecewisePose.MakeLinear([0.0, 1.0], [RigidTransform(), RigidTransform()])))
-        self.DeclareAbstractOutputPort("X_WT_desired", lambda: AbstractValue.Make(RigidTransform()),
-                                       self._calc_pose)
+        self._trajectory = self.DeclareAbstractParameter(
+            AbstractValue.Make(PiecewisePose.MakeLinear([0.0, 1.0], [RigidTransform(), RigidTransform()]))
+        )
+        self.DeclareAbstractOutputPort("X_WT_desired", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose)
 
     def set_trajectory(self, context: Context, trajectory: PiecewisePose) -> None:
         context.get_mutable_abstract_parameter(self._trajectory).set_value(trajectory)
@@ -52,13 +52,14 @@ class RG2Controller(LeafSystem):
     speed; the plant's actuator PD, capped at the RG2's 40 N, does the squeezing.
 
     Output `desired_state`: [q_right, q_left, v_right, v_left] for the finger joints, where q is
-    each pad's distance from the centre line."""
+    each pad's distance from the center line."""
 
     def __init__(self, rg2: RG2Geometry) -> None:
         super().__init__()
         self._rg2 = rg2
-        self._schedule = self.DeclareAbstractParameter(AbstractValue.Make(
-            GripperSchedule((0.0,), (rg2.max_opening_m,))))
+        self._schedule = self.DeclareAbstractParameter(
+            AbstractValue.Make(GripperSchedule((0.0,), (rg2.max_opening_m,)))
+        )
         self._start = self.DeclareNumericParameter(BasicVector([rg2.max_opening_m]))
         self.DeclareVectorOutputPort("desired_state", 4, self._calc_desired)
 
@@ -106,8 +107,9 @@ class ArmCommandSelector(LeafSystem):
         super().__init__()
         self._input = self.DeclareVectorInputPort("diff_ik_q", num_joints)
         self._mode = self.DeclareAbstractParameter(AbstractValue.Make(self.DIFF_IK))
-        self._trajectory = self.DeclareAbstractParameter(AbstractValue.Make(
-            PiecewisePolynomial(np.zeros((num_joints, 1)))))
+        self._trajectory = self.DeclareAbstractParameter(
+            AbstractValue.Make(PiecewisePolynomial(np.zeros((num_joints, 1))))
+        )
         self.DeclareVectorOutputPort("q_desired", num_joints, self._calc)
 
     def use_diff_ik(self, context: Context) -> None:

@@ -13,7 +13,6 @@ each end the action as failed with a reason.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -26,6 +25,7 @@ from pydrake.trajectories import PiecewisePose
 from ge_drake.core.decisions import Decision
 from ge_drake.core.files import pose_record
 from ge_drake.core.gripper import RG2
+from ge_drake.core.timing import Stopwatch
 from ge_drake.planning.primitives import (
     PrimitiveConfig,
     PrimitivePlan,
@@ -43,7 +43,7 @@ from ge_drake.sim.grasp_judge import (
     held_objects,
 )
 from ge_drake.sim.observe import observe
-from ge_drake.sim.outcomes import ActionOutcome
+from ge_drake.sim.outcomes import ActionOutcome, Failure
 from ge_drake.sim.sleeping_blocks import Sleeper
 from ge_drake.sim.station import (
     FINGER_KP,
@@ -55,10 +55,12 @@ from ge_drake.sim.station import (
 )
 
 # Seeds for the pregrasp IK: elbow up, wrist down, over the workspace (UR's joint convention).
-IK_SEEDS = (np.array([0.0, -1.9, 1.9, -1.57, -1.57, 0.0]),
-            np.array([0.0, -1.3, 1.6, -1.9, -1.57, 0.0]),
-            np.array([0.5, -1.6, 1.8, -1.8, -1.57, 0.0]),
-            np.array([-0.5, -1.6, 1.8, -1.8, -1.57, 0.0]))
+IK_SEEDS = (
+    np.array([0.0, -1.9, 1.9, -1.57, -1.57, 0.0]),
+    np.array([0.0, -1.3, 1.6, -1.9, -1.57, 0.0]),
+    np.array([0.5, -1.6, 1.8, -1.8, -1.57, 0.0]),
+    np.array([-0.5, -1.6, 1.8, -1.8, -1.57, 0.0]),
+)
 
 
 @dataclass(frozen=True)
@@ -79,10 +81,7 @@ class ExecutionConfig:
     settle_after_fall_back_cap_s: float = 1.5
 
 
-FULL_FIDELITY = ExecutionConfig(sleep_resting_blocks=False, simulate_free_space=True,
-                                freeze_far_during_lift_m=None)
-
-
+FULL_FIDELITY = ExecutionConfig(sleep_resting_blocks=False, simulate_free_space=True, freeze_far_during_lift_m=None)
 
 
 class ToolIk:
@@ -93,10 +92,10 @@ class ToolIk:
     def __init__(self, station: Station, R_WT) -> None:
         plant = station.control_plant
         ik = InverseKinematics(plant)
-        self._position = ik.AddPositionConstraint(station.control_tool, np.zeros(3), plant.world_frame(),
-                                                  np.zeros(3), np.zeros(3))
-        ik.AddOrientationConstraint(station.control_tool, RigidTransform().rotation(),
-                                    plant.world_frame(), R_WT, 1e-4)
+        self._position = ik.AddPositionConstraint(
+            station.control_tool, np.zeros(3), plant.world_frame(), np.zeros(3), np.zeros(3)
+        )
+        ik.AddOrientationConstraint(station.control_tool, RigidTransform().rotation(), plant.world_frame(), R_WT, 1e-4)
         self._prog = ik.get_mutable_prog()
         self._q = ik.q()
         self._cost = self._prog.AddQuadraticErrorCost(np.eye(6), IK_SEEDS[0], self._q)
@@ -136,33 +135,80 @@ def _pose_trajectory(plan: PrimitivePlan, t0: float) -> PiecewisePose:
 
 
 def _gripper_schedule(plan: PrimitivePlan, t0: float) -> GripperSchedule:
-    return GripperSchedule(tuple(t0 + e.t for e in plan.gripper_events),
-                           tuple(e.opening_m if e.command == "open" else 0.0 for e in plan.gripper_events))
+    return GripperSchedule(
+        tuple(t0 + e.t for e in plan.gripper_events),
+        tuple(e.opening_m if e.command == "open" else 0.0 for e in plan.gripper_events),
+    )
 
 
-
-
-def make_plan(decision: Decision, depth_heightmap_m: np.ndarray, station: Station,
-              cfg: ExecutionConfig) -> PrimitivePlan:
+def make_plan(
+    decision: Decision, depth_heightmap_m: np.ndarray, station: Station, cfg: ExecutionConfig
+) -> PrimitivePlan:
     extra = {"opening_m": decision.opening_m} if decision.primitive == "grasp" else {}
-    return planner_for(decision.primitive)(decision.pixel, decision.angle_rad, depth_heightmap_m, station.config.workspace,
-                   cfg.primitives, **extra)
+    return planner_for(decision.primitive)(
+        decision.pixel, decision.angle_rad, depth_heightmap_m, station.config.workspace, cfg.primitives, **extra
+    )
 
 
-def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
-                 cfg: ExecutionConfig = ExecutionConfig()) -> ActionOutcome:
-    wall_start = time.perf_counter()
-    outcome = ActionOutcome(plan.primitive, plan.pixel, plan.angle_rad, "failed", "")
+def execute_plan(
+    station: Station, plan: PrimitivePlan, target_index: int, cfg: ExecutionConfig = ExecutionConfig()
+) -> ActionOutcome:
+    """Carries out `plan`: the free-space move, the simulated contact phase, the judge, the
+    return home and the settle after it; a fault ends the action as a failed outcome."""
+    clock = Stopwatch()
+    outcome = ActionOutcome(plan.primitive, plan.pixel, plan.angle_rad, "failed")
     outcome.key_poses = _key_pose_records(plan)
     outcome.gripper_events = [{"t": e.t, "command": e.command, "opening_m": e.opening_m} for e in plan.gripper_events]
     q_start = solve_ik(station, plan.key_pose_in_role("approach").X_WT)
     if q_start is None:
-        outcome.reason = "ik_failed: first key pose unreachable"
-        outcome.wall_time_s = time.perf_counter() - wall_start
+        outcome.fail(Failure.IK_FAILED, "first key pose unreachable")
+        outcome.wall_time_s = clock.elapsed_s
         return outcome
-    poses_before = station.object_poses()
-    heights_before = [X.translation()[2] for X in poses_before]
+    heights_before = [X.translation()[2] for X in station.object_poses()]
     outside_before = _outside_workspace(station)
+    t0, t_free, q_free = _start_at_first_key_pose(station, plan, cfg, q_start)
+    sleeper = Sleeper(station, station.config.sleep, enabled=cfg.sleep_resting_blocks)
+    log = station.arm_logger.FindMutableLog(station.context)
+    log.Clear()
+    snapshot = _scene_snapshot(station)  # the scene as the action found it, for the key-pose checks
+    try:
+        plan, held = _contact_phase(station, plan, cfg, sleeper, t0, outcome)
+    except RuntimeError as error:
+        outcome.fail(Failure.SIMULATOR_FAULT, str(error).splitlines()[0][:200])
+        sleeper.release()
+        _reset_after_fault(station)
+        outcome.wall_time_s = clock.elapsed_s
+        outcome.stop_episode = True
+        return outcome
+    outcome.sim_time_s = station.context.get_time() - t0 - t_free
+    outcome.mean_awake_objects = sleeper.stats.mean_awake
+    outcome.late_wakes = sleeper.stats.late_wakes
+    outcome.joint_trajectory = np.vstack(
+        [
+            _kinematic_descent(station, plan, t_free, q_start, q_free),
+            np.column_stack([log.sample_times() - t0, log.data()[:6].T]),
+        ]
+    )
+    outcome.key_pose_collisions = _key_pose_collisions(station, snapshot, outcome, held)
+    outcome.finger_pad_m = float(np.mean(station.finger_q()))
+    _judge(station, plan, outcome, heights_before, target_index, held)
+    _move_home(station, cfg)
+    outcome.contact_phase_wall_s = clock.elapsed_s
+    _settle_after(station, cfg, sleeper, outcome)
+    outcome.left_workspace = sorted(_outside_workspace(station) - outside_before)
+    if outcome.left_workspace and outcome.failure is None:
+        # A grasp's outcome stays as the judge said (a success stays one); the failure says why.
+        outcome.failure, outcome.detail = Failure.OBJECT_LEFT_WORKSPACE, str(outcome.left_workspace)
+    outcome.wall_time_s = clock.elapsed_s
+    return outcome
+
+
+def _start_at_first_key_pose(
+    station: Station, plan: PrimitivePlan, cfg: ExecutionConfig, q_start: np.ndarray
+) -> tuple[float, float, np.ndarray]:
+    """The arm at the first key pose (simulated, or placed there with the free part of the
+    descent skipped) and the plan loaded into the command sources; returns the plan's clock
+    origin t0 in simulation time, the free seconds skipped, and the arm's joints."""
     t_free, q_free = 0.0, q_start
     if cfg.simulate_free_space:
         move_arm_simulated(station, q_start, plan.initial_opening_m)
@@ -171,57 +217,58 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
         hold_arm(station, q_free, opening_m=plan.initial_opening_m)
     context = station.context
     t0 = context.get_time() - t_free  # the plan's clock: its first t_free seconds are not simulated
-    station.pose_source.set_trajectory(station.pose_source.GetMyMutableContextFromRoot(context),
-                                       _pose_trajectory(plan, t0))
+    station.pose_source.set_trajectory(
+        station.pose_source.GetMyMutableContextFromRoot(context), _pose_trajectory(plan, t0)
+    )
     station.gripper_controller.set_schedule(
         station.gripper_controller.GetMyMutableContextFromRoot(context),
-        _gripper_schedule(plan, t0), plan.initial_opening_m)
-    sleeper = Sleeper(station, station.config.sleep, enabled=cfg.sleep_resting_blocks)
-    log = station.arm_logger.FindMutableLog(context)
-    log.Clear()
-    snapshot = _scene_snapshot(station)  # the scene as the action found it, for the key-pose checks
-    try:
-        if plan.primitive == "grasp":
-            outcome.struck_on_descent = _descend_watching_fingers(station, sleeper, plan, t0)
-            outcome.grip_time_s = _close_until_grip(station, sleeper, plan, t0)
-            plan = retime_after_grip(plan, outcome.grip_time_s, cfg.primitives)
-            station.pose_source.set_trajectory(station.pose_source.GetMyMutableContextFromRoot(context),
-                                               _pose_trajectory(plan, t0))
-            outcome.key_poses = _key_pose_records(plan)
-        t_freeze = _freeze_time_s(plan, cfg)
-        if t_freeze is not None:
-            sleeper.advance_to(t0 + t_freeze)
-            sleeper.only_near_robot = True
-        sleeper.advance_to(t0 + plan.duration_s)
-        sleeper.only_near_robot = False
-        state = station.plant.GetPositions(station.plant_context)
-        if not np.all(np.isfinite(state)):
-            raise RuntimeError("non-finite state")
-        held = held_objects(station) if plan.primitive == "grasp" else []
-    except RuntimeError as error:
-        outcome.reason = f"simulator_fault: {str(error).splitlines()[0][:200]}"
-        sleeper.release()
-        _reset_after_fault(station)
-        outcome.wall_time_s = time.perf_counter() - wall_start
-        outcome.stop_episode = True
-        return outcome
-    outcome.sim_time_s = context.get_time() - t0 - t_free
-    outcome.mean_awake_objects = sleeper.stats.mean_awake
-    outcome.late_wakes = sleeper.stats.late_wakes
-    times = log.sample_times() - t0
-    outcome.joint_trajectory = np.vstack([_kinematic_descent(station, plan, t_free, q_start, q_free),
-                                          np.column_stack([times, log.data()[:6].T])])
-    outcome.key_pose_collisions = _key_pose_collisions(station, snapshot, outcome, held)
-    outcome.finger_pad_m = float(np.mean(station.finger_q()))
-    _judge(station, plan, outcome, heights_before, target_index, held)
+        _gripper_schedule(plan, t0),
+        plan.initial_opening_m,
+    )
+    return t0, t_free, q_free
+
+
+def _contact_phase(
+    station: Station, plan: PrimitivePlan, cfg: ExecutionConfig, sleeper: Sleeper, t0: float, outcome: ActionOutcome
+) -> tuple[PrimitivePlan, list[int]]:
+    """The simulated contact phase; a grasp's plan is retimed once its grip is felt. Returns the
+    plan as run and the blocks between the pads at the top of the lift. Raises RuntimeError on
+    a simulator fault (a non-finite state included)."""
+    if plan.primitive == "grasp":
+        outcome.struck_on_descent = _descend_watching_fingers(station, sleeper, plan, t0)
+        outcome.grip_time_s = _close_until_grip(station, sleeper, plan, t0)
+        plan = retime_after_grip(plan, outcome.grip_time_s, cfg.primitives)
+        station.pose_source.set_trajectory(
+            station.pose_source.GetMyMutableContextFromRoot(station.context), _pose_trajectory(plan, t0)
+        )
+        outcome.key_poses = _key_pose_records(plan)
+    t_freeze = _freeze_time_s(plan, cfg)
+    if t_freeze is not None:
+        sleeper.advance_to(t0 + t_freeze)
+        sleeper.only_near_robot = True
+    sleeper.advance_to(t0 + plan.duration_s)
+    sleeper.only_near_robot = False
+    if not np.all(np.isfinite(station.plant.GetPositions(station.plant_context))):
+        raise RuntimeError("non-finite state")
+    return plan, held_objects(station) if plan.primitive == "grasp" else []
+
+
+def _move_home(station: Station, cfg: ExecutionConfig) -> None:
     if cfg.simulate_free_space:
         move_arm_simulated(station, Q_HOME, RG2.max_opening_m)
     else:
         hold_arm(station, Q_HOME, opening_m=RG2.max_opening_m)
-    outcome.contact_phase_wall_s = time.perf_counter() - wall_start
-    settle_start = time.perf_counter()
-    settle_cap_s = (max(cfg.settle_after_action_cap_s, cfg.settle_after_fall_back_cap_s)
-                    if outcome.fell_back else cfg.settle_after_action_cap_s)
+
+
+def _settle_after(station: Station, cfg: ExecutionConfig, sleeper: Sleeper, outcome: ActionOutcome) -> None:
+    """The scene let come to rest after the action (longer when blocks fell back), the arm
+    locked at home."""
+    clock = Stopwatch()
+    settle_cap_s = (
+        max(cfg.settle_after_action_cap_s, cfg.settle_after_fall_back_cap_s)
+        if outcome.fell_back
+        else cfg.settle_after_action_cap_s
+    )
     if cfg.sleep_resting_blocks:
         station.set_arm_lock(True)
         sleeper.settle(settle_cap_s)
@@ -229,12 +276,7 @@ def execute_plan(station: Station, plan: PrimitivePlan, target_index: int,
         sleeper.release()
     else:
         settle(station, settle_cap_s)
-    outcome.settle_wall_s = time.perf_counter() - settle_start
-    left = sorted(_outside_workspace(station) - outside_before)
-    if left and outcome.reason == "":
-        outcome.reason = f"object_left_workspace: {left}"
-    outcome.wall_time_s = time.perf_counter() - wall_start
-    return outcome
+    outcome.settle_wall_s = clock.elapsed_s
 
 
 FREE_DESCENT_SAMPLE_M = 0.03  # IK samples of a kinematic descent, for the exported trajectory
@@ -250,8 +292,9 @@ def _skip_free_descent(station: Station, plan: PrimitivePlan, q_start: np.ndarra
     return (0.0, q_start) if q is None else (plan.free_descent_s, q)
 
 
-def _kinematic_descent(station: Station, plan: PrimitivePlan, t_free: float, q_start: np.ndarray,
-                       q_free: np.ndarray) -> np.ndarray:
+def _kinematic_descent(
+    station: Station, plan: PrimitivePlan, t_free: float, q_start: np.ndarray, q_free: np.ndarray
+) -> np.ndarray:
     """Rows (t, q) of the descent's unsimulated first t_free seconds, IK along the straight
     line every `FREE_DESCENT_SAMPLE_M` (the exported trajectory must hold it too); joint-space
     interpolation where IK fails."""
@@ -328,8 +371,13 @@ def _reset_after_fault(station: Station) -> None:
     hold_arm(station, Q_HOME, opening_m=RG2.max_opening_m)
 
 
-def execute(station: Station, spec, decision: Decision, depth_heightmap_m: np.ndarray | None = None,
-            cfg: ExecutionConfig = ExecutionConfig()) -> ActionOutcome:
+def execute(
+    station: Station,
+    spec,
+    decision: Decision,
+    depth_heightmap_m: np.ndarray | None = None,
+    cfg: ExecutionConfig = ExecutionConfig(),
+) -> ActionOutcome:
     """Plans the decision's primitive on the current depth heightmap and carries it out."""
     if depth_heightmap_m is None:
         depth_heightmap_m = observe(station, spec).depth_heightmap_m

@@ -10,7 +10,7 @@ from ge_drake.planning.primitives import (
     KEY_POSE_NAMES,
     PrimitivePlan,
 )
-from ge_drake.sim.outcomes import ActionOutcome
+from ge_drake.sim.outcomes import ActionOutcome, Failure
 from ge_drake.sim.station import (
     Station,
     arm_collisions_at,
@@ -19,7 +19,7 @@ from ge_drake.sim.station import (
     park,
 )
 
-GRASPED_MIN_PAD_M = 0.003  # a pad stopped this far from the centre line: something is held
+GRASPED_MIN_PAD_M = 0.003  # a pad stopped this far from the center line: something is held
 
 
 LIFTED_MIN_RISE_M = 0.05
@@ -27,8 +27,11 @@ LIFTED_MIN_RISE_M = 0.05
 
 def _outside_workspace(station: Station) -> set[int]:
     ws = station.config.workspace
-    return {k for k, (obj, X) in enumerate(zip(station.blocks.active, station.object_poses()))
-            if obj.in_scene and not ws.contains_xy(X.translation()[0], X.translation()[1])}
+    return {
+        k
+        for k, (obj, X) in enumerate(zip(station.blocks.active, station.object_poses()))
+        if obj.in_scene and not ws.contains_xy(X.translation()[0], X.translation()[1])
+    }
 
 
 def _scene_snapshot(station: Station):
@@ -66,8 +69,9 @@ def _key_pose_collisions(station: Station, snapshot, outcome: ActionOutcome, hel
 
 
 def _pad_bodies(station: Station) -> tuple[int, int]:
-    return tuple(int(station.plant.GetBodyByName(name, station.gripper).index())
-                 for name in ("finger_left", "finger_right"))
+    return tuple(
+        int(station.plant.GetBodyByName(name, station.gripper).index()) for name in ("finger_left", "finger_right")
+    )
 
 
 def held_objects(station: Station) -> list[int]:
@@ -107,39 +111,43 @@ def held_objects(station: Station) -> list[int]:
     return []
 
 
-def _judge(station: Station, plan: PrimitivePlan, outcome: ActionOutcome, heights_before,
-           target_index: int, held: list[int]) -> None:
+def _judge(
+    station: Station, plan: PrimitivePlan, outcome: ActionOutcome, heights_before, target_index: int, held: list[int]
+) -> None:
     """Grasps: what the pads held at the top of the lift (`held`, from the contact results
     there) leaves the scene, as in the peer simulators (dropped in a bin); whatever else rose
     with it (resting on it, wedged beside it) is left to fall back and stays in play. Success
     is the target alone between the pads."""
     if plan.primitive != "grasp":  # a push (or the edge rule's push) is done when it ran
-        outcome.outcome, outcome.reason = "done", ""
+        outcome.outcome, outcome.failure, outcome.detail = "done", None, ""
         return
     closed_on_something = outcome.finger_pad_m is not None and outcome.finger_pad_m > GRASPED_MIN_PAD_M
-    risen = [k for k, (obj, z0) in enumerate(zip(station.blocks.active, heights_before))
-             if obj.in_scene and station.plant.EvalBodyPoseInWorld(
-                 station.plant_context, obj.body).translation()[2] - z0 > LIFTED_MIN_RISE_M]
+    risen = [
+        k
+        for k, (obj, z0) in enumerate(zip(station.blocks.active, heights_before))
+        if obj.in_scene
+        and station.plant.EvalBodyPoseInWorld(station.plant_context, obj.body).translation()[2] - z0 > LIFTED_MIN_RISE_M
+    ]
     held = [k for k in held if k in risen] if closed_on_something else []
     outcome.held_objects = held
     outcome.fell_back = [k for k in risen if k not in held]
     for k in held:
         park(station, station.blocks.active[k])
     if len(held) == 1:
-        outcome.outcome, outcome.reason = "success", ""
+        outcome.outcome, outcome.failure, outcome.detail = "success", None, ""
         outcome.lifted_object = held[0]
         outcome.lifted_target = held[0] == target_index
     elif held:
-        outcome.reason = f"held_several_objects: {held}"
+        outcome.fail(Failure.HELD_SEVERAL_OBJECTS, str(held))
         if target_index in held:  # the target is gone, but not grasped alone
-            outcome.reason = f"target_lifted_with_another: {held}"
+            outcome.fail(Failure.TARGET_LIFTED_WITH_ANOTHER, str(held))
             outcome.stop_episode = True
     elif risen:
-        outcome.reason = "nothing_between_the_pads_at_the_top_of_the_lift"
+        outcome.fail(Failure.NOTHING_BETWEEN_THE_PADS)
     elif closed_on_something:
-        outcome.reason = "gripper_closed_on_something_but_nothing_rose"
+        outcome.fail(Failure.NOTHING_ROSE)
     else:
-        outcome.reason = "fingers_closed_fully"
+        outcome.fail(Failure.FINGERS_CLOSED_FULLY)
 
 
 def _touching_pairs(station: Station) -> set[tuple[int, int]]:
@@ -150,9 +158,12 @@ def _touching_pairs(station: Station) -> set[tuple[int, int]]:
     def body_of(geometry_id) -> int:
         return int(station.plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id)).index())
 
-    pairs = {(int(info.bodyA_index()), int(info.bodyB_index()))
-             for info in (results.point_pair_contact_info(i) for i in range(results.num_point_pair_contacts()))}
-    pairs |= {(body_of(info.contact_surface().id_M()), body_of(info.contact_surface().id_N()))
-              for info in (results.hydroelastic_contact_info(i)
-                           for i in range(results.num_hydroelastic_contacts()))}
+    pairs = {
+        (int(info.bodyA_index()), int(info.bodyB_index()))
+        for info in (results.point_pair_contact_info(i) for i in range(results.num_point_pair_contacts()))
+    }
+    pairs |= {
+        (body_of(info.contact_surface().id_M()), body_of(info.contact_surface().id_N()))
+        for info in (results.hydroelastic_contact_info(i) for i in range(results.num_hydroelastic_contacts()))
+    }
     return pairs | {(b, a) for a, b in pairs}

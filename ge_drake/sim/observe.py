@@ -12,36 +12,43 @@ from ge_drake.core.blocks import TARGET_COLORS
 from ge_drake.core.meshes import is_mesh_shape
 from ge_drake.core.scene import SceneSpec
 from ge_drake.perception.heightmaps import Heightmaps, make_heightmaps
-from ge_drake.perception.masks import label_mask, mask_centre
+from ge_drake.perception.masks import label_mask, mask_center
 from ge_drake.perception.observation import Observation
-from ge_drake.perception.segmentation import segment_colour
+from ge_drake.perception.segmentation import segment_color
 from ge_drake.sim.station import Station, render, render_label_of
 
 
 def observe(station: Station, spec: SceneSpec, target_index: int | None = None) -> Observation:
     target_index = spec.target_index if target_index is None else target_index
     images = render(station)
-    hm: Heightmaps = make_heightmaps(images.rgb, images.depth_m, images.label, station.camera_model,
-                                     station.config.workspace)
+    hm: Heightmaps = make_heightmaps(
+        images.rgb, images.depth_m, images.label, station.camera_model, station.config.workspace
+    )
     target = spec.objects[target_index]
     mask = label_mask(hm, render_label_of(station, target_index), station.config.perception)
-    segmented = (segment_colour(hm.color_heightmap, target.label, station.config.perception)
-                 if target.label in TARGET_COLORS else None)
+    segmented = (
+        segment_color(hm.color_heightmap, target.label, station.config.perception)
+        if target.label in TARGET_COLORS
+        else None
+    )
     return Observation(hm.color_heightmap, hm.depth_heightmap_m, mask, segmented, hm.label_heightmap)
 
 
 def visible_target(station: Station, spec: SceneSpec, rng: np.random.Generator) -> SceneSpec:
     """The scene with its target in view: the drawn one if the camera sees it once settled, else
-    another coloured object that it sees (in a seeded random order), so that a buried target
+    another colored object that it sees (in a seeded random order), so that a buried target
     does not waste the scene's drop and settle; unchanged if none is in view."""
-    if mask_centre(observe(station, spec).target_mask) is not None:
+    if mask_center(observe(station, spec).target_mask) is not None:
         return spec
     # Of the same kind as the drawn one: a mesh target (the novel protocol) stays a mesh.
     kind = is_mesh_shape(spec.target.shape)
-    coloured = [k for k, o in enumerate(spec.objects)
-                if o.label in TARGET_COLORS and k != spec.target_index and is_mesh_shape(o.shape) == kind]
-    for k in rng.permutation(coloured):
+    colored = [
+        k
+        for k, o in enumerate(spec.objects)
+        if o.label in TARGET_COLORS and k != spec.target_index and is_mesh_shape(o.shape) == kind
+    ]
+    for k in rng.permutation(colored):
         candidate = replace(spec, target_index=int(k))
-        if mask_centre(observe(station, candidate).target_mask) is not None:
+        if mask_center(observe(station, candidate).target_mask) is not None:
             return candidate
     return spec

@@ -1,10 +1,10 @@
 """Meshcat recordings that tell an episode's story.
 
-The visualizer draws what the plant holds, and the blocks wear their scene colours there too
-(`station.pool.set_colour` recolours their illustration with their perception). `EpisodeStory`
+The visualizer draws what the plant holds, and the blocks wear their scene colors there too
+(`station.pool.set_color` recolors their illustration with their perception). `EpisodeStory`
 adds what a viewer needs to follow the episode:
 - the camera framed on the workspace, from the side opposite the arm;
-- a cone over the target, in the target's colour, following it from step to step;
+- a cone over the target, in the target's color, following it from step to step;
 - each step's chosen action: a grasp's descent and its two fingers at the grasp pose, open to
   the grasp's opening; a push's path at its height with a cone at its end;
 - a label naming the scene, then each step (primitive, value, rule, outcome), then the result,
@@ -41,17 +41,17 @@ LABEL_WIDTH_M = 0.30
 
 @dataclass(frozen=True)
 class CameraFraming:
-    """Where the viewer's camera starts, relative to the workspace's centre on the table (m):
+    """Where the viewer's camera starts, relative to the workspace's center on the table (m):
     behind the table's far side from the arm (the arm's base is at +x), raised, looking at
-    the centre."""
+    the center."""
 
     offset_m: tuple[float, float, float] = (-0.50, -0.30, 0.45)
-    label_offset_m: tuple[float, float, float] = (-0.27, -0.10, 0.10)  # the labels' centre, over the near edge
+    label_offset_m: tuple[float, float, float] = (-0.27, -0.10, 0.10)  # the labels' center, over the near edge
 
     def camera_in_world(self, ws: Workspace) -> np.ndarray:
-        return self.centre(ws) + np.asarray(self.offset_m)
+        return self.center(ws) + np.asarray(self.offset_m)
 
-    def centre(self, ws: Workspace) -> np.ndarray:
+    def center(self, ws: Workspace) -> np.ndarray:
         return np.array([*ws.center_xy_m, ws.table_top_z_m])
 
 
@@ -73,8 +73,16 @@ def write_label_mesh(text: str, folder: Path, name: str) -> Path:
     (w1, _), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 1.0, 3)
     scale = min(2.4, 0.94 * width_px / max(w1, 1))  # as large as the label holds
     (w, h), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 3)
-    cv2.putText(image, text, ((width_px - w) // 2, (height_px + h) // 2), cv2.FONT_HERSHEY_SIMPLEX, scale,
-                (20, 20, 20), 3, cv2.LINE_AA)
+    cv2.putText(
+        image,
+        text,
+        ((width_px - w) // 2, (height_px + h) // 2),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        scale,
+        (20, 20, 20),
+        3,
+        cv2.LINE_AA,
+    )
     cv2.rectangle(image, (2, 2), (width_px - 3, height_px - 3), (60, 60, 60), 3)
     cv2.imwrite(str(folder / f"{name}.png"), image)
     half_w, half_h = LABEL_WIDTH_M / 2, LABEL_WIDTH_M * height_px / width_px / 2
@@ -82,7 +90,8 @@ def write_label_mesh(text: str, folder: Path, name: str) -> Path:
     (folder / f"{name}.obj").write_text(
         f"mtllib {name}.mtl\nusemtl label\n"
         f"v {-half_w} {-half_h} 0\nv {half_w} {-half_h} 0\nv {half_w} {half_h} 0\nv {-half_w} {half_h} 0\n"
-        "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 0 1\nf 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n")
+        "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 0 1\nf 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n"
+    )
     return folder / f"{name}.obj"
 
 
@@ -91,9 +100,13 @@ def describe_step(step: int, budget: int, action: dict[str, Any]) -> str:
     decision = action.get("decision") or {}
     chosen = decision.get("chosen") or {}
     value = chosen.get("value")
-    what = {"success": "lifted the target" if action.get("lifted_target") else
-            f"lifted object {action.get('lifted_object')}", "failed": "missed", "done": "done"}.get(
-        action.get("outcome"), action.get("outcome", ""))
+    what = {
+        "success": "lifted the target"
+        if action.get("lifted_target")
+        else f"lifted object {action.get('lifted_object')}",
+        "failed": "missed",
+        "done": "done",
+    }.get(action.get("outcome"), action.get("outcome", ""))
     parts = [f"step {step + 1}/{budget}: {action['primitive'].replace('_', ' ')}"]
     if value is not None:
         parts.append(f"value {value:.2f}")
@@ -108,7 +121,9 @@ class EpisodeStory:
     after each action with its sim-time span, and `end` when the episode is over. The caller
     publishes the recording (`visualizer.PublishRecording()`) afterwards."""
 
-    def __init__(self, station: Station, spec: SceneSpec, budget: int, framing: CameraFraming = CameraFraming()) -> None:
+    def __init__(
+        self, station: Station, spec: SceneSpec, budget: int, framing: CameraFraming = CameraFraming()
+    ) -> None:
         if station.meshcat is None or station.visualizer is None:
             raise ValueError("EpisodeStory needs a station built with a Meshcat")
         self.station, self.spec, self.budget, self.framing = station, spec, budget, framing
@@ -124,8 +139,8 @@ class EpisodeStory:
         self._shown: list[str] = []  # the paths visible now (hidden at the next change)
         self._labels = 0
         self.meshcat.Delete(STORY)
-        # The visualizer sent the pool's geometry before this scene recoloured it: sending it
-        # again at the next publish shows the scene's colours.
+        # The visualizer sent the pool's geometry before this scene recolored it: sending it
+        # again at the next publish shows the scene's colors.
         station.visualizer.Delete()
 
     # -------------------------------------------------------------- the parts of the story
@@ -135,7 +150,7 @@ class EpisodeStory:
         visualizer = self.station.visualizer
         visualizer.ForcedPublish(visualizer.GetMyContextFromRoot(self.station.context))
         camera = self.framing.camera_in_world(self.ws)
-        self.meshcat.SetCameraPose(camera, self.framing.centre(self.ws))
+        self.meshcat.SetCameraPose(camera, self.framing.center(self.ws))
         target = self.spec.target
         rgb = [c / 255 for c in target.rgb]
         # A cone pointing down at the target (MeshcatCone's apex is at its origin, opening up +z).
@@ -157,9 +172,12 @@ class EpisodeStory:
 
     def end(self, result: dict[str, Any], t_end: float) -> None:
         motions = result.get("motions", 0)
-        text = (f"success: target lifted in {motions} motion{'s' if motions != 1 else ''}" if result.get("success")
-                else f"failed after {motions} motions" + (f" ({result['stop_reason']})" if result.get("stop_reason")
-                                                          else ""))
+        text = (
+            f"success: target lifted in {motions} motion{'s' if motions != 1 else ''}"
+            if result.get("success")
+            else f"failed after {motions} motions"
+            + (f" ({result['stop_reason']})" if result.get("stop_reason") else "")
+        )
         self._show(t_end, [self._label(text)])
         self.station.visualizer.StopRecording()
         self._folder.cleanup()
@@ -169,8 +187,9 @@ class EpisodeStory:
         """The descent (a line from the pre-grasp to the grasp) and the two open fingers there."""
         pregrasp, grasp = poses[0], poses[1]
         self._segment(f"{path}/descent", pregrasp, grasp, GRASP_RGBA)
-        opening = next((e["opening_m"] for e in action.get("gripper_events", []) if e.get("opening_m")),
-                       RG2.max_opening_m)
+        opening = next(
+            (e["opening_m"] for e in action.get("gripper_events", []) if e.get("opening_m")), RG2.max_opening_m
+        )
         R = RotationMatrix.MakeZRotation(action["angle_rad"])
         for side in (-1, 1):
             p = grasp + R.multiply([side * (opening / 2 + 0.005), 0.0, 0.0]) + [0, 0, 0.02]
@@ -202,15 +221,16 @@ class EpisodeStory:
         x = np.cross(z, [0.0, 0.0, 1.0]) if abs(z[2]) < 0.99 else np.array([1.0, 0.0, 0.0])
         x /= np.linalg.norm(x)
         self.meshcat.SetObject(path, Cylinder(radius_m, length), rgba)
-        self.meshcat.SetTransform(path, RigidTransform(RotationMatrix(np.column_stack([x, np.cross(z, x), z])),
-                                                       (a + b) / 2))
+        self.meshcat.SetTransform(
+            path, RigidTransform(RotationMatrix(np.column_stack([x, np.cross(z, x), z])), (a + b) / 2)
+        )
 
     def _label(self, text: str) -> str:
         path = f"{STORY}/label_{self._labels:02d}"
         mesh = write_label_mesh(text, Path(self._folder.name), f"label_{self._labels:02d}")
         self._labels += 1
         self.meshcat.SetObject(path, Mesh(str(mesh)), Rgba(1, 1, 1, 1))
-        p_WL = self.framing.centre(self.ws) + np.asarray(self.framing.label_offset_m)
+        p_WL = self.framing.center(self.ws) + np.asarray(self.framing.label_offset_m)
         self.meshcat.SetTransform(path, facing(p_WL, self.framing.camera_in_world(self.ws)))
         return path
 

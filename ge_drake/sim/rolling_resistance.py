@@ -31,8 +31,7 @@ class RollingResistance(LeafSystem):
         self._force_type = ExternallyAppliedSpatialForce_[float]
         self._bodies = self.DeclareAbstractParameter(AbstractValue.Make([]))
         self._state = self.DeclareVectorInputPort("state", num_states)
-        self.DeclareAbstractOutputPort("forces", lambda: AbstractValue.Make([self._force_type()]),
-                                       self._calc_forces)
+        self.DeclareAbstractOutputPort("forces", lambda: AbstractValue.Make([self._force_type()]), self._calc_forces)
         self._time_constant_s = time_constant_s
         self._reach_m = reach_m
 
@@ -60,8 +59,7 @@ class RollingResistance(LeafSystem):
             force = self._force_type()
             force.body_index = BodyIndex(body.body_index)
             force.p_BoBq_B = np.zeros(3)
-            force.F_Bq_W = SpatialForce(-body.c * np.array([x[body.w_index], x[body.w_index + 1], 0.0]),
-                                        np.zeros(3))
+            force.F_Bq_W = SpatialForce(-body.c * np.array([x[body.w_index], x[body.w_index + 1], 0.0]), np.zeros(3))
             forces.append(force)
         output.set_value(forces)
 

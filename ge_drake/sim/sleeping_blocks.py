@@ -63,10 +63,12 @@ class Sleeper:
         station = self.station
         plant = station.plant
         self._blocks = [o for o in station.blocks.active if o.in_scene]
-        self._block_of_geometry = {g: k for k, o in enumerate(self._blocks)
-                                   for g in plant.GetCollisionGeometriesForBody(o.body)}
-        robot_bodies = [plant.get_body(i) for i in
-                        plant.GetBodyIndices(station.arm) + plant.GetBodyIndices(station.gripper)]
+        self._block_of_geometry = {
+            g: k for k, o in enumerate(self._blocks) for g in plant.GetCollisionGeometriesForBody(o.body)
+        }
+        robot_bodies = [
+            plant.get_body(i) for i in plant.GetBodyIndices(station.arm) + plant.GetBodyIndices(station.gripper)
+        ]
         self._robot_geometries = {g for body in robot_bodies for g in plant.GetCollisionGeometriesForBody(body)}
         self._table_geometries = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("table"))
         self._rest_count = [self.cfg.rest_checks] * len(self._blocks)  # the scene was settled
@@ -93,8 +95,9 @@ class Sleeper:
         moving = {k for k, n in enumerate(self._rest_count) if n < self.cfg.rest_checks} & self._in_scene()
         near_robot, neighbours, touching = self._proximity()
         if not self.only_near_robot:  # there, touching a frozen block is the approximation itself
-            self.stats.late_wakes += sum(1 for a, b in touching
-                                         if a in moving and a not in self._asleep and b in self._asleep)
+            self.stats.late_wakes += sum(
+                1 for a, b in touching if a in moving and a not in self._asleep and b in self._asleep
+            )
         if self.only_near_robot:
             seeds = near_robot
         else:
@@ -174,8 +177,10 @@ class Sleeper:
         """A locked body ignores applied forces: computing them (in Python, every step) is waste."""
         asleep_bodies = {int(self._blocks[k].body.index()) for k in self._asleep}
         rolling = self.station.rolling
-        rolling.set_bodies(rolling.GetMyMutableContextFromRoot(self.station.context),
-                           [entry for entry in self._rolling_all if entry.body_index not in asleep_bodies])
+        rolling.set_bodies(
+            rolling.GetMyMutableContextFromRoot(self.station.context),
+            [entry for entry in self._rolling_all if entry.body_index not in asleep_bodies],
+        )
 
     def _proximity(self) -> tuple[set[int], dict[int, set[int]], set[tuple[int, int]]]:
         """Blocks near the robot, each block's near neighbours, and the pairs of blocks in
@@ -216,7 +221,8 @@ class Sleeper:
         self._asleep = asleep
         self._restrict_rolling_resistance()
         manager = self.station.scene_graph.collision_filter_manager(
-            self.station.scene_graph.GetMyMutableContextFromRoot(self.station.context))
+            self.station.scene_graph.GetMyMutableContextFromRoot(self.station.context)
+        )
         if self._filter_id is not None:
             manager.RemoveDeclaration(self._filter_id)
             self._filter_id = None

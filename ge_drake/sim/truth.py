@@ -12,5 +12,6 @@ def scene_from_station(station) -> FclScene:
     """The blocks now in the scene, each owned by its scene object index (`blocks.active[k]`)."""
     ids = [k for k, o in enumerate(station.blocks.active) if o.in_scene]
     poses = station.object_poses()
-    return scene_from_poses([station.blocks.active[k].shape for k in ids], [poses[k] for k in ids],
-                            station.config.workspace, ids)
+    return scene_from_poses(
+        [station.blocks.active[k].shape for k in ids], [poses[k] for k in ids], station.config.workspace, ids
+    )

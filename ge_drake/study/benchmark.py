@@ -9,6 +9,7 @@ import hashlib
 import json
 import math
 from dataclasses import asdict, dataclass, field
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +25,7 @@ from ge_drake.planning.policy import make_policy
 from ge_drake.sim.episode import prepare_scene, run_episode
 from ge_drake.sim.execution import execute
 from ge_drake.sim.observe import visible_target
+from ge_drake.sim.outcomes import Failure, Stop
 from ge_drake.sim.recording import EpisodeStory
 from ge_drake.sim.station import StationCache, build_station, capacity_for
 
@@ -45,8 +47,20 @@ DEFAULT_OBJECTS = {"random": "10,15,20", "novel": "10"}  # --objects when not gi
 TRIAL_STRIDE = 10_000  # job id = case index * TRIAL_STRIDE + trial
 
 
-FAILURES = ("budget_spent", "target_lifted_with_another", "target_out_of_workspace", "no_target_in_view",
-            "simulator_fault", "ik_failure", "no_action_left", "crashed")
+class TrialFailure(StrEnum):
+    """Why a trial failed (a trial's `failure`; summary.json counts them)."""
+
+    BUDGET_SPENT = "budget_spent"
+    TARGET_LIFTED_WITH_ANOTHER = "target_lifted_with_another"
+    TARGET_OUT_OF_WORKSPACE = "target_out_of_workspace"
+    NO_TARGET_IN_VIEW = "no_target_in_view"
+    SIMULATOR_FAULT = "simulator_fault"
+    IK_FAILURE = "ik_failure"
+    NO_ACTION_LEFT = "no_action_left"
+    CRASHED = "crashed"  # the trial raised; the runner recorded its traceback
+
+
+FAILURES = tuple(f.value for f in TrialFailure)
 
 
 class BenchmarkError(ValueError):
@@ -74,11 +88,19 @@ class Protocol:
         if self.name in ("random", "novel"):
             n = int(name.removeprefix("objects"))
             novel = self.name == "novel"
-            return random_scene(n, (NOVEL_SEED_BASE if novel else RANDOM_SEED_BASE) + 1000 * n + trial,
-                                workspace=config.workspace, scene=config.scene, meshes=self.meshes,
-                                target_is_mesh=novel)
-        spec = (load_case(name, workspace=config.workspace) if self.name == "cases"
-                else load_preset(name, target_index=self.target_index, workspace=config.workspace))
+            return random_scene(
+                n,
+                (NOVEL_SEED_BASE if novel else RANDOM_SEED_BASE) + 1000 * n + trial,
+                workspace=config.workspace,
+                scene=config.scene,
+                meshes=self.meshes,
+                target_is_mesh=novel,
+            )
+        spec = (
+            load_case(name, workspace=config.workspace)
+            if self.name == "cases"
+            else load_preset(name, target_index=self.target_index, workspace=config.workspace)
+        )
         return jittered(spec, trial, self.jitter_mm * 1e-3, math.radians(self.jitter_deg))
 
 
@@ -92,40 +114,62 @@ def jittered(spec: SceneSpec, trial: int, shift_m: float, yaw_rad: float) -> Sce
     for o in spec.objects:
         dx, dy = rng.uniform(-shift_m, shift_m, 2)
         roll, pitch, yaw = o.rpy_WO
-        objects.append(type(o)(o.shape, o.label, o.rgb, (o.p_WO[0] + dx, o.p_WO[1] + dy, o.p_WO[2]),
-                               (roll, pitch, yaw + rng.uniform(-yaw_rad, yaw_rad)), o.source))
-    return SceneSpec(spec.kind, f"{spec.name}/trial{trial}", tuple(objects), spec.target_index, seed=spec.seed,
-                     description=spec.description, drop=spec.drop)
+        objects.append(
+            type(o)(
+                o.shape,
+                o.label,
+                o.rgb,
+                (o.p_WO[0] + dx, o.p_WO[1] + dy, o.p_WO[2]),
+                (roll, pitch, yaw + rng.uniform(-yaw_rad, yaw_rad)),
+                o.source,
+            )
+        )
+    return SceneSpec(
+        spec.kind,
+        f"{spec.name}/trial{trial}",
+        tuple(objects),
+        spec.target_index,
+        seed=spec.seed,
+        description=spec.description,
+        drop=spec.drop,
+    )
 
 
-def failure_of(result: dict[str, Any], actions: list[dict[str, Any]], budget: int) -> str | None:
-    """Why a trial failed (one of FAILURES), None for a success."""
+def failure_of(result: dict[str, Any], actions: list[dict[str, Any]], budget: int) -> TrialFailure | None:
+    """Why a trial failed, None for a success: read from the episode's `stop` and
+    `stop_failure` and the last action's `failure`, never from message text."""
     if result["success"]:
         return None
-    reason = result.get("stop_reason") or ""
-    if "target_lifted_with_another" in reason:
-        return "target_lifted_with_another"
-    if "simulator_fault" in reason:
-        return "simulator_fault"
-    if actions and "ik_failed" in actions[-1].get("reason", "") and len(actions) < budget:
-        return "ik_failure"
-    if "no target in view" in reason:
+    stop, stopped_by = result.get("stop"), result.get("stop_failure")
+    if stopped_by == Failure.TARGET_LIFTED_WITH_ANOTHER:
+        return TrialFailure.TARGET_LIFTED_WITH_ANOTHER
+    if stopped_by == Failure.SIMULATOR_FAULT:
+        return TrialFailure.SIMULATOR_FAULT
+    if actions and actions[-1].get("failure") == Failure.IK_FAILED and len(actions) < budget:
+        return TrialFailure.IK_FAILURE
+    if stop == Stop.NO_TARGET_IN_VIEW:
         target_left = any(a.get("target_left_workspace") for a in actions)
-        return "target_out_of_workspace" if target_left else "no_target_in_view"
-    if reason.startswith("no_action"):
-        return "no_action_left"
-    return "budget_spent"
+        return TrialFailure.TARGET_OUT_OF_WORKSPACE if target_left else TrialFailure.NO_TARGET_IN_VIEW
+    if stop == Stop.NO_ACTION:
+        return TrialFailure.NO_ACTION_LEFT
+    return TrialFailure.BUDGET_SPENT
 
 
-def left_workspace(reason: str) -> list[int]:
-    """The objects an action's reason says left the workspace ('object_left_workspace: [3, 5]')."""
-    if not reason.startswith("object_left_workspace: "):
-        return []
-    return [int(v) for v in reason.split(": ", 1)[1].strip("[]").split(",") if v.strip()]
+TRIAL_ACTION_KEYS = ("primitive", "outcome", "failure", "reason", "lifted_target", "lifted_object", "struck_on_descent")
+
+
+def trial_action(action: dict[str, Any], target_index: int) -> dict[str, Any]:
+    """What a trial's record keeps of one episode.json action."""
+    decision = action.get("decision") or {}
+    return {k: action.get(k) for k in TRIAL_ACTION_KEYS} | {
+        "rule": decision.get("rule"),
+        "value": (decision.get("chosen") or {}).get("value"),
+        "target_left_workspace": target_index in action["left_workspace"],
+    }
 
 
 def scene_digest(scene: dict[str, Any]) -> str:
-    """A digest of an episode's scene record (every object's shape, colour, initial and settled
+    """A digest of an episode's scene record (every object's shape, color, initial and settled
     pose): two policies' trials of one job were run on the same scene when their digests agree."""
     return hashlib.sha256(json.dumps(scene["objects"], sort_keys=True).encode()).hexdigest()[:16]
 
@@ -146,8 +190,16 @@ class TrialTask:
 
     @property
     def identity(self) -> str:
-        return json.dumps({"config": self.config.to_dict(), "protocol": asdict(self.protocol), "policy": self.policy,
-                           "rule": self.rule, "weights": self.weights_digest}, sort_keys=True)
+        return json.dumps(
+            {
+                "config": self.config.to_dict(),
+                "protocol": asdict(self.protocol),
+                "policy": self.policy,
+                "rule": self.rule,
+                "weights": self.weights_digest,
+            },
+            sort_keys=True,
+        )
 
     def setup(self) -> None:
         # Recording needs a Meshcat in the diagram; it only publishes, so the physics is the same.
@@ -161,7 +213,7 @@ class TrialTask:
         drawn = spec.target_index
         if self.protocol.name in ("random", "novel"):
             # A random scene's drawn target can end buried after the drop: the trial's target is
-            # then another coloured block the camera sees (seeded), as in data collection. The
+            # then another colored block the camera sees (seeded), as in data collection. The
             # episode drops and settles the scene again, to the same state (same drop, same pool).
             station = self.cache.for_scene(spec)
             prepare_scene(station, spec)
@@ -169,27 +221,38 @@ class TrialTask:
         policy = make_policy(self.policy, Path(self.weights), self.rule, seed=trial)
         visualizer = self.cache.station.visualizer if self.record_failures else None
         story = functools.partial(EpisodeStory, budget=self.protocol.budget) if visualizer is not None else None
-        record = run_episode(self.cache, spec, max_motions=self.protocol.budget, out_dir=None, policy=policy,
-                             executor=execute, story=story)
+        record = run_episode(
+            self.cache,
+            spec,
+            max_motions=self.protocol.budget,
+            out_dir=None,
+            policy=policy,
+            executor=execute,
+            story=story,
+        )
         recording = None
         if visualizer is not None:  # the story recorded the episode
             if not record.result["success"]:
                 recording = self._save_recording(Path(self.protocol.cases[case]).stem, trial)
             visualizer.DeleteRecording()
-        actions = [{k: a.get(k) for k in ("primitive", "outcome", "reason", "lifted_target", "lifted_object",
-                                          "struck_on_descent")}
-                   | {"rule": (a.get("decision") or {}).get("rule"),
-                      "value": ((a.get("decision") or {}).get("chosen") or {}).get("value"),
-                      "target_left_workspace": spec.target_index in left_workspace(a.get("reason", ""))}
-                   for a in record.actions]
+        actions = [trial_action(a, spec.target_index) for a in record.actions]
         result = record.result
-        return {"case": self.protocol.cases[case], "trial": trial, "scene": spec.name,
-                "scene_sha256": scene_digest(record.scene),
-                "target_index": spec.target_index, "target_redrawn": spec.target_index != drawn,
-                "success": result["success"],
-                "motions": result["motions"], "stop_reason": result.get("stop_reason"),
-                "failure": failure_of(result, actions, self.protocol.budget), "actions": actions,
-                "settled": record.settle["settled"], "wall_s": result["wall_time_s"], "recording": recording}
+        return {
+            "case": self.protocol.cases[case],
+            "trial": trial,
+            "scene": spec.name,
+            "scene_sha256": scene_digest(record.scene),
+            "target_index": spec.target_index,
+            "target_redrawn": spec.target_index != drawn,
+            "success": result["success"],
+            "motions": result["motions"],
+            "stop_reason": result.get("stop_reason"),
+            "failure": failure_of(result, actions, self.protocol.budget),
+            "actions": actions,
+            "settled": record.settle["settled"],
+            "wall_s": result["wall_time_s"],
+            "recording": recording,
+        }
 
     def _save_recording(self, case: str, trial: int) -> str:
         """The trial's Meshcat recording as one HTML file a browser opens offline; its name."""

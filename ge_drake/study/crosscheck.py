@@ -18,11 +18,10 @@ Scenes whose target is not visible are skipped and listed under "skipped".
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from ge_drake.core.scene import random_scene
+from ge_drake.core.timing import timed
 from ge_drake.planning.generators import SCTConfig, grasp_sct, push_sct
 from ge_drake.planning.model_check import ExactChecker, scene_from_heightmap
 from ge_drake.sim.truth import scene_from_station
@@ -32,30 +31,42 @@ from ge_drake.study.stats import wilson_interval
 KINDS = ("grasp", "push")
 
 
-COUNT_KEYS = ("n_candidates", "sct_accept", "exact_accept", "both_accept",
-              "sct_accept_exact_reject", "sct_reject_exact_accept")
+COUNT_KEYS = (
+    "n_candidates",
+    "sct_accept",
+    "exact_accept",
+    "both_accept",
+    "sct_accept_exact_reject",
+    "sct_reject_exact_accept",
+)
 
 
 SCENES_RANGE = (1, 100_000)
 
 
 def counts(sct: np.ndarray, exact: np.ndarray) -> dict[str, int]:
-    return {"n_candidates": int(len(sct)), "sct_accept": int(sct.sum()), "exact_accept": int(exact.sum()),
-            "both_accept": int((sct & exact).sum()), "sct_accept_exact_reject": int((sct & ~exact).sum()),
-            "sct_reject_exact_accept": int((~sct & exact).sum())}
+    return {
+        "n_candidates": int(len(sct)),
+        "sct_accept": int(sct.sum()),
+        "exact_accept": int(exact.sum()),
+        "both_accept": int((sct & exact).sum()),
+        "sct_accept_exact_reject": int((sct & ~exact).sum()),
+        "sct_reject_exact_accept": int((~sct & exact).sum()),
+    }
 
 
 def rates(c: dict[str, int]) -> dict[str, object]:
     out: dict[str, object] = dict(c)
-    for name, num, den in (("unsafe_rate", "sct_accept_exact_reject", "sct_accept"),
-                           ("missed_rate", "sct_reject_exact_accept", "exact_accept")):
+    for name, num, den in (
+        ("unsafe_rate", "sct_accept_exact_reject", "sct_accept"),
+        ("missed_rate", "sct_reject_exact_accept", "exact_accept"),
+    ):
         out[name] = c[num] / c[den] if c[den] else None
         out[f"{name}_wilson95"] = list(wilson_interval(c[num], c[den]))
     return out
 
 
-def scene_row(cache, k: int, n_objects: int, seed: int, config,
-              max_candidates: int | None = None) -> dict | None:
+def scene_row(cache, k: int, n_objects: int, seed: int, config, max_candidates: int | None = None) -> dict | None:
     """One scene's counts. With max_candidates, a seeded uniform subsample of each kind."""
     scene = settled_scene(cache, random_scene(n_objects, seed + k), SCTConfig())
     if scene is None:
@@ -63,30 +74,31 @@ def scene_row(cache, k: int, n_objects: int, seed: int, config,
     return row_of_scene(scene, k, n_objects, seed, config, max_candidates)
 
 
-def row_of_scene(scene: SettledScene, k: int, n_objects: int, seed: int, config,
-                 max_candidates: int | None = None) -> dict:
+def row_of_scene(
+    scene: SettledScene, k: int, n_objects: int, seed: int, config, max_candidates: int | None = None
+) -> dict:
     """The counts of scene k (seed + k), settled and observed."""
     sct_cfg = SCTConfig()
-    station, obs, centre, pixels = scene.station, scene.obs, scene.centre, scene.roi
+    station, obs, center, pixels = scene.station, scene.obs, scene.center, scene.roi
     ws, depth = config.workspace, obs.depth_heightmap_m
-    t0 = time.perf_counter()
-    candidates = {"grasp": grasp_sct(depth, pixels, sct_cfg, workspace=ws),
-                  "push": push_sct(depth, pixels, centre, sct_cfg, workspace=ws)}
-    sct_s = time.perf_counter() - t0
+    wall_s: dict[str, float] = {}
+    with timed(wall_s, "sct"):
+        candidates = {
+            "grasp": grasp_sct(depth, pixels, sct_cfg, workspace=ws),
+            "push": push_sct(depth, pixels, center, sct_cfg, workspace=ws),
+        }
     true_checker = ExactChecker(scene_from_station(station), depth, workspace=ws)
     hm_checker = ExactChecker(scene_from_heightmap(depth, ws), depth, workspace=ws)
-    row = {"scene": k, "seed": seed + k, "objects": n_objects, "target": list(centre), "sct_s": sct_s}
+    row = {"scene": k, "seed": seed + k, "objects": n_objects, "target": list(center), "sct_s": wall_s["sct"]}
     rng = np.random.default_rng(seed + k)
     for kind in KINDS:
         c = candidates[kind]
         if max_candidates is not None and len(c) > max_candidates:
             c = c.subset(np.sort(rng.choice(len(c), max_candidates, replace=False)))
-        t0 = time.perf_counter()
-        exact = true_checker.check(c)
-        exact_s = time.perf_counter() - t0
+        with timed(wall_s, kind):
+            exact = true_checker.check(c)
         exact_hm = hm_checker.check(c)
-        row[kind] = {"true": counts(c.valid, exact), "heightmap": counts(c.valid, exact_hm),
-                     "exact_s": exact_s}
+        row[kind] = {"true": counts(c.valid, exact), "heightmap": counts(c.valid, exact_hm), "exact_s": wall_s[kind]}
     return row
 
 

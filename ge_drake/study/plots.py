@@ -1,5 +1,5 @@
-"""Pictures of a decision (`run_episode --plots`): the colour heightmap with the target outlined,
-the scored candidates drawn as small gripper marks coloured by value (grasps: a bar along the
+"""Pictures of a decision (`run_episode --plots`): the color heightmap with the target outlined,
+the scored candidates drawn as small gripper marks colored by value (grasps: a bar along the
 jaw axis; pushes: an arrow along the push), and the chosen one highlighted."""
 
 from __future__ import annotations
@@ -24,14 +24,21 @@ def decision_plotter(out_dir: Path, scene_name: str):
 
     def plot(step: int, obs, decision, policy) -> None:
         value = f", value {decision.score:.2f}" if decision.score is not None else ""
-        decision_figure(obs.color_heightmap, obs.target_mask, getattr(policy, "last_scored", {}), decision,
-                        out_dir / f"step_{step:02d}.png", f"{scene_name} step {step}: {decision.primitive}{value}")
+        decision_figure(
+            obs.color_heightmap,
+            obs.target_mask,
+            getattr(policy, "last_scored", {}),
+            decision,
+            out_dir / f"step_{step:02d}.png",
+            f"{scene_name} step {step}: {decision.primitive}{value}",
+        )
 
     return plot
 
 
-def decision_figure(color_heightmap: np.ndarray, target_mask: np.ndarray, scored: dict, chosen,
-                    path: Path, title: str = "") -> None:
+def decision_figure(
+    color_heightmap: np.ndarray, target_mask: np.ndarray, scored: dict, chosen, path: Path, title: str = ""
+) -> None:
     """`scored`: {"grasp": (pixels (N, 2), angles (N,), values (N,)), "push": (...)}; `chosen`: a
     Decision (or None)."""
     figure, axis = plt.subplots(figsize=(6, 6))
@@ -43,12 +50,12 @@ def decision_figure(color_heightmap: np.ndarray, target_mask: np.ndarray, scored
     cmap = plt.get_cmap("viridis")
     for kind, (pixels, angles, vals) in scored.items():
         for (row, col), angle, value in zip(pixels, angles, vals):
-            colour = cmap((value - low) / (high - low) if high > low else 0.5)
+            color = cmap((value - low) / (high - low) if high > low else 0.5)
             dx, dy = MARK_HALF_PX * np.cos(angle), MARK_HALF_PX * np.sin(angle)
             if kind == "grasp":
-                axis.plot([col - dx, col + dx], [row - dy, row + dy], color=colour, linewidth=1.2, alpha=0.8)
+                axis.plot([col - dx, col + dx], [row - dy, row + dy], color=color, linewidth=1.2, alpha=0.8)
             else:
-                axis.arrow(col, row, 2 * dx, 2 * dy, color=colour, width=0.4, head_width=2.5, alpha=0.8)
+                axis.arrow(col, row, 2 * dx, 2 * dy, color=color, width=0.4, head_width=2.5, alpha=0.8)
     if chosen is not None:
         row, col = chosen.pixel
         dx, dy = 2 * MARK_HALF_PX * np.cos(chosen.angle_rad), 2 * MARK_HALF_PX * np.sin(chosen.angle_rad)
@@ -97,8 +104,10 @@ def plot_motions(summary: dict[str, Any], out: Path) -> None:
         histogram = summary["policies"][policy]["motions_histogram"]
         total = max(1, sum(histogram.values()))
         ax.bar(np.arange(len(bins)) + i * width, [100 * histogram[b] / total for b in bins], width, label=policy)
-    ax.set_xticks(np.arange(len(bins)) + 0.4 - width / 2, [f"{b} motion{'s' * (b != '1')}" if b != "failed"
-                                                           else "failed" for b in bins])
+    ax.set_xticks(
+        np.arange(len(bins)) + 0.4 - width / 2,
+        [f"{b} motion{'s' * (b != '1')}" if b != "failed" else "failed" for b in bins],
+    )
     ax.set_ylabel("% of trials")
     ax.set_title("motions to lift the target")
     ax.legend(fontsize=8)

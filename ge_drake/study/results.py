@@ -1,5 +1,4 @@
-"""Result files of the studies: resumable rows, shards merged, reports read back.
-"""
+"""Result files of the studies: resumable rows, shards merged, reports read back."""
 
 from __future__ import annotations
 
@@ -27,9 +26,12 @@ def read_report(path: Path, must_exist: bool = False) -> dict[str, Any]:
         report = json.loads(text)
     except json.JSONDecodeError as error:
         raise InputError(f"{path}:{error.lineno}", f"not valid JSON ({error.msg})", expected) from None
-    if not isinstance(report, dict) or not isinstance(report.get("rows", []), list) \
-            or not all(isinstance(r, dict) for r in report.get("rows", [])) \
-            or not all(isinstance(k, int) for k in report.get("skipped", [])):
+    if (
+        not isinstance(report, dict)
+        or not isinstance(report.get("rows", []), list)
+        or not all(isinstance(r, dict) for r in report.get("rows", []))
+        or not all(isinstance(k, int) for k in report.get("skipped", []))
+    ):
         raise InputError(str(path), "is not a results file", expected)
     return report
 
@@ -65,8 +67,9 @@ def parse_shard(text: str) -> tuple[int, int]:
     return i, n
 
 
-def run_resumable(out: Path, keys: Iterable[int], key: str, run: Callable[[int], dict | None], *,
-                  desc: str) -> tuple[list[dict[str, Any]], list[int]]:
+def run_resumable(
+    out: Path, keys: Iterable[int], key: str, run: Callable[[int], dict | None], *, desc: str
+) -> tuple[list[dict[str, Any]], list[int]]:
     """Runs `run(k)` for each key not already in `out` (a row with row[key] == k, or a skipped k),
     writing every row as it comes (atomically), so that an interrupted run resumes where it
     stopped; `run` returns None to skip a key (recorded, not retried). Returns (rows, skipped)."""

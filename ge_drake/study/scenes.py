@@ -10,7 +10,7 @@ import numpy as np
 from pydrake.math import RollPitchYaw
 
 from ge_drake.core.scene import ObjectSpec, SceneSpec
-from ge_drake.perception.masks import mask_centre
+from ge_drake.perception.masks import mask_center
 from ge_drake.perception.observation import Observation
 from ge_drake.planning.baselines import push_towards_target, random_object_grasp
 from ge_drake.planning.generators import SCTConfig, roi_pixels
@@ -34,11 +34,15 @@ def spec_with_pose_rows(spec: SceneSpec, rows) -> SceneSpec:
     """The same scene with its objects at the poses of `pose_rows`, not dropped."""
     if len(rows) != len(spec.objects):
         raise ValueError(f"{len(rows)} stored poses for a scene of {len(spec.objects)} objects")
-    objects = tuple(ObjectSpec(o.shape, o.label, o.rgb, tuple(float(v) for v in row[:3]),
-                               tuple(float(v) for v in row[3:]), o.source)
-                    for o, row in zip(spec.objects, rows))
-    return SceneSpec(spec.kind, spec.name, objects, spec.target_index, seed=spec.seed,
-                     description=spec.description, drop=False)
+    objects = tuple(
+        ObjectSpec(
+            o.shape, o.label, o.rgb, tuple(float(v) for v in row[:3]), tuple(float(v) for v in row[3:]), o.source
+        )
+        for o, row in zip(spec.objects, rows)
+    )
+    return SceneSpec(
+        spec.kind, spec.name, objects, spec.target_index, seed=spec.seed, description=spec.description, drop=False
+    )
 
 
 @dataclass(frozen=True)
@@ -47,7 +51,7 @@ class SettledScene:
 
     station: Station
     obs: Observation
-    centre: tuple[int, int]  # the target mask's centre (row, col)
+    center: tuple[int, int]  # the target mask's center (row, col)
     roi: np.ndarray  # (N, 2) the region of interest's pixels, as roi_pixels gives them
 
 
@@ -61,10 +65,10 @@ def settled_scene(cache: StationCache, spec: SceneSpec, sct: SCTConfig = SCTConf
 def observed_scene(station: Station, spec: SceneSpec, sct: SCTConfig = SCTConfig()) -> SettledScene | None:
     """The station's scene as it stands, observed; None when the camera does not see its target."""
     obs = observe(station, spec)
-    centre = mask_centre(obs.target_mask)
-    if centre is None:
+    center = mask_center(obs.target_mask)
+    if center is None:
         return None
-    return SettledScene(station, obs, centre, roi_pixels(centre, sct.roi_size_px, station.config.workspace.cells))
+    return SettledScene(station, obs, center, roi_pixels(center, sct.roi_size_px, station.config.workspace.cells))
 
 
 EXECUTION_BENCHMARK_ACTIONS = ("grasp", "push", "grasp", "push")
@@ -77,8 +81,11 @@ def execution_benchmark_actions(station, spec: SceneSpec, rng: np.random.Generat
     outcomes = []
     for kind in EXECUTION_BENCHMARK_ACTIONS:
         obs = observe(station, spec)
-        decision = (random_object_grasp(obs, rng) if kind == "grasp"
-                    else push_towards_target(obs, rng, station.config.workspace))
+        decision = (
+            random_object_grasp(obs, rng)
+            if kind == "grasp"
+            else push_towards_target(obs, rng, station.config.workspace)
+        )
         if decision is not None:
             outcomes.append(execute(station, spec, decision, obs.depth_heightmap_m))
     return outcomes

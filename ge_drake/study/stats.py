@@ -20,8 +20,14 @@ def summary(values) -> dict[str, float]:
     v = np.asarray(list(values), float)
     if len(v) == 0:
         return {"n": 0}
-    return {"n": int(len(v)), "mean": float(v.mean()), "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
-            "p50": float(np.median(v)), "p95": float(np.percentile(v, 95)), "max": float(v.max())}
+    return {
+        "n": int(len(v)),
+        "mean": float(v.mean()),
+        "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
+        "p50": float(np.median(v)),
+        "p95": float(np.percentile(v, 95)),
+        "max": float(v.max()),
+    }
 
 
 def auc(scores, positives) -> float:
@@ -40,13 +46,14 @@ def auc(scores, positives) -> float:
         j = i
         while j + 1 < len(scores) and sorted_scores[j + 1] == sorted_scores[i]:
             j += 1
-        ranks[order[i:j + 1]] = (i + j) / 2 + 1
+        ranks[order[i : j + 1]] = (i + j) / 2 + 1
         i = j + 1
     return float((ranks[positives].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
 
 
-def bootstrap_interval(statistic, *arrays, groups=None, n: int = 1000, seed: int = 0,
-                       confidence: float = 0.95) -> tuple[float, float]:
+def bootstrap_interval(
+    statistic, *arrays, groups=None, n: int = 1000, seed: int = 0, confidence: float = 0.95
+) -> tuple[float, float]:
     """A percentile bootstrap interval of `statistic(*arrays)`, resampling whole groups (e.g.
     scenes) when `groups` is given, else samples; seeded."""
     rng = np.random.default_rng(seed)

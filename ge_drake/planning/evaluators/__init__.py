@@ -22,8 +22,17 @@ from ge_drake.planning.evaluators.nets import ARCHITECTURES, DenseNetEvaluator, 
 from ge_drake.planning.evaluators.weights import EvaluatorError, load_weights, save_weights
 from ge_drake.planning.generators import Candidates, grasp_mask, push_mask
 
-__all__ = ["ARCHITECTURES", "DenseNetEvaluator", "apply_calibration", "fit_calibration", "Evaluator", "EvaluatorError", "FastEvaluator", "load_evaluator",
-           "save_weights"]
+__all__ = [
+    "ARCHITECTURES",
+    "DenseNetEvaluator",
+    "apply_calibration",
+    "fit_calibration",
+    "Evaluator",
+    "EvaluatorError",
+    "FastEvaluator",
+    "load_evaluator",
+    "save_weights",
+]
 
 # fp32 timings on these CPUs swung 5-20x until denormals were flushed.
 torch.set_flush_denormal(True)
@@ -47,19 +56,30 @@ class Evaluator:
         target = torch.from_numpy(obs.target_mask.astype(np.float32))[None, None]
         with torch.inference_mode():
             if isinstance(self.net, FastEvaluator):
-                values = self.net(heightmap, target, torch.from_numpy(candidates.pixels.astype(np.int64)),
-                                  torch.from_numpy(candidates.angles_rad.astype(np.float32)))
+                values = self.net(
+                    heightmap,
+                    target,
+                    torch.from_numpy(candidates.pixels.astype(np.int64)),
+                    torch.from_numpy(candidates.angles_rad.astype(np.float32)),
+                )
             else:
-                values = torch.cat([self._densenet(heightmap, target, candidates, start)
-                                    for start in range(0, len(candidates), DENSENET_CHUNK)])
+                values = torch.cat(
+                    [
+                        self._densenet(heightmap, target, candidates, start)
+                        for start in range(0, len(candidates), DENSENET_CHUNK)
+                    ]
+                )
         return apply_calibration(values.float().numpy(), self.card.get("calibration"))
 
     def _densenet(self, heightmap, target, candidates: Candidates, start: int) -> torch.Tensor:
         draw = grasp_mask if self.primitive == "grasp" else push_mask
         cells = heightmap.shape[-1]
         chunk = range(start, min(start + DENSENET_CHUNK, len(candidates)))
-        masks = torch.from_numpy(np.stack([draw(tuple(candidates.pixels[k]), float(candidates.angles_rad[k]), cells)
-                                           for k in chunk]).astype(np.float32))[:, None]
+        masks = torch.from_numpy(
+            np.stack([draw(tuple(candidates.pixels[k]), float(candidates.angles_rad[k]), cells) for k in chunk]).astype(
+                np.float32
+            )
+        )[:, None]
         n = len(masks)
         with torch.autocast("cpu", dtype=torch.bfloat16):
             return self.net(heightmap.expand(n, -1, -1, -1), target.expand(n, -1, -1, -1), masks)

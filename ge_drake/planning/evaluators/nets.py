@@ -8,7 +8,7 @@
 - `FastEvaluator` ("fast"): the candidates of one decision share their heightmap and target
   mask, so a small trunk runs once per observation, and each candidate reads a window of its
   features (and of the raw maps) sampled in its own gripper frame (`affine_grid` /
-  `grid_sample`: centred on the candidate's pixel, turned by its angle) into a light head. The
+  `grid_sample`: centered on the candidate's pixel, turned by its angle) into a light head. The
   window turns with the action, so a rotated scene with a rotated action reads the same window
   (up to interpolation): the task's rotation symmetry is built in. Dex-Net's oriented crops and
   FC-GQ-CNN's shared encoders work the same way.
@@ -57,16 +57,22 @@ class DenseLayer(nn.Module):
 
 class Transition(nn.Sequential):
     def __init__(self, channels: int, out: int) -> None:
-        super().__init__(nn.BatchNorm2d(channels), nn.ReLU(), nn.Conv2d(channels, out, 1, bias=False),
-                         nn.AvgPool2d(2, 2))
+        super().__init__(
+            nn.BatchNorm2d(channels), nn.ReLU(), nn.Conv2d(channels, out, 1, bias=False), nn.AvgPool2d(2, 2)
+        )
 
 
-def densenet121_features(in_channels: int = 3, growth: int = 32, blocks=(6, 12, 24, 16),
-                         init: int = 64, bottleneck: int = 4) -> tuple[nn.Sequential, int]:
+def densenet121_features(
+    in_channels: int = 3, growth: int = 32, blocks=(6, 12, 24, 16), init: int = 64, bottleneck: int = 4
+) -> tuple[nn.Sequential, int]:
     """DenseNet-121's feature trunk (Huang et al. 2017; torchvision's `features` layout) and its
     output channels (1024)."""
-    layers: list[nn.Module] = [nn.Conv2d(in_channels, init, 7, stride=2, padding=3, bias=False),
-                               nn.BatchNorm2d(init), nn.ReLU(), nn.MaxPool2d(3, stride=2, padding=1)]
+    layers: list[nn.Module] = [
+        nn.Conv2d(in_channels, init, 7, stride=2, padding=3, bias=False),
+        nn.BatchNorm2d(init),
+        nn.ReLU(),
+        nn.MaxPool2d(3, stride=2, padding=1),
+    ]
     channels = init
     for i, n in enumerate(blocks):
         for _ in range(n):
@@ -102,34 +108,43 @@ class DenseNetEvaluator(nn.Module):
 
 # ------------------------------------------------------------------ the fast evaluator
 def conv_bn(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
-    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride=stride, padding=1, bias=False), nn.BatchNorm2d(cout),
-                         nn.ReLU())
+    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride=stride, padding=1, bias=False), nn.BatchNorm2d(cout), nn.ReLU())
 
 
 class FastEvaluator(nn.Module):
     """Trunk once per observation, an oriented window per candidate (see the module docstring).
     The window is `window_px` heightmap pixels on a side (the open RG2 spans 68 px, a push's
-    path 50 px beside its start), centred on the candidate for a grasp and reaching forward
+    path 50 px beside its start), centered on the candidate for a grasp and reaching forward
     along the push for a push, read at `window_cells` x `window_cells` points."""
 
     architecture = "fast"
 
-    def __init__(self, primitive: str = "grasp", width: int = 32, window_px: float = 96.0,
-                 window_cells: int = 20) -> None:
+    def __init__(
+        self, primitive: str = "grasp", width: int = 32, window_px: float = 96.0, window_cells: int = 20
+    ) -> None:
         super().__init__()
         self.primitive = primitive
         self.window_px = window_px
         self.window_cells = window_cells
         # Stride 4 (56 x 56 at 224 px): the window also reads the raw maps at full resolution.
-        self.trunk = nn.Sequential(conv_bn(2, 16, 2), conv_bn(16, width, 2), conv_bn(width, width),
-                                   conv_bn(width, width))
+        self.trunk = nn.Sequential(
+            conv_bn(2, 16, 2), conv_bn(16, width, 2), conv_bn(width, width), conv_bn(width, width)
+        )
         head_in = width + 2  # trunk features, and the raw height and target mask in the window
         # No global pool in the head: where in the gripper's frame something lies (under the
         # jaws, between them, ahead of the push) is what decides, so the last map is flattened.
         side = (window_cells + 3) // 4
-        self.head = nn.Sequential(nn.Conv2d(head_in, 24, 1, bias=False), nn.BatchNorm2d(24), nn.ReLU(),
-                                  conv_bn(24, 32, 2), conv_bn(32, 32, 2), nn.Flatten(),
-                                  nn.Linear(32 * side * side, 64), nn.ReLU(), nn.Linear(64, 1))
+        self.head = nn.Sequential(
+            nn.Conv2d(head_in, 24, 1, bias=False),
+            nn.BatchNorm2d(24),
+            nn.ReLU(),
+            conv_bn(24, 32, 2),
+            conv_bn(32, 32, 2),
+            nn.Flatten(),
+            nn.Linear(32 * side * side, 64),
+            nn.ReLU(),
+            nn.Linear(64, 1),
+        )
 
     def windows(self, pixel: torch.Tensor, angle_rad: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
         """Sampling grids (N, window_cells, window_cells, 2) in normalised image coordinates:
@@ -144,13 +159,19 @@ class FastEvaluator(nn.Module):
         theta[:, 0, 0], theta[:, 0, 1] = c * scale[0], -s * scale[0]
         theta[:, 1, 0], theta[:, 1, 1] = s * scale[1], c * scale[1]
         forward = 0.25 if self.primitive == "push" else 0.0  # a push's window reaches ahead of its start
-        centre_x = (pixel[:, 1] + 0.5) / w * 2 - 1 + forward * theta[:, 0, 0] * 2
-        centre_y = (pixel[:, 0] + 0.5) / h * 2 - 1 + forward * theta[:, 1, 0] * 2
-        theta[:, 0, 2], theta[:, 1, 2] = centre_x, centre_y
+        center_x = (pixel[:, 1] + 0.5) / w * 2 - 1 + forward * theta[:, 0, 0] * 2
+        center_y = (pixel[:, 0] + 0.5) / h * 2 - 1 + forward * theta[:, 1, 0] * 2
+        theta[:, 0, 2], theta[:, 1, 2] = center_x, center_y
         return F.affine_grid(theta, (n, 1, self.window_cells, self.window_cells), align_corners=False)
 
-    def forward(self, heightmap: torch.Tensor, target_mask: torch.Tensor, pixel: torch.Tensor,
-                angle_rad: torch.Tensor, obs_index: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(
+        self,
+        heightmap: torch.Tensor,
+        target_mask: torch.Tensor,
+        pixel: torch.Tensor,
+        angle_rad: torch.Tensor,
+        obs_index: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         maps = torch.cat([heightmap / HEIGHT_SCALE_M, target_mask], 1)  # (B, 2, H, W)
         features = self.trunk(maps)
         grid = self.windows(pixel.to(maps.dtype), angle_rad.to(maps.dtype), maps.shape[-2:])

@@ -35,7 +35,7 @@ from ge_drake.sim.station.pool import (
     park,
     park_all,
     pool_capacity,
-    set_colour,
+    set_color,
     shape_counts,
 )
 from ge_drake.sim.station.queries import (
@@ -95,7 +95,7 @@ __all__ = [
     "pool_capacity",
     "render",
     "render_label_of",
-    "set_colour",
+    "set_color",
     "settle",
     "shape_counts",
     "tool_pose",

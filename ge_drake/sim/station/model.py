@@ -42,8 +42,14 @@ from ge_drake.core.gripper import RG2
 from ge_drake.sim.model_files import UR5E_URDF, block_sdf_path
 from ge_drake.sim.station.state import CameraModel
 
-ARM_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
-              "wrist_1_joint", "wrist_2_joint", "wrist_3_joint")
+ARM_JOINTS = (
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+)
 
 
 # Arm folded up over its base: nothing of it inside the camera's view.
@@ -101,8 +107,7 @@ def add_table(plant: MultibodyPlant, config: Config) -> None:
     # A welded body, not geometry on the world body: with world-body geometry, hydroelastic
     # contact next to locked (parked) bodies crashed Drake 1.51.1 (segfault in
     # CalcGeometryContactData).
-    table = plant.AddRigidBody("table", plant.AddModelInstance("table"),
-                               SpatialInertia.SolidBoxWithMass(20.0, *size))
+    table = plant.AddRigidBody("table", plant.AddModelInstance("table"), SpatialInertia.SolidBoxWithMass(20.0, *size))
     plant.WeldFrames(plant.world_frame(), table.body_frame(), X_WTable)
     plant.RegisterCollisionGeometry(table, RigidTransform(), Box(*size), "table", props)
     plant.RegisterVisualGeometry(table, RigidTransform(), Box(*size), "table", np.array([0.35, 0.33, 0.38, 1.0]))
@@ -134,15 +139,22 @@ def add_camera(builder: DiagramBuilder, scene_graph, config: Config) -> tuple[Rg
     core = RenderCameraCore("vtk", info, ClippingRange(cam.near_m, cam.far_m), RigidTransform())
     cx, cy = config.workspace.center_xy_m
     # Camera frame C: z_C along the optical axis (straight down), x_C along +x_W.
-    X_WC = RigidTransform(RollPitchYaw(np.pi, 0.0, 0.0),
-                          [cx, cy, config.workspace.table_top_z_m + cam.height_above_table_m])
-    sensor = builder.AddSystem(RgbdSensor(
-        scene_graph.world_frame_id(), X_WC, ColorRenderCamera(core, False),
-        DepthRenderCamera(core, DepthRange(cam.near_m + 1e-3, cam.far_m - 1e-3))))
+    X_WC = RigidTransform(
+        RollPitchYaw(np.pi, 0.0, 0.0), [cx, cy, config.workspace.table_top_z_m + cam.height_above_table_m]
+    )
+    sensor = builder.AddSystem(
+        RgbdSensor(
+            scene_graph.world_frame_id(),
+            X_WC,
+            ColorRenderCamera(core, False),
+            DepthRenderCamera(core, DepthRange(cam.near_m + 1e-3, cam.far_m - 1e-3)),
+        )
+    )
     sensor.set_name("camera")
     builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
-    model = CameraModel(info.width(), info.height(), info.focal_x(), info.focal_y(),
-                        info.center_x(), info.center_y(), X_WC)
+    model = CameraModel(
+        info.width(), info.height(), info.focal_x(), info.focal_y(), info.center_x(), info.center_y(), X_WC
+    )
     return sensor, model
 
 
@@ -154,16 +166,19 @@ def set_gains(plant: MultibodyPlant, model: ModelInstanceIndex, kp: float, kd: f
             actuator.set_controller_gains(PdControllerGains(p=kp, d=kd))
 
 
-def add_diff_ik(builder: DiagramBuilder, control_plant: MultibodyPlant, tool) -> DifferentialInverseKinematicsIntegrator:
-    params = DifferentialInverseKinematicsParameters(control_plant.num_positions(),
-                                                     control_plant.num_velocities())
-    params.set_joint_position_limits((control_plant.GetPositionLowerLimits(),
-                                      control_plant.GetPositionUpperLimits()))
+def add_diff_ik(
+    builder: DiagramBuilder, control_plant: MultibodyPlant, tool
+) -> DifferentialInverseKinematicsIntegrator:
+    params = DifferentialInverseKinematicsParameters(control_plant.num_positions(), control_plant.num_velocities())
+    params.set_joint_position_limits((control_plant.GetPositionLowerLimits(), control_plant.GetPositionUpperLimits()))
     v_max = control_plant.GetVelocityUpperLimits()
     params.set_joint_velocity_limits((-v_max, v_max))
     params.set_nominal_joint_position(Q_HOME)
-    diff_ik = builder.AddSystem(DifferentialInverseKinematicsIntegrator(
-        control_plant, control_plant.world_frame(), tool, DIFF_IK_TIME_STEP_S, params))
+    diff_ik = builder.AddSystem(
+        DifferentialInverseKinematicsIntegrator(
+            control_plant, control_plant.world_frame(), tool, DIFF_IK_TIME_STEP_S, params
+        )
+    )
     diff_ik.set_name("diff_ik")
     return diff_ik
 
@@ -171,5 +186,4 @@ def add_diff_ik(builder: DiagramBuilder, control_plant: MultibodyPlant, tool) ->
 def filter_robot_self_collisions(plant: MultibodyPlant, scene_graph, arm, gripper) -> None:
     bodies = [plant.get_body(i) for i in plant.GetBodyIndices(arm) + plant.GetBodyIndices(gripper)]
     geometry_set = plant.CollectRegisteredGeometries(bodies)
-    scene_graph.collision_filter_manager().Apply(
-        CollisionFilterDeclaration().ExcludeWithin(geometry_set))
+    scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(geometry_set))

@@ -1,4 +1,4 @@
-"""Scenes in the station: the block pool's parking, colours and placing, loading a scene (placed
+"""Scenes in the station: the block pool's parking, colors and placing, loading a scene (placed
 or dropped in waves) with the clock restarted at zero."""
 
 from __future__ import annotations
@@ -47,7 +47,6 @@ def capacity_for(specs) -> dict[str, int]:
     return capacity
 
 
-
 def park(station: Station, obj: PooledObject) -> None:
     """Takes a block out of the scene: under the table, at rest, locked."""
     context = station.plant_context
@@ -65,10 +64,10 @@ def park_all(station: Station) -> None:
     station.blocks.active = []
 
 
-def set_colour(station: Station, obj: PooledObject, rgb: tuple[int, int, int]) -> None:
-    """Recolours a pooled block in the render context's engine (perception role), and with a
+def set_color(station: Station, obj: PooledObject, rgb: tuple[int, int, int]) -> None:
+    """Recolors a pooled block in the render context's engine (perception role), and with a
     Meshcat in the diagram its illustration in the simulation's context as well, so that
-    recordings show the scene's colours (the visualizer resends geometry whose version changed)."""
+    recordings show the scene's colors (the visualizer resends geometry whose version changed)."""
     if tuple(rgb) == tuple(obj.rgb):
         return
     sg_context = station.scene_graph.GetMyMutableContextFromRoot(station.render_context)
@@ -82,14 +81,14 @@ def set_colour(station: Station, obj: PooledObject, rgb: tuple[int, int, int]) -
         station.scene_graph.RemoveRole(sg_context, source, geometry_id, Role.kPerception)
         station.scene_graph.AssignRole(sg_context, source, geometry_id, props)
     if station.visualizer is not None:
-        _set_illustration_colour(station, obj, diffuse)
+        _set_illustration_color(station, obj, diffuse)
     obj.rgb = tuple(rgb)
 
 
 class _ResentIllustrationFilter(logging.Filter):
     """Drops Drake's warning that illustration changes after the visualizer initialised have no
     effect: the recording (recording.EpisodeStory) deletes the visualizer's geometry after the
-    recolour, so it is sent again in the scene's colours. Every other Drake message passes."""
+    recolor, so it is sent again in the scene's colors. Every other Drake message passes."""
 
     def filter(self, record: logging.LogRecord) -> bool:
         return "Updating illustration role properties must be done before" not in record.getMessage()
@@ -98,7 +97,7 @@ class _ResentIllustrationFilter(logging.Filter):
 logging.getLogger("drake").addFilter(_ResentIllustrationFilter())
 
 
-def _set_illustration_colour(station: Station, obj: PooledObject, diffuse: Rgba) -> None:
+def _set_illustration_color(station: Station, obj: PooledObject, diffuse: Rgba) -> None:
     sg_context = station.scene_graph.GetMyMutableContextFromRoot(station.context)
     inspector = station.scene_graph.model_inspector()
     source = station.plant.get_source_id()
@@ -129,7 +128,7 @@ def load_scene(station: Station, spec: SceneSpec) -> None:
         k = taken.get(obj_spec.shape, 0)
         taken[obj_spec.shape] = k + 1
         pooled = station.blocks.by_shape[obj_spec.shape][k]
-        set_colour(station, pooled, obj_spec.rgb)
+        set_color(station, pooled, obj_spec.rgb)
         pooled.in_scene = True
         station.blocks.active.append(pooled)
     hold_arm(station, Q_HOME, opening_m=RG2.max_opening_m)
@@ -148,9 +147,14 @@ def _set_rolling_resistance(station: Station) -> None:
         body = pooled.body
         inertia = body.default_rotational_inertia().CalcPrincipalMomentsOfInertia()
         # A quaternion floating joint: q = [qw qx qy qz x y z], v = [w_WB, v_WB] (in W).
-        entries.append(RollingBody(int(body.index()), body.floating_positions_start() + 6,
-                                   nq + body.floating_velocities_start_in_v(),
-                                   station.rolling.coefficient(float(max(inertia)))))
+        entries.append(
+            RollingBody(
+                int(body.index()),
+                body.floating_positions_start() + 6,
+                nq + body.floating_velocities_start_in_v(),
+                station.rolling.coefficient(float(max(inertia))),
+            )
+        )
     station.rolling.set_bodies(station.rolling.GetMyMutableContextFromRoot(station.context), entries)
 
 
@@ -177,8 +181,9 @@ def _drop_in_waves(station: Station, spec: SceneSpec) -> None:
         for i in waiting:
             if all(np.linalg.norm(xy[i] - xy[j]) >= radii[i] + radii[j] for j in wave):
                 wave.append(i)
-        poses = {j: station.plant.EvalBodyPoseInWorld(station.plant_context, station.blocks.active[j].body)
-                 for j in dropped}
+        poses = {
+            j: station.plant.EvalBodyPoseInWorld(station.plant_context, station.blocks.active[j].body) for j in dropped
+        }
         for i in wave:
             z = spec.objects[i].p_WO[2]
             for j, X_WOj in poses.items():

@@ -3,11 +3,11 @@ the camera sees, and whether the arm overlaps anything at a posture."""
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from ge_drake.core.timing import Stopwatch
 from ge_drake.sim.station.state import Station, copy_scene_positions
 
 
@@ -59,7 +59,7 @@ def settle(station: Station, time_cap_s: float | None = None) -> SettleReport:
     sim = station.config.sim
     cap = sim.settle_time_cap_s if time_cap_s is None else time_cap_s
     ws = station.config.workspace
-    start_wall = time.perf_counter()
+    clock = Stopwatch()
     station.set_arm_lock(True)
     start = station.context.get_time()
     in_scene = [k for k, o in enumerate(station.blocks.active) if o.in_scene]
@@ -68,22 +68,25 @@ def settle(station: Station, time_cap_s: float | None = None) -> SettleReport:
     while station.context.get_time() - start < cap - 1e-9:
         station.simulator.AdvanceTo(station.context.get_time() + sim.settle_window_s)
         current = station.object_poses()
-        moving = [k for k, (a, b) in enumerate(zip(previous, current))
-                  if k in in_scene and (
-                      np.linalg.norm(a.translation() - b.translation()) > sim.settle_translation_tol_m
-                      or a.rotation().InvertAndCompose(b.rotation()).ToAngleAxis().angle()
-                      > sim.settle_rotation_tol_rad)]
+        moving = [
+            k
+            for k, (a, b) in enumerate(zip(previous, current))
+            if k in in_scene
+            and (
+                np.linalg.norm(a.translation() - b.translation()) > sim.settle_translation_tol_m
+                or a.rotation().InvertAndCompose(b.rotation()).ToAngleAxis().angle() > sim.settle_rotation_tol_rad
+            )
+        ]
         previous = current
         if not moving:
             break
     station.set_arm_lock(False)
     poses = station.object_poses()
-    below = tuple(k for k, X in enumerate(poses)
-                  if k in in_scene and X.translation()[2] < ws.table_top_z_m - 0.01)
-    outside = tuple(k for k, X in enumerate(poses)
-                    if k in in_scene and not ws.contains_xy(X.translation()[0], X.translation()[1]))
-    return SettleReport(not moving, station.context.get_time() - start,
-                        time.perf_counter() - start_wall, tuple(moving), below, outside)
+    below = tuple(k for k, X in enumerate(poses) if k in in_scene and X.translation()[2] < ws.table_top_z_m - 0.01)
+    outside = tuple(
+        k for k, X in enumerate(poses) if k in in_scene and not ws.contains_xy(X.translation()[0], X.translation()[1])
+    )
+    return SettleReport(not moving, station.context.get_time() - start, clock.elapsed_s, tuple(moving), below, outside)
 
 
 @dataclass(frozen=True)
@@ -109,7 +112,8 @@ def render_label_of(station: Station, scene_index: int) -> int:
 
 def arm_collisions_at(station, snapshot, q: np.ndarray) -> list[str]:
     """Names of table or block geometries that the arm's links or the gripper housing overlap
-    with the arm at q, the scene as in `snapshot` (a root context holding a copy of the scene, see `geometry_context`)."""
+    with the arm at q, the scene as in `snapshot` (a root context holding a copy of the scene,
+    see `geometry_context`)."""
     plant = station.plant
     plant_context = plant.GetMyMutableContextFromRoot(snapshot)
     plant.SetPositions(plant_context, station.arm, q)

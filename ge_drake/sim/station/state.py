@@ -67,8 +67,7 @@ class CameraModel:
     X_WC: RigidTransform
 
 
-
-@dataclass
+@dataclass(kw_only=True)  # built with keywords: twenty-odd fields, several of one type
 class Station:
     """The fixed wiring of the one diagram, the scene's state (`blocks`), and the root contexts
     (see the module docstring)."""
@@ -137,8 +136,9 @@ def drop_perception_geometry(station: Station, context: Context) -> None:
 
 def copy_scene_positions(station: Station, context: Context) -> Context:
     """Gives the plant in root context `context` the simulation's positions now; returns it."""
-    station.plant.SetPositions(station.plant.GetMyMutableContextFromRoot(context),
-                               station.plant.GetPositions(station.plant_context))
+    station.plant.SetPositions(
+        station.plant.GetMyMutableContextFromRoot(context), station.plant.GetPositions(station.plant_context)
+    )
     return context
 
 
