@@ -15,7 +15,7 @@ Protocols (`--protocol`):
   so a trial varies what a physical rerun varies: every object's start pose is jittered by a
   seeded +-`--jitter-mm` in the plane and +-`--jitter-deg` in yaw (trial 0 unjittered), and
   the policy's sampling seed is the trial number.
-- `cases`: the project's own adversarial cases (ge_drake/cases), as `gi`.
+- `cases`: the project's own adversarial cases (ge_drake/core/cases), as `gi`.
 - `files`: the preset files given with `--files` (and `--target-index`), as `gi`.
 - `novel`: seeded clutter of 10 objects (`--objects`), half of them blocks and half meshes from
   `--mesh-dir` (each *.obj at the scale its meshes.yaml gives), the target a colored mesh:
@@ -23,7 +23,7 @@ Protocols (`--protocol`):
 
 A trial ends with success (the target lifted alone), when the motion budget (`--budget`, 5) is
 spent, or earlier when the episode stops (target lifted with another block, target out of view,
-a simulator fault, no action left). Trials run on `runner.run_jobs`: one log per policy
+a simulator fault, no action left). Trials run on `core.jobs.run_jobs`: one log per policy
 (`OUT/POLICY/trials.jsonl`), appended as each trial finishes; rerunning the command skips
 finished trials; a crashed trial is recorded with its reason; `--ray` runs them on a cluster.
 `OUT/summary.json` and `OUT/summary.md` hold the figures per policy and case: success rate with

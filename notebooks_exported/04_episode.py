@@ -15,7 +15,7 @@
 # chose, the value and the rule that chose it. The whole episode is also kept as a Meshcat
 # recording (HTML, opens offline in a browser) that tells the same story: the blocks in their
 # scene colors, a cone over the target, each step's action drawn and labelled
-# (`ge_drake.recording.EpisodeStory`).
+# (`ge_drake.sim.recording.EpisodeStory`).
 
 # %%
 import functools

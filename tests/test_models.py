@@ -25,7 +25,7 @@ def dh_forward_kinematics(q: np.ndarray) -> np.ndarray:
 
 def test_generated_model_files_are_fresh():
     stale = [str(path) for path, text in all_model_files().items() if not path.exists() or path.read_text() != text]
-    assert not stale, f"run `python -m ge_drake.models`; stale: {stale}"
+    assert not stale, f"run `python -m ge_drake.sim.model_files`; stale: {stale}"
 
 
 def test_forward_kinematics_matches_dh_over_1000_configurations():

@@ -335,3 +335,22 @@ def test_a_grasp_that_lifted_the_blocker_it_was_chosen_for_ends_the_run_of_failu
     assert failed_grasps_in_a_row([missed, blocker]) == 0
     assert failed_grasps_in_a_row([blocker, missed, other]) == 2
     assert failed_grasps_in_a_row([missed, {**blocker, "lifted_object": None}]) == 2
+
+
+def test_the_policy_and_the_collector_share_one_candidate_check_differing_only_in_named_settings():
+    """GEPolicy and the collector both call `candidates.checked_candidates`; what differs between
+    them is two CandidateSettings fields, and the ablations are settings too."""
+    import ge_drake.learning.collection as collection
+    import ge_drake.planning.policy as policy
+    from ge_drake.core.gripper import RG2
+    from ge_drake.planning.candidates import COLLECTOR_SETTINGS, checked_candidates
+
+    assert collection.checked_candidates is checked_candidates is policy.checked_candidates
+    ge, collector = asdict(GEConfig().candidates), asdict(COLLECTOR_SETTINGS)
+    assert {k for k in ge if ge[k] != collector[k]} == {"openings_m", "exclusive_target"}
+    assert GEConfig().candidates.openings_m == RG2.pregrasp_openings_m and COLLECTOR_SETTINGS.openings_m is None
+    assert GEConfig(adaptive_opening=False, exclusive_target_grasps=False).candidates == COLLECTOR_SETTINGS
+    assert GEConfig(**ABLATIONS["no_push"]).candidates.pushes is False
+    assert GEConfig(**ABLATIONS["no_nontarget_grasp"]).candidates.target_grasps_only is True
+    assert GEConfig(**ABLATIONS["random_sampler"]).candidates.sampler == "uniform"
+    assert GEConfig(**ABLATIONS["ge_unchecked"]).candidates.model_checked is False

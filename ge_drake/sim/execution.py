@@ -4,7 +4,7 @@ The arm moves kinematically through free space (home -> the first key pose, solv
 the control plant, and on down the descent while its fingertips stay clear of the clutter the
 heightmap shows: `PrimitivePlan.free_descent_s`) and is simulated, tracking the key poses
 through differential IK, for the whole contact phase (descent, close, lift or push). Blocks at
-rest with nothing moving near them sleep (activity.Sleeper) and wake when the gripper or a
+rest with nothing moving near them sleep (sleeping_blocks.Sleeper) and wake when the gripper or a
 moving block comes near.
 
 Faults are outcomes: an IK failure, a simulator fault, an object knocked out of the workspace

@@ -1,7 +1,7 @@
 """Model files under models/: the RG2 and the blocks are generated from their one definition.
 
-`python -m ge_drake.models` rewrites models/rg2 and models/blocks from `ge_drake.gripper.RG2`
-and `ge_drake.blocks.SHAPES`; a test fails if the committed files are stale. The UR5e
+`python -m ge_drake.sim.model_files` rewrites models/rg2 and models/blocks from `core.gripper.RG2`
+and `core.blocks.SHAPES`; a test fails if the committed files are stale. The UR5e
 (models/ur5e/ur5e.urdf) is authored by hand from UR's DH table.
 """
 
@@ -232,7 +232,7 @@ def write_models() -> list[Path]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m ge_drake.models",
+        prog="python -m ge_drake.sim.model_files",
         description="Regenerate models/rg2 and models/blocks from their Python definitions.",
     )
     parser.parse_args(argv)

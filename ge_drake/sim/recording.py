@@ -1,7 +1,7 @@
 """Meshcat recordings that tell an episode's story.
 
 The visualizer draws what the plant holds, and the blocks wear their scene colors there too
-(`station.pool.set_color` recolors their illustration with their perception). `EpisodeStory`
+(`sim.station.pool.set_color` recolors their illustration with their perception). `EpisodeStory`
 adds what a viewer needs to follow the episode:
 - the camera framed on the workspace, from the side opposite the arm;
 - a cone over the target, in the target's color, following it from step to step;

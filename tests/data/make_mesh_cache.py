@@ -1,5 +1,5 @@
 """Makes tests/data/mesh_cache: the convex pieces of the five test meshes at their scales in
-meshes/meshes.yaml, as `ge_drake.meshes.load_mesh_pieces` caches them. The tests copy this
+meshes/meshes.yaml, as `ge_drake.core.meshes.load_mesh_pieces` caches them. The tests copy this
 folder into their scratch cache (tests/conftest.py), so that a fresh machine does not run
 CoACD on the five meshes in every process that loads them; one test still decomposes a mesh
 in an empty cache. Run it again after a change to the pieces' recipe (`DECOMPOSITION_VERSION`).
