@@ -44,7 +44,7 @@ from typing import Any
 import matplotlib
 from tqdm import tqdm
 
-from ge_drake.core.config import load_config
+from ge_drake.core.config import load_config, plain_config, with_camera
 from ge_drake.core.files import atomic_write_json
 from ge_drake.core.jobs import ResultLog, run_jobs
 from ge_drake.core.scene import SceneError, parse_object_counts
@@ -60,6 +60,7 @@ from ge_drake.core.validation import (
 )
 from ge_drake.planning.evaluators.weights import EvaluatorError
 from ge_drake.planning.policy import DEFAULT_WEIGHTS, POLICIES, make_policy, policy_settings
+from ge_drake.sim.camera_noise import CAMERA_MODELS
 from ge_drake.study.benchmark import (
     DEFAULT_GI_DIR,
     DEFAULT_OBJECTS,
@@ -121,12 +122,13 @@ def _what_was_run(run: dict[str, Any]) -> dict[str, Any]:
     protocol = _PROTOCOL_DEFAULTS | run["protocol"]
     return {
         "protocol": {k: v for k, v in protocol.items() if k != "trials"},
-        **{k: run.get(k) for k in ("weights_digest", "rule", "config")},
+        **{k: run.get(k) for k in ("weights_digest", "rule")},
+        "config": plain_config(run["config"], "run.json: config"),
     }
 
 
 def run_main(args: argparse.Namespace) -> int:
-    config = load_config(args.config)
+    config = with_camera(load_config(args.config), args.camera)
     protocol = protocol_from_args(args)
     for job in protocol.jobs()[:: max(1, protocol.trials)]:  # every case loads, before anything runs
         protocol.scene(job, config)
@@ -248,6 +250,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS, help="evaluator weights (grasp/, push/)")
     run.add_argument("--rule", choices=("paper", "reference"), default="paper")
     run.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
+    run.add_argument(
+        "--camera",
+        choices=CAMERA_MODELS,
+        default=None,
+        help="the camera: ideal (exact render, the default) or d415 (a RealSense D415's noise and holes)",
+    )
     run.add_argument("--workers", type=int, default=2, help="local worker processes (one station each)")
     run.add_argument(
         "--ray", default=None, metavar="ADDRESS", help="run the trials on a Ray cluster ('auto', an address)"

@@ -14,7 +14,7 @@ from pathlib import Path
 from pydrake.geometry import Meshcat
 
 from ge_drake.core.blocks import TARGET_COLORS, shape_label
-from ge_drake.core.config import load_config
+from ge_drake.core.config import load_config, with_camera
 from ge_drake.core.scene import SceneError, SceneSpec, random_scene
 from ge_drake.core.scene_files import case_names, load_case, load_preset, mesh_folder
 from ge_drake.core.validation import (
@@ -31,6 +31,7 @@ from ge_drake.export.limits import ExportError
 from ge_drake.export.writers import export_episode
 from ge_drake.planning.evaluators.weights import EvaluatorError
 from ge_drake.planning.policy import DEFAULT_WEIGHTS, POLICIES, make_policy
+from ge_drake.sim.camera_noise import CAMERA_MODELS
 from ge_drake.sim.episode import run_episode
 from ge_drake.sim.execution import execute
 from ge_drake.sim.recording import EpisodeStory
@@ -116,6 +117,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, default=None, help="write step_KK.npz and episode.json here")
     run.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
     run.add_argument(
+        "--camera",
+        choices=CAMERA_MODELS,
+        default=None,
+        help="the camera: ideal (exact render, the default) or d415 (a RealSense D415's noise and holes)",
+    )
+    run.add_argument(
         "--export",
         type=Path,
         default=None,
@@ -191,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         check_args(args)
-        config = load_config(args.config)
+        config = with_camera(load_config(args.config), args.camera)
         spec = scene_from_args(args, config)
     except (SceneError, ValueError) as error:
         print(f"error: {one_line(error)}", file=sys.stderr)

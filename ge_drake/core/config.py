@@ -9,9 +9,10 @@ The workspace is the 0.448 m square x in [-0.724, -0.276], y in [-0.224, 0.224],
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import typing
-from dataclasses import dataclass, field, fields, is_dataclass
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -102,6 +103,11 @@ class CameraConfig:
     fov_y_rad: float = float(np.deg2rad(60.0))
     near_m: float = 0.05
     far_m: float = 1.5
+    # "ideal": the renderer's exact images; "d415": a RealSense D415-class camera's depth noise,
+    # invalid bands, flying pixels, holes and color noise (sim.camera_noise), seeded by
+    # `noise_seed`, the scene and the time of the frame.
+    model: Literal["ideal", "d415"] = "ideal"
+    noise_seed: int = 0
 
 
 @dataclass(frozen=True)
@@ -336,6 +342,18 @@ def load_config(path: str | Path | None) -> Config:
             "a mapping of configuration sections",
         ) from None
     return config_from_dict(data if data is not None else {}, str(path))
+
+
+def with_camera(config: Config, model: str | None) -> Config:
+    """The configuration with its camera model replaced (`--camera`); unchanged for None."""
+    return config if model is None else replace(config, camera=replace(config.camera, model=model))
+
+
+def plain_config(data: Any, where: str = "config") -> dict[str, Any]:
+    """A stored configuration with today's defaults filled in, as JSON: two records compare
+    equal when they describe the same configuration, also when one was written before a field
+    existed (it ran with that field's default)."""
+    return json.loads(json.dumps(config_from_dict(data, where).to_dict()))
 
 
 DEFAULT_CONFIG = Config()

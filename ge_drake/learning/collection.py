@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from ge_drake.core.config import Config
+from ge_drake.core.config import Config, plain_config
 from ge_drake.core.decisions import Decision
 from ge_drake.core.jobs import ResultLog, run_jobs
 from ge_drake.core.scene import SceneSpec, random_scene
@@ -268,7 +268,8 @@ def collect(
 ) -> dict[str, Any]:
     """Runs (or continues) a collection into `out`; returns the manifest."""
     manifest = load_manifest(out)
-    if manifest is not None and manifest["configuration"] != configuration_of(config, options):
+    stored = manifest and {**manifest["configuration"], "config": plain_config(manifest["configuration"]["config"])}
+    if manifest is not None and stored != configuration_of(config, options):
         raise CollectError(
             f"{out}: holds a collection made with another configuration or options "
             f"(see its manifest.json); expected the same, or another --out"

@@ -4,6 +4,7 @@ from the render's label image (the simulator's truth).
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import replace
 
 import numpy as np
@@ -15,12 +16,27 @@ from ge_drake.perception.heightmaps import Heightmaps, make_heightmaps
 from ge_drake.perception.masks import label_mask, mask_center
 from ge_drake.perception.observation import Observation
 from ge_drake.perception.segmentation import segment_color
-from ge_drake.sim.station import Station, render, render_label_of
+from ge_drake.sim.camera_noise import D415, noisy_color, noisy_depth
+from ge_drake.sim.station import CameraImages, Station, render, render_label_of
+
+
+def camera_images(station: Station, spec: SceneSpec) -> CameraImages:
+    """The camera's frame of the scene as it stands: the ideal render, or with the `d415`
+    camera's faults, seeded by the config's noise seed, the scene and the simulation time (the
+    same frame for the same scene at the same moment)."""
+    images = render(station)
+    camera = station.config.camera
+    if camera.model == "ideal":
+        return images
+    key = zlib.crc32(spec.name.encode())
+    rng = np.random.default_rng([camera.noise_seed, key, int(round(station.context.get_time() * 1000))])
+    depth = noisy_depth(images.depth_m, station.camera_model.fx, D415, rng)
+    return CameraImages(noisy_color(images.rgb, D415, rng), depth, images.label)
 
 
 def observe(station: Station, spec: SceneSpec, target_index: int | None = None) -> Observation:
     target_index = spec.target_index if target_index is None else target_index
-    images = render(station)
+    images = camera_images(station, spec)
     hm: Heightmaps = make_heightmaps(
         images.rgb, images.depth_m, images.label, station.camera_model, station.config.workspace
     )
