@@ -21,12 +21,14 @@ NO_LABEL = -1
 @dataclass(frozen=True)
 class Heightmaps:
     """color_heightmap: (H, W, 3) uint8 RGB; depth_heightmap_m: (H, W) float32, metres above the
-    table, 0 where empty; label_heightmap: (H, W) int32 render label of the top point, -1 none.
-    Row index grows with world y, column index with world x."""
+    table, 0 where empty; label_heightmap: (H, W) int32 render label of the top point, -1 none
+    (None for a frame without a label image: a real camera's); seen: (H, W) bool, the cells a
+    camera ray reached. Row index grows with world y, column index with world x."""
 
     color_heightmap: np.ndarray
     depth_heightmap_m: np.ndarray
-    label_heightmap: np.ndarray
+    label_heightmap: np.ndarray | None
+    seen: np.ndarray | None = None
 
 
 def back_project(depth_m: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray]:
@@ -47,9 +49,10 @@ def back_project(depth_m: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray]:
 
 
 def make_heightmaps(
-    rgb: np.ndarray, depth_m: np.ndarray, label: np.ndarray, camera, workspace: Workspace
+    rgb: np.ndarray, depth_m: np.ndarray, label: np.ndarray | None, camera, workspace: Workspace
 ) -> Heightmaps:
-    """rgb (h, w, 3|4) uint8, depth_m (h, w) float32 z-depth, label (h, w) int render labels."""
+    """rgb (h, w, 3|4) uint8, depth_m (h, w) float32 z-depth, label (h, w) int render labels
+    (None: a real camera has none)."""
     n = workspace.cells
     p_W, flat = back_project(depth_m, camera)
     row, col = workspace.cells_of_xy(p_W[:, 0], p_W[:, 1])
@@ -67,6 +70,11 @@ def make_heightmaps(
     depth_hm[cell] = height
     color_hm = np.zeros((n * n, 3), np.uint8)
     color_hm[cell] = rgb.reshape(-1, rgb.shape[-1])[pixel, :3]
-    label_hm = np.full(n * n, NO_LABEL, np.int32)
-    label_hm[cell] = label.reshape(-1)[pixel]
-    return Heightmaps(color_hm.reshape(n, n, 3), depth_hm.reshape(n, n), label_hm.reshape(n, n))
+    seen = np.zeros(n * n, bool)
+    seen[cell] = True
+    label_hm = None
+    if label is not None:
+        label_hm = np.full(n * n, NO_LABEL, np.int32)
+        label_hm[cell] = label.reshape(-1)[pixel]
+        label_hm = label_hm.reshape(n, n)
+    return Heightmaps(color_hm.reshape(n, n, 3), depth_hm.reshape(n, n), label_hm, seen.reshape(n, n))

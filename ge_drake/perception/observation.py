@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ge_drake.perception.frame import CameraModel
 from ge_drake.perception.masks import iou
 
 
@@ -21,7 +22,11 @@ class Observation:
     depth_heightmap_m: np.ndarray
     target_mask: np.ndarray
     target_mask_segmented: np.ndarray | None
-    label_heightmap: np.ndarray
+    label_heightmap: np.ndarray | None
+    # What the camera-only planner needs besides the heightmaps: the cells a ray reached and
+    # the camera that took the frame (its pose bounds what the unseen cells can hold).
+    seen: np.ndarray | None = None
+    camera: CameraModel | None = None
 
     @property
     def segmentation_iou(self) -> float | None:

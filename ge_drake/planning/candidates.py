@@ -18,6 +18,7 @@ from ge_drake.perception.masks import mask_center
 from ge_drake.perception.observation import Observation
 from ge_drake.planning.generators import Candidates, Generated, SCTConfig, generate, roi_pixels
 from ge_drake.planning.model_check import ExactChecker
+from ge_drake.planning.scene_model import perceived_scene
 from ge_drake.sim.truth import scene_from_station
 
 # Sideways clearance the model check demands of the fingers' descent: the simulated arm tracks
@@ -42,6 +43,10 @@ class CandidateSettings:
     # The check knows the target: a grasp whose pads would close on it beside another block
     # (lifting both, a failure) is removed like a strike.
     exclusive_target: bool = False
+    # Where the check's scene comes from: "truth", the blocks' true poses and identities (the
+    # simulator's: the collector's labels, the oracle); "camera", the planner's own model of
+    # the frame (planning.scene_model: seen geometry, unseen space, segmented instances).
+    scene_source: Literal["truth", "camera"] = "truth"
 
 
 COLLECTOR_SETTINGS = CandidateSettings()
@@ -58,13 +63,13 @@ class CheckedCandidates:
     proposed_pushes: int
     checker: ExactChecker | None  # None when not model-checked
     wall_s: dict[str, float] = field(default_factory=dict)  # generate, check
+    target: int | None = None  # the target's object in the checker's scene (perceived or true)
 
 
 def model_checker(
     station, depth_heightmap_m: np.ndarray, clearance_m: float = MODEL_CHECK_CLEARANCE_M, target: int | None = None
 ) -> ExactChecker:
-    """The exact checker of the station's scene (the simulator's truth, `sim.truth`, until the
-    planner models the scene from its camera alone: issue 28)."""
+    """The exact checker of the station's true scene (`sim.truth`: the oracle, the collector)."""
     return ExactChecker(
         scene_from_station(station),
         depth_heightmap_m,
@@ -72,6 +77,19 @@ def model_checker(
         clearance_m=clearance_m,
         target=target,
     )
+
+
+def camera_checker(obs: Observation, workspace: Workspace, clearance_m: float, exclusive: bool):
+    """The exact checker of the scene the planner perceives, and the perceived target's id."""
+    perceived = perceived_scene(obs, obs.target_mask, workspace)
+    checker = ExactChecker(
+        perceived.scene,
+        obs.depth_heightmap_m,
+        workspace=workspace,
+        clearance_m=clearance_m,
+        target=perceived.target if exclusive else None,
+    )
+    return checker, perceived.target
 
 
 def uniform_candidates(
@@ -140,9 +158,11 @@ def checked_candidates(
     proposed = len(grasps), len(pushes)
     checker = None
     with timed(wall_s, "check"):
-        if settings.model_checked:
-            checker = model_checker(
-                station, obs.depth_heightmap_m, settings.clearance_m, target if settings.exclusive_target else None
-            )
+        if settings.model_checked and settings.scene_source == "camera":
+            checker, target = camera_checker(obs, workspace, settings.clearance_m, settings.exclusive_target)
+        elif settings.model_checked:
+            exclusive = target if settings.exclusive_target else None
+            checker = model_checker(station, obs.depth_heightmap_m, settings.clearance_m, exclusive)
+        if checker is not None:
             grasps, pushes = passing(checker, grasps, pushes, settings.openings_m)
-    return CheckedCandidates(grasps, pushes, generated, *proposed, checker, wall_s)
+    return CheckedCandidates(grasps, pushes, generated, *proposed, checker, wall_s, target)

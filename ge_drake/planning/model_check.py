@@ -131,55 +131,75 @@ def scene_from_boxes(
     return _scene(parts, top)
 
 
+def columns_mesh(rows: np.ndarray, cols: np.ndarray, heights_m: np.ndarray, workspace: Workspace) -> fcl.BVHModel:
+    """One box per cell column (table top to `heights_m` above it), all in one triangle BVH (a
+    separate FCL object per cell would cost a Python callback per overlapping cell). Every
+    gripper part is wider than a cell, so it cannot sit inside a column without crossing one of
+    its faces: the surface test is exact here."""
+    res = workspace.resolution_m
+    x = workspace.x_min_m + cols * res
+    y = workspace.y_min_m + rows * res
+    z0 = np.full(len(rows), workspace.table_top_z_m)
+    z1 = workspace.table_top_z_m + heights_m.astype(float)
+    corners = np.stack(
+        [
+            np.stack([x + dx * res, y + dy * res, np.where(dz, z1, z0)], axis=-1)
+            for dz in (0, 1)
+            for dy in (0, 1)
+            for dx in (0, 1)
+        ],
+        axis=1,
+    )  # (N, 8, 3)
+    triangles = (np.arange(len(rows))[:, None, None] * 8 + _BOX_FACES[None]).reshape(-1, 3)
+    mesh = fcl.BVHModel()
+    mesh.beginModel(len(rows) * 8, len(triangles))
+    mesh.addSubModel(corners.reshape(-1, 3), triangles)
+    mesh.endModel()
+    return mesh
+
+
+_BOX_FACES = np.array(
+    [
+        [0, 1, 3],
+        [0, 3, 2],
+        [4, 6, 7],
+        [4, 7, 5],
+        [0, 4, 5],
+        [0, 5, 1],
+        [2, 3, 7],
+        [2, 7, 6],
+        [0, 2, 6],
+        [0, 6, 4],
+        [1, 5, 7],
+        [1, 7, 3],
+    ]
+)
+
+
+def scene_from_columns(
+    heights_m: np.ndarray,
+    owners: np.ndarray,
+    workspace: Workspace = DEFAULT_CONFIG.workspace,
+    min_height_m: float = 0.002,
+) -> FclScene:
+    """Cell columns of `heights_m` (H, W) above the table, each owned by the scene object
+    `owners` (H, W) names, one BVH per owner; and the table."""
+    parts = [_table(workspace)]
+    column = heights_m > min_height_m
+    for owner in np.unique(owners[column]):
+        rows, cols = np.nonzero(column & (owners == owner))
+        parts.append((columns_mesh(rows, cols, heights_m[rows, cols], workspace), fcl.Transform(), int(owner)))
+    top = workspace.table_top_z_m + float(heights_m.max(initial=0.0))
+    return _scene(parts, top)
+
+
 def scene_from_heightmap(
     depth_heightmap_m: np.ndarray, workspace: Workspace = DEFAULT_CONFIG.workspace, min_height_m: float = 0.002
 ) -> FclScene:
-    """What the camera saw: one box per occupied cell column, all in one triangle BVH (a
-    separate FCL object per cell would cost a Python callback per overlapping cell), and the
-    table. Every gripper part is wider than a cell, so it cannot sit inside a column without
-    crossing one of its faces: the surface test is exact here."""
-    rows, cols = np.nonzero(depth_heightmap_m > min_height_m)
-    parts = [_table(workspace)]
-    if len(rows):
-        res = workspace.resolution_m
-        x = workspace.x_min_m + cols * res
-        y = workspace.y_min_m + rows * res
-        h = depth_heightmap_m[rows, cols].astype(float)
-        z0 = np.full_like(h, workspace.table_top_z_m)
-        z1 = workspace.table_top_z_m + h
-        corners = np.stack(
-            [
-                np.stack([x + dx * res, y + dy * res, np.where(dz, z1, z0)], axis=-1)
-                for dz in (0, 1)
-                for dy in (0, 1)
-                for dx in (0, 1)
-            ],
-            axis=1,
-        )  # (N, 8, 3)
-        faces = np.array(
-            [
-                [0, 1, 3],
-                [0, 3, 2],
-                [4, 6, 7],
-                [4, 7, 5],
-                [0, 4, 5],
-                [0, 5, 1],
-                [2, 3, 7],
-                [2, 7, 6],
-                [0, 2, 6],
-                [0, 6, 4],
-                [1, 5, 7],
-                [1, 7, 3],
-            ]
-        )
-        triangles = (np.arange(len(rows))[:, None, None] * 8 + faces[None]).reshape(-1, 3)
-        mesh = fcl.BVHModel()
-        mesh.beginModel(len(rows) * 8, len(triangles))
-        mesh.addSubModel(corners.reshape(-1, 3), triangles)
-        mesh.endModel()
-        parts.append((mesh, fcl.Transform(), 0))  # the camera cannot tell the blocks apart: all are object 0
-    top = workspace.table_top_z_m + float(depth_heightmap_m.max(initial=0.0))
-    return _scene(parts, top)
+    """What the camera saw, as one object: one box per occupied cell column, and the table (the
+    camera cannot tell the blocks apart here: all are object 0)."""
+    owners = np.zeros(depth_heightmap_m.shape, int)
+    return scene_from_columns(depth_heightmap_m, owners, workspace, min_height_m)
 
 
 @dataclass(frozen=True)

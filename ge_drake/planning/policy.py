@@ -5,7 +5,7 @@ evaluators and chosen by the conditional-greedy rule (`choose`); the named ablat
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -16,6 +16,7 @@ from ge_drake.core.files import MODELS_DIR
 from ge_drake.core.gripper import RG2
 from ge_drake.core.timing import timed
 from ge_drake.perception.masks import mask_center
+from ge_drake.perception.observation import Observation
 from ge_drake.planning.baselines import baseline_policy, sct_grasp_policy
 from ge_drake.planning.blockers import BLOCKER_RULE, blocker_grasp, target_probe_grasps
 from ge_drake.planning.candidates import (
@@ -69,6 +70,10 @@ class GEConfig:
     blocker_angles: int = 8
     blocker_min_value: float = 0.3
     sct: SCTConfig = field(default_factory=SCTConfig)
+    # "truth": the model check reads the blocks' true poses and identities and the label image's
+    # target mask (the oracle); "camera": only the frame (planning.scene_model, the color
+    # segmenter's target mask).
+    scene_model: Literal["truth", "camera"] = "truth"
 
     @property
     def openings_m(self) -> tuple[float, ...] | None:
@@ -86,6 +91,7 @@ class GEConfig:
             clearance_m=self.clearance_m,
             openings_m=self.openings_m,
             exclusive_target=self.exclusive_target_grasps,
+            scene_source=self.scene_model,
         )
 
 
@@ -181,11 +187,14 @@ class GEPolicy:
     def __call__(self, obs, station, spec=None, record=None) -> Decision | NoAction | None:
         self.last_log = log = DecisionLog()
         self.last_scored, self.last_checked = {}, {}
+        if self.cfg.scene_model == "camera":
+            obs = camera_view(obs)
         center = mask_center(obs.target_mask)
         if center is None:
             return None
-        target = spec.target_index if spec is not None else None
+        target = spec.target_index if spec is not None and self.cfg.scene_model == "truth" else None
         checked = checked_candidates(obs, station, self.rng, self.cfg.candidates, target)
+        target = checked.target
         grasps = self._with_target_probes(checked, obs, center, target, log)
         pushes = checked.pushes
         log_proposals(log, checked, grasps)
@@ -299,6 +308,14 @@ class GEPolicy:
         return decision
 
 
+def camera_view(obs: Observation) -> Observation:
+    """The observation as the camera-only planner reads it: the target's mask from the color
+    segmenter (empty when the target is not a color it knows), no label image."""
+    segmented = obs.target_mask_segmented
+    mask = segmented if segmented is not None else np.zeros_like(obs.target_mask)
+    return replace(obs, target_mask=mask, target_mask_segmented=mask, label_heightmap=None)
+
+
 def log_proposals(log: DecisionLog, checked: CheckedCandidates, grasps: Candidates) -> None:
     """The generate and check stages' counts and times, into the decision's log."""
     generated = checked.generated
@@ -326,6 +343,9 @@ ABLATIONS = {  # --policy NAME: the GEConfig changes of the paper's comparison r
     # The object-aware check without its blocker rule: with no target grasp free, the evaluators'
     # choice stands. What the blocker grasps cost in motions and buy in success.
     "ge_no_blocker_rule": {"blocker_aware": False},
+    # The planner that sees only its camera: its scene model, instances and target mask from the
+    # frame (issue 28). It becomes `ge` once it holds the oracle's figures.
+    "ge_camera": {"scene_model": "camera"},
 }
 
 

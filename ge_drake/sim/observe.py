@@ -47,7 +47,9 @@ def observe(station: Station, spec: SceneSpec, target_index: int | None = None) 
         if target.label in TARGET_COLORS
         else None
     )
-    return Observation(hm.color_heightmap, hm.depth_heightmap_m, mask, segmented, hm.label_heightmap)
+    return Observation(
+        hm.color_heightmap, hm.depth_heightmap_m, mask, segmented, hm.label_heightmap, hm.seen, station.camera_model
+    )
 
 
 def visible_target(station: Station, spec: SceneSpec, rng: np.random.Generator) -> SceneSpec:

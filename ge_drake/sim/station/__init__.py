@@ -13,6 +13,7 @@ built once per process and reused across episodes. By job:
 Everything a caller needs is importable from `ge_drake.station`.
 """
 
+from ge_drake.perception.frame import CameraModel
 from ge_drake.sim.station.arm import FREE_SPACE_JOINT_SPEED_RAD_S, hold_arm, move_arm_simulated, tool_pose
 from ge_drake.sim.station.build import StationCache, build_station
 from ge_drake.sim.station.model import (
@@ -50,7 +51,6 @@ from ge_drake.sim.station.queries import (
 )
 from ge_drake.sim.station.state import (
     BlockPool,
-    CameraModel,
     PooledObject,
     Station,
     copy_scene_positions,

@@ -39,8 +39,8 @@ from pydrake.systems.sensors import CameraInfo, RgbdSensor
 from ge_drake.core.blocks import SHAPES
 from ge_drake.core.config import Config
 from ge_drake.core.gripper import RG2
+from ge_drake.perception.frame import CameraModel
 from ge_drake.sim.model_files import UR5E_URDF, block_sdf_path
-from ge_drake.sim.station.state import CameraModel
 
 ARM_JOINTS = (
     "shoulder_pan_joint",

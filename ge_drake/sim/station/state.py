@@ -29,6 +29,7 @@ from pydrake.systems.sensors import RgbdSensor
 
 from ge_drake.core.blocks import LABEL_COLORS
 from ge_drake.core.config import Config
+from ge_drake.perception.frame import CameraModel
 from ge_drake.sim.controllers import ArmCommandSelector, PoseTrajectorySource, RG2Controller
 from ge_drake.sim.rolling_resistance import RollingResistance
 
@@ -52,19 +53,6 @@ class BlockPool:
 
     by_shape: dict[str, list[PooledObject]]
     active: list[PooledObject] = field(default_factory=list)
-
-
-@dataclass
-class CameraModel:
-    """Pinhole intrinsics (pixels) and the pose of the camera frame C in W."""
-
-    width: int
-    height: int
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-    X_WC: RigidTransform
 
 
 @dataclass(kw_only=True)  # built with keywords: twenty-odd fields, several of one type

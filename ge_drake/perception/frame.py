@@ -1,0 +1,31 @@
+"""A camera frame: what the planner is given, as a real RGB-D camera gives it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+
+@dataclass
+class CameraModel:
+    """Pinhole intrinsics (pixels) and the pose of the camera frame C in W."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    X_WC: RigidTransform
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    """One RGB-D frame: rgb (h, w, 3 or 4) uint8, depth_m (h, w) float32 z-depth in metres (0 or
+    non-finite where the camera has none), and the camera that took it (intrinsics and X_WC)."""
+
+    rgb: np.ndarray
+    depth_m: np.ndarray
+    camera: CameraModel

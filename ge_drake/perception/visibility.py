@@ -1,0 +1,91 @@
+"""What the camera did not see, and what it can hold.
+
+A top-down camera leaves cells no ray reaches: the table in a block's perspective shadow, a hole
+in a noisy depth image. Such a cell is neither empty nor full. The rays that pass over it to
+the surfaces beyond it (away from the camera's nadir) sweep everything above the lowest of them
+free; below it anything may stand. `unseen_ceiling_m` is that bound per cell: the height the
+lowest ray over the cell passes at, so a gripper may descend into an unseen cell only as far as
+the camera has seen it free. `shadow_casters` names the object whose shadow an unseen cell is:
+the first seen occupied cell on the way back toward the nadir.
+
+The rays over an unseen cell u are taken along the radial line through it: the ray to the top
+point of a seen cell v beyond u (horizontal distance S_v from the nadir, height h_v) passes
+over u (distance s_u) at h_v + (H - h_v)(1 - s_u / S_v), H the camera's height. Rays to
+farther points pass higher, so the nearest seen cells beyond give the bound.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ge_drake.core.config import Workspace
+from ge_drake.perception.frame import CameraModel
+
+SHADOW_REACH_CELLS = 40  # farthest a shadow reaches: 8 cm, a 10 cm block at the workspace's corner
+
+
+def _radial_steps(workspace: Workspace, camera: CameraModel, rows: np.ndarray, cols: np.ndarray, steps: np.ndarray):
+    """(rows, cols) of the cells `steps` cells outward (positive) or inward (negative) from each
+    given cell along its radial line from the camera's nadir, and their horizontal distances."""
+    p_nadir = camera.X_WC.translation()[:2]
+    xy = _xy_of_cells(workspace, rows, cols)
+    away = xy - p_nadir
+    distance = np.linalg.norm(away, axis=1)
+    direction = away / np.maximum(distance, 1e-9)[:, None]
+    res = workspace.resolution_m
+    points = xy[:, None, :] + steps[None, :, None] * res * direction[:, None, :]  # (N, K, 2)
+    r, c = workspace.cells_of_xy(points[..., 0], points[..., 1])
+    return r, c, distance[:, None] + steps[None, :] * res, distance
+
+
+def _xy_of_cells(workspace: Workspace, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    res = workspace.resolution_m
+    return np.column_stack([workspace.x_min_m + (cols + 0.5) * res, workspace.y_min_m + (rows + 0.5) * res])
+
+
+def unseen_ceiling_m(
+    depth_heightmap_m: np.ndarray, seen: np.ndarray, camera: CameraModel, workspace: Workspace, cap_m: float
+) -> np.ndarray:
+    """(H, W) float: for each unseen cell the height above the table up to which it may be
+    occupied (at most `cap_m`, where no ray passes over it within reach); for seen cells, their
+    height."""
+    out = np.where(seen, depth_heightmap_m, 0.0).astype(np.float32)
+    rows, cols = np.nonzero(~seen)
+    if not len(rows):
+        return out
+    n = workspace.cells
+    steps = np.arange(1, SHADOW_REACH_CELLS + 1, dtype=float)
+    r, c, s_v, s_u = _radial_steps(workspace, camera, rows, cols, steps)
+    inside = (r >= 0) & (r < n) & (c >= 0) & (c < n)
+    r, c = np.clip(r, 0, n - 1), np.clip(c, 0, n - 1)
+    # Beyond the map the table goes on (the camera sees it; objects outside the workspace are
+    # the rare exception): a ray leaving the map ends on the table top.
+    usable = ~inside | seen[r, c]
+    h_v = np.where(inside, depth_heightmap_m[r, c], 0.0).astype(float)
+    camera_h = camera.X_WC.translation()[2] - workspace.table_top_z_m
+    over_u = h_v + (camera_h - h_v) * (1.0 - s_u[:, None] / np.maximum(s_v, 1e-9))
+    bound = np.where(usable, over_u, np.inf).min(axis=1)
+    out[rows, cols] = np.minimum(bound, cap_m)
+    return out
+
+
+def shadow_casters(
+    instances: np.ndarray, seen: np.ndarray, occupied: np.ndarray, camera: CameraModel, workspace: Workspace
+) -> np.ndarray:
+    """(H, W) int: each unseen cell's caster, the instance of the first seen occupied cell toward
+    the nadir (else beyond it, away from the camera); -1 where none is within reach. Seen cells
+    keep their instance."""
+    out = instances.copy()
+    rows, cols = np.nonzero(~seen)
+    if not len(rows):
+        return out
+    n = workspace.cells
+    steps = np.concatenate([-np.arange(1, SHADOW_REACH_CELLS + 1), np.arange(1, SHADOW_REACH_CELLS + 1)]).astype(float)
+    r, c, _, _ = _radial_steps(workspace, camera, rows, cols, steps)
+    inside = (r >= 0) & (r < n) & (c >= 0) & (c < n)
+    r, c = np.clip(r, 0, n - 1), np.clip(c, 0, n - 1)
+    hit = inside & seen[r, c] & occupied[r, c]
+    first = np.argmax(hit, axis=1)
+    found = hit[np.arange(len(rows)), first]
+    out[rows, cols] = np.where(found, instances[r[np.arange(len(rows)), first], c[np.arange(len(rows)), first]], -1)
+    return out

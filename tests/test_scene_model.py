@@ -1,0 +1,118 @@
+"""The camera-only scene model (planning.scene_model): unseen space is not free, instances come
+from the frame, and the segmenter's quality holds on seeded scenes."""
+
+import numpy as np
+import pytest
+from pydrake.math import RotationMatrix
+
+from ge_drake.core.blocks import LABEL_COLORS
+from ge_drake.core.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
+from ge_drake.perception.instances import matched_quality, segment_instances
+from ge_drake.planning.generators import Candidates
+from ge_drake.planning.model_check import TABLE, ExactChecker, scene_from_heightmap
+from ge_drake.planning.scene_model import UNSEEN, perceived_scene
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.observe import observe
+from ge_drake.sim.station import render_label_of
+from ge_drake.sim.truth import scene_from_station
+
+
+def shadowed_scene() -> SceneSpec:
+    """A red long block on end, 10 cm tall, and behind it (away from the camera's nadir at
+    x = -0.5) a grey half cylinder lying low, 2.5 cm tall, its near half in the block's shadow."""
+    upright = (0.0, 0.0, 0.0)
+    tall = ObjectSpec(
+        "long_block", "red", LABEL_COLORS["red"], (-0.40, 0.0, resting_z_m("long_block", RotationMatrix())), upright
+    )
+    low = ObjectSpec(
+        "half_cylinder",
+        "block",
+        LABEL_COLORS["block"],
+        (-0.348, 0.0, resting_z_m("half_cylinder", RotationMatrix())),
+        upright,
+    )
+    return SceneSpec("case", "shadowed", (tall, low), 0)
+
+
+@pytest.fixture(scope="module")
+def shadowed(cache):
+    spec = shadowed_scene()
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    return station, spec, observe(station, spec)
+
+
+def grasp_ring(center: tuple[int, int], radius_px: int) -> Candidates:
+    """Grasps on a ring of pixels around `center`, at eight jaw angles each."""
+    rows, cols = np.mgrid[-radius_px : radius_px + 1, -radius_px : radius_px + 1]
+    keep = np.hypot(rows, cols) <= radius_px
+    pixels = np.column_stack([rows[keep] + center[0], cols[keep] + center[1]])
+    angles = np.arange(8) * np.pi / 8
+    pixels, angles = np.repeat(pixels, len(angles), axis=0), np.tile(angles, len(pixels))
+    return Candidates("grasp", pixels.astype(int), angles, np.ones(len(angles), bool))
+
+
+def test_a_grasp_descending_into_a_block_hidden_in_a_shadow_is_refused(shadowed):
+    station, spec, obs = shadowed
+    ws = station.config.workspace
+    hidden = 1
+    assert not obs.seen.all()  # the tall block casts a shadow
+    truth = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws)
+    # The shadow-blind check with 2 mm to spare: a strike it misses is not one at the edge of a
+    # seen cell (the heightmap's quantisation), but one in space the camera did not see.
+    naive = ExactChecker(
+        scene_from_heightmap(obs.depth_heightmap_m, ws), obs.depth_heightmap_m, workspace=ws, clearance_m=0.002
+    )
+    perceived = perceived_scene(obs, obs.target_mask_segmented, ws)
+    camera = ExactChecker(perceived.scene, obs.depth_heightmap_m, workspace=ws)
+    candidates = grasp_ring(ws.pixel_of_xy(-0.352, 0.0), 20)  # around the hidden block
+    # The grasps whose descent strikes only the hidden block, which the shadow-blind heightmap
+    # check lets through: the camera's model must refuse every one of them.
+    striking = [
+        k
+        for k, (p, a) in enumerate(zip(candidates.pixels, candidates.angles_rad))
+        if truth.descent_blockers(tuple(p), float(a)) == {hidden} and naive.grasp(tuple(p), float(a))[0]
+    ]
+    assert len(striking) >= 5
+    assert not any(camera.grasp(tuple(candidates.pixels[k]), float(candidates.angles_rad[k]))[0] for k in striking)
+    # What they strike in the camera's model is the shadow, owned by the block that casts it.
+    met = set().union(
+        *(camera.descent_blockers(tuple(candidates.pixels[k]), float(candidates.angles_rad[k])) for k in striking)
+    )
+    assert perceived.target in met and UNSEEN not in met and TABLE not in met
+
+
+def test_the_perceived_target_is_the_color_segmenters_and_its_shadow_is_its_own(shadowed):
+    station, spec, obs = shadowed
+    perceived = perceived_scene(obs, obs.target_mask_segmented, station.config.workspace)
+    assert (perceived.instances[obs.target_mask_segmented] == perceived.target).all()
+    unseen_columns = ~obs.seen & (perceived.heights_m > 0.002)
+    assert unseen_columns.any()
+    # The shadow behind the target (toward +x, away from the nadir), up to the hidden block, is
+    # the target's; the hidden block's own shadow lies beyond it.
+    behind = unseen_columns.copy()
+    behind[:, : station.config.workspace.pixel_of_xy(-0.40, 0.0)[1]] = False
+    behind[:, station.config.workspace.pixel_of_xy(-0.348, 0.0)[1] :] = False
+    assert (perceived.instances[behind] == perceived.target).mean() > 0.9
+
+
+# Measured over 102 seeded scenes of 10, 15 and 20 objects with the ideal camera
+# (benchmarks/bench_instances.py, BENCHMARKS.md): the bound sits below the spread seen there.
+SCENES = [(10, 1), (15, 2), (20, 3)]
+MIN_MEAN_IOU, MAX_OVER, MAX_UNDER = 0.7, 0.2, 0.3
+
+
+@pytest.mark.slow
+def test_the_segmenter_keeps_its_measured_quality_on_seeded_scenes(cache):
+    results = []
+    for n, seed in SCENES:
+        spec = random_scene(n, 710_000 + seed)
+        station = cache.for_scene(spec)
+        prepare_scene(station, spec)
+        obs = observe(station, spec)
+        labels = {render_label_of(station, j): j for j in range(len(spec.objects))}
+        truth = np.vectorize(lambda v: labels.get(int(v), -1))(obs.label_heightmap)
+        results.append(matched_quality(segment_instances(obs.color_heightmap, obs.depth_heightmap_m, obs.seen), truth))
+    assert np.mean([r["mean_iou"] for r in results]) >= MIN_MEAN_IOU, results
+    assert np.mean([r["over_segmented"] for r in results]) <= MAX_OVER, results
+    assert np.mean([r["under_segmented"] for r in results]) <= MAX_UNDER, results
