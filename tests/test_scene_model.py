@@ -116,3 +116,20 @@ def test_the_segmenter_keeps_its_measured_quality_on_seeded_scenes(cache):
     assert np.mean([r["mean_iou"] for r in results]) >= MIN_MEAN_IOU, results
     assert np.mean([r["over_segmented"] for r in results]) <= MAX_OVER, results
     assert np.mean([r["under_segmented"] for r in results]) <= MAX_UNDER, results
+
+
+def test_merged_columns_cover_exactly_the_cells_at_their_heights():
+    from ge_drake.planning.model_check import merged_columns
+
+    rng = np.random.default_rng(0)
+    heights = rng.integers(0, 4, size=(40, 50)) * 7  # mm, with flat runs to merge
+    mask = heights > 0
+    r0, r1, c0, c1, h = merged_columns(mask, heights)
+    painted = np.zeros_like(heights)
+    count = np.zeros_like(heights)
+    for a, b, c, d, v in zip(r0, r1, c0, c1, h):
+        painted[a:b, c:d] = v
+        count[a:b, c:d] += 1
+    assert (count[mask] == 1).all() and (count[~mask] == 0).all()  # every cell once, no other
+    assert np.array_equal(painted, np.where(mask, heights, 0))
+    assert len(r0) < mask.sum()  # merged

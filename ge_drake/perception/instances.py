@@ -17,7 +17,7 @@ from scipy.ndimage import distance_transform_edt
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-OCCUPIED_MIN_M = 0.002  # a cell this far above the table holds something
+OCCUPIED_MIN_M = 0.005  # a cell this far above the table holds something (a d415 table cell reads +-2 mm)
 DEPTH_EDGE_M = 0.004
 COLOR_EDGE = 18.0
 # Lightness counts a third: a face turned from the light is darker, not another color.
@@ -51,7 +51,12 @@ def segment_instances(
     occupied = depth_heightmap_m > OCCUPIED_MIN_M
     if seen is not None:
         occupied &= seen
-    lab = cv2.cvtColor(np.ascontiguousarray(color_heightmap), cv2.COLOR_RGB2LAB).astype(float)
+    # A 3 x 3 median first, as a depth camera's pipeline smooths before it segments: a noisy
+    # camera's speckle would otherwise cut every face into fragments (bench_instances.py: mean
+    # IoU 0.55 without it on the d415 camera, 0.77 with it; 0.83 and 0.86 on the ideal one).
+    depth_heightmap_m = cv2.medianBlur(np.ascontiguousarray(depth_heightmap_m, np.float32), 3)
+    color_heightmap = cv2.medianBlur(np.ascontiguousarray(color_heightmap), 3)
+    lab = cv2.cvtColor(color_heightmap, cv2.COLOR_RGB2LAB).astype(float)
     lab[..., 0] *= 100.0 / 255.0  # OpenCV's 8-bit L is scaled to 0-255
     # Steep cells (a block's side, a cylinder's flank) join nothing: where two objects touch,
     # their surfaces slope down into the crease between them.

@@ -136,26 +136,45 @@ def columns_mesh(rows: np.ndarray, cols: np.ndarray, heights_m: np.ndarray, work
     separate FCL object per cell would cost a Python callback per overlapping cell). Every
     gripper part is wider than a cell, so it cannot sit inside a column without crossing one of
     its faces: the surface test is exact here."""
+    ones = np.ones(len(rows), int)
+    return boxes_mesh(rows, rows + ones, cols, cols + ones, heights_m, workspace)
+
+
+def boxes_mesh(
+    row0: np.ndarray, row1: np.ndarray, col0: np.ndarray, col1: np.ndarray, heights_m: np.ndarray, workspace: Workspace
+) -> fcl.BVHModel:
+    """Boxes over cell ranges [row0, row1) x [col0, col1), table top to `heights_m`, in one BVH."""
     res = workspace.resolution_m
-    x = workspace.x_min_m + cols * res
-    y = workspace.y_min_m + rows * res
-    z0 = np.full(len(rows), workspace.table_top_z_m)
-    z1 = workspace.table_top_z_m + heights_m.astype(float)
+    x = np.stack([workspace.x_min_m + col0 * res, workspace.x_min_m + col1 * res])
+    y = np.stack([workspace.y_min_m + row0 * res, workspace.y_min_m + row1 * res])
+    z = np.stack([np.full(len(row0), workspace.table_top_z_m), workspace.table_top_z_m + heights_m.astype(float)])
     corners = np.stack(
-        [
-            np.stack([x + dx * res, y + dy * res, np.where(dz, z1, z0)], axis=-1)
-            for dz in (0, 1)
-            for dy in (0, 1)
-            for dx in (0, 1)
-        ],
-        axis=1,
+        [np.stack([x[dx], y[dy], z[dz]], axis=-1) for dz in (0, 1) for dy in (0, 1) for dx in (0, 1)], axis=1
     )  # (N, 8, 3)
-    triangles = (np.arange(len(rows))[:, None, None] * 8 + _BOX_FACES[None]).reshape(-1, 3)
+    triangles = (np.arange(len(row0))[:, None, None] * 8 + _BOX_FACES[None]).reshape(-1, 3)
     mesh = fcl.BVHModel()
-    mesh.beginModel(len(rows) * 8, len(triangles))
+    mesh.beginModel(len(row0) * 8, len(triangles))
     mesh.addSubModel(corners.reshape(-1, 3), triangles)
     mesh.endModel()
     return mesh
+
+
+def merged_columns(mask: np.ndarray, heights_mm: np.ndarray):
+    """The cells of `mask` as few boxes: runs of equal height along each row, then equal runs
+    of consecutive rows merged. Returns (row0, row1, col0, col1, height_mm) arrays."""
+    rows, cols = np.nonzero(mask)
+    h = heights_mm[rows, cols]
+    start = np.r_[True, (rows[1:] != rows[:-1]) | (cols[1:] != cols[:-1] + 1) | (h[1:] != h[:-1])]
+    first = np.flatnonzero(start)
+    last = np.r_[first[1:] - 1, len(rows) - 1]
+    seg_row, seg_c0, seg_c1, seg_h = rows[first], cols[first], cols[last] + 1, h[first]
+    order = np.lexsort((seg_row, seg_h, seg_c1, seg_c0))
+    seg_row, seg_c0, seg_c1, seg_h = seg_row[order], seg_c0[order], seg_c1[order], seg_h[order]
+    same = (seg_c0[1:] == seg_c0[:-1]) & (seg_c1[1:] == seg_c1[:-1]) & (seg_h[1:] == seg_h[:-1])
+    begin = np.r_[True, ~(same & (seg_row[1:] == seg_row[:-1] + 1))]
+    first = np.flatnonzero(begin)
+    last = np.r_[first[1:] - 1, len(seg_row) - 1]
+    return seg_row[first], seg_row[last] + 1, seg_c0[first], seg_c1[first], seg_h[first]
 
 
 _BOX_FACES = np.array(
@@ -181,14 +200,25 @@ def scene_from_columns(
     owners: np.ndarray,
     workspace: Workspace = DEFAULT_CONFIG.workspace,
     min_height_m: float = 0.002,
+    merge: bool = True,
 ) -> FclScene:
     """Cell columns of `heights_m` (H, W) above the table, each owned by the scene object
-    `owners` (H, W) names, one BVH per owner; and the table."""
+    `owners` (H, W) names, one BVH per owner; and the table. With `merge`, heights are rounded
+    up to whole millimetres (the check can only grow) and equal neighbouring columns merged, so
+    that a block's flat top is a few boxes, not hundreds of columns: the BVH builds and answers
+    several times faster. Without, each column is exact."""
     parts = [_table(workspace)]
     column = heights_m > min_height_m
+    heights_mm = np.ceil(heights_m * 1000.0 - 1e-6).astype(np.int64)
     for owner in np.unique(owners[column]):
-        rows, cols = np.nonzero(column & (owners == owner))
-        parts.append((columns_mesh(rows, cols, heights_m[rows, cols], workspace), fcl.Transform(), int(owner)))
+        cells = column & (owners == owner)
+        if merge:
+            r0, r1, c0, c1, h = merged_columns(cells, heights_mm)
+            mesh = boxes_mesh(r0, r1, c0, c1, h / 1000.0, workspace)
+        else:
+            rows, cols = np.nonzero(cells)
+            mesh = columns_mesh(rows, cols, heights_m[rows, cols], workspace)
+        parts.append((mesh, fcl.Transform(), int(owner)))
     top = workspace.table_top_z_m + float(heights_m.max(initial=0.0))
     return _scene(parts, top)
 
@@ -199,7 +229,7 @@ def scene_from_heightmap(
     """What the camera saw, as one object: one box per occupied cell column, and the table (the
     camera cannot tell the blocks apart here: all are object 0)."""
     owners = np.zeros(depth_heightmap_m.shape, int)
-    return scene_from_columns(depth_heightmap_m, owners, workspace, min_height_m)
+    return scene_from_columns(depth_heightmap_m, owners, workspace, min_height_m, merge=False)
 
 
 @dataclass(frozen=True)
@@ -254,8 +284,10 @@ class ExactChecker:
         self.rg2 = rg2
         self.workspace = workspace
         self.primitives = primitives
+        self._objects = list(zip(scene.objects, scene.owners))
+        self._blocks = [(o, owner) for o, owner in self._objects if owner != TABLE]
         self._block_manager = fcl.DynamicAABBTreeCollisionManager()
-        self._block_manager.registerObjects([o for o, b in zip(scene.objects, scene.is_block) if b])
+        self._block_manager.registerObjects([o for o, _ in self._blocks])
         self._block_manager.setup()
         self._lift_m, self._clearance_m = primitives.approach_height_m, clearance_m
         self._open_at: dict[float, tuple[_SweptParts, fcl.CollisionObject]] = {}  # per pre-grasp opening
@@ -287,12 +319,15 @@ class ExactChecker:
         return data.result.is_collision
 
     def _owners_met(self, manager, obj, R: np.ndarray, p: np.ndarray) -> set[int]:
-        """The scene objects (owners) that `obj` at (R, p) touches."""
+        """The scene objects (owners) that `obj` at (R, p) touches: one yes-or-no query per
+        scene object the broadphase finds near it (listing every contact instead costs a Python
+        object per contact: thousands against a heightmap's columns)."""
         obj.setTransform(fcl.Transform(R, p))
-        data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=100_000, enable_contact=True))
-        manager.collide(obj, data, fcl.defaultCollisionCallback)
-        owner = self._owner_by_geometry
-        return {owner[id(g)] for c in data.result.contacts for g in (c.o1, c.o2) if id(g) in owner}
+        if not self._hits(manager, obj, R, p):
+            return set()
+        objects = self._blocks if manager is self._block_manager else self._objects
+        request = fcl.CollisionRequest()
+        return {owner for other, owner in objects if fcl.collide(obj, other, request, fcl.CollisionResult())}
 
     def _swept_near(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray):
         """(part, its center) for the parts whose sweep reaches down to the blocks or the table."""
