@@ -133,3 +133,26 @@ def test_merged_columns_cover_exactly_the_cells_at_their_heights():
     assert (count[mask] == 1).all() and (count[~mask] == 0).all()  # every cell once, no other
     assert np.array_equal(painted, np.where(mask, heights, 0))
     assert len(r0) < mask.sum()  # merged
+
+
+def test_a_lone_blocks_own_shadow_is_too_thin_to_hide_a_block_and_does_not_refuse_its_grasps(cache):
+    """The size prior: the thin shadow behind a block standing alone cannot hold another block,
+    so the grasps the true geometry passes (a finger beside the block, in its shadow) pass."""
+    tall = shadowed_scene().objects[0]
+    spec = SceneSpec("case", "alone", (tall,), 0)
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    ws = station.config.workspace
+    assert not obs.seen.all()
+    truth = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws)
+    perceived = perceived_scene(obs, obs.target_mask_segmented, ws)
+    camera = ExactChecker(perceived.scene, obs.depth_heightmap_m, workspace=ws)
+    candidates = grasp_ring(ws.pixel_of_xy(-0.40, 0.0), 6)
+    passing = [
+        (tuple(p), float(a))
+        for p, a in zip(candidates.pixels, candidates.angles_rad)
+        if all(truth.grasp(tuple(p), float(a)))
+    ]
+    assert len(passing) >= 20
+    assert np.mean([all(camera.grasp(*c)) for c in passing]) >= 0.9

@@ -3,7 +3,12 @@
 From one observation (heightmaps, the cells the camera's rays reached, the camera's pose):
 - geometry: a column per seen occupied cell, up to its height;
 - unseen space: a column per unseen cell up to the lowest ray that passes over it
-  (`perception.visibility`): the gripper may descend only where the camera has seen it free;
+  (`perception.visibility`), where something can be: a block fits under the ceiling there in
+  one of its resting poses (`hiding_poses`: the pose's height under the ceiling, a disc as wide
+  as its footprint's short side within the region, a necessary condition at any yaw), or a
+  block seen beside the unseen region may run on into it (within `CONTINUATION_REACH_M` of
+  where its visible part borders it). Elsewhere the unseen sliver cannot hide a block and is
+  free: behind every block lies its own shadow, and a finger beside the block descends into it;
 - identities: instances segmented from color and depth (`perception.instances`), the target
   the color segmenter's mask (the target the user named); an unseen cell belongs to the object
   whose shadow it is, or to `UNSEEN` when no object casts it.
@@ -15,7 +20,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import binary_dilation, binary_opening, distance_transform_edt
 
+from ge_drake.core.blocks import BLOCK_SHAPES, SHAPES
 from ge_drake.core.config import Workspace
 from ge_drake.perception.instances import NO_INSTANCE, OCCUPIED_MIN_M, segment_instances
 from ge_drake.perception.observation import Observation
@@ -25,6 +32,9 @@ from ge_drake.planning.model_check import FclScene, scene_from_columns
 UNSEEN = -2  # the owner of unseen space no seen object casts
 # What an unseen cell with no ray over it may hold: the tallest block standing on end.
 UNSEEN_CAP_M = 0.1
+# The size prior of the unseen space comes from the blocks (`hiding_poses`); a scene of other
+# objects (user meshes) smaller than the blocks needs its own.
+CONTINUATION_REACH_M = 0.05  # how far a block seen beside the unseen may run on, hidden
 # A target instance: one whose cells are at least this much the target mask's.
 TARGET_SHARE = 0.5
 
@@ -59,4 +69,45 @@ def perceived_scene(obs: Observation, target_mask: np.ndarray, workspace: Worksp
     heights = unseen_ceiling_m(depth, seen, obs.camera, workspace, UNSEEN_CAP_M)
     owners = shadow_casters(instances, seen, occupied, obs.camera, workspace)
     owners = np.where(owners == NO_INSTANCE, UNSEEN, owners)
+    heights = np.where(seen | could_hide_a_block(seen, heights, owners, occupied, workspace), heights, 0.0)
     return PerceivedScene(scene_from_columns(heights, owners, workspace), owners, heights, target)
+
+
+def hiding_poses(shapes=BLOCK_SHAPES) -> list[tuple[float, float]]:
+    """(height, footprint short side) of every block resting on each of its bounding box's
+    faces, less those another pose undercuts in both (lower and narrower)."""
+    poses = set()
+    for name in shapes:
+        vertices = SHAPES[name].vertices_O()
+        a, b, c = np.sort(vertices.max(axis=0) - vertices.min(axis=0))
+        poses |= {(float(a), float(b)), (float(b), float(a)), (float(c), float(a))}
+    return sorted(p for p in poses if not any(q != p and q[0] <= p[0] and q[1] <= p[1] for q in poses))
+
+
+HIDING_POSES = hiding_poses()
+
+
+def _disc(diameter_cells: int) -> np.ndarray:
+    r = (diameter_cells - 1) / 2
+    y, x = np.mgrid[:diameter_cells, :diameter_cells]
+    return np.hypot(x - r, y - r) <= r + 1e-9
+
+
+def could_hide_a_block(
+    seen: np.ndarray, ceiling_m: np.ndarray, owners: np.ndarray, occupied: np.ndarray, workspace: Workspace
+) -> np.ndarray:
+    """(H, W) bool: the unseen cells where a block may stand: under a ceiling that one fits
+    beneath, near a block seen beside the unseen region, or cast by nothing seen."""
+    unseen = ~seen
+    res = workspace.resolution_m
+    out = unseen & (owners == UNSEEN)
+    for height, width in HIDING_POSES:
+        cells = max(1, int(np.floor(width / res)) - 1)  # a cell under the block's width: conservative
+        out |= binary_opening(unseen & (ceiling_m >= height - res), structure=_disc(cells))
+    border = binary_dilation(unseen) & occupied  # seen block cells next to the unseen
+    for caster in np.unique(owners[unseen & (owners >= 0)]):
+        others = border & (owners != caster)
+        if others.any():
+            near = distance_transform_edt(~others) * res <= CONTINUATION_REACH_M
+            out |= unseen & (owners == caster) & near
+    return out
