@@ -8,8 +8,9 @@ from pydrake.math import RotationMatrix
 from ge_drake.core.blocks import LABEL_COLORS
 from ge_drake.core.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
 from ge_drake.perception.instances import matched_quality, segment_instances
+from ge_drake.planning.columns import scene_from_heightmap
 from ge_drake.planning.generators import Candidates
-from ge_drake.planning.model_check import TABLE, ExactChecker, scene_from_heightmap
+from ge_drake.planning.model_check import TABLE, ExactChecker
 from ge_drake.planning.scene_model import UNSEEN, perceived_scene
 from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.observe import observe
@@ -119,7 +120,7 @@ def test_the_segmenter_keeps_its_measured_quality_on_seeded_scenes(cache):
 
 
 def test_merged_columns_cover_exactly_the_cells_at_their_heights():
-    from ge_drake.planning.model_check import merged_columns
+    from ge_drake.planning.columns import merged_columns
 
     rng = np.random.default_rng(0)
     heights = rng.integers(0, 4, size=(40, 50)) * 7  # mm, with flat runs to merge

@@ -27,7 +27,8 @@ from ge_drake.core.config import Workspace
 from ge_drake.perception.instances import NO_INSTANCE, OCCUPIED_MIN_M, segment_instances
 from ge_drake.perception.observation import Observation
 from ge_drake.perception.visibility import shadow_casters, unseen_ceiling_m
-from ge_drake.planning.model_check import FclScene, scene_from_columns
+from ge_drake.planning.columns import scene_from_columns
+from ge_drake.planning.model_check import FclScene
 
 UNSEEN = -2  # the owner of unseen space no seen object casts
 # What an unseen cell with no ray over it may hold: the tallest block standing on end.

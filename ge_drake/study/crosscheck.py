@@ -22,8 +22,9 @@ import numpy as np
 
 from ge_drake.core.scene import random_scene
 from ge_drake.core.timing import timed
+from ge_drake.planning.columns import scene_from_heightmap
 from ge_drake.planning.generators import SCTConfig, grasp_sct, push_sct
-from ge_drake.planning.model_check import ExactChecker, scene_from_heightmap
+from ge_drake.planning.model_check import ExactChecker
 from ge_drake.sim.truth import scene_from_station
 from ge_drake.study.scenes import SettledScene, settled_scene
 from ge_drake.study.stats import wilson_interval

@@ -1,0 +1,111 @@
+"""Scenes of cell columns for the model check: what a heightmap shows (the crosscheck's shadow-blind
+scene) and what the camera-only planner perceives, merged into few boxes."""
+
+from __future__ import annotations
+
+import fcl
+import numpy as np
+
+from ge_drake.core.config import DEFAULT_CONFIG, Workspace
+from ge_drake.planning.model_check import FclScene, make_scene, table_part
+
+
+def columns_mesh(rows: np.ndarray, cols: np.ndarray, heights_m: np.ndarray, workspace: Workspace) -> fcl.BVHModel:
+    """One box per cell column (table top to `heights_m` above it), all in one triangle BVH (a
+    separate FCL object per cell would cost a Python callback per overlapping cell). Every
+    gripper part is wider than a cell, so it cannot sit inside a column without crossing one of
+    its faces: the surface test is exact here."""
+    ones = np.ones(len(rows), int)
+    return boxes_mesh(rows, rows + ones, cols, cols + ones, heights_m, workspace)
+
+
+def boxes_mesh(
+    row0: np.ndarray, row1: np.ndarray, col0: np.ndarray, col1: np.ndarray, heights_m: np.ndarray, workspace: Workspace
+) -> fcl.BVHModel:
+    """Boxes over cell ranges [row0, row1) x [col0, col1), table top to `heights_m`, in one BVH."""
+    res = workspace.resolution_m
+    x = np.stack([workspace.x_min_m + col0 * res, workspace.x_min_m + col1 * res])
+    y = np.stack([workspace.y_min_m + row0 * res, workspace.y_min_m + row1 * res])
+    z = np.stack([np.full(len(row0), workspace.table_top_z_m), workspace.table_top_z_m + heights_m.astype(float)])
+    corners = np.stack(
+        [np.stack([x[dx], y[dy], z[dz]], axis=-1) for dz in (0, 1) for dy in (0, 1) for dx in (0, 1)], axis=1
+    )  # (N, 8, 3)
+    triangles = (np.arange(len(row0))[:, None, None] * 8 + _BOX_FACES[None]).reshape(-1, 3)
+    mesh = fcl.BVHModel()
+    mesh.beginModel(len(row0) * 8, len(triangles))
+    mesh.addSubModel(corners.reshape(-1, 3), triangles)
+    mesh.endModel()
+    return mesh
+
+
+def merged_columns(mask: np.ndarray, heights_mm: np.ndarray):
+    """The cells of `mask` as few boxes: runs of equal height along each row, then equal runs
+    of consecutive rows merged. Returns (row0, row1, col0, col1, height_mm) arrays."""
+    rows, cols = np.nonzero(mask)
+    h = heights_mm[rows, cols]
+    start = np.r_[True, (rows[1:] != rows[:-1]) | (cols[1:] != cols[:-1] + 1) | (h[1:] != h[:-1])]
+    first = np.flatnonzero(start)
+    last = np.r_[first[1:] - 1, len(rows) - 1]
+    seg_row, seg_c0, seg_c1, seg_h = rows[first], cols[first], cols[last] + 1, h[first]
+    order = np.lexsort((seg_row, seg_h, seg_c1, seg_c0))
+    seg_row, seg_c0, seg_c1, seg_h = seg_row[order], seg_c0[order], seg_c1[order], seg_h[order]
+    same = (seg_c0[1:] == seg_c0[:-1]) & (seg_c1[1:] == seg_c1[:-1]) & (seg_h[1:] == seg_h[:-1])
+    begin = np.r_[True, ~(same & (seg_row[1:] == seg_row[:-1] + 1))]
+    first = np.flatnonzero(begin)
+    last = np.r_[first[1:] - 1, len(seg_row) - 1]
+    return seg_row[first], seg_row[last] + 1, seg_c0[first], seg_c1[first], seg_h[first]
+
+
+_BOX_FACES = np.array(
+    [
+        [0, 1, 3],
+        [0, 3, 2],
+        [4, 6, 7],
+        [4, 7, 5],
+        [0, 4, 5],
+        [0, 5, 1],
+        [2, 3, 7],
+        [2, 7, 6],
+        [0, 2, 6],
+        [0, 6, 4],
+        [1, 5, 7],
+        [1, 7, 3],
+    ]
+)
+
+
+def scene_from_columns(
+    heights_m: np.ndarray,
+    owners: np.ndarray,
+    workspace: Workspace = DEFAULT_CONFIG.workspace,
+    min_height_m: float = 0.002,
+    merge: bool = True,
+) -> FclScene:
+    """Cell columns of `heights_m` (H, W) above the table, each owned by the scene object
+    `owners` (H, W) names, one BVH per owner; and the table. With `merge`, heights are rounded
+    up to whole millimetres (the check can only grow) and equal neighbouring columns merged, so
+    that a block's flat top is a few boxes, not hundreds of columns: the BVH builds and answers
+    several times faster. Without, each column is exact."""
+    parts = [table_part(workspace)]
+    column = heights_m > min_height_m
+    heights_mm = np.ceil(heights_m * 1000.0 - 1e-6).astype(np.int64)
+    for owner in np.unique(owners[column]):
+        cells = column & (owners == owner)
+        if merge:
+            r0, r1, c0, c1, h = merged_columns(cells, heights_mm)
+            mesh = boxes_mesh(r0, r1, c0, c1, h / 1000.0, workspace)
+        else:
+            rows, cols = np.nonzero(cells)
+            mesh = columns_mesh(rows, cols, heights_m[rows, cols], workspace)
+        parts.append((mesh, fcl.Transform(), int(owner)))
+    top = workspace.table_top_z_m + float(heights_m.max(initial=0.0))
+    return make_scene(parts, top)
+
+
+def scene_from_heightmap(
+    depth_heightmap_m: np.ndarray, workspace: Workspace = DEFAULT_CONFIG.workspace, min_height_m: float = 0.002
+) -> FclScene:
+    """What the camera saw, as one object: one box per occupied cell column, and the table (the
+    camera cannot tell the blocks apart here: all are object 0)."""
+    owners = np.zeros(depth_heightmap_m.shape, int)
+    return scene_from_columns(depth_heightmap_m, owners, workspace, min_height_m, merge=False)
