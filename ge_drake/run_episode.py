@@ -115,6 +115,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --out: step_KK.png of each decision (the scored candidates colored by value)",
     )
     run.add_argument("--out", type=Path, default=None, help="write step_KK.npz and episode.json here")
+    run.add_argument(
+        "--save-frames",
+        action="store_true",
+        help="with --out: frame_KK/ of each step, as a real camera writes it (color.png, 16-bit depth.png in mm, "
+        "camera_info.yaml, camera_pose.yaml)",
+    )
     run.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
     run.add_argument(
         "--camera",
@@ -146,6 +152,8 @@ def check_args(args: argparse.Namespace) -> None:
     integer_in_range(args.policy_seed, SEED_RANGE, "--policy-seed")
     if args.plots and args.out is None:
         raise InputError("--plots", "needs --out", "--out FOLDER for the pictures")
+    if args.save_frames and args.out is None:
+        raise InputError("--save-frames", "needs --out", "--out FOLDER for the frames")
     output_folder(args.out, "--out")
     output_folder(args.export, "--export")
     output_file(args.html, "--html")
@@ -232,6 +240,7 @@ def main(argv: list[str] | None = None) -> int:
         executor=executor,
         story=story,
         on_decision=decision_plotter(args.out, spec.name) if args.plots else None,
+        save_frames=args.save_frames,
     )
     if meshcat is not None:
         cache.station.visualizer.PublishRecording()  # recorded by the story

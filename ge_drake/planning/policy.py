@@ -11,6 +11,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from ge_drake.core.config import Config
 from ge_drake.core.decisions import Decision, NoAction
 from ge_drake.core.files import MODELS_DIR
 from ge_drake.core.gripper import RG2
@@ -306,6 +307,15 @@ class GEPolicy:
         if edge is not None and (not self.cfg.model_checked or checker.edge_push(edge.pixel, edge.angle_rad)):
             decision, log.rule = edge, log.rule + "+edge_rule"
         return decision
+
+
+@dataclass(frozen=True)
+class PlanningContext:
+    """What the camera-only planner knows besides the frame: the configuration (its workspace).
+    It stands in for the station where a decision is made from a frame alone (a real camera's):
+    `GEPolicy` with `scene_model="camera"` reads nothing else of the station."""
+
+    config: Config
 
 
 def camera_view(obs: Observation) -> Observation:

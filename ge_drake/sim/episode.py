@@ -16,8 +16,9 @@ from ge_drake.core.decisions import NoAction
 from ge_drake.core.files import atomic_save_npz, atomic_write_json, pose_record
 from ge_drake.core.scene import SceneSpec
 from ge_drake.core.timing import Stopwatch
+from ge_drake.perception.frame_files import save_frame
 from ge_drake.perception.observation import Observation
-from ge_drake.sim.observe import observe
+from ge_drake.sim.observe import camera_frame, observe
 from ge_drake.sim.outcomes import Stop
 from ge_drake.sim.station import Station, StationCache, load_scene, penetrations, settle
 
@@ -176,12 +177,15 @@ def run_episode(
     executor=None,
     on_decision=None,
     story=None,
+    save_frames: bool = False,
 ) -> EpisodeRecord:
     """Settles the scene, then up to `max_motions` actions chosen by `policy` and carried out by
     `executor`; writes step_KK.npz before every action and episode.json after each.
     `on_decision(step, obs, decision, policy)` is told each decision before it is carried out
     (`study.plots.decision_plotter` draws it); `story(station, spec)` makes the recording's
-    storyteller (recording.EpisodeStory), told the scene, each action and the result."""
+    storyteller (recording.EpisodeStory), told the scene, each action and the result. With
+    `save_frames`, frame_KK/ holds each step's camera frame as a real camera writes it
+    (perception.frame_files)."""
     clock = Stopwatch()
     station = cache.for_scene(spec)
     settle_record, start_penetrations = prepare_scene(station, spec)
@@ -196,6 +200,8 @@ def run_episode(
         obs = observe(station, spec)
         if out_dir is not None:
             save_step(out_dir, step, obs)
+            if save_frames:
+                save_frame(out_dir / f"frame_{step:02d}", camera_frame(station, spec))
         if step == max_motions or policy is None or success:
             break
         decision = policy(obs, station, spec, record)

@@ -12,6 +12,7 @@ import numpy as np
 from ge_drake.core.blocks import TARGET_COLORS
 from ge_drake.core.meshes import is_mesh_shape
 from ge_drake.core.scene import SceneSpec
+from ge_drake.perception.frame import CameraFrame
 from ge_drake.perception.heightmaps import Heightmaps, make_heightmaps
 from ge_drake.perception.masks import label_mask, mask_center
 from ge_drake.perception.observation import Observation
@@ -32,6 +33,12 @@ def camera_images(station: Station, spec: SceneSpec) -> CameraImages:
     rng = np.random.default_rng([camera.noise_seed, key, int(round(station.context.get_time() * 1000))])
     depth = noisy_depth(images.depth_m, station.camera_model.fx, D415, rng)
     return CameraImages(noisy_color(images.rgb, D415, rng), depth, images.label)
+
+
+def camera_frame(station: Station, spec: SceneSpec) -> CameraFrame:
+    """The camera's frame as a real camera gives it: color, depth, the camera (no label image)."""
+    images = camera_images(station, spec)
+    return CameraFrame(images.rgb, images.depth_m, station.camera_model)
 
 
 def observe(station: Station, spec: SceneSpec, target_index: int | None = None) -> Observation:

@@ -1,0 +1,81 @@
+"""Camera frames on disk (perception.frame_files) and the camera-only decision made from one: the
+same heightmaps and the same decision as the episode's own, from files a real camera writes."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from ge_drake.core.scene import random_scene
+from ge_drake.perception.frame_files import load_frame, save_frame
+from ge_drake.perception.heightmaps import make_heightmaps
+from ge_drake.perception.perceive import observation_from_frame
+from ge_drake.planning.policy import DEFAULT_WEIGHTS, PlanningContext, make_policy
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.observe import camera_frame, observe
+
+
+@pytest.fixture(scope="module")
+def d415():
+    """A station with the d415 camera: its depth is whole millimetres, as a RealSense's."""
+    from ge_drake.core.config import Config
+    from ge_drake.sim.station import StationCache
+
+    config = Config()
+    return StationCache(replace(config, camera=replace(config.camera, model="d415")))
+
+
+def scene(cache, n: int, seed: int):
+    spec = random_scene(n, seed)
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    return station, spec
+
+
+def test_a_saved_frame_round_trips_to_the_same_heightmaps(d415, tmp_path):
+    station, spec = scene(d415, 15, 3)
+    frame = camera_frame(station, spec)
+    loaded = load_frame(save_frame(tmp_path / "frame", frame))
+    assert np.array_equal(loaded.rgb, frame.rgb[..., :3]) and np.array_equal(loaded.depth_m, frame.depth_m)
+    assert loaded.camera.X_WC.IsExactlyEqualTo(frame.camera.X_WC)
+    assert (loaded.camera.fx, loaded.camera.cy) == (frame.camera.fx, frame.camera.cy)
+    ws = station.config.workspace
+    a = make_heightmaps(frame.rgb, frame.depth_m, None, frame.camera, ws)
+    b = make_heightmaps(loaded.rgb, loaded.depth_m, None, loaded.camera, ws)
+    assert np.array_equal(a.depth_heightmap_m, b.depth_heightmap_m) and np.array_equal(a.seen, b.seen)
+    assert np.array_equal(a.color_heightmap, b.color_heightmap)
+
+
+def test_the_ideal_cameras_float_depth_is_kept_to_the_millimetre(cache, tmp_path):
+    station, spec = scene(cache, 10, 4)
+    frame = camera_frame(station, spec)
+    loaded = load_frame(save_frame(tmp_path / "frame", frame))
+    seen = frame.depth_m > 0
+    assert np.abs(loaded.depth_m[seen] - frame.depth_m[seen]).max() <= 0.0005 + 1e-7
+
+
+@pytest.mark.slow
+def test_the_decision_from_a_saved_frame_is_the_episodes_decision(d415, tmp_path):
+    """ge_camera in the episode (given the station, reading only its configuration) and from the
+    frame's files (given only the configuration) choose the same action."""
+    station, spec = scene(d415, 15, 5)
+    in_episode = make_policy("ge_camera", DEFAULT_WEIGHTS, seed=0)(observe(station, spec), station, spec, None)
+    loaded = load_frame(save_frame(tmp_path / "frame", camera_frame(station, spec)))
+    obs = observation_from_frame(loaded, spec.target.label, station.config.workspace, station.config.perception)
+    from_files = make_policy("ge_camera", DEFAULT_WEIGHTS, seed=0)(obs, PlanningContext(station.config), None, None)
+    assert from_files.primitive == in_episode.primitive and from_files.pixel == in_episode.pixel
+    assert from_files.angle_rad == in_episode.angle_rad and from_files.opening_m == in_episode.opening_m
+    assert from_files.score == pytest.approx(in_episode.score, abs=1e-6)
+
+
+def test_run_episode_saves_each_steps_frame_in_real_camera_formats(tmp_path):
+    from conftest import run_cli
+
+    result = run_cli(
+        "run_episode", "--objects", "10", "--seed", "2", "--max-motions", "0", "--out", tmp_path, "--save-frames"
+    )
+    assert result.returncode == 0, result.stderr
+    frame = load_frame(tmp_path / "frame_00")
+    assert frame.rgb.shape[2] == 3 and frame.depth_m.dtype == np.float32 and (frame.depth_m > 0).mean() > 0.9
+    refused = run_cli("run_episode", "--save-frames", "--max-motions", "0")
+    assert refused.returncode == 2 and "--save-frames" in refused.stderr and "needs --out" in refused.stderr
