@@ -242,6 +242,9 @@ def main(argv: list[str] | None = None) -> int:
         on_decision=decision_plotter(args.out, spec.name) if args.plots else None,
         save_frames=args.save_frames,
     )
+    if record.result.get("stop") == "simulator_fault":
+        print(f"error: the simulator failed on {spec.name}: {record.result['stop_reason']}", file=sys.stderr)
+        return 1
     if meshcat is not None:
         cache.station.visualizer.PublishRecording()  # recorded by the story
         if args.html:

@@ -72,7 +72,7 @@ from ge_drake.planning.generators import Candidates
 from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.execution import execute
 from ge_drake.sim.observe import observe, visible_target
-from ge_drake.sim.outcomes import Failure
+from ge_drake.sim.outcomes import Failure, SimulatorFault
 from ge_drake.sim.station import Station, StationCache, build_station, capacity_for
 
 CAPACITY_EPISODES = (
@@ -179,7 +179,10 @@ class CollectTask:
     def run(self, job: int) -> dict[str, Any]:
         spec = episode_scene(self.options, job, self.config)
         station = self.cache.for_scene(spec)
-        settle = prepare_scene(station, spec)[0]
+        try:
+            settle = prepare_scene(station, spec)[0]
+        except SimulatorFault:  # recorded, and the collection goes on with the next scene
+            return self._episode(job, spec, {"settled": False}, ["simulator_fault"], [])
         rng = np.random.default_rng([self.options.seed, job, 1])
         samples, stops, target_episode = [], [], 0
         spec = visible_target(station, spec, rng)
@@ -213,6 +216,9 @@ class CollectTask:
             obs = after
         else:
             stops.append("step_budget")
+        return self._episode(job, spec, settle, stops, samples)
+
+    def _episode(self, job: int, spec: SceneSpec, settle: dict, stops: list, samples: list) -> dict[str, Any]:
         return {
             "episode": job,
             "code_commit": self.commit,

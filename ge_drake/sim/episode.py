@@ -19,8 +19,8 @@ from ge_drake.core.timing import Stopwatch
 from ge_drake.perception.frame_files import save_frame
 from ge_drake.perception.observation import Observation
 from ge_drake.sim.observe import camera_frame, observe
-from ge_drake.sim.outcomes import Stop
-from ge_drake.sim.station import Station, StationCache, load_scene, penetrations, settle
+from ge_drake.sim.outcomes import Failure, SimulatorFault, Stop
+from ge_drake.sim.station import Q_HOME, Station, StationCache, hold_arm, load_scene, penetrations, settle
 
 __all__ = [
     "EpisodeRecord",
@@ -99,7 +99,16 @@ class EpisodeRecord:
 
 
 def prepare_scene(station: Station, spec: SceneSpec) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """Loads and settles the scene; returns the settle record and the start penetrations."""
+    """Loads and settles the scene; returns the settle record and the start penetrations.
+    Raises SimulatorFault when the physics fails doing so."""
+    try:
+        return _loaded_and_settled(station, spec)
+    except RuntimeError as error:
+        hold_arm(station, Q_HOME)  # the arm as every episode starts; the next load resets the blocks
+        raise SimulatorFault(str(error).splitlines()[0][:200] if str(error) else type(error).__name__) from None
+
+
+def _loaded_and_settled(station: Station, spec: SceneSpec) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     load_scene(station, spec)
     start = [
         {
@@ -167,6 +176,25 @@ def _result(
     }
 
 
+def _faulted(cache: StationCache, spec: SceneSpec, message: str, wall_s: float, out_dir: Path | None) -> EpisodeRecord:
+    """The record of an episode whose scene the simulator could not load or settle."""
+    settle_record = {"settled": False, "fault": message}
+    record = EpisodeRecord(scene_record(spec, None), cache.config.to_dict(), settle_record, [], [], {})
+    record.result = {
+        "success": False,
+        "motions": 0,
+        "stop_reason": f"simulator_fault: {message}",
+        "stop": Stop.SIMULATOR_FAULT.value,
+        "stop_failure": Failure.SIMULATOR_FAULT.value,
+        "wall_time_s": wall_s,
+        "target_pixels": 0,
+        "segmentation_iou": None,
+    }
+    if out_dir is not None:
+        atomic_write_json(out_dir / "episode.json", record.to_json())
+    return record
+
+
 def run_episode(
     cache: StationCache,
     spec: SceneSpec,
@@ -188,7 +216,10 @@ def run_episode(
     (perception.frame_files)."""
     clock = Stopwatch()
     station = cache.for_scene(spec)
-    settle_record, start_penetrations = prepare_scene(station, spec)
+    try:
+        settle_record, start_penetrations = prepare_scene(station, spec)
+    except SimulatorFault as fault:
+        return _faulted(cache, spec, str(fault), clock.elapsed_s, out_dir)
     teller = story(station, spec) if story is not None else None
     if teller is not None:
         teller.begin()

@@ -35,6 +35,12 @@ class Stop(StrEnum):
     NO_TARGET_IN_VIEW = "no_target_in_view"  # the policy saw no target
     NO_ACTION = "no_action"  # the policy had no action left (NoAction, with its reason)
     ACTION_STOPPED = "action_stopped"  # an action's failure ended the episode (its `failure`)
+    SIMULATOR_FAULT = "simulator_fault"  # the physics failed loading or settling the scene
+
+
+class SimulatorFault(RuntimeError):
+    """The simulator failed before any action (loading or settling a scene): the episode ends
+    with `Stop.SIMULATOR_FAULT`, never a traceback from inside Drake."""
 
 
 @dataclass

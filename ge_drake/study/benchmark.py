@@ -25,7 +25,7 @@ from ge_drake.planning.policy import make_policy
 from ge_drake.sim.episode import prepare_scene, run_episode
 from ge_drake.sim.execution import execute
 from ge_drake.sim.observe import visible_target
-from ge_drake.sim.outcomes import Failure, Stop
+from ge_drake.sim.outcomes import Failure, SimulatorFault, Stop
 from ge_drake.sim.recording import EpisodeStory
 from ge_drake.sim.station import StationCache, build_station, capacity_for
 
@@ -216,8 +216,11 @@ class TrialTask:
             # then another colored block the camera sees (seeded), as in data collection. The
             # episode drops and settles the scene again, to the same state (same drop, same pool).
             station = self.cache.for_scene(spec)
-            prepare_scene(station, spec)
-            spec = visible_target(station, spec, np.random.default_rng([trial, 1]))
+            try:
+                prepare_scene(station, spec)
+                spec = visible_target(station, spec, np.random.default_rng([trial, 1]))
+            except SimulatorFault:
+                pass  # the episode meets the same fault and records it (failure simulator_fault)
         policy = make_policy(self.policy, Path(self.weights), self.rule, seed=trial)
         visualizer = self.cache.station.visualizer if self.record_failures else None
         story = functools.partial(EpisodeStory, budget=self.protocol.budget) if visualizer is not None else None
