@@ -7,7 +7,8 @@ From one observation (heightmaps, the cells the camera's rays reached, the camer
   one of its resting poses (`hiding_poses`: the pose's height under the ceiling, a disc as wide
   as its footprint's short side within the region, a necessary condition at any yaw), or a
   block seen beside the unseen region may run on into it (within `CONTINUATION_REACH_M` of
-  where its visible part borders it). Elsewhere the unseen sliver cannot hide a block and is
+  where its visible part borders it, and only under rays passing above the height it shows
+  there). Elsewhere the unseen sliver cannot hide a block and is
   free: behind every block lies its own shadow, and a finger beside the block descends into it;
 - identities: instances segmented from color and depth (`perception.instances`), the target
   the color segmenter's mask (the target the user named); an unseen cell belongs to the object
@@ -36,6 +37,7 @@ UNSEEN_CAP_M = 0.1
 # The size prior of the unseen space comes from the blocks (`hiding_poses`); a scene of other
 # objects (user meshes) smaller than the blocks needs its own.
 CONTINUATION_REACH_M = 0.05  # how far a block seen beside the unseen may run on, hidden
+CONTINUATION_SLACK_M = 0.005  # a top sloping down into the unseen (a cylinder lying, a prism)
 # A target instance: one whose cells are at least this much the target mask's.
 TARGET_SHARE = 0.5
 
@@ -108,7 +110,17 @@ def could_hide_a_block(
     border = binary_dilation(unseen) & occupied  # seen block cells next to the unseen
     for caster in np.unique(owners[unseen & (owners >= 0)]):
         others = border & (owners != caster)
-        if others.any():
-            near = distance_transform_edt(~others) * res <= CONTINUATION_REACH_M
-            out |= unseen & (owners == caster) & near
+        if not others.any():
+            continue
+        distance, (rows, cols) = distance_transform_edt(~others, return_indices=True)
+        # A block runs on hidden only under rays that pass above its top: where the ceiling is
+        # below the height it shows at the border, its continuation would have been seen.
+        runs_on = ceiling_m >= heights_at_border(ceiling_m, seen, rows, cols) - CONTINUATION_SLACK_M
+        out |= unseen & (owners == caster) & (distance * res <= CONTINUATION_REACH_M) & runs_on
     return out
+
+
+def heights_at_border(ceiling_m: np.ndarray, seen: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """The height of the nearest bordering block cell (`rows`, `cols` from the distance
+    transform); for seen cells `ceiling_m` holds their height."""
+    return ceiling_m[rows, cols]
