@@ -108,19 +108,22 @@ def could_hide_a_block(
         cells = max(1, int(np.floor(width / res)) - 1)  # a cell under the block's width: conservative
         out |= binary_opening(unseen & (ceiling_m >= height - res), structure=_disc(cells))
     border = binary_dilation(unseen) & occupied  # seen block cells next to the unseen
+    reach = int(np.ceil(CONTINUATION_REACH_M / res))
     for caster in np.unique(owners[unseen & (owners >= 0)]):
-        others = border & (owners != caster)
+        shadow = unseen & (owners == caster)
+        # Only the window around this caster's shadow (and the reach beyond it) matters.
+        rs, cs = np.nonzero(shadow)
+        window = (
+            slice(max(0, rs.min() - reach), rs.max() + reach + 1),
+            slice(max(0, cs.min() - reach), cs.max() + reach + 1),
+        )
+        others = border[window] & (owners[window] != caster)
         if not others.any():
             continue
         distance, (rows, cols) = distance_transform_edt(~others, return_indices=True)
         # A block runs on hidden only under rays that pass above its top: where the ceiling is
         # below the height it shows at the border, its continuation would have been seen.
-        runs_on = ceiling_m >= heights_at_border(ceiling_m, seen, rows, cols) - CONTINUATION_SLACK_M
-        out |= unseen & (owners == caster) & (distance * res <= CONTINUATION_REACH_M) & runs_on
+        ceiling = ceiling_m[window]
+        runs_on = ceiling >= ceiling[rows, cols] - CONTINUATION_SLACK_M
+        out[window] |= shadow[window] & (distance * res <= CONTINUATION_REACH_M) & runs_on
     return out
-
-
-def heights_at_border(ceiling_m: np.ndarray, seen: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """The height of the nearest bordering block cell (`rows`, `cols` from the distance
-    transform); for seen cells `ceiling_m` holds their height."""
-    return ceiling_m[rows, cols]
