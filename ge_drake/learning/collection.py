@@ -1,40 +1,8 @@
-"""python -m ge_drake.collect: training data for the evaluators, as the paper collected it:
-generator candidates executed in seeded random clutter and labelled 0, 1 or 2 (labels.py).
+"""Training data for the evaluators: the collector's task (one seeded scene, its candidates
+model-checked and drawn, each action labelled) and the collection on disk, resumable.
 
-    python -m ge_drake.collect --out data/train --samples 8800 --workers 2 --seed 0
-    python -m ge_drake.collect cache --data data/train        # re-render every sample's observation
-
-Episode k (the job id) is a random scene of n objects (n drawn from --objects), seed
-SEED * 1000000 + k, settled in the station; if its drawn target ended out of the camera's view,
-another colored object in view becomes the target. At each step the generators propose candidates
-(the SCT's 100 sampled grasps in the target's region of interest and up to 100 push starts with
-their directions), the exact checker removes every one whose gripper would strike the scene
-(model-checked, as everywhere), and one of the rest is drawn:
-
-- a push or a grasp with equal odds (the paper's dataset has as many of each), the other when
-  one kind has no candidate left;
-- of grasps, half are drawn from those centered on the target (when there are any) and half from
-  all of them. The generators' ROI is mostly other blocks, so grasps drawn uniformly would lift
-  the target rarely, and label 2, the value the policy's grasp rule turns on, would be too rare
-  to learn; the target-centered half keeps it common while the uniform half keeps the 0s and 1s
-  of non-target grasps.
-
-The action is executed, the scene observed again once settled, and the action labelled. A
-target's episode ends when it is lifted (or lifted with another block), leaves the camera's view,
-or no candidate is left. When the target was lifted, the scene goes on as the next episode, with
-another colored object in view as the target (in a seeded order), until --steps actions in the
-scene: the drop and settle, half of what a sample costs, then serve about twice the samples.
-Each sample records its target; a job (an "episode" in the files) is one scene, and the
-training/validation split is by scene.
-
-Files in --out (the canonical dataset, small enough to commit; README "Training data"):
-- manifest.json: format version, the configuration and options, seeds, code commit, counts per
-  primitive, label and object count; the episodes that make up the dataset (0..E-1, the fewest
-  holding --samples samples, at least half of them grasps and half pushes);
-- episodes.jsonl: one line per finished episode (the runner's log), with its scene and its
-  samples: the state before each action (every object in the scene: its index and its floating
-  joint's 7 positions, base64 of float64, so that a re-render is exact), the action, the label
-  and its evidence, and fingerprints of the observation it was chosen on.
+The protocol, the sampling rule and the files are described where the command is:
+`ge_drake/collect.py` (`python -m ge_drake.collect --help`).
 """
 
 from __future__ import annotations

@@ -1,15 +1,7 @@
-"""python -m ge_drake.train: an evaluator trained on a collected dataset, on the CPU.
-
-    python -m ge_drake.train --data data/train --primitive grasp --arch fast --out models/evaluators/fast-grasp
-
-L1 loss on the label (0, 1, 2); the paper's optimiser by default (SGD, lr 1e-4, momentum 0.9,
-weight decay 2e-5; `--optimizer adam` is the alternative, to be chosen on measured evidence).
-The task is symmetric under the square's eight rotations and mirrorings, so each training sample
-is turned and mirrored at random, heightmap, masks and action together (exact on the grid).
-Validation on the dataset's validation scenes after every epoch (MAE per label; grasp AUC of
-label 2 against the rest, push AUC of label 1 against 0); a checkpoint after every epoch, from
-which the same command resumes; the weights of the best validation epoch are written as
-OUT/model.safetensors with OUT/card.json, and the learning curves as OUT/learning_curves.png.
+"""Training an evaluator on a collected dataset, on the CPU: the dihedral augmentation, the
+loop with its checkpoints and resume, validation and the card. The loss, the optimiser and the
+files written are described where the command is: `ge_drake/train.py`
+(`python -m ge_drake.train --help`).
 """
 
 from __future__ import annotations

@@ -1,19 +1,6 @@
-"""python -m ge_drake.crosscheck: the SCT's verdicts against exact FCL collision checks.
-
-For seeded random scenes (object counts cycling over --objects), settled in the station: the SCT
-over every candidate of the region of interest (all source pixels x all 16 grasp orientations,
-and x the 3 push directions) and the exact checker over the same candidates, against the blocks'
-true geometry and against geometry rebuilt from the heightmap.
-
-report.json schema (for "grasp" and "push", per object count and "all"):
-  n_candidates, sct_accept, exact_accept, both_accept,
-  sct_accept_exact_reject   (unsafe: the SCT accepts what collides or cannot close)
-  sct_reject_exact_accept   (missed: the SCT rejects what would work)
-  unsafe_rate = sct_accept_exact_reject / sct_accept, with unsafe_rate_wilson95 [lo, hi]
-  missed_rate = sct_reject_exact_accept / exact_accept, with missed_rate_wilson95
-  vs_heightmap: the same counts and rates with the heightmap geometry as the exact reference
-  sct_candidates_per_s, exact_candidates_per_s (true geometry)
-Scenes whose target is not visible are skipped and listed under "skipped".
+"""The SCT against the exact check, scene by scene: the counts of each verdict pair and their
+rates with Wilson intervals. The report's schema and the command: `ge_drake/crosscheck.py`
+(`python -m ge_drake.crosscheck --help`).
 """
 
 from __future__ import annotations
