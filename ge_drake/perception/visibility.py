@@ -28,7 +28,7 @@ def _radial_steps(workspace: Workspace, camera: CameraModel, rows: np.ndarray, c
     """(rows, cols) of the cells `steps` cells outward (positive) or inward (negative) from each
     given cell along its radial line from the camera's nadir, and their horizontal distances."""
     p_nadir = camera.X_WC.translation()[:2]
-    xy = _xy_of_cells(workspace, rows, cols)
+    xy = workspace.xy_of_pixel(rows, cols).T  # cell centers, (N, 2)
     away = xy - p_nadir
     distance = np.linalg.norm(away, axis=1)
     direction = away / np.maximum(distance, 1e-9)[:, None]
@@ -36,11 +36,6 @@ def _radial_steps(workspace: Workspace, camera: CameraModel, rows: np.ndarray, c
     points = xy[:, None, :] + steps[None, :, None] * res * direction[:, None, :]  # (N, K, 2)
     r, c = workspace.cells_of_xy(points[..., 0], points[..., 1])
     return r, c, distance[:, None] + steps[None, :] * res, distance
-
-
-def _xy_of_cells(workspace: Workspace, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    res = workspace.resolution_m
-    return np.column_stack([workspace.x_min_m + (cols + 0.5) * res, workspace.y_min_m + (rows + 0.5) * res])
 
 
 def unseen_ceiling_m(
