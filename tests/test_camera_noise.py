@@ -59,3 +59,15 @@ def test_the_noise_is_seeded_and_the_color_noise_has_its_stated_sigma():
     noisy = noisy_color(rgb, D415, np.random.default_rng(5))
     assert np.std(noisy[..., :3].astype(float) - 128) == pytest.approx(D415.color_sigma, rel=0.05)
     assert (noisy[..., 3] == 128).all()  # alpha untouched
+
+
+def test_the_hole_filling_takes_the_farther_side_as_the_realsense_filter_does():
+    from ge_drake.perception.heightmaps import fill_depth_holes
+
+    depth = plane(0.5)
+    depth[150:250, 200:260] = 0.45
+    noisy = np.where(stereo_occluded(depth, FX, D415.baseline_m), 0.0, depth).astype(np.float32)
+    assert (noisy == 0).any()
+    filled = fill_depth_holes(noisy)
+    assert np.array_equal(filled, depth)  # the band was background: the farther neighbour's depth
+    assert fill_depth_holes(depth) is depth  # nothing to fill, nothing copied

@@ -48,13 +48,34 @@ def back_project(depth_m: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray]:
     return p_W, flat
 
 
+def fill_depth_holes(depth_m: np.ndarray) -> np.ndarray:
+    """The depth image with its zero pixels (a stereo camera's "no depth") filled along each row
+    from the farther of the nearest valid pixels on either side, as the RealSense SDK's
+    hole-filling filter does ("farthest from around"): most holes are the invalid band left of a
+    nearer object, where the left imager saw the background. Rows without a valid pixel, and
+    non-finite pixels (nothing in range), are left as they are."""
+    hole = depth_m == 0
+    if not hole.any():
+        return depth_m
+    h, w = depth_m.shape
+    valid = ~hole & np.isfinite(depth_m)
+    index = np.broadcast_to(np.arange(w), (h, w))
+    left = np.maximum.accumulate(np.where(valid, index, -1), axis=1)
+    right = np.minimum.accumulate(np.where(valid, index, w)[:, ::-1], axis=1)[:, ::-1]
+    rows = np.broadcast_to(np.arange(h)[:, None], (h, w))
+    from_left = np.where(left >= 0, depth_m[rows, np.clip(left, 0, w - 1)], -np.inf)
+    from_right = np.where(right < w, depth_m[rows, np.clip(right, 0, w - 1)], -np.inf)
+    farther = np.maximum(from_left, from_right)
+    return np.where(hole & np.isfinite(farther), farther, depth_m).astype(depth_m.dtype)
+
+
 def make_heightmaps(
     rgb: np.ndarray, depth_m: np.ndarray, label: np.ndarray | None, camera, workspace: Workspace
 ) -> Heightmaps:
     """rgb (h, w, 3|4) uint8, depth_m (h, w) float32 z-depth, label (h, w) int render labels
     (None: a real camera has none)."""
     n = workspace.cells
-    p_W, flat = back_project(depth_m, camera)
+    p_W, flat = back_project(fill_depth_holes(depth_m), camera)
     row, col = workspace.cells_of_xy(p_W[:, 0], p_W[:, 1])
     inside = (col >= 0) & (col < n) & (row >= 0) & (row < n)
     cell = row[inside] * n + col[inside]
