@@ -27,8 +27,8 @@ from ge_drake.core.scene import random_scene
 from ge_drake.perception.instances import matched_quality, segment_instances
 from ge_drake.perception.visibility import unseen_ceiling_m
 from ge_drake.sim.episode import prepare_scene
-from ge_drake.sim.observe import observe
-from ge_drake.sim.station import StationCache, render_label_of
+from ge_drake.sim.observe import object_heightmap, observe
+from ge_drake.sim.station import StationCache
 from ge_drake.study.stats import summary
 
 SEED_BASE = 700_000
@@ -42,8 +42,7 @@ def scene_rows(cache: StationCache, n: int, k: int) -> list[dict]:
     for camera in ("ideal", "d415"):
         station.config = replace(station.config, camera=replace(station.config.camera, model=camera))
         obs = observe(station, spec)
-        labels = {render_label_of(station, j): j for j in range(len(spec.objects))}
-        truth = np.vectorize(lambda v: labels.get(int(v), -1))(obs.label_heightmap)
+        truth = object_heightmap(station, obs.label_heightmap, len(spec.objects))
         instances = segment_instances(obs.color_heightmap, obs.depth_heightmap_m, obs.seen)
         ceiling = unseen_ceiling_m(obs.depth_heightmap_m, obs.seen, obs.camera, station.config.workspace, 0.1)
         unseen = ~obs.seen

@@ -13,8 +13,7 @@ from ge_drake.planning.generators import Candidates
 from ge_drake.planning.model_check import TABLE, ExactChecker
 from ge_drake.planning.scene_model import UNSEEN, perceived_scene
 from ge_drake.sim.episode import prepare_scene
-from ge_drake.sim.observe import observe
-from ge_drake.sim.station import render_label_of
+from ge_drake.sim.observe import object_heightmap, observe
 from ge_drake.sim.truth import scene_from_station
 
 
@@ -111,8 +110,7 @@ def test_the_segmenter_keeps_its_measured_quality_on_seeded_scenes(cache):
         station = cache.for_scene(spec)
         prepare_scene(station, spec)
         obs = observe(station, spec)
-        labels = {render_label_of(station, j): j for j in range(len(spec.objects))}
-        truth = np.vectorize(lambda v: labels.get(int(v), -1))(obs.label_heightmap)
+        truth = object_heightmap(station, obs.label_heightmap, len(spec.objects))
         results.append(matched_quality(segment_instances(obs.color_heightmap, obs.depth_heightmap_m, obs.seen), truth))
     assert np.mean([r["mean_iou"] for r in results]) >= MIN_MEAN_IOU, results
     assert np.mean([r["over_segmented"] for r in results]) <= MAX_OVER, results

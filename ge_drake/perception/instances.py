@@ -95,7 +95,7 @@ def matched_quality(instances: np.ndarray, truth: np.ndarray, min_cells: int = M
     two or more true objects (the fraction of true objects whose best instance is another's too)."""
     objects = [t for t in np.unique(truth[truth >= 0]) if (truth == t).sum() >= min_cells]
     found = [k for k in np.unique(instances[instances >= 0])]
-    ious, split = [], 0
+    ious, split, best_of = [], 0, {}
     for t in objects:
         mask = truth == t
         under = instances[mask]
@@ -104,15 +104,10 @@ def matched_quality(instances: np.ndarray, truth: np.ndarray, min_cells: int = M
             ious.append(0.0)
             split += 1
             continue
-        best = np.bincount(under).argmax()
+        best_of[t] = best = int(np.bincount(under).argmax())
         inst = instances == best
         ious.append(float((mask & inst).sum() / (mask | inst).sum()))
         split += int((mask & inst).sum() < 0.5 * mask.sum())
-    best_of = {}
-    for t in objects:
-        under = instances[(truth == t) & (instances >= 0)]
-        if len(under):
-            best_of[t] = int(np.bincount(under).argmax())
     shared = [t for t, k in best_of.items() if sum(1 for v in best_of.values() if v == k) > 1]
     return {
         "objects": len(objects),

@@ -1,7 +1,7 @@
 """One episode: build the scene in the station, settle it, observe, act, record.
 
-The station comes from a `station.StationCache` (one per process); `perception.observe` turns
-the camera's images into the `Observation` a policy reads; both names are importable from here.
+The station comes from a `station.StationCache` (one per process); `sim.observe` renders the
+camera into the `Observation` a policy reads.
 """
 
 from __future__ import annotations
@@ -18,15 +18,12 @@ from ge_drake.core.scene import SceneSpec
 from ge_drake.core.timing import Stopwatch
 from ge_drake.perception.frame_files import save_frame
 from ge_drake.perception.observation import Observation
-from ge_drake.sim.observe import camera_frame, observe
+from ge_drake.sim.observe import observed_frame
 from ge_drake.sim.outcomes import Failure, SimulatorFault, Stop
 from ge_drake.sim.station import Q_HOME, Station, StationCache, hold_arm, load_scene, penetrations, settle
 
 __all__ = [
     "EpisodeRecord",
-    "Observation",
-    "StationCache",
-    "observe",
     "prepare_scene",
     "run_episode",
     "save_step",
@@ -161,9 +158,10 @@ def _result(
     stop_failure,
     stop_reason: str | None,
     wall_s: float,
-    obs: Observation,
+    obs: Observation | None,
 ) -> dict[str, Any]:
-    """episode.json's result: code reads `stop` and `stop_failure`; `stop_reason` is for people."""
+    """episode.json's result: code reads `stop` and `stop_failure`; `stop_reason` is for people.
+    `obs`: the last observation (None when the scene never settled)."""
     return {
         "success": success,
         "motions": motions,
@@ -171,8 +169,8 @@ def _result(
         "stop": None if stop is None else stop.value,
         "stop_failure": None if stop_failure is None else stop_failure.value,
         "wall_time_s": wall_s,
-        "target_pixels": int(obs.target_mask.sum()),
-        "segmentation_iou": obs.segmentation_iou,
+        "target_pixels": 0 if obs is None else int(obs.target_mask.sum()),
+        "segmentation_iou": None if obs is None else obs.segmentation_iou,
     }
 
 
@@ -180,16 +178,8 @@ def _faulted(cache: StationCache, spec: SceneSpec, message: str, wall_s: float, 
     """The record of an episode whose scene the simulator could not load or settle."""
     settle_record = {"settled": False, "fault": message}
     record = EpisodeRecord(scene_record(spec, None), cache.config.to_dict(), settle_record, [], [], {})
-    record.result = {
-        "success": False,
-        "motions": 0,
-        "stop_reason": f"simulator_fault: {message}",
-        "stop": Stop.SIMULATOR_FAULT.value,
-        "stop_failure": Failure.SIMULATOR_FAULT.value,
-        "wall_time_s": wall_s,
-        "target_pixels": 0,
-        "segmentation_iou": None,
-    }
+    reason = f"simulator_fault: {message}"
+    record.result = _result(False, 0, Stop.SIMULATOR_FAULT, Failure.SIMULATOR_FAULT, reason, wall_s, None)
     if out_dir is not None:
         atomic_write_json(out_dir / "episode.json", record.to_json())
     return record
@@ -228,11 +218,11 @@ def run_episode(
     )
     success, stop, stop_failure, stop_reason = False, None, None, None
     for step in range(max_motions + 1):
-        obs = observe(station, spec)
+        obs, frame = observed_frame(station, spec)
         if out_dir is not None:
             save_step(out_dir, step, obs)
             if save_frames:
-                save_frame(out_dir / f"frame_{step:02d}", camera_frame(station, spec))
+                save_frame(out_dir / f"frame_{step:02d}", frame)
         if step == max_motions or policy is None or success:
             break
         decision = policy(obs, station, spec, record)

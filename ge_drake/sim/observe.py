@@ -42,6 +42,14 @@ def camera_frame(station: Station, spec: SceneSpec) -> CameraFrame:
 
 
 def observe(station: Station, spec: SceneSpec, target_index: int | None = None) -> Observation:
+    return observed_frame(station, spec, target_index)[0]
+
+
+def observed_frame(
+    station: Station, spec: SceneSpec, target_index: int | None = None
+) -> tuple[Observation, CameraFrame]:
+    """The `Observation` of the scene as it stands (with the simulator's label mask for judging),
+    and the camera frame it was made from, rendered once."""
     target_index = spec.target_index if target_index is None else target_index
     images = camera_images(station, spec)
     hm: Heightmaps = make_heightmaps(
@@ -54,9 +62,19 @@ def observe(station: Station, spec: SceneSpec, target_index: int | None = None) 
         if target.label in TARGET_COLORS
         else None
     )
-    return Observation(
+    obs = Observation(
         hm.color_heightmap, hm.depth_heightmap_m, mask, segmented, hm.label_heightmap, hm.seen, station.camera_model
     )
+    return obs, CameraFrame(images.rgb, images.depth_m, station.camera_model)
+
+
+def object_heightmap(station: Station, label_heightmap: np.ndarray, n_objects: int) -> np.ndarray:
+    """(H, W) int: the scene object whose top point each cell holds (-1: the table or none), from
+    the render's labels: the simulator's truth, for judging a segmentation."""
+    out = np.full(label_heightmap.shape, -1, np.int32)
+    for k in range(n_objects):
+        out[label_heightmap == render_label_of(station, k)] = k
+    return out
 
 
 def visible_target(station: Station, spec: SceneSpec, rng: np.random.Generator) -> SceneSpec:
