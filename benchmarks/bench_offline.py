@@ -62,6 +62,9 @@ def main() -> None:
     parser.add_argument("--weights", action="append", required=True, metavar="NAME=DIR")
     parser.add_argument("--bootstrap", type=int, default=1000)
     parser.add_argument("--primitives", default="grasp,push")
+    parser.add_argument(
+        "--camera", default="ideal", help="the observations to score on: the collection's (ideal) or a re-render (d415)"
+    )
     parser.add_argument("--no-fp16", action="store_true", help="leave out the fp16 rows")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
@@ -69,12 +72,13 @@ def main() -> None:
     sets = dict(item.split("=", 1) for item in args.weights)
     report: dict = {
         "data": str(args.data),
+        "camera": args.camera,
         "bootstrap": args.bootstrap,
         "resampled": "validation scenes",
         "primitives": {},
     }
     for primitive in args.primitives.split(","):
-        train, val = (EvaluatorSamples(args.data, primitive, split) for split in ("train", "val"))
+        train, val = (EvaluatorSamples(args.data, primitive, split, camera=args.camera) for split in ("train", "val"))
         labels = val.labels().astype(float)
         scenes = val.episodes()
         rows = {

@@ -48,28 +48,33 @@ from ge_drake.core.config import load_config
 from ge_drake.core.scene import parse_object_counts
 from ge_drake.core.validation import OneLineParser, integer_in_range, one_line, output_folder
 from ge_drake.learning.collection import build_cache, collect
+from ge_drake.learning.dataset import cache_dir
 from ge_drake.learning.manifest import CollectError, CollectOptions
+from ge_drake.sim.camera_noise import CAMERA_MODELS
 
 
 def cache_main(argv: list[str]) -> int:
     parser = OneLineParser(
         prog="python -m ge_drake.collect cache",
         description="Re-render every sample's observation of a dataset into "
-        "DATA/cache, checking each against its collection fingerprint.",
+        "DATA/cache, checking each against its collection fingerprint; or, with --camera d415, "
+        "through the noisy camera into DATA/cache-d415 (the target mask the camera-only planner reads).",
     )
     parser.add_argument("--data", type=Path, required=True, help="the dataset folder")
+    parser.add_argument("--camera", choices=CAMERA_MODELS, default="ideal", help="the camera to render through")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     try:
         if args.workers < 1:
             raise CollectError(f"--workers: expected a positive integer, got {args.workers}")
-        result = build_cache(args.data, workers=args.workers, progress=not args.quiet)
+        result = build_cache(args.data, workers=args.workers, progress=not args.quiet, camera=args.camera)
     except (CollectError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     print(
-        f"{args.data / 'cache'}: {result['samples']} samples of {result['rendered']}/{result['episodes']} episodes; "
+        f"{cache_dir(args.data, args.camera)}: {result['samples']} samples of "
+        f"{result['rendered']}/{result['episodes']} episodes; "
         f"{len(result['mismatched'])} episode(s) rendered differently from their collection"
     )
     return 1 if result["mismatched"] or result["failed"] else 0

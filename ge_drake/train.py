@@ -28,6 +28,7 @@ from ge_drake.learning.dataset import read_dataset
 from ge_drake.learning.training import TrainOptions, train
 from ge_drake.planning.evaluators.nets import ARCHITECTURES
 from ge_drake.planning.evaluators.weights import EvaluatorError
+from ge_drake.sim.camera_noise import CAMERA_MODELS
 
 matplotlib.use("Agg")
 torch.set_flush_denormal(True)
@@ -65,6 +66,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=TrainOptions.input_px,
         help="densenet: resize the 224 px maps to this many pixels before the network",
+    )
+    parser.add_argument(
+        "--camera",
+        choices=CAMERA_MODELS,
+        default="ideal",
+        help="train on the observations through this camera (d415: DATA/cache-d415, made by "
+        "python -m ge_drake.collect cache --camera d415)",
     )
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
     parser.add_argument("--quiet", action="store_true")
@@ -105,6 +113,7 @@ def main(argv: list[str] | None = None) -> int:
             not args.no_augment,
             args.balance,
             args.input_px,
+            args.camera,
         )
         card = train(
             args.data,

@@ -123,6 +123,44 @@ def test_the_cache_re_renders_exactly_what_was_seen_and_the_dataset_reads_it(uni
         assert not set(train.episodes()) & set(val.episodes())
 
 
+def test_the_d415_cache_renders_the_same_states_through_the_noisy_camera(uninterrupted):
+    """`collect cache --camera d415`: every sample again, into cache-d415, as the camera-only
+    planner would see it: noisy depth near the ideal render's, the segmenter's target mask near
+    the label image's; and the same bytes when rendered again (the noise is seeded)."""
+    import numpy as np
+
+    from ge_drake.learning.dataset import cache_path
+
+    build_cache(uninterrupted, workers=1, progress=False)
+    result = run_cli("collect", "cache", "--data", uninterrupted, "--camera", "d415", "--workers", "1", "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert "cache-d415" in result.stdout
+    manifest, episodes = read_dataset(uninterrupted)
+    for episode in episodes:
+        with np.load(cache_path(uninterrupted, episode["episode"])) as ideal:
+            with np.load(cache_path(uninterrupted, episode["episode"], "d415")) as noisy:
+                depth_error = np.abs(noisy["depth_heightmap_m"].astype(float) - ideal["depth_heightmap_m"])
+                assert depth_error.max() > 0, "the d415 cache is the ideal render"
+                assert np.median(depth_error) < 0.003
+                for label_mask, segmented in zip(ideal["target_mask"], noisy["target_mask"]):
+                    overlap = (label_mask & segmented).sum() / max(1, (label_mask | segmented).sum())
+                    assert label_mask.sum() < 10 or overlap > 0.6, overlap
+    first = cache_path(uninterrupted, episodes[0]["episode"], "d415").read_bytes()
+    from ge_drake.learning.collection import pool_capacity_for
+    from ge_drake.learning.dataset import RenderTask
+
+    task = RenderTask(str(uninterrupted), pool_capacity_for(OPTIONS, Config()), "d415")
+    task.setup()
+    task.run(episodes[0]["episode"])
+    with np.load(cache_path(uninterrupted, episodes[0]["episode"], "d415")) as again:
+        import io
+
+        with np.load(io.BytesIO(first)) as before:
+            assert all(np.array_equal(again[k], before[k]) for k in before.files)
+    data = EvaluatorSamples(uninterrupted, "grasp", split="all", camera="d415")
+    assert len(data) == len(EvaluatorSamples(uninterrupted, "grasp", split="all"))
+
+
 def test_a_tampered_fingerprint_is_reported_by_the_cache(uninterrupted, tmp_path):
     """One sample's recorded fingerprint changed: the cache's re-render of that episode names
     that step, and of another episode nothing."""

@@ -22,7 +22,7 @@ from ge_drake.core.decisions import Decision
 from ge_drake.core.jobs import ResultLog, run_jobs
 from ge_drake.core.scene import SceneSpec, random_scene
 from ge_drake.core.timing import Stopwatch
-from ge_drake.learning.dataset import RenderTask, config_of, observation_fingerprint, read_dataset
+from ge_drake.learning.dataset import RenderTask, cache_dir, config_of, observation_fingerprint, read_dataset
 from ge_drake.learning.labels import label_action
 from ge_drake.learning.manifest import (
     CollectError,
@@ -200,16 +200,17 @@ class CollectTask:
 
 
 # ------------------------------------------------------------------ the observation cache
-def build_cache(data_dir: Path, *, workers: int = 1, progress: bool = True) -> dict[str, Any]:
-    """Re-renders every sample of the dataset whose episode is not yet in DIR/cache (the
-    runner's log there: DIR/cache/rendered.jsonl); returns the counts and the mismatches."""
+def build_cache(data_dir: Path, *, workers: int = 1, progress: bool = True, camera: str = "ideal") -> dict[str, Any]:
+    """Re-renders every sample of the dataset through `camera` whose episode is not yet in its
+    cache folder (the runner's log there: rendered.jsonl; dataset.cache_dir); returns the counts
+    and the mismatches (the ideal camera's only: the fingerprints are of the collection's)."""
     manifest, episodes = read_dataset(data_dir)
     options = CollectOptions(
         **{k: tuple(v) if isinstance(v, list) else v for k, v in manifest["configuration"]["options"].items()}
     )
     config = config_of(manifest)
-    task = RenderTask(str(data_dir), pool_capacity_for(options, config))
-    log = ResultLog(Path(data_dir) / "cache" / "rendered.jsonl")
+    task = RenderTask(str(data_dir), pool_capacity_for(options, config), camera)
+    log = ResultLog(cache_dir(data_dir, camera) / "rendered.jsonl")
     bar = tqdm(total=len(episodes), desc="episodes rendered", disable=not progress)
     records = run_jobs(
         task, [e["episode"] for e in episodes], log, workers=workers, on_record=lambda record: bar.update(1)

@@ -7,6 +7,12 @@ DIR/cache/episode_KKKKKK.npz (heightmaps as float16 metres, target masks);
 each re-rendered depth heightmap and target mask is compared with the fingerprint taken at
 collection, and a mismatch is reported (the cache command exits 1).
 
+`--camera d415` renders the same states through the noisy camera instead, into DIR/cache-d415,
+with the target mask the camera-only planner reads (the color segmenter's, policy.camera_view).
+The labels stay valid: an action is a pose in the world, and its outcome was judged in the
+simulator whatever the camera saw. There is no fingerprint to compare (the collection saw the
+ideal camera); each frame's noise is seeded by the config's noise seed and the sample.
+
 `EvaluatorSamples(data_dir, primitive, split)` serves one primitive's samples as tensors:
 heightmap (1, 224, 224) metres, target mask and action mask (1, 224, 224) (the action mask
 drawn from the gripper model, generators.grasp_mask / push_mask), and the label. The split into
@@ -19,7 +25,7 @@ from __future__ import annotations
 import base64
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +38,7 @@ from ge_drake.core.jobs import ResultLog
 from ge_drake.core.scene import ObjectSpec, SceneSpec
 from ge_drake.perception.observation import Observation
 from ge_drake.planning.generators import grasp_mask, push_mask
+from ge_drake.planning.policy import camera_view
 from ge_drake.sim.observe import observe
 from ge_drake.sim.station import Station, StationCache, build_station, load_scene
 
@@ -98,8 +105,14 @@ def observation_fingerprint(obs: Observation) -> dict[str, str]:
     return {"depth": _digest(obs.depth_heightmap_m), "target_mask": _digest(obs.target_mask)}
 
 
-def cache_path(data_dir: Path, episode: int) -> Path:
-    return Path(data_dir) / "cache" / f"episode_{episode:06d}.npz"
+def cache_dir(data_dir: Path, camera: str = "ideal") -> Path:
+    """Where a dataset's observations through `camera` are cached: DIR/cache for the camera the
+    collection saw (ideal), DIR/cache-CAMERA for a re-render through another."""
+    return Path(data_dir) / ("cache" if camera == "ideal" else f"cache-{camera}")
+
+
+def cache_path(data_dir: Path, episode: int, camera: str = "ideal") -> Path:
+    return cache_dir(data_dir, camera) / f"episode_{episode:06d}.npz"
 
 
 @dataclass
@@ -108,15 +121,17 @@ class RenderTask:
 
     data_dir: str
     capacity: dict[str, int]
+    camera: str = "ideal"
 
     @property
     def identity(self) -> str:
-        return json.dumps({"render": self.data_dir, "capacity": self.capacity}, sort_keys=True)
+        return json.dumps({"render": self.data_dir, "capacity": self.capacity, "camera": self.camera}, sort_keys=True)
 
     def setup(self) -> None:
         manifest, episodes = read_dataset(Path(self.data_dir))
         self.episodes = {e["episode"]: e for e in episodes}
         config = config_of(manifest)
+        config = replace(config, camera=replace(config.camera, model=self.camera))
         self.cache = StationCache(config)
         self.cache.station = build_station(config, capacity=self.capacity)
 
@@ -125,12 +140,14 @@ class RenderTask:
         depth, masks, mismatches = [], [], []
         for sample in episode["samples"]:
             obs = render_sample(self.cache, episode, sample)
-            if observation_fingerprint(obs) != sample["observed"]:
+            if self.camera == "ideal" and observation_fingerprint(obs) != sample["observed"]:
                 mismatches.append(sample["step"])
+            if self.camera != "ideal":
+                obs = camera_view(obs)
             depth.append(obs.depth_heightmap_m.astype(np.float16))
             masks.append(obs.target_mask)
         atomic_save_npz(
-            cache_path(Path(self.data_dir), job),
+            cache_path(Path(self.data_dir), job, self.camera),
             depth_heightmap_m=np.array(depth),
             target_mask=np.array(masks),
             steps=np.array([s["step"] for s in episode["samples"]]),
@@ -150,7 +167,12 @@ class EvaluatorSamples(torch.utils.data.Dataset):
     that an epoch's shuffled reads do not decompress an episode file per sample."""
 
     def __init__(
-        self, data_dir: Path, primitive: str, split: str = "train", validation_fraction: float = VALIDATION_FRACTION
+        self,
+        data_dir: Path,
+        primitive: str,
+        split: str = "train",
+        validation_fraction: float = VALIDATION_FRACTION,
+        camera: str = "ideal",
     ) -> None:
         if primitive not in ("grasp", "push"):
             raise ValueError(f"primitive: {primitive!r}; expected 'grasp' or 'push'")
@@ -160,6 +182,7 @@ class EvaluatorSamples(torch.utils.data.Dataset):
         manifest, episodes = read_dataset(self.data_dir)
         self.config = config_of(manifest)
         self.primitive = primitive
+        self.camera = camera
         self.items: list[tuple[int, int, dict[str, Any]]] = []  # (episode, position in its cache, sample)
         for episode in episodes:
             validation = is_validation_episode(episode["episode"], validation_fraction)
@@ -168,11 +191,11 @@ class EvaluatorSamples(torch.utils.data.Dataset):
             for position, sample in enumerate(episode["samples"]):
                 if sample["action"]["primitive"] == primitive:
                     self.items.append((episode["episode"], position, sample))
-        missing = sorted({e for e, _, _ in self.items if not cache_path(self.data_dir, e).exists()})
+        missing = sorted({e for e, _, _ in self.items if not cache_path(self.data_dir, e, camera).exists()})
         if missing:
             raise ValueError(
-                f"{self.data_dir / 'cache'}: {len(missing)} episode(s) not rendered (first "
-                f"{missing[0]}); expected python -m ge_drake.collect cache --data {self.data_dir}"
+                f"{cache_dir(self.data_dir, camera)}: {len(missing)} episode(s) not rendered (first "
+                f"{missing[0]}); expected python -m ge_drake.collect cache --data {self.data_dir} --camera {camera}"
             )
         self.heightmaps, self.target_masks = self._read_maps()
 
@@ -184,7 +207,7 @@ class EvaluatorSamples(torch.utils.data.Dataset):
         for i, (episode, _, _) in enumerate(self.items):
             by_episode.setdefault(episode, []).append(i)
         for episode, indices in by_episode.items():
-            arrays = _load_episode(cache_path(self.data_dir, episode))
+            arrays = _load_episode(cache_path(self.data_dir, episode, self.camera))
             positions = [self.items[i][1] for i in indices]
             heights[indices] = arrays["depth_heightmap_m"][positions]
             targets[indices] = arrays["target_mask"][positions]

@@ -46,6 +46,7 @@ class TrainOptions:
     augment: bool = True
     balance: bool = False  # draw training samples label-balanced (each label equally often)
     input_px: int = 224  # densenet only: the maps are resized to this before the network
+    camera: str = "ideal"  # the cache to train on: the collection's camera, or a re-render (dataset.cache_dir)
 
 
 # ------------------------------------------------------------------ the dihedral augmentation
@@ -158,14 +159,12 @@ def train(
     if options.arch not in ARCHITECTURES:
         raise ValueError(f"--arch: {options.arch!r}; expected one of {sorted(ARCHITECTURES)}")
     out = Path(out)
-    train_set = (
-        train_data
-        if train_data is not None
-        else training_subset(
-            EvaluatorSamples(data_dir, options.primitive, "train"), options.scene_fraction, options.seed
-        )
-    )
-    val_set = val_data if val_data is not None else EvaluatorSamples(data_dir, options.primitive, "val")
+    train_set, val_set = train_data, val_data
+    if train_set is None:
+        train_set = EvaluatorSamples(data_dir, options.primitive, "train", camera=options.camera)
+        train_set = training_subset(train_set, options.scene_fraction, options.seed)
+    if val_set is None:
+        val_set = EvaluatorSamples(data_dir, options.primitive, "val", camera=options.camera)
     val_labels = np.array([float(val_set[i]["label"]) for i in range(len(val_set))])
     torch.manual_seed(options.seed)
     net, arguments, opt = _network_and_optimizer(options)
