@@ -155,3 +155,49 @@ def test_a_lone_blocks_own_shadow_is_too_thin_to_hide_a_block_and_does_not_refus
     ]
     assert len(passing) >= 20
     assert np.mean([all(camera.grasp(*c)) for c in passing]) >= 0.9
+
+
+def test_the_perceived_columns_hug_a_seen_block_within_a_pixel(shadowed):
+    """A block's edge cells are partly empty: the columns' sides are drawn in to the points the
+    camera saw there (heightmaps.cell_footprints), so the perceived block is its true footprint
+    within one pixel's spacing, where whole cells are up to a cell wider."""
+    from ge_drake.planning.columns import box_sides, merged_columns, side_bounds
+
+    station, spec, obs = shadowed
+    ws = station.config.workspace
+    block = obs.target_mask_segmented & obs.seen & (obs.depth_heightmap_m > 0.002)
+    heights_mm = np.ceil(obs.depth_heightmap_m * 1000).astype(int)
+    r0, r1, c0, c1, _ = merged_columns(block, heights_mm)
+    x, y = box_sides(r0, r1, c0, c1, ws, side_bounds(obs.footprint_m, ws))
+    x_cells, y_cells = box_sides(r0, r1, c0, c1, ws)
+    true = np.array([-0.40 - 0.025, -0.40 + 0.025, -0.025, 0.025])  # the long block on end: 5 x 5 cm
+    hugged = np.array([x[0].min(), x[1].max(), y[0].min(), y[1].max()])
+    whole = np.array([x_cells[0].min(), x_cells[1].max(), y_cells[0].min(), y_cells[1].max()])
+    pixel_m = station.config.camera.height_above_table_m / station.camera_model.fx
+    assert np.abs(hugged - true).max() <= pixel_m, (hugged - true) * 1000
+    assert np.abs(hugged - true).sum() < np.abs(whole - true).sum()
+    # Every side lies on or inside its cells' edges: the columns never grow.
+    assert (x[0] >= x_cells[0] - 1e-9).all() and (x[1] <= x_cells[1] + 1e-9).all()
+    assert (y[0] >= y_cells[0] - 1e-9).all() and (y[1] <= y_cells[1] + 1e-9).all()
+
+
+def test_a_hidden_continuation_must_keep_the_block_convex():
+    """A block seen beside a shadow may run on into it, but not where the segment from there
+    back to its seen part crosses the bare table the camera saw: a block is convex."""
+    from ge_drake.planning.scene_model import convex_continuation
+
+    n = 60
+    seen = np.ones((n, n), bool)
+    seen[:, 30:] = False  # a shadow over the right half
+    block = np.zeros((n, n), bool)
+    block[20:30, 20:30] = True  # a block seen at the shadow's edge
+    occupied = block.copy()
+    rows = np.array([25, 25, 45, 8])
+    cols = np.array([32, 40, 35, 35])
+    kept = convex_continuation(rows, cols, block, seen, occupied, 0.002)
+    # In line with the block: possible. Beside it, past the table seen below and above it: not.
+    assert kept.tolist() == [True, True, False, False]
+    # Farther than the longest block (11.2 cm) from its far side: not either. 40 cells from it
+    # is 8 cm at 2 mm cells, 14 cm at 3.5 mm.
+    assert convex_continuation(np.array([25]), np.array([59]), block, seen, occupied, 0.002)[0]
+    assert not convex_continuation(np.array([25]), np.array([59]), block, seen, occupied, 0.0035)[0]

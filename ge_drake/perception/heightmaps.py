@@ -23,12 +23,15 @@ class Heightmaps:
     """color_heightmap: (H, W, 3) uint8 RGB; depth_heightmap_m: (H, W) float32, metres above the
     table, 0 where empty; label_heightmap: (H, W) int32 render label of the top point, -1 none
     (None for a frame without a label image: a real camera's); seen: (H, W) bool, the cells a
-    camera ray reached. Row index grows with world y, column index with world x."""
+    camera ray reached; footprint_m: (H, W, 4) float32, the (x_min, x_max, y_min, y_max) world
+    extent of the cell's points above the table (`cell_footprints`), NaN where it has none. Row
+    index grows with world y, column index with world x."""
 
     color_heightmap: np.ndarray
     depth_heightmap_m: np.ndarray
     label_heightmap: np.ndarray | None
     seen: np.ndarray | None = None
+    footprint_m: np.ndarray | None = None
 
 
 def back_project(depth_m: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray]:
@@ -69,6 +72,31 @@ def fill_depth_holes(depth_m: np.ndarray) -> np.ndarray:
     return np.where(hole & np.isfinite(farther), farther, depth_m).astype(depth_m.dtype)
 
 
+# A point this far above the table is an object's, not the table's (the model check's columns
+# start at the same height: planning.columns).
+FOOTPRINT_MIN_M = 0.002
+
+
+def cell_footprints(cell: np.ndarray, p_W: np.ndarray, height: np.ndarray, n: int) -> np.ndarray:
+    """(n, n, 4): per cell, the world x and y extent of its points higher than FOOTPRINT_MIN_M
+    (NaN where none). A cell is 2 mm and the pixels land about 1.4 mm apart on the table, so a
+    block's edge cells are partly empty: the model check's columns shrink to what was seen
+    there instead of covering the whole cell (up to a cell's width per side)."""
+    out = np.full((n * n, 4), np.nan, np.float32)
+    above = height > FOOTPRINT_MIN_M
+    cell, x, y = cell[above], p_W[above, 0], p_W[above, 1]
+    order = np.argsort(cell, kind="stable")
+    cell, x, y = cell[order], x[order], y[order]
+    if len(cell):
+        start = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1]])
+        owner = cell[start]
+        out[owner, 0] = np.minimum.reduceat(x, start)
+        out[owner, 1] = np.maximum.reduceat(x, start)
+        out[owner, 2] = np.minimum.reduceat(y, start)
+        out[owner, 3] = np.maximum.reduceat(y, start)
+    return out.reshape(n, n, 4)
+
+
 def make_heightmaps(
     rgb: np.ndarray, depth_m: np.ndarray, label: np.ndarray | None, camera, workspace: Workspace
 ) -> Heightmaps:
@@ -81,6 +109,7 @@ def make_heightmaps(
     cell = row[inside] * n + col[inside]
     height = np.maximum(p_W[inside, 2] - workspace.table_top_z_m, 0.0)
     pixel = flat[inside]
+    footprint = cell_footprints(cell, p_W[inside], height, n)
     # Highest point per cell: sort by (cell, height); the last of each cell's run wins.
     order = np.lexsort((height, cell))
     cell, height, pixel = cell[order], height[order], pixel[order]
@@ -98,4 +127,4 @@ def make_heightmaps(
         label_hm = np.full(n * n, NO_LABEL, np.int32)
         label_hm[cell] = label.reshape(-1)[pixel]
         label_hm = label_hm.reshape(n, n)
-    return Heightmaps(color_hm.reshape(n, n, 3), depth_hm.reshape(n, n), label_hm, seen.reshape(n, n))
+    return Heightmaps(color_hm.reshape(n, n, 3), depth_hm.reshape(n, n), label_hm, seen.reshape(n, n), footprint)

@@ -27,6 +27,7 @@ class Observation:
     # the camera that took the frame (its pose bounds what the unseen cells can hold).
     seen: np.ndarray | None = None
     camera: CameraModel | None = None
+    footprint_m: np.ndarray | None = None  # (224, 224, 4): what each cell's points cover (heightmaps)
 
     @property
     def segmentation_iou(self) -> float | None:

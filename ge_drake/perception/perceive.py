@@ -18,4 +18,6 @@ def observation_from_frame(
     colors); the mask is empty when no such color is in view."""
     hm = make_heightmaps(frame.rgb, frame.depth_m, None, frame.camera, workspace)
     mask = segment_color(hm.color_heightmap, target_color, perception)
-    return Observation(hm.color_heightmap, hm.depth_heightmap_m, mask, mask, None, hm.seen, frame.camera)
+    return Observation(
+        hm.color_heightmap, hm.depth_heightmap_m, mask, mask, None, hm.seen, frame.camera, hm.footprint_m
+    )

@@ -7,6 +7,7 @@ import fcl
 import numpy as np
 
 from ge_drake.core.config import DEFAULT_CONFIG, Workspace
+from ge_drake.perception.heightmaps import FOOTPRINT_MIN_M
 from ge_drake.planning.model_check import FclScene, make_scene, table_part
 
 
@@ -20,12 +21,17 @@ def columns_mesh(rows: np.ndarray, cols: np.ndarray, heights_m: np.ndarray, work
 
 
 def boxes_mesh(
-    row0: np.ndarray, row1: np.ndarray, col0: np.ndarray, col1: np.ndarray, heights_m: np.ndarray, workspace: Workspace
+    row0: np.ndarray,
+    row1: np.ndarray,
+    col0: np.ndarray,
+    col1: np.ndarray,
+    heights_m: np.ndarray,
+    workspace: Workspace,
+    bounds: tuple[np.ndarray, ...] | None = None,
 ) -> fcl.BVHModel:
-    """Boxes over cell ranges [row0, row1) x [col0, col1), table top to `heights_m`, in one BVH."""
-    res = workspace.resolution_m
-    x = np.stack([workspace.x_min_m + col0 * res, workspace.x_min_m + col1 * res])
-    y = np.stack([workspace.y_min_m + row0 * res, workspace.y_min_m + row1 * res])
+    """Boxes over cell ranges [row0, row1) x [col0, col1), table top to `heights_m`, in one BVH;
+    with the cells' `bounds` (`side_bounds`), each box's sides drawn in to its cells' points."""
+    x, y = box_sides(row0, row1, col0, col1, workspace, bounds)
     z = np.stack([np.full(len(row0), workspace.table_top_z_m), workspace.table_top_z_m + heights_m.astype(float)])
     corners = np.stack(
         [np.stack([x[dx], y[dy], z[dz]], axis=-1) for dz in (0, 1) for dy in (0, 1) for dx in (0, 1)], axis=1
@@ -36,6 +42,55 @@ def boxes_mesh(
     mesh.addSubModel(corners.reshape(-1, 3), triangles)
     mesh.endModel()
     return mesh
+
+
+def side_bounds(footprint_m: np.ndarray, workspace: Workspace) -> tuple[np.ndarray, ...]:
+    """The cells' footprints (heightmaps.cell_footprints) as the sides a box may take there,
+    each flattened for `box_sides`: (left x, right x) in column-major order, (low y, high y) in
+    row-major order; a cell with no point keeps its edges, so unseen space stays whole."""
+    n, res = footprint_m.shape[0], workspace.resolution_m
+    x_edges = workspace.x_min_m + np.arange(n + 1) * res
+    y_edges = workspace.y_min_m + np.arange(n + 1) * res
+    f = footprint_m
+    lo_x = np.where(np.isnan(f[..., 0]), x_edges[None, :-1], f[..., 0])
+    hi_x = np.where(np.isnan(f[..., 1]), x_edges[None, 1:], f[..., 1])
+    lo_y = np.where(np.isnan(f[..., 2]), y_edges[:-1, None], f[..., 2])
+    hi_y = np.where(np.isnan(f[..., 3]), y_edges[1:, None], f[..., 3])
+    return lo_x.T.ravel(), hi_x.T.ravel(), lo_y.ravel(), hi_y.ravel()
+
+
+def box_sides(
+    row0: np.ndarray,
+    row1: np.ndarray,
+    col0: np.ndarray,
+    col1: np.ndarray,
+    workspace: Workspace,
+    bounds: tuple[np.ndarray, ...] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """((2, N) x, (2, N) y): the boxes' sides: the cells' edges, or, with the cells' `bounds`
+    (`side_bounds`), each side at the outermost point of the cells along it. Every point of a
+    box's cells stays inside it."""
+    res = workspace.resolution_m
+    x = np.stack([workspace.x_min_m + col0 * res, workspace.x_min_m + col1 * res])
+    y = np.stack([workspace.y_min_m + row0 * res, workspace.y_min_m + row1 * res])
+    if bounds is None or not len(row0):
+        return x, y
+    n = workspace.cells
+    lo_x, hi_x, lo_y, hi_y = bounds
+    # A left side runs down column col0 over rows [row0, row1): contiguous in column-major order.
+    x[0] = _range_reduce(np.minimum, lo_x, col0 * n + row0, col0 * n + row1)
+    x[1] = _range_reduce(np.maximum, hi_x, (col1 - 1) * n + row0, (col1 - 1) * n + row1)
+    y[0] = _range_reduce(np.minimum, lo_y, row0 * n + col0, row0 * n + col1)
+    y[1] = _range_reduce(np.maximum, hi_y, (row1 - 1) * n + col0, (row1 - 1) * n + col1)
+    return x, y
+
+
+def _range_reduce(ufunc: np.ufunc, values: np.ndarray, start: np.ndarray, stop: np.ndarray) -> np.ndarray:
+    """ufunc over values[start[i]:stop[i]] for every i (non-empty ranges), in one reduceat: the
+    ranges' bounds interleaved, every other result kept."""
+    padded = np.r_[values, 0.0]  # reduceat's indices must be below the length, and a stop may be at it
+    bounds = np.stack([start, stop], axis=1).ravel()
+    return ufunc.reduceat(padded, bounds)[::2]
 
 
 def merged_columns(mask: np.ndarray, heights_mm: np.ndarray):
@@ -78,22 +133,25 @@ def scene_from_columns(
     heights_m: np.ndarray,
     owners: np.ndarray,
     workspace: Workspace = DEFAULT_CONFIG.workspace,
-    min_height_m: float = 0.002,
+    min_height_m: float = FOOTPRINT_MIN_M,
     merge: bool = True,
+    footprint_m: np.ndarray | None = None,
 ) -> FclScene:
     """Cell columns of `heights_m` (H, W) above the table, each owned by the scene object
     `owners` (H, W) names, one BVH per owner; and the table. With `merge`, heights are rounded
     up to whole millimetres (the check can only grow) and equal neighbouring columns merged, so
     that a block's flat top is a few boxes, not hundreds of columns: the BVH builds and answers
-    several times faster. Without, each column is exact."""
+    several times faster. Without, each column is exact. With `footprint_m`, the boxes' sides
+    are drawn in to the points the camera saw in their cells (`box_sides`)."""
     parts = [table_part(workspace)]
     column = heights_m > min_height_m
     heights_mm = np.ceil(heights_m * 1000.0 - 1e-6).astype(np.int64)
+    bounds = side_bounds(footprint_m, workspace) if footprint_m is not None else None
     for owner in np.unique(owners[column]):
         cells = column & (owners == owner)
         if merge:
             r0, r1, c0, c1, h = merged_columns(cells, heights_mm)
-            mesh = boxes_mesh(r0, r1, c0, c1, h / 1000.0, workspace)
+            mesh = boxes_mesh(r0, r1, c0, c1, h / 1000.0, workspace, bounds)
         else:
             rows, cols = np.nonzero(cells)
             mesh = columns_mesh(rows, cols, heights_m[rows, cols], workspace)
@@ -103,7 +161,9 @@ def scene_from_columns(
 
 
 def scene_from_heightmap(
-    depth_heightmap_m: np.ndarray, workspace: Workspace = DEFAULT_CONFIG.workspace, min_height_m: float = 0.002
+    depth_heightmap_m: np.ndarray,
+    workspace: Workspace = DEFAULT_CONFIG.workspace,
+    min_height_m: float = FOOTPRINT_MIN_M,
 ) -> FclScene:
     """What the camera saw, as one object: one box per occupied cell column, and the table (the
     camera cannot tell the blocks apart here: all are object 0)."""

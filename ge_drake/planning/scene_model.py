@@ -1,7 +1,8 @@
 """The model check's scene from the camera alone: what a real UR5e's planner can know.
 
 From one observation (heightmaps, the cells the camera's rays reached, the camera's pose):
-- geometry: a column per seen occupied cell, up to its height;
+- geometry: a column per seen occupied cell, up to its height, its sides drawn in to the points
+  seen in the cell (a block's edge cells are partly empty);
 - unseen space: a column per unseen cell up to the lowest ray that passes over it
   (`perception.visibility`), where something can be: a block fits under the ceiling there in
   one of its resting poses (`hiding_poses`: the pose's height under the ceiling, a disc as wide
@@ -73,7 +74,8 @@ def perceived_scene(obs: Observation, target_mask: np.ndarray, workspace: Worksp
     owners = shadow_casters(instances, seen, occupied, obs.camera, workspace)
     owners = np.where(owners == NO_INSTANCE, UNSEEN, owners)
     heights = np.where(seen | could_hide_a_block(seen, heights, owners, occupied, workspace), heights, 0.0)
-    return PerceivedScene(scene_from_columns(heights, owners, workspace), owners, heights, target)
+    scene = scene_from_columns(heights, owners, workspace, footprint_m=obs.footprint_m)
+    return PerceivedScene(scene, owners, heights, target)
 
 
 def hiding_poses(shapes=BLOCK_SHAPES) -> list[tuple[float, float]]:
@@ -125,5 +127,53 @@ def could_hide_a_block(
         # below the height it shows at the border, its continuation would have been seen.
         ceiling = ceiling_m[window]
         runs_on = ceiling >= ceiling[rows, cols] - CONTINUATION_SLACK_M
-        out[window] |= shadow[window] & (distance * res <= CONTINUATION_REACH_M) & runs_on
+        near = shadow[window] & (distance * res <= CONTINUATION_REACH_M) & runs_on
+        q_rows, q_cols = np.nonzero(near)
+        block = owners[window][rows[near], cols[near]]  # the seen block each cell would continue
+        q_rows, q_cols = q_rows + window[0].start, q_cols + window[1].start
+        keep = np.zeros(len(q_rows), bool)
+        for b in np.unique(block):
+            mine = block == b
+            keep[mine] = convex_continuation(q_rows[mine], q_cols[mine], owners == b, seen, occupied, res)
+        out[q_rows[keep], q_cols[keep]] = True
     return out
+
+
+# The longest a block's footprint can be (its bounding box's two longer sides' diagonal).
+LONGEST_FOOTPRINT_M = max(
+    float(np.hypot(*np.sort(SHAPES[n].vertices_O().max(axis=0) - SHAPES[n].vertices_O().min(axis=0))[1:]))
+    for n in BLOCK_SHAPES
+)
+SEGMENT_SAMPLES = 24
+SEGMENT_END_CELLS = 2  # a segment's ends are at quantised cells: its first and last cells are not evidence
+
+
+def extreme_cells(cells: np.ndarray) -> np.ndarray:
+    """(8, 2) (row, col): the cells of `cells` farthest along the eight compass directions, the
+    corners of its hull as far as the tests below need them."""
+    r, c = np.nonzero(cells)
+    keys = (r, -r, c, -c, r + c, -(r + c), r - c, c - r)
+    return np.array([(r[np.argmax(k)], c[np.argmax(k)]) for k in keys])
+
+
+def convex_continuation(
+    q_rows: np.ndarray, q_cols: np.ndarray, block: np.ndarray, seen: np.ndarray, occupied: np.ndarray, res: float
+) -> np.ndarray:
+    """(N,) bool: whether the seen block `block` (cells) can run on hidden to each cell q. A
+    block is convex: with q, it holds every segment from q to its seen part, and the camera
+    would have seen it wherever that segment crosses a seen cell showing the bare table; and it
+    is no longer than the longest block (where its seen part is, it is not two blocks merged)."""
+    ends = extreme_cells(block)
+    q = np.stack([q_rows, q_cols], axis=1).astype(float)
+    span = np.linalg.norm(ends[:, None] - ends[None], axis=-1).max() * res
+    keep = np.ones(len(q), bool)
+    if span <= LONGEST_FOOTPRINT_M:
+        keep &= np.linalg.norm(q[:, None] - ends[None], axis=-1).max(axis=1) * res <= LONGEST_FOOTPRINT_M
+    t = np.linspace(0.0, 1.0, SEGMENT_SAMPLES)
+    points = q[:, None, None] + t[None, None, :, None] * (ends[None, :, None] - q[:, None, None])  # (N, 8, T, 2)
+    length = np.linalg.norm(ends[None] - q[:, None], axis=-1)[..., None]  # (N, 8, 1) cells
+    inner = (t * length >= SEGMENT_END_CELLS) & ((1 - t) * length >= SEGMENT_END_CELLS)
+    cells = np.rint(points).astype(int)
+    bare = seen & ~occupied & ~block
+    crosses = (bare[cells[..., 0], cells[..., 1]] & inner).any(axis=(1, 2))
+    return keep & ~crosses

@@ -63,7 +63,14 @@ def observed_frame(
         else None
     )
     obs = Observation(
-        hm.color_heightmap, hm.depth_heightmap_m, mask, segmented, hm.label_heightmap, hm.seen, station.camera_model
+        hm.color_heightmap,
+        hm.depth_heightmap_m,
+        mask,
+        segmented,
+        hm.label_heightmap,
+        hm.seen,
+        station.camera_model,
+        hm.footprint_m,
     )
     return obs, CameraFrame(images.rgb, images.depth_m, station.camera_model)
 
