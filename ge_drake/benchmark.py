@@ -49,6 +49,7 @@ from ge_drake.core.files import atomic_write_json
 from ge_drake.core.jobs import ResultLog, run_jobs
 from ge_drake.core.scene import SceneError, parse_object_counts
 from ge_drake.core.scene_files import case_names, mesh_folder
+from ge_drake.core.signals import Interrupted
 from ge_drake.core.validation import (
     MAX_MOTIONS_RANGE,
     OneLineParser,
@@ -273,6 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
     args = build_parser().parse_args(argv)
     try:
         if args.command == "run":
@@ -282,6 +284,12 @@ def main(argv: list[str] | None = None) -> int:
     except (BenchmarkError, SceneError, EvaluatorError, ValueError) as error:
         print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
+    except Interrupted as interrupted:  # the finished trials are in the logs; summarize them
+        if (args.out / "run.json").is_file():
+            write_summary(args.out)
+        command = ["-m", "ge_drake.benchmark", *map(str, argv)]
+        print(interrupted.line("trials of this policy", args.out, command), file=sys.stderr)
+        return interrupted.exit_code
 
 
 if __name__ == "__main__":

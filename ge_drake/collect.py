@@ -46,6 +46,7 @@ from pathlib import Path
 
 from ge_drake.core.config import load_config
 from ge_drake.core.scene import parse_object_counts
+from ge_drake.core.signals import Interrupted
 from ge_drake.core.validation import OneLineParser, integer_in_range, one_line, output_folder
 from ge_drake.learning.collection import build_cache, collect
 from ge_drake.learning.dataset import cache_dir
@@ -72,6 +73,10 @@ def cache_main(argv: list[str]) -> int:
     except (CollectError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    except Interrupted as interrupted:
+        command = ["-m", "ge_drake.collect", "cache", *map(str, argv)]
+        print(interrupted.line("episodes rendered", cache_dir(args.data, args.camera), command), file=sys.stderr)
+        return interrupted.exit_code
     print(
         f"{cache_dir(args.data, args.camera)}: {result['samples']} samples of "
         f"{result['rendered']}/{result['episodes']} episodes; "
@@ -134,6 +139,10 @@ def main(argv: list[str] | None = None) -> int:
     except (CollectError, ValueError) as error:
         print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
+    except Interrupted as interrupted:
+        command = ["-m", "ge_drake.collect", *map(str, argv)]
+        print(interrupted.line("episodes", args.out, command, of_total=False), file=sys.stderr)
+        return interrupted.exit_code
     c = manifest["counts"]
     print(
         f"{args.out}: {c.get('samples', 0)} samples in {manifest['episodes']} episodes "

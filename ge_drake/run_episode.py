@@ -11,8 +11,6 @@ import math
 import sys
 from pathlib import Path
 
-from pydrake.geometry import Meshcat
-
 from ge_drake.core.blocks import TARGET_COLORS, shape_label
 from ge_drake.core.config import load_config, with_camera
 from ge_drake.core.scene import SceneError, SceneSpec, random_scene
@@ -34,7 +32,7 @@ from ge_drake.planning.policy import DEFAULT_WEIGHTS, POLICIES, make_policy
 from ge_drake.sim.camera_noise import CAMERA_MODELS
 from ge_drake.sim.episode import run_episode
 from ge_drake.sim.execution import execute
-from ge_drake.sim.recording import EpisodeStory
+from ge_drake.sim.recording import EpisodeStory, start_meshcat
 from ge_drake.sim.station import StationCache
 from ge_drake.study.plots import decision_plotter
 
@@ -135,7 +133,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the executed actions as UR5e files (CSV, URScript, ROS 2 YAML) here",
     )
     run.add_argument("--export-rate", type=int, default=500, choices=[500, 125], help="export sample rate (Hz)")
-    run.add_argument("--meshcat", action="store_true", help="show the station in Meshcat (localhost)")
+    run.add_argument(
+        "--meshcat",
+        action="store_true",
+        help="show the station in Meshcat, served on this machine's loopback interface only "
+        "(http://localhost:7000 or the next free port)",
+    )
+    run.add_argument(
+        "--meshcat-remote",
+        action="store_true",
+        help="with --meshcat: serve Meshcat on every network interface instead, so another machine's "
+        "browser can connect; anyone who can reach this machine can then watch, with no authentication",
+    )
     run.add_argument("--html", type=Path, default=None, help="save a Meshcat recording a browser can open offline")
     run.add_argument(
         "--check-inputs",
@@ -154,6 +163,8 @@ def check_args(args: argparse.Namespace) -> None:
         raise InputError("--plots", "needs --out", "--out FOLDER for the pictures")
     if args.save_frames and args.out is None:
         raise InputError("--save-frames", "needs --out", "--out FOLDER for the frames")
+    if args.meshcat_remote and not args.meshcat:
+        raise InputError("--meshcat-remote", "needs --meshcat", "--meshcat --meshcat-remote")
     output_folder(args.out, "--out")
     output_folder(args.export, "--export")
     output_file(args.html, "--html")
@@ -227,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     meshcat = None
     if args.meshcat or args.html:
-        meshcat = Meshcat()
+        meshcat = start_meshcat(remote=args.meshcat_remote)
         print(f"meshcat: {meshcat.web_url()}")
     cache = StationCache(config, meshcat=meshcat)
     story = None if meshcat is None else functools.partial(EpisodeStory, budget=args.max_motions)

@@ -23,9 +23,10 @@ from pathlib import Path
 import matplotlib
 import torch
 
+from ge_drake.core.signals import Interrupted, interrupts_raised
 from ge_drake.core.validation import OneLineParser, one_line, output_folder
 from ge_drake.learning.dataset import read_dataset
-from ge_drake.learning.training import TrainOptions, train
+from ge_drake.learning.training import TrainOptions, checkpoint_epochs, train
 from ge_drake.planning.evaluators.nets import ARCHITECTURES
 from ge_drake.planning.evaluators.weights import EvaluatorError
 from ge_drake.sim.camera_noise import CAMERA_MODELS
@@ -80,6 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
     args = build_parser().parse_args(argv)
     try:
         for name in ("epochs", "batch"):
@@ -115,16 +117,22 @@ def main(argv: list[str] | None = None) -> int:
             args.input_px,
             args.camera,
         )
-        card = train(
-            args.data,
-            args.out,
-            options,
-            command="python -m ge_drake.train " + " ".join(sys.argv[1:]),
-            progress=not args.quiet,
-        )
+        with interrupts_raised():
+            card = train(
+                args.data,
+                args.out,
+                options,
+                command="python -m ge_drake.train " + " ".join(map(str, argv)),
+                progress=not args.quiet,
+            )
     except (ValueError, EvaluatorError) as error:
         print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
+    except Interrupted as interrupted:  # every finished epoch is in the checkpoint
+        interrupted.done, interrupted.total = checkpoint_epochs(args.out / "checkpoint.pt"), args.epochs
+        command = ["-m", "ge_drake.train", *map(str, argv)]
+        print(interrupted.line("epochs", args.out / "checkpoint.pt", command), file=sys.stderr)
+        return interrupted.exit_code
     print(
         f"{args.out}: {card['architecture']} {card['primitive']}, best epoch {card['best_epoch']} of "
         f"{card['epochs']}: {json.dumps({k: round(v, 4) for k, v in card['validation'].items()})}"

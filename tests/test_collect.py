@@ -1,4 +1,4 @@
-"""Data collection: resumable after SIGKILL with the same samples, the same samples on Ray, a
+"""Data collection: resumable after SIGINT and SIGKILL with the same samples, the same samples on Ray, a
 folder of another configuration refused, and a cache that re-renders exactly what was seen."""
 
 import hashlib
@@ -17,6 +17,7 @@ from ge_drake.core.config import Config
 from ge_drake.learning.collection import build_cache, collect
 from ge_drake.learning.dataset import EvaluatorSamples, is_validation_episode, read_dataset
 from ge_drake.learning.manifest import CollectOptions
+from processes import wait_until_gone
 
 pytestmark = pytest.mark.slow  # real collections with worker processes: scheduled first
 
@@ -59,23 +60,45 @@ def test_the_manifest_counts_the_dataset(uninterrupted):
     assert manifest["configuration"]["options"]["objects"] == [4, 5] and manifest["code_commit"]
 
 
-def test_a_collector_killed_mid_run_and_restarted_ends_with_the_same_samples(uninterrupted, tmp_path):
-    out = tmp_path / "killed"
-    process = run_collect(out)
-    log = out / "episodes.jsonl"
-    deadline = time.time() + 300
-    while time.time() < deadline and not (log.exists() and log.read_text().count("\n") >= 1):
+def finished_lines(log: Path) -> int:
+    return log.read_text().count("\n") if log.exists() else 0
+
+
+def wait_for_lines(log: Path, n: int, process: subprocess.Popen, seconds: float = 300) -> None:
+    deadline = time.time() + seconds
+    while time.time() < deadline and finished_lines(log) < n and process.poll() is None:
         time.sleep(0.2)
-    os.killpg(process.pid, signal.SIGKILL)  # the collector and its worker processes
+
+
+def test_a_collector_interrupted_then_killed_leaves_nothing_and_resumes_to_the_same_samples(uninterrupted, tmp_path):
+    """Issue 31, on the real process tree: SIGINT stops the run with one line naming what is done
+    and the command that resumes, exit 130; SIGKILL of the parent alone (an out-of-memory kill)
+    takes its workers with it within 5 s; the same command then finishes with the samples of an
+    uninterrupted run."""
+    out = tmp_path / "killed"
+    log = out / "episodes.jsonl"
+    process = run_collect(out)
+    wait_for_lines(log, 1, process)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    lines = stderr.strip().splitlines()
+    assert lines[-1].startswith("SIGINT: stopped with ") and "Traceback" not in stderr, stderr
+    assert lines[-1].endswith(f"resume with: python -m ge_drake.collect --out {out} --workers 1 " + " ".join(ARGS))
+    assert wait_until_gone(process.pid, 5) == [], "a worker outlived the interrupted run"
+    after_interrupt = finished_lines(log)
+    assert after_interrupt >= 1
+
+    process = run_collect(out)  # resumed, and killed: the parent only
+    wait_for_lines(log, after_interrupt + 1, process)
+    os.kill(process.pid, signal.SIGKILL)
     process.wait(timeout=60)
-    assert log.exists(), "killed before any episode finished"
-    finished_before = log.read_text().count("\n")
+    assert wait_until_gone(process.pid, 5) == [], "a worker outlived its SIGKILLed parent"
     episodes_in_all = read_dataset(uninterrupted)[0]["episodes"]
-    assert finished_before < episodes_in_all, "the kill came after the last episode: nothing was left to resume"
+    assert finished_lines(log) < episodes_in_all, "the kill came after the last episode: nothing was left to resume"
     restarted = run_cli("collect", "--out", out, "--workers", "1", *ARGS)  # the same command, resumed
     assert restarted.returncode == 0, restarted.stderr
     assert dataset_samples(out) == dataset_samples(uninterrupted)
-    assert 1 <= finished_before < episodes_in_all
 
 
 def test_ray_gives_the_same_samples_as_the_process_pool(uninterrupted, tmp_path):
@@ -191,3 +214,44 @@ def test_the_split_is_by_episode_and_pinned():
     val = [k for k in range(200) if is_validation_episode(k)]
     assert val == [3, 5, 44, 45, 56, 83, 90, 109, 114, 115, 119, 144, 150, 153, 165, 195]
     assert 0.07 < sum(is_validation_episode(k) for k in range(2000)) / 2000 < 0.13
+
+
+def test_training_interrupted_keeps_its_checkpoint_and_resumes(uninterrupted, tmp_path):
+    """SIGINT mid-training: exit 130, one line with the epochs done and the command that resumes;
+    the checkpoint holds every finished epoch, and the same command goes on from it."""
+    from ge_drake.learning.training import checkpoint_epochs
+
+    build_cache(uninterrupted, workers=1, progress=False)
+    out = tmp_path / "weights"
+    args = ["--data", str(uninterrupted), "--primitive", "grasp", "--out", str(out), "--epochs", "400", "--quiet"]
+    process, stderr = train_until(args, out / "checkpoint.pt", 2)
+    assert process.returncode == 130, stderr
+    line = stderr.strip().splitlines()[-1]
+    done = checkpoint_epochs(out / "checkpoint.pt")
+    assert line.startswith(f"SIGINT: stopped with {done} of 400 epochs done") and "Traceback" not in stderr, stderr
+    assert line.endswith("resume with: python -m ge_drake.train " + " ".join(args))
+    process, stderr = train_until(args, out / "checkpoint.pt", done + 1)  # the same command goes on
+    assert process.returncode == 130, stderr
+    assert checkpoint_epochs(out / "checkpoint.pt") > done
+
+
+def train_until(args: list[str], checkpoint: Path, epochs: int) -> tuple[subprocess.Popen, str]:
+    """`python -m ge_drake.train ARGS`, sent SIGINT once its checkpoint holds `epochs` epochs."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "ge_drake.train", *args], stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and checkpoint_epochs_safe(checkpoint) < epochs and process.poll() is None:
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    return process, stderr
+
+
+def checkpoint_epochs_safe(path: Path) -> int:
+    from ge_drake.learning.training import checkpoint_epochs
+
+    try:
+        return checkpoint_epochs(path)
+    except Exception:  # being replaced as we read
+        return 0

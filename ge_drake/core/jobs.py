@@ -14,14 +14,22 @@ fresh pool, and recorded as crashed if they kill it again.
 Log lines: {"job": id, "ok": true, "result": ..., "wall_s": s} or {"job": id, "ok": false,
 "error": "ExceptionType: message", "wall_s": s}. A line cut short by a kill is ignored (and its
 job run again).
+
+Signals: a worker never outlives the run that started it (Linux: the parent-death signal,
+`prctl(PR_SET_PDEATHSIG)`; elsewhere a thread watching the parent's pid), so a SIGKILLed run
+leaves no process behind. Workers ignore SIGINT (a terminal's Ctrl-C reaches the whole process
+group): the driver decides. On SIGINT or SIGTERM the driver abandons the jobs in flight (their
+workers are killed; they run again on resume), leaves every finished record on disk (a record
+being written is finished first) and raises `Interrupted`, which the commands turn into one line
+and exit code 128 + the signal's number (130, 143).
 """
 
 from __future__ import annotations
 
-import ctypes
 import json
 import multiprocessing
 import os
+import signal
 import sys
 import traceback
 from collections import deque
@@ -31,6 +39,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any, Protocol
 
+from ge_drake.core.signals import LIBC, Interrupted, die_with_parent, interrupts_raised, signals_deferred
 from ge_drake.core.timing import Stopwatch
 
 
@@ -64,12 +73,13 @@ class ResultLog:
         return found
 
     def append(self, record: dict[str, Any]) -> None:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._end_with_newline()
-        with open(self.path, "a") as f:
-            f.write(json.dumps(record, separators=(",", ":")) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
+        with signals_deferred():  # an interrupt waits for the line to be whole on disk
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._end_with_newline()
+            with open(self.path, "a") as f:
+                f.write(json.dumps(record, separators=(",", ":")) + "\n")
+                f.flush()
+                os.fsync(f.fileno())
 
     def _end_with_newline(self) -> None:
         """After a kill mid-line, start the next record on a line of its own."""
@@ -85,8 +95,10 @@ class ResultLog:
 _WORKER_TASK: Task | None = None
 
 
-def _init_worker(task: Task) -> None:
+def _init_worker(task: Task, parent_pid: int) -> None:
     global _WORKER_TASK
+    die_with_parent(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver decides what an interrupt does
     _WORKER_TASK = task
     task.setup()
 
@@ -118,22 +130,12 @@ def _execute(task: Task, job_id: int) -> dict[str, Any]:
     }
 
 
-def _libc():
-    try:
-        return ctypes.CDLL("libc.so.6")
-    except OSError:  # not glibc (macOS, musl): nothing to trim
-        return None
-
-
-_LIBC = _libc() if sys.platform.startswith("linux") else None
-
-
 def release_free_memory() -> None:
     """Hands the allocator's free pages back to the system after each job: torch's varying
     candidate batches left a GE-Grasp worker's heap fragmented, growing by tens of MB over tens
     of trials though nothing stayed alive (glibc's malloc_trim; a no-op elsewhere)."""
-    if _LIBC is not None and hasattr(_LIBC, "malloc_trim"):
-        _LIBC.malloc_trim(0)
+    if LIBC is not None and hasattr(LIBC, "malloc_trim"):
+        LIBC.malloc_trim(0)
 
 
 def resident_mb() -> float | None:
@@ -160,13 +162,19 @@ def run_jobs(
     """Runs the jobs not yet in `log`, appending each record as it finishes, and calls
     `on_record` with it; `stop()` (checked after each record) ends the run early, once the jobs
     in flight have finished. Returns every record in the log."""
+    jobs = list(jobs)
     done = log.records()
     todo = [j for j in jobs if j not in done]
     if todo and not (stop is not None and stop()):
-        if ray_address is not None:
-            _run_ray(task, todo, log, ray_address, workers, on_record, stop)
-        else:
-            _run_local(task, todo, log, workers, on_record, stop)
+        try:
+            with interrupts_raised():
+                if ray_address is not None:
+                    _run_ray(task, todo, log, ray_address, workers, on_record, stop)
+                else:
+                    _run_local(task, todo, log, workers, on_record, stop)
+        except Interrupted as interrupted:
+            finished = log.records()
+            raise Interrupted(interrupted.signum, sum(j in finished for j in jobs), len(jobs)) from None
     return log.records()
 
 
@@ -202,7 +210,9 @@ def _run_pool(task: Task, pending: deque, log: ResultLog, workers: int, on_recor
     """Runs jobs from `pending` (taken off as they are submitted) until it is empty or `stop()`;
     returns the jobs in flight if a worker process died (their records are not written)."""
     context = multiprocessing.get_context("spawn")  # a fresh interpreter: no forked Drake state
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker, initargs=(task,))
+    pool = ProcessPoolExecutor(
+        max_workers=workers, mp_context=context, initializer=_init_worker, initargs=(task, os.getpid())
+    )
     in_flight: dict = {}
     try:
         while True:
@@ -222,8 +232,18 @@ def _run_pool(task: Task, pending: deque, log: ResultLog, workers: int, on_recor
                 _record(log, record, on_record)
     except BrokenProcessPool:
         return sorted(in_flight.values())
+    except Interrupted:
+        _kill_workers(pool)  # the jobs in flight are abandoned: they run again on resume
+        raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _kill_workers(pool: ProcessPoolExecutor) -> None:
+    # The executor has no public way to stop a running job; its worker processes are known.
+    for process in list((pool._processes or {}).values()):
+        if process.is_alive():
+            process.kill()
 
 
 def _run_ray(task: Task, todo: list[int], log: ResultLog, address: str, workers: int, on_record, stop) -> None:
@@ -246,6 +266,15 @@ def _run_ray(task: Task, todo: list[int], log: ResultLog, address: str, workers:
     pending = list(todo)
     in_flight: dict = {}
     limit = max(workers, int(ray.cluster_resources().get("CPU", workers)))
+    try:
+        _drain_ray(ray, remote, task_ref, pending, in_flight, limit, log, on_record, stop)
+    except Interrupted:
+        for ref in in_flight:
+            ray.cancel(ref, force=True)
+        raise
+
+
+def _drain_ray(ray, remote, task_ref, pending: list, in_flight: dict, limit: int, log, on_record, stop) -> None:
     while pending or in_flight:
         while pending and len(in_flight) < limit and not (stop is not None and stop()):
             job = pending.pop(0)

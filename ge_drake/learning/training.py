@@ -19,6 +19,7 @@ from torch.utils.data import DataLoader, Subset, WeightedRandomSampler
 from tqdm import tqdm
 
 from ge_drake.core.files import atomic_save_figure, atomic_write_bytes
+from ge_drake.core.signals import signals_deferred
 from ge_drake.core.timing import Stopwatch
 from ge_drake.learning.dataset import EvaluatorSamples
 from ge_drake.planning.evaluators.calibration import apply_calibration, fit_calibration
@@ -191,7 +192,8 @@ def train(
                 "net": {k: v.detach().clone() for k, v in net.state_dict().items()},
             }
         bar.set_postfix_str(f"loss {history[-1]['train_l1']:.3f} val mae {figures['mae']:.3f} auc {figures['auc']:.3f}")
-        _save_checkpoint(checkpoint, net, opt, options, history, best)
+        with signals_deferred():  # an interrupt waits for the epoch's checkpoint
+            _save_checkpoint(checkpoint, net, opt, options, history, best)
     bar.close()
     net.load_state_dict(best["net"])
     card = _card(net, arguments, options, data_dir, history, best, train_set, val_set, val_labels, command)
@@ -293,6 +295,13 @@ def _better(a: dict[str, float], b: dict[str, float]) -> bool:
     if math.isfinite(a["auc"]) and math.isfinite(b["auc"]) and a["auc"] != b["auc"]:
         return a["auc"] > b["auc"]
     return a["mae"] < b["mae"]
+
+
+def checkpoint_epochs(path: Path) -> int:
+    """How many epochs a checkpoint holds (0 where there is none)."""
+    if not Path(path).is_file():
+        return 0
+    return len(torch.load(path, map_location="cpu", weights_only=False)["history"])
 
 
 def _save_checkpoint(path: Path, net, opt, options: TrainOptions, history, best) -> None:

@@ -24,13 +24,27 @@ from typing import Any
 
 import cv2
 import numpy as np
-from pydrake.geometry import Box, Cylinder, Mesh, Meshcat, MeshcatCone, Rgba
+from pydrake.geometry import Box, Cylinder, Mesh, Meshcat, MeshcatCone, MeshcatParams, Rgba
 from pydrake.math import RigidTransform, RotationMatrix
 
 from ge_drake.core.config import Workspace
 from ge_drake.core.gripper import RG2
 from ge_drake.core.scene import SceneSpec
 from ge_drake.sim.station import Station
+
+# Drake's Meshcat listens on every interface unless told otherwise, and serves the scene to
+# anyone who connects: ours listen on the loopback interface only, unless asked.
+LOOPBACK = "localhost"
+EVERY_INTERFACE = "*"
+
+
+def start_meshcat(remote: bool = False) -> Meshcat:
+    """A Meshcat server on a free port (Drake's search from 7000) of the loopback interface;
+    with `remote`, on every interface, reachable by anyone on the network (no authentication)."""
+    params = MeshcatParams()
+    params.host = EVERY_INTERFACE if remote else LOOPBACK
+    return Meshcat(params)
+
 
 STORY = "story"  # the Meshcat folder (under /drake) of everything the story adds
 GRASP_RGBA = Rgba(0.1, 0.75, 0.25, 0.85)

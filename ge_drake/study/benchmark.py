@@ -15,7 +15,6 @@ from typing import Any
 
 import matplotlib
 import numpy as np
-from pydrake.geometry import Meshcat
 
 from ge_drake.core.config import Config
 from ge_drake.core.files import REPOSITORY_DIR, atomic_write_text
@@ -26,7 +25,7 @@ from ge_drake.sim.episode import prepare_scene, run_episode
 from ge_drake.sim.execution import execute
 from ge_drake.sim.observe import visible_target
 from ge_drake.sim.outcomes import Failure, SimulatorFault, Stop
-from ge_drake.sim.recording import EpisodeStory
+from ge_drake.sim.recording import EpisodeStory, start_meshcat
 from ge_drake.sim.station import StationCache, build_station, capacity_for
 
 matplotlib.use("Agg")
@@ -203,7 +202,7 @@ class TrialTask:
 
     def setup(self) -> None:
         # Recording needs a Meshcat in the diagram; it only publishes, so the physics is the same.
-        meshcat = Meshcat() if self.record_failures else None
+        meshcat = start_meshcat() if self.record_failures else None
         self.cache = StationCache(self.config, meshcat=meshcat)
         self.cache.station = build_station(self.config, capacity=self.capacity, meshcat=meshcat)
 
