@@ -49,7 +49,7 @@ from ge_drake.core.files import atomic_write_json
 from ge_drake.core.jobs import ResultLog, run_jobs
 from ge_drake.core.scene import SceneError, parse_object_counts
 from ge_drake.core.scene_files import case_names, mesh_folder
-from ge_drake.core.signals import Interrupted
+from ge_drake.core.signals import RunStopped, folder_lock
 from ge_drake.core.validation import (
     MAX_MOTIONS_RANGE,
     OneLineParser,
@@ -128,7 +128,7 @@ def _what_was_run(run: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def run_main(args: argparse.Namespace) -> int:
+def run_main(args: argparse.Namespace, command: list[str]) -> int:
     config = with_camera(load_config(args.config), args.camera)
     protocol = protocol_from_args(args)
     for job in protocol.jobs()[:: max(1, protocol.trials)]:  # every case loads, before anything runs
@@ -138,6 +138,11 @@ def run_main(args: argparse.Namespace) -> int:
     for policy in needs_weights[:1]:
         make_policy(policy, args.weights)  # a missing weights file is refused now, not in every trial
     out = output_folder(args.out, "--out")
+    with folder_lock(out, "--out", command):
+        return _run_policies(args, config, protocol, policies, out)
+
+
+def _run_policies(args: argparse.Namespace, config, protocol: Protocol, policies: list[str], out: Path) -> int:
     # A foreign or broken run.json is refused here, before anything runs or is written.
     previous = read_run(out) if (out / "run.json").is_file() else None
     run = _run_record(args, config, protocol, policies)
@@ -152,8 +157,10 @@ def run_main(args: argparse.Namespace) -> int:
         task = TrialTask(
             config, protocol, policy, str(args.weights), args.rule, run["weights_digest"], capacity, failures
         )
-        _run_trials(task, ResultLog(out / policy / "trials.jsonl"), args)
-        write_summary(out)
+        try:
+            _run_trials(task, ResultLog(out / policy / "trials.jsonl"), args)
+        finally:  # a stopped run's finished trials are summarized too
+            write_summary(out)
     summary = write_summary(out)
     print(markdown(summary), end="")
     return 0
@@ -210,8 +217,13 @@ def _run_trials(task: TrialTask, log: ResultLog, args: argparse.Namespace) -> No
         bar.set_postfix_str(f"SR {100 * wins[0] / wins[1]:.1f}% of {wins[1]}")
         bar.update(1)
 
-    run_jobs(task, jobs, log, workers=args.workers, ray_address=args.ray, on_record=on_record)
-    bar.close()
+    try:
+        run_jobs(task, jobs, log, workers=args.workers, ray_address=args.ray, on_record=on_record)
+    except RunStopped as stopped:
+        stopped.policy = task.policy  # the line names the policy whose trials were running
+        raise
+    finally:
+        bar.close()
 
 
 def report_main(args: argparse.Namespace) -> int:
@@ -279,17 +291,18 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "run":
             integer_in_range(args.workers, (1, 256), "--workers")
-            return run_main(args)
+            return run_main(args, ["-m", "ge_drake.benchmark", *map(str, argv)])
         return report_main(args)
     except (BenchmarkError, SceneError, EvaluatorError, ValueError) as error:
         print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
-    except Interrupted as interrupted:  # the finished trials are in the logs; summarize them
-        if (args.out / "run.json").is_file():
-            write_summary(args.out)
+    except RunStopped as stopped:
         command = ["-m", "ge_drake.benchmark", *map(str, argv)]
-        print(interrupted.line("trials of this policy", args.out, command), file=sys.stderr)
-        return interrupted.exit_code
+        print(stopped.line(f"trials of {stopped.policy}", args.out, command), file=sys.stderr)
+        return stopped.exit_code
+    except OSError as error:
+        print(f"error: {one_line(error)}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

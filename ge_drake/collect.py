@@ -46,7 +46,7 @@ from pathlib import Path
 
 from ge_drake.core.config import load_config
 from ge_drake.core.scene import parse_object_counts
-from ge_drake.core.signals import Interrupted
+from ge_drake.core.signals import RunStopped, command_line, folder_lock
 from ge_drake.core.validation import OneLineParser, integer_in_range, one_line, output_folder
 from ge_drake.learning.collection import build_cache, collect
 from ge_drake.learning.dataset import cache_dir
@@ -66,17 +66,21 @@ def cache_main(argv: list[str]) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
+    command = ["-m", "ge_drake.collect", "cache", *map(str, argv)]
     try:
         if args.workers < 1:
             raise CollectError(f"--workers: expected a positive integer, got {args.workers}")
-        result = build_cache(args.data, workers=args.workers, progress=not args.quiet, camera=args.camera)
+        with folder_lock(cache_dir(args.data, args.camera), "--data", command):
+            result = build_cache(args.data, workers=args.workers, progress=not args.quiet, camera=args.camera)
     except (CollectError, ValueError) as error:
-        print(f"error: {error}", file=sys.stderr)
+        print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
-    except Interrupted as interrupted:
-        command = ["-m", "ge_drake.collect", "cache", *map(str, argv)]
-        print(interrupted.line("episodes rendered", cache_dir(args.data, args.camera), command), file=sys.stderr)
-        return interrupted.exit_code
+    except RunStopped as stopped:
+        print(stopped.line("episodes rendered", cache_dir(args.data, args.camera), command), file=sys.stderr)
+        return stopped.exit_code
+    except OSError as error:
+        print(f"error: {one_line(error)}", file=sys.stderr)
+        return 1
     print(
         f"{cache_dir(args.data, args.camera)}: {result['samples']} samples of "
         f"{result['rendered']}/{result['episodes']} episodes; "
@@ -117,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     if argv[:1] == ["cache"]:
         return cache_main(argv[1:])
     args = build_parser().parse_args(argv)
+    command = ["-m", "ge_drake.collect", *map(str, argv)]
     try:
         integer_in_range(args.samples, (1, 10**7), "--samples")
         integer_in_range(args.workers, (1, 256), "--workers")
@@ -127,22 +132,28 @@ def main(argv: list[str] | None = None) -> int:
         config = load_config(args.config)
         if args.ray is not None and importlib.util.find_spec("ray") is None:
             raise CollectError("--ray: Ray is not installed; expected pip install -e .[cluster]")
-        manifest = collect(
-            args.out,
-            samples=args.samples,
-            workers=args.workers,
-            options=options,
-            config=config,
-            ray_address=args.ray,
-            progress=not args.quiet,
-        )
+        with folder_lock(args.out, "--out", command):
+            manifest = collect(
+                args.out,
+                samples=args.samples,
+                workers=args.workers,
+                options=options,
+                config=config,
+                ray_address=args.ray,
+                progress=not args.quiet,
+            )
     except (CollectError, ValueError) as error:
         print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
-    except Interrupted as interrupted:
-        command = ["-m", "ge_drake.collect", *map(str, argv)]
-        print(interrupted.line("episodes", args.out, command, of_total=False), file=sys.stderr)
-        return interrupted.exit_code
+    except RunStopped as stopped:
+        print(stopped.line("episodes", args.out, command, of_total=False), file=sys.stderr)
+        return stopped.exit_code
+    except OSError as error:
+        print(
+            f"error: {one_line(error)}; the finished episodes are kept: {command_line(command)} resumes",
+            file=sys.stderr,
+        )
+        return 1
     c = manifest["counts"]
     print(
         f"{args.out}: {c.get('samples', 0)} samples in {manifest['episodes']} episodes "

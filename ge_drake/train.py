@@ -23,7 +23,7 @@ from pathlib import Path
 import matplotlib
 import torch
 
-from ge_drake.core.signals import Interrupted, interrupts_raised
+from ge_drake.core.signals import Interrupted, folder_lock, interrupts_raised
 from ge_drake.core.validation import OneLineParser, one_line, output_folder
 from ge_drake.learning.dataset import read_dataset
 from ge_drake.learning.training import TrainOptions, checkpoint_epochs, train
@@ -80,25 +80,30 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def check_numbers(args: argparse.Namespace) -> None:
+    """The numeric options a parser cannot check by type; sets torch's threads."""
+    for name in ("epochs", "batch"):
+        if getattr(args, name) < 1:
+            raise ValueError(f"--{name}: expected a positive integer, got {getattr(args, name)}")
+    for name in ("lr", "momentum", "weight_decay"):
+        value = getattr(args, name)
+        if not math.isfinite(value) or value < 0:
+            raise ValueError(f"--{name.replace('_', '-')}: expected a finite number >= 0, got {value}")
+    if not 32 <= args.input_px <= 640:
+        raise ValueError(f"--input-px: expected 32..640 pixels, got {args.input_px}")
+    if args.threads < 0:
+        raise ValueError(f"--threads: expected an integer >= 0, got {args.threads}")
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    if not 0 < args.scene_fraction <= 1:
+        raise ValueError(f"--scene-fraction: expected a number in (0, 1], got {args.scene_fraction}")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser().parse_args(argv)
     try:
-        for name in ("epochs", "batch"):
-            if getattr(args, name) < 1:
-                raise ValueError(f"--{name}: expected a positive integer, got {getattr(args, name)}")
-        for name in ("lr", "momentum", "weight_decay"):
-            value = getattr(args, name)
-            if not math.isfinite(value) or value < 0:
-                raise ValueError(f"--{name.replace('_', '-')}: expected a finite number >= 0, got {value}")
-        if not 32 <= args.input_px <= 640:
-            raise ValueError(f"--input-px: expected 32..640 pixels, got {args.input_px}")
-        if args.threads < 0:
-            raise ValueError(f"--threads: expected an integer >= 0, got {args.threads}")
-        if args.threads:
-            torch.set_num_threads(args.threads)
-        if not 0 < args.scene_fraction <= 1:
-            raise ValueError(f"--scene-fraction: expected a number in (0, 1], got {args.scene_fraction}")
+        check_numbers(args)
         read_dataset(args.data)
         output_folder(args.out, "--out")
         options = TrainOptions(
@@ -117,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
             args.input_px,
             args.camera,
         )
-        with interrupts_raised():
+        with folder_lock(args.out, "--out", ["-m", "ge_drake.train", *map(str, argv)]), interrupts_raised():
             card = train(
                 args.data,
                 args.out,
@@ -128,6 +133,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, EvaluatorError) as error:
         print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
+    except OSError as error:
+        print(f"error: {one_line(error)}", file=sys.stderr)
+        return 1
     except Interrupted as interrupted:  # every finished epoch is in the checkpoint
         interrupted.done, interrupted.total = checkpoint_epochs(args.out / "checkpoint.pt"), args.epochs
         command = ["-m", "ge_drake.train", *map(str, argv)]

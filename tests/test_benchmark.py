@@ -352,3 +352,22 @@ def test_a_run_written_before_a_protocol_field_existed_resumes(small_run, tmp_pa
     again = run_cli("benchmark", *SMALL, "--workers", "1", "--out", run_dir)
     assert again.returncode == 0, again.stderr
     assert (run_dir / "baseline" / "trials.jsonl").read_text() == lines
+
+
+def test_a_resume_after_the_weights_changed_on_disk_is_refused(small_run, tmp_path):
+    """Issue 31: the run records its weights' digest; the same command after the weights file
+    changed is refused with one line, and with the same bytes elsewhere it resumes."""
+    from ge_drake.core.files import MODELS_DIR
+
+    run_dir = copy_of(small_run, tmp_path)
+    same, changed = tmp_path / "same", tmp_path / "changed"
+    shutil.copytree(MODELS_DIR / "evaluators" / "fast", same)
+    shutil.copytree(MODELS_DIR / "evaluators" / "fast", changed)
+    weights = changed / "push" / "model.safetensors"
+    weights.write_bytes(weights.read_bytes()[:-2] + b"\0\0")  # one tensor's last value changed
+    before = (run_dir / "baseline" / "trials.jsonl").read_text()
+    refused = run_cli("benchmark", *SMALL, "--workers", "1", "--weights", changed, "--out", run_dir)
+    assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1
+    assert "another protocol, weights or configuration" in refused.stderr
+    assert run_cli("benchmark", *SMALL, "--workers", "1", "--weights", same, "--out", run_dir).returncode == 0
+    assert (run_dir / "baseline" / "trials.jsonl").read_text() == before

@@ -255,3 +255,70 @@ def checkpoint_epochs_safe(path: Path) -> int:
         return checkpoint_epochs(path)
     except Exception:  # being replaced as we read
         return 0
+
+
+def test_two_runs_on_one_folder_the_second_refuses_naming_the_first(tmp_path):
+    """The first run holds the folder's lock: the second exits 2 with one line naming it and
+    writes nothing."""
+    from ge_drake.core.signals import folder_lock
+
+    out = tmp_path / "busy"
+    with folder_lock(out, "--out", ["-m", "ge_drake.collect", "--out", str(out)]):
+        second = run_cli("collect", "--out", out, "--workers", "1", *ARGS)
+    assert second.returncode == 2
+    lines = second.stderr.strip().splitlines()
+    assert len(lines) == 1 and "in use by another run" in lines[0] and f"pid {os.getpid()}" in lines[0], lines
+    assert not (out / "episodes.jsonl").exists()
+
+
+@pytest.fixture
+def small_filesystem(tmp_path):
+    """A 2 MB tmpfs of our own, to fill or make read-only under a running collector (root only:
+    mounting needs it)."""
+    if os.geteuid() != 0:
+        pytest.skip("mounting a small filesystem needs root")
+    mount = tmp_path / "small"
+    mount.mkdir()
+    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mount)], capture_output=True)
+    if made.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {made.stderr.decode().strip()}")
+    yield mount
+    subprocess.run(["umount", "-l", str(mount)], check=False)
+
+
+def stopped_by(fault, out: Path) -> tuple[subprocess.Popen, str]:
+    """A collector in `out`, `fault()` done to its filesystem once its first episode is on disk."""
+    process = run_collect(out)
+    wait_for_lines(out / "episodes.jsonl", finished_lines(out / "episodes.jsonl") + 1, process)
+    fault()
+    _, stderr = process.communicate(timeout=300)
+    return process, stderr
+
+
+def test_a_full_disk_or_a_read_only_folder_stops_the_run_and_keeps_whole_lines(small_filesystem):
+    """Issue 31: the folder remounted read-only mid-run, then (resumed) the disk filled: each
+    time the run stops with one line and exit 1, and the log holds whole records only."""
+    out = small_filesystem / "data"
+
+    def read_only():  # a read-only bind mount over the folder: what is opened from now on is read-only
+        subprocess.run(["mount", "--bind", str(out), str(out)], check=True)
+        subprocess.run(["mount", "-o", "remount,bind,ro", str(out)], check=True)
+
+    def full():
+        with open(small_filesystem / "filler", "wb") as f:
+            try:
+                while True:
+                    f.write(b"\0" * 65536)
+                    f.flush()
+            except OSError:
+                pass
+
+    for fault, message in ((read_only, "Read-only file system"), (full, "No space left on device")):
+        process, stderr = stopped_by(fault, out)
+        assert process.returncode == 1, stderr
+        line = stderr.strip().splitlines()[-1]
+        assert message in line and "resume with: python -m ge_drake.collect" in line and "Traceback" not in stderr
+        text = (out / "episodes.jsonl").read_text()
+        assert text.endswith("\n") and all(json.loads(record)["ok"] for record in text.splitlines())
+        assert f"stopped with {len(text.splitlines())} episodes done" in line, line
+        subprocess.run(["umount", str(out)], check=False)  # the read-only view, when there is one

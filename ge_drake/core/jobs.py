@@ -39,7 +39,14 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any, Protocol
 
-from ge_drake.core.signals import LIBC, Interrupted, die_with_parent, interrupts_raised, signals_deferred
+from ge_drake.core.signals import (
+    LIBC,
+    Interrupted,
+    WriteFailed,
+    die_with_parent,
+    interrupts_raised,
+    signals_deferred,
+)
 from ge_drake.core.timing import Stopwatch
 
 
@@ -73,13 +80,26 @@ class ResultLog:
         return found
 
     def append(self, record: dict[str, Any]) -> None:
+        """One record, whole or not at all: a write that fails (no space left) is cut back to
+        the last whole line before the error goes on."""
         with signals_deferred():  # an interrupt waits for the line to be whole on disk
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._end_with_newline()
-            with open(self.path, "a") as f:
-                f.write(json.dumps(record, separators=(",", ":")) + "\n")
-                f.flush()
-                os.fsync(f.fileno())
+            size = self.path.stat().st_size if self.path.exists() else 0
+            try:
+                with open(self.path, "a") as f:
+                    f.write(json.dumps(record, separators=(",", ":")) + "\n")
+                    f.flush()
+                    os.fsync(f.fileno())
+            except OSError:
+                self._cut_back_to(size)
+                raise
+
+    def _cut_back_to(self, size: int) -> None:
+        try:
+            os.truncate(self.path, size)
+        except OSError:
+            pass  # the partial line, if any, is skipped by `records` and ended by the next append
 
     def _end_with_newline(self) -> None:
         """After a kill mid-line, start the next record on a line of its own."""
@@ -175,11 +195,17 @@ def run_jobs(
         except Interrupted as interrupted:
             finished = log.records()
             raise Interrupted(interrupted.signum, sum(j in finished for j in jobs), len(jobs)) from None
+        except WriteFailed as failed:
+            finished = log.records()
+            raise WriteFailed(failed.error, sum(j in finished for j in jobs), len(jobs)) from None
     return log.records()
 
 
 def _record(log: ResultLog, record: dict[str, Any], on_record) -> None:
-    log.append(record)
+    try:
+        log.append(record)
+    except OSError as error:  # no space left, a folder made read-only: stop, keep what is done
+        raise WriteFailed(error) from None
     if on_record is not None:
         on_record(record)
 
@@ -232,7 +258,7 @@ def _run_pool(task: Task, pending: deque, log: ResultLog, workers: int, on_recor
                 _record(log, record, on_record)
     except BrokenProcessPool:
         return sorted(in_flight.values())
-    except Interrupted:
+    except BaseException:  # interrupted, or the log cannot be written
         _kill_workers(pool)  # the jobs in flight are abandoned: they run again on resume
         raise
     finally:
@@ -268,7 +294,7 @@ def _run_ray(task: Task, todo: list[int], log: ResultLog, address: str, workers:
     limit = max(workers, int(ray.cluster_resources().get("CPU", workers)))
     try:
         _drain_ray(ray, remote, task_ref, pending, in_flight, limit, log, on_record, stop)
-    except Interrupted:
+    except BaseException:  # interrupted, or the log cannot be written
         for ref in in_flight:
             ray.cancel(ref, force=True)
         raise

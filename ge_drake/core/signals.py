@@ -1,9 +1,12 @@
-"""Signals for long runs (core.jobs): SIGINT and SIGTERM as an `Interrupted` exception in the
-driver, held while a record is written; workers that die with their parent."""
+"""What stops a long run (core.jobs) cleanly: SIGINT and SIGTERM as an `Interrupted` exception
+in the driver, held while a record is written; a write that fails (a full disk, a folder made
+read-only) as `WriteFailed`; workers that die with their parent; and one run per output folder
+(`folder_lock`)."""
 
 from __future__ import annotations
 
 import ctypes
+import fcntl
 import os
 import shlex
 import signal
@@ -25,8 +28,25 @@ def _libc():
 LIBC = _libc() if sys.platform.startswith("linux") else None
 
 
-class Interrupted(Exception):
-    """The run was stopped by SIGINT or SIGTERM; what finished is in the log."""
+class RunStopped(Exception):
+    """A run stopped before its end; what finished is in its log, and the same command resumes."""
+
+    exit_code = 1
+    done = total = 0
+    policy = ""  # the benchmark's: which policy's trials were running
+
+    def reason(self) -> str:
+        return str(self)
+
+    def line(self, what: str, where: Path | str, command: list[str], of_total: bool = True) -> str:
+        """The one line a command prints: why, what is done (of how many, unless the run's length
+        is open, as a collection's is), and the command that resumes."""
+        done = f"{self.done} of {self.total} {what}" if of_total else f"{self.done} {what}"
+        return f"{self.reason()}: stopped with {done} done in {where}; resume with: {command_line(command)}"
+
+
+class Interrupted(RunStopped):
+    """The run was stopped by SIGINT or SIGTERM."""
 
     def __init__(self, signum: int, done: int = 0, total: int = 0) -> None:
         self.signum, self.done, self.total = signum, done, total
@@ -36,14 +56,17 @@ class Interrupted(Exception):
     def exit_code(self) -> int:
         return 128 + self.signum
 
-    def line(self, what: str, where: Path | str, command: list[str], of_total: bool = True) -> str:
-        """The one line a command prints: what is done (of how many, unless the run's length is
-        open, as a collection's is), and the command that resumes."""
-        done = f"{self.done} of {self.total} {what}" if of_total else f"{self.done} {what}"
-        return (
-            f"{signal.Signals(self.signum).name}: stopped with {done} done in {where}; "
-            f"resume with: {command_line(command)}"
-        )
+    def reason(self) -> str:
+        return signal.Signals(self.signum).name
+
+
+class WriteFailed(RunStopped):
+    """A result could not be written (no space left, a folder made read-only): the run stops
+    rather than compute what it cannot keep."""
+
+    def __init__(self, error: OSError, done: int = 0, total: int = 0) -> None:
+        self.error, self.done, self.total = error, done, total
+        super().__init__(f"error: {error.filename or 'a result file'}: {error.strerror or error}")
 
 
 def command_line(argv: list[str]) -> str:
@@ -107,3 +130,37 @@ def _watch_parent(parent_pid: int) -> None:
     while os.getppid() == parent_pid:
         time.sleep(0.5)
     os._exit(1)
+
+
+LOCK_FILE = ".ge_drake.lock"
+
+
+class FolderBusy(ValueError):
+    """Another run holds the output folder."""
+
+
+@contextmanager
+def folder_lock(folder: Path, where: str, command: list[str]) -> Iterator[None]:
+    """Holds `folder` for this run (an exclusive `flock` on FOLDER/.ge_drake.lock, which the
+    kernel releases however the process ends); raises `FolderBusy` naming the run that holds
+    it. Two runs writing one log would each skip what the other had not finished yet, and
+    interleave their records."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / LOCK_FILE
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = path.read_text().strip() or "another process"
+        os.close(fd)
+        raise FolderBusy(
+            f"{where}: {folder} is in use by another run ({holder}); expected one run per folder: "
+            "wait for it to end, or use another folder"
+        ) from None
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, f"pid {os.getpid()}: {command_line(command)}".encode())
+        yield
+    finally:
+        os.close(fd)
