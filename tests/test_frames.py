@@ -66,6 +66,20 @@ def test_the_decision_from_a_saved_frame_is_the_episodes_decision(d415, tmp_path
     assert from_files.primitive == in_episode.primitive and from_files.pixel == in_episode.pixel
     assert from_files.angle_rad == in_episode.angle_rad and from_files.opening_m == in_episode.opening_m
     assert from_files.score == pytest.approx(in_episode.score, abs=1e-6)
+    # And `python -m ge_drake.plan` on the same files, as a user runs it.
+    import json
+
+    from conftest import run_cli
+
+    result = run_cli("plan", "--frame", tmp_path / "frame", "--target", spec.target.label, "--out", tmp_path / "plan")
+    assert result.returncode == 0, result.stderr
+    action = json.loads((tmp_path / "plan" / "decision.json").read_text())["action"]
+    assert (action["primitive"], tuple(action["pixel"]), action["angle_rad"]) == (
+        in_episode.primitive,
+        tuple(in_episode.pixel),
+        in_episode.angle_rad,
+    )
+    assert action["value"] == pytest.approx(in_episode.score, abs=1e-6)
 
 
 def test_run_episode_saves_each_steps_frame_in_real_camera_formats(tmp_path):

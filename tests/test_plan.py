@@ -1,0 +1,123 @@
+"""`python -m ge_drake.plan` (issue 29, the decision part): the action from a real camera's files,
+the same as the episode's decision on that frame; and every bad input refused with one line."""
+
+import json
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+
+from conftest import run_cli
+from ge_drake.core.scene import random_scene
+from ge_drake.perception.frame_files import save_frame
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.observe import camera_frame
+
+
+@pytest.fixture(scope="module")
+def saved(cache, tmp_path_factory):
+    """A settled 10-object scene's frame in real-camera files, and its target color."""
+    spec = random_scene(10, 11)
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    folder = save_frame(tmp_path_factory.mktemp("frame") / "frame_00", camera_frame(station, spec))
+    return folder, spec.target.label
+
+
+def test_plan_writes_the_decision_its_key_poses_and_a_picture(saved, tmp_path):
+    folder, target = saved
+    result = run_cli("plan", "--frame", folder, "--target", target, "--out", tmp_path)
+    assert result.returncode == 0, result.stderr
+    record = json.loads((tmp_path / "decision.json").read_text())
+    action = record["action"]
+    assert action["primitive"] in ("grasp", "push") and record["trajectory"] is None
+    names = [k["name"] for k in record["key_poses_X_BT"]]
+    assert names[:2] in (["pregrasp", "grasp"], ["push_pre", "push_start"])
+    # The tool points down (z_T = -z_B) above the table at every key pose.
+    assert all(abs(abs(k["rpy"][0]) - np.pi) < 1e-6 and k["xyz"][2] > 0 for k in record["key_poses_X_BT"])
+    assert (tmp_path / "decision.png").stat().st_size > 10_000
+    assert result.stdout.startswith(action["primitive"])
+
+
+def write_png(path, image) -> None:
+    assert cv2.imwrite(str(path), image)
+
+
+def broken(folder, tmp_path, name: str):
+    """A copy of the frame's folder with one input spoiled as `name` says; extra arguments."""
+    copy = shutil.copytree(folder, tmp_path / "frame")
+    depth = cv2.imread(str(copy / "depth.png"), cv2.IMREAD_UNCHANGED)
+    info = yaml.safe_load((copy / "camera_info.yaml").read_text())
+    if name == "sizes":
+        write_png(copy / "depth.png", depth[:-8])
+    elif name == "unit":  # metres written as millimetres: a thousand times too near
+        np.save(copy / "depth.npy", depth.astype(np.float64))
+        return copy, ["--depth", copy / "depth.npy", "--rgb", copy / "color.png"]
+    elif name == "no_intrinsics":
+        (copy / "camera_info.yaml").unlink()
+    elif name == "bad_intrinsics":
+        info["camera_matrix"]["data"] = [0.0] * 9
+        (copy / "camera_info.yaml").write_text(yaml.safe_dump(info))
+    elif name == "intrinsics_size":
+        info["image_width"] = 640
+        (copy / "camera_info.yaml").write_text(yaml.safe_dump(info))
+    elif name == "looks_away":  # the camera moved a metre sideways: the table leaves the view
+        pose = yaml.safe_load((copy / "camera_pose.yaml").read_text())
+        pose["X_WC"][0][3] += 1.0
+        (copy / "camera_pose.yaml").write_text(yaml.safe_dump(pose))
+    elif name == "bad_pose":
+        (copy / "camera_pose.yaml").write_text("X_BC: [[1, 0], [0, 1]]\n")
+    elif name == "not_an_image":
+        (copy / "color.png").write_bytes(b"not a png")
+    return copy, []
+
+
+BAD = [
+    ("sizes", r"--depth .*depth.png: 400 x 392 pixels but --rgb is 400 x 400; expected frames of the same size"),
+    ("unit", r"--depth .*depth.npy: median depth .* m with --depth-scale 1, but the table is 0.50 m from the camera"),
+    ("no_intrinsics", r"--camera-info .*camera_info.yaml: not found"),
+    ("bad_intrinsics", r"--camera-info .*: camera_matrix .*; expected 9 finite numbers with positive focal lengths"),
+    ("intrinsics_size", r"--camera-info .*: 640 x 400 pixels but the frames are 400 x 400"),
+    ("looks_away", r"--camera-pose .*: puts [1-5] of the workspace's 4 corners and center outside the image"),
+    ("bad_pose", r"--camera-pose .*: no camera pose in it; expected X_BC: a 4 x 4 matrix"),
+    ("not_an_image", r"--rgb .*color.png: not an 8-bit color image"),
+]
+
+
+@pytest.mark.parametrize("name,message", BAD, ids=[b[0] for b in BAD])
+def test_plan_refuses_bad_input_with_one_line(saved, tmp_path, name, message):
+    import re
+
+    folder, target = saved
+    copy, extra = broken(folder, tmp_path, name)
+    if extra:  # the files named one by one
+        args = [*extra, "--camera-info", copy / "camera_info.yaml", "--camera-pose", copy / "camera_pose.yaml"]
+    else:
+        args = ["--frame", copy]
+    result = run_cli("plan", *args, "--target", target, "--out", tmp_path / "out")
+    assert result.returncode == 2, (result.stdout, result.stderr)
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and re.search(message, lines[0]), lines
+    assert not (tmp_path / "out" / "decision.json").exists()
+
+
+def test_plan_refuses_a_target_not_in_view_naming_those_in_view(cache, tmp_path):
+    from ge_drake.core.blocks import TARGET_COLORS
+    from ge_drake.core.config import Config
+    from ge_drake.perception.perceive import observation_from_frame
+
+    spec = random_scene(3, 12)  # three objects: most colors are not in view
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    frame, config = camera_frame(station, spec), Config()
+    folder = save_frame(tmp_path / "frame", frame)
+    cells = {c: observation_from_frame(frame, c, config.workspace).target_mask.sum() for c in TARGET_COLORS}
+    absent = [c for c, n in cells.items() if n == 0]
+    assert absent, cells
+    result = run_cli("plan", "--frame", folder, "--target", absent[0], "--out", tmp_path / "out")
+    assert result.returncode == 2
+    line = result.stderr.strip()
+    assert f"--target {absent[0]}: no {absent[0]} object in the workspace's view; expected a color in view:" in line
+    assert all(c in line for c, n in cells.items() if n >= 10)
