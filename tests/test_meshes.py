@@ -176,3 +176,46 @@ def test_the_exact_checker_sees_a_mesh_through_its_pieces(cache):
     assert any(closes)  # the pads' closing region meets the mug's pieces
     far = (center[0], min(center[1] + 80, 223))
     assert not checker.grasp(far, 0.0)[1]
+
+
+HARD_DIR = Path(__file__).parent / "data" / "hard_meshes"
+
+
+def test_a_mesh_whose_pieces_faulted_drake_settles_now(cache):
+    """pybullet's random_urdfs/004 at its scale: its CoACD pieces held vertices micrometres apart
+    and Drake's hydroelastic contact raised "Cannot instantiate plane from normal" in the first
+    settle (bench_mesh_corpus, before issue 30's fix). Welded pieces settle."""
+    import yaml
+
+    from ge_drake.core.meshes import WELD_M
+
+    ((name, scale),) = yaml.safe_load((HARD_DIR / "meshes.yaml").read_text()).items()
+    made = load_mesh_pieces(HARD_DIR / name, scale)
+    for piece in made.pieces:  # on the grid, no two vertices closer than a grid step
+        assert np.allclose(piece / WELD_M, np.round(piece / WELD_M), atol=1e-6)
+        gaps = np.linalg.norm(piece[:, None] - piece[None], axis=-1) + np.eye(len(piece))
+        assert gaps.min() >= WELD_M - 1e-9
+    spec = SceneSpec(
+        "case",
+        "hard",
+        (
+            ObjectSpec(
+                mesh_shape_name(HARD_DIR / name, scale), "red", LABEL_COLORS["red"], (-0.5, 0.0, 0.12), (0.3, 0.2, 0.1)
+            ),
+        ),
+        0,
+    )
+    settle, _ = prepare_scene(cache.for_scene(spec), spec)
+    assert settle["settled"], settle
+
+
+def test_a_piece_is_welded_and_a_sheet_has_none():
+    from ge_drake.core.meshes import MIN_PIECE_THICKNESS_M, usable_piece
+
+    rng = np.random.default_rng(0)
+    box = np.array([[x, y, z] for x in (0, 0.02) for y in (0, 0.03) for z in (0, 0.01)], float)
+    crowded = np.vstack([box, box + rng.normal(0, 2e-6, box.shape)])  # every corner twice, micrometres apart
+    welded = usable_piece(crowded)
+    assert welded is not None and len(welded) == 8
+    sheet = box * [1, 1, MIN_PIECE_THICKNESS_M / 0.02]  # half the least thickness
+    assert usable_piece(sheet) is None

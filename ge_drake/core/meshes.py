@@ -7,7 +7,12 @@ frame moved to the center of its (scaled) bounding box, as for the blocks.
 
 Collision pieces: the convex hull when the mesh is convex (its volume within
 `CONVEX_VOLUME_TOLERANCE` of the hull's), else a CoACD decomposition (`coacd`, threshold
-`COACD_THRESHOLD`). The visual is the mesh itself (scaled and centered, `visual.obj` in the
+`COACD_THRESHOLD`). Each piece is then made one Drake can always use (`usable_piece`): CoACD's
+hulls carry hundreds of vertices micrometres apart, whose faces' normals (a cross product of
+micrometre edges, ~1e-10) Drake's hydroelastic contact refuses mid-simulation ("Cannot
+instantiate plane from normal"); the vertices are welded to a `WELD_M` grid and re-hulled, and a
+piece thinner than `MIN_PIECE_THICKNESS_M` after that is dropped (a mesh left with no piece is
+refused). The visual is the mesh itself (scaled and centered, `visual.obj` in the
 cache). The cache folder is `$GE_DRAKE_CACHE/meshes` (default `~/.cache/ge_drake/meshes`), one
 sub-folder per (file content, scale, decomposition settings).
 """
@@ -36,7 +41,9 @@ MESH_SIZE_RANGE_M = (0.005, 0.3)  # a scaled object's largest extent: graspable,
 # A lighter search than CoACD's defaults (resolution 2000, 150 MCTS iterations): seconds, not
 # minutes, per mesh, for pieces that still follow a mug's handle and a bunny's ears.
 COACD_SEARCH = {"preprocess_resolution": 30, "resolution": 1000, "mcts_iterations": 60, "mcts_nodes": 15}
-DECOMPOSITION_VERSION = 2  # bump when the pieces' recipe changes: older cache entries are not used
+DECOMPOSITION_VERSION = 3  # bump when the pieces' recipe changes: older cache entries are not used
+WELD_M = 0.0005  # vertices of a piece closer than this become one: a face's edges are this long at least
+MIN_PIECE_THICKNESS_M = 0.001  # a piece thinner than this (its hull's least width) has no volume to contact
 
 
 @dataclass(frozen=True)
@@ -157,6 +164,13 @@ def _make_pieces(path: Path, text: str, scale: float, folder: Path) -> None:
         pieces, method = [vertices[hull.vertices]], "convex_hull"
     else:
         pieces, method = _coacd_pieces(vertices, triangles), "coacd"
+    pieces = [q for q in (usable_piece(piece) for piece in pieces) if q is not None]
+    if not pieces:
+        raise InputError(
+            f"{path}@{scale:g}",
+            f"no part of the mesh is {1000 * MIN_PIECE_THICKNESS_M:g} mm thick",
+            "a solid object (not a sheet or a shell thinner than that)",
+        )
     folder.parent.mkdir(parents=True, exist_ok=True)
     staging = folder.parent / f".{folder.name}.{os.getpid()}"
     staging.mkdir(exist_ok=True)
@@ -204,6 +218,29 @@ def _coacd_pieces(vertices: np.ndarray, triangles: np.ndarray) -> list[np.ndarra
         except QhullError:
             continue  # a flat sliver: no volume to collide with
     return pieces
+
+
+def usable_piece(vertices: np.ndarray) -> np.ndarray | None:
+    """The piece's hull vertices after welding to the `WELD_M` grid, or None when what is left is
+    thinner than `MIN_PIECE_THICKNESS_M` (or flat)."""
+    welded = np.unique(np.round(vertices / WELD_M) * WELD_M, axis=0)
+    if len(welded) < 4:
+        return None
+    try:
+        hull = ConvexHull(welded)
+    except QhullError:
+        return None
+    if least_width(welded[hull.vertices], hull) < MIN_PIECE_THICKNESS_M:
+        return None
+    return welded[hull.vertices]
+
+
+def least_width(points: np.ndarray, hull: ConvexHull) -> float:
+    """The hull's least width: over its faces' planes, the largest distance of a point behind
+    the plane, at its smallest (for a convex hull the least width is attained at a face)."""
+    normals, offsets = hull.equations[:, :3], hull.equations[:, 3]
+    depth = -(points @ normals.T + offsets)  # (N, F): how far behind each face's plane
+    return float(depth.max(axis=0).min())
 
 
 def _obj_text(vertices: np.ndarray, triangles: np.ndarray, note: str) -> str:

@@ -1,0 +1,1 @@
+pybullet_random_urdf_004.obj: 0.015
