@@ -11,6 +11,11 @@ seeds (the generators sample anew each time), so the figure covers 3 x `--scenes
 decisions. The stages are the policy's own timers (`DecisionLog.wall_s`); "total" is their sum,
 which is what a decision costs beside observing. The `densenet` evaluator replaces only the
 evaluate stage, on the same candidates (the same seeds), over fewer decisions (it is slow).
+
+`--camera ideal|d415` adds the camera-only planner (`ge_camera`, issue 28) on the same scenes
+and seeds, through that camera: its "check" builds the perceived scene (instances, unseen
+space, columns), and "perceive" is the frame's heightmaps and the target's color segmentation
+(`observation_from_frame`), which an episode does before the decision; its total includes it.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -26,13 +32,16 @@ import torch
 from ge_drake.core.config import Config
 from ge_drake.core.files import atomic_write_json
 from ge_drake.core.scene import random_scene
+from ge_drake.perception.perceive import observation_from_frame
 from ge_drake.planning.evaluators import load_evaluator
 from ge_drake.planning.policy import ABLATIONS, GEConfig, GEPolicy
+from ge_drake.sim.observe import camera_frame
 from ge_drake.sim.station import StationCache
 from ge_drake.study.scenes import settled_scene
 from ge_drake.study.stats import summary
 
 STAGES = ("generate", "check", "evaluate", "blockers")
+CAMERA_STAGES = ("perceive", *STAGES)
 
 
 def decide(policy: GEPolicy, scene, spec) -> dict[str, float | str]:
@@ -47,6 +56,14 @@ def decide(policy: GEPolicy, scene, spec) -> dict[str, float | str]:
     return {**times, "rule": log.rule}
 
 
+def perceive_time(scene, spec, config: Config) -> dict[str, float]:
+    """The camera-only planner's perception of the scene's frame, timed; "total" with it."""
+    frame = camera_frame(scene.station, spec)
+    started = time.perf_counter()
+    observation_from_frame(frame, spec.target.label, config.workspace, config.perception)
+    return {"perceive": time.perf_counter() - started}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--weights", type=Path, required=True, help="the default (fast) evaluators: grasp/, push/")
@@ -54,10 +71,15 @@ def main() -> None:
     parser.add_argument("--scenes", type=int, default=6, help="scenes per object count")
     parser.add_argument("--decisions-per-scene", type=int, default=3)
     parser.add_argument("--densenet-decisions", type=int, default=9)
+    parser.add_argument("--camera", choices=("ideal", "d415"), default=None, help="add the camera-only planner")
+    parser.add_argument("--camera-weights", type=Path, default=None, help="its evaluators (default --weights)")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     torch.set_num_threads(2)
-    cache = StationCache(Config())
+    config = Config()
+    if args.camera:
+        config = replace(config, camera=replace(config.camera, model=args.camera))
+    cache = StationCache(config)
     fast = GEPolicy(load_evaluator(args.weights / "grasp"), load_evaluator(args.weights / "push"))
     # The baseline in the same run: the same evaluators without the model check's object
     # knowledge (ge_geometry_only, GE-Grasp as issue 14 first timed it), decision for decision.
@@ -67,7 +89,17 @@ def main() -> None:
         if args.densenet_weights
         else None
     )
-    rows = {"fast": [], "geometry_only": [], "densenet": []}
+    camera_weights = args.camera_weights or args.weights
+    camera = (
+        GEPolicy(
+            load_evaluator(camera_weights / "grasp"),
+            load_evaluator(camera_weights / "push"),
+            GEConfig(**ABLATIONS["ge_camera"]),
+        )
+        if args.camera
+        else None
+    )
+    rows = {"fast": [], "geometry_only": [], "densenet": [], "camera": []}
     started = time.perf_counter()
     for n_objects in (10, 15, 20):
         for k in range(args.scenes):
@@ -85,6 +117,9 @@ def main() -> None:
                 rows["geometry_only"].append(row(geometry_only))
                 if dense is not None and len(rows["densenet"]) < args.densenet_decisions and seed == 0:
                     rows["densenet"].append(row(dense))
+                if camera is not None:
+                    decided, perceived = row(camera), perceive_time(scene, spec, config)
+                rows["camera"].append({**decided, **perceived, "total": decided["total"] + perceived["perceive"]})
             print(
                 n_objects,
                 k,
@@ -93,7 +128,10 @@ def main() -> None:
             )
     figures = {
         arch: {
-            **{stage: summary([r[stage] for r in decisions]) for stage in STAGES + ("total", "scored", "probed")},
+            **{
+                stage: summary([r[stage] for r in decisions])
+                for stage in (CAMERA_STAGES if arch == "camera" else STAGES) + ("total", "scored", "probed")
+            },
             "rules": dict(Counter(r["rule"] for r in decisions)),
         }
         for arch, decisions in rows.items()

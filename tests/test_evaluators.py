@@ -226,9 +226,10 @@ def test_the_evaluator_returns_calibrated_values(trained):
     )
 
 
+@pytest.mark.parametrize("weights", ["fast", "fast-d415"])
 @pytest.mark.parametrize("primitive", ["grasp", "push"])
-def test_the_shipped_evaluators_card_matches_its_files_and_the_dataset(primitive):
-    """models/evaluators/fast/PRIMITIVE/card.json against what it describes: the weights file's
+def test_the_shipped_evaluators_card_matches_its_files_and_the_dataset(weights, primitive):
+    """models/evaluators/{fast,fast-d415}/PRIMITIVE/card.json against what it describes: the weights file's
     SHA-256 and parameter count (README: 92k parameters, 188 kB of fp16 weights, 373 kB in fp32),
     the tensors' dtype, the dataset manifest's digest and the training and validation sample
     counts of data/train."""
@@ -242,7 +243,7 @@ def test_the_shipped_evaluators_card_matches_its_files_and_the_dataset(primitive
     from ge_drake.planning.evaluators.weights import load_weights, manifest_hash
     from ge_drake.planning.policy import DEFAULT_WEIGHTS
 
-    folder = DEFAULT_WEIGHTS / primitive
+    folder = DEFAULT_WEIGHTS.parent / weights / primitive
     card = json.loads((folder / "card.json").read_text())
     weights = (folder / "model.safetensors").read_bytes()
     assert card["weights_sha256"] == hashlib.sha256(weights).hexdigest()

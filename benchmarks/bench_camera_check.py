@@ -1,0 +1,98 @@
+"""The camera-only model check against the truth, grasp by grasp: how many of the target's
+grasps that the true geometry passes the camera's check keeps, and how many whose descent
+strikes a block (the truth with no clearance) it lets through, per variant of the scene model.
+
+    python benchmarks/bench_camera_check.py --camera ideal --scenes 30 \
+        --out benchmarks/results/camera-check-ideal.json
+
+Scenes: seeded random clutter of 10, 15 and 20 objects in turn (seeds 530000 + k, none in the
+training data nor the Table I scenes), settled; the target is the drawn one, or another colored
+block in view. Grasps: 40 pixels of the target's segmented mask, 8 jaw angles each. Variants:
+`cells` (columns over whole cells; a seen block's hidden continuation within the reach of its
+border), `+footprint` (columns drawn in to the points seen in their cells), `+convex` (a hidden
+continuation must keep the block convex and no longer than the longest block).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from ge_drake.core.config import Config
+from ge_drake.core.files import atomic_write_json
+from ge_drake.core.scene import random_scene
+from ge_drake.planning import scene_model
+from ge_drake.planning.candidates import MODEL_CHECK_CLEARANCE_M, camera_checker, model_checker
+from ge_drake.planning.policy import camera_view
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.observe import observe, visible_target
+from ge_drake.sim.station import StationCache
+
+VARIANTS = ("cells", "footprint", "cells+convex", "footprint+convex")
+CONVEX = scene_model.convex_continuation
+
+
+def any_continuation(q_rows, *args, **kwargs) -> np.ndarray:
+    return np.ones(len(q_rows), bool)
+
+
+def target_grasps(mask: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rows, cols = np.nonzero(mask)
+    pick = np.random.default_rng(seed).choice(len(rows), size=min(40, len(rows)), replace=False)
+    pixels = np.repeat(np.column_stack([rows[pick], cols[pick]]), 8, axis=0)
+    return pixels, np.tile(np.arange(8) * np.pi / 8, len(pick))
+
+
+def scene_row(cache: StationCache, config: Config, k: int) -> dict | None:
+    spec = random_scene((10, 15, 20)[k % 3], 530_000 + k, workspace=config.workspace, scene=config.scene)
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    spec = visible_target(station, spec, np.random.default_rng([k, 1]))
+    obs = observe(station, spec)
+    view = camera_view(obs)
+    if view.target_mask.sum() < 10:
+        return None
+    pixels, angles = target_grasps(view.target_mask, k)
+    grasps = [(tuple(p), float(a)) for p, a in zip(pixels, angles)]
+    truth = model_checker(station, obs.depth_heightmap_m, target=spec.target_index)
+    touching = model_checker(station, obs.depth_heightmap_m, clearance_m=0.0)
+    passes = np.array([all(truth.grasp(*g)) for g in grasps])
+    strikes = np.array([not touching.grasp(*g)[0] for g in grasps])
+    row = {"scene": k, "objects": len(spec.objects), "grasps": len(grasps)}
+    row["truth"] = {"passes": int(passes.sum()), "strikes": int(strikes.sum())}
+    for variant in VARIANTS:
+        scene_model.convex_continuation = CONVEX if "convex" in variant else any_continuation
+        seen = view if "footprint" in variant else replace(view, footprint_m=None)
+        checker, _ = camera_checker(seen, config.workspace, MODEL_CHECK_CLEARANCE_M, True)
+        ok = np.array([all(checker.grasp(*g)) for g in grasps])
+        row[variant] = {"kept": int((ok & passes).sum()), "strikes_passed": int((ok & strikes).sum())}
+    scene_model.convex_continuation = CONVEX
+    return row
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--camera", choices=("ideal", "d415"), default="ideal")
+    parser.add_argument("--scenes", type=int, default=30)
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    config = Config()
+    config = replace(config, camera=replace(config.camera, model=args.camera))
+    cache = StationCache(config)
+    rows = []
+    for k in range(args.scenes):
+        row = scene_row(cache, config, k)
+        if row is not None:
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    totals = {name: {key: sum(r[name][key] for r in rows) for key in rows[0][name]} for name in ("truth", *VARIANTS)}
+    atomic_write_json(args.out, {"camera": args.camera, "scenes": len(rows), "totals": totals, "rows": rows})
+    print(json.dumps(totals))
+
+
+if __name__ == "__main__":
+    main()
