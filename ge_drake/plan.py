@@ -14,11 +14,16 @@ camera_pose.yaml). The workspace is the configuration's (`--config`), in the bas
 
 Written to --out: `decision.json` (the action: primitive, heightmap pixel, jaw angle, opening,
 value, the rule that chose it; its key poses X_BT of the tool frame in the base frame, metres;
-the stage times) and `decision.png` (the scored candidates on the color heightmap). Not yet:
-the arm's trajectory through the key poses (IK, retimed, as export files; issue 29).
+the stage times), `decision.png` (the scored candidates on the color heightmap), and `ur5e/`:
+the action planned for the arm from `--q-start` (`export.planned`: a joint-space move to the
+first key pose, then IK along the key poses), retimed by TOPP-RA within the UR5e's limits and
+written as `run_episode --export` writes an executed action (CSV, URScript, ROS 2 YAML,
+index.json), validated as `export check` validates it. Not yet: the arm checked against the
+perceived scene along the path (issue 29).
 
-Exit codes: 0 an action chosen; 1 none left that the model check passes (the reason is
-printed and written); 2 bad input (one line naming the file and what was expected).
+Exit codes: 0 an action chosen and its files written; 1 no action (none left that the model
+check passes, or no arm posture reaches it; the reason is printed and written, and no arm
+files); 2 bad input (one line naming the file and what was expected).
 """
 
 from __future__ import annotations
@@ -36,6 +41,10 @@ from ge_drake.core.config import Config, load_config
 from ge_drake.core.decisions import Decision, NoAction
 from ge_drake.core.files import atomic_write_json, pose_record
 from ge_drake.core.validation import InputError, OneLineParser, one_line, output_folder
+from ge_drake.export.checks import check_dir
+from ge_drake.export.limits import ExportError, ur5e_limits
+from ge_drake.export.planned import check_q_start, plan_action
+from ge_drake.export.writers import write_actions
 from ge_drake.perception.frame import CameraFrame
 from ge_drake.perception.frame_inputs import load_user_frame
 from ge_drake.perception.observation import Observation
@@ -43,6 +52,7 @@ from ge_drake.perception.perceive import observation_from_frame
 from ge_drake.planning.evaluators.weights import EvaluatorError
 from ge_drake.planning.policy import DEFAULT_WEIGHTS, PlanningContext, make_policy
 from ge_drake.planning.primitives import planner_for
+from ge_drake.sim.station import Q_HOME
 from ge_drake.study.plots import decision_figure
 
 FRAME_FILES = {
@@ -73,6 +83,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS, help="evaluators (grasp/, push/)")
     parser.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
     parser.add_argument("--policy-seed", type=int, default=0, help="the generators' sampling seed")
+    parser.add_argument(
+        "--q-start",
+        type=float,
+        nargs=6,
+        default=None,
+        metavar="Q",
+        help="the arm's joint angles now (rad, UR order shoulder_pan..wrist_3); default: the station's home",
+    )
+    parser.add_argument("--export-rate", type=int, default=500, choices=[500, 125], help="servo rate of the files (Hz)")
     parser.add_argument("--out", type=Path, required=True, help="where decision.json and decision.png go")
     return parser
 
@@ -116,7 +135,8 @@ def check_target_in_view(obs: Observation, frame: CameraFrame, config: Config, t
     )
 
 
-def decision_record(decision: Decision, obs: Observation, config: Config, policy, frame_s: float) -> dict:
+def decision_record(decision: Decision, obs: Observation, config: Config, policy, frame_s: float):
+    """(decision.json's record, the primitive's plan)."""
     extra = {"opening_m": decision.opening_m} if decision.primitive == "grasp" else {}
     plan = planner_for(decision.primitive)(
         decision.pixel, decision.angle_rad, obs.depth_heightmap_m, config.workspace, **extra
@@ -134,8 +154,7 @@ def decision_record(decision: Decision, obs: Observation, config: Config, policy
         "key_poses_X_BT": [{"name": k.name, "t_s": k.t, **pose_record(k.X_WT)} for k in plan.key_poses],
         "gripper_events": [{"t_s": e.t, "command": e.command, "opening_m": e.opening_m} for e in plan.gripper_events],
         "wall_s": {"perceive": frame_s, **(log.wall_s if log is not None else {})},
-        "trajectory": None,  # not planned yet: IK through the key poses and export (issue 29)
-    }
+    }, plan
 
 
 def value_text(decision: Decision) -> str:
@@ -154,10 +173,12 @@ def main(argv: list[str] | None = None) -> int:
         perceive_s = time.perf_counter() - started
         check_target_in_view(obs, frame, config, args.target)
         policy = make_policy("ge_camera", args.weights, seed=args.policy_seed)
+        q_start = np.asarray(args.q_start if args.q_start is not None else Q_HOME, float)
+        check_q_start(q_start, ur5e_limits())
     except EvaluatorError as error:
         print(f"error: --weights: {one_line(error)}", file=sys.stderr)
         return 2
-    except ValueError as error:
+    except ValueError as error:  # InputError, ExportError (--q-start)
         print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
     decision = policy(obs, PlanningContext(config), None, None)
@@ -167,7 +188,16 @@ def main(argv: list[str] | None = None) -> int:
         atomic_write_json(args.out / "decision.json", {"action": None, "reason": reason})
         print(f"no action: {reason}", file=sys.stderr)
         return 1
-    record = decision_record(decision, obs, config, policy, perceive_s)
+    record, plan = decision_record(decision, obs, config, policy, perceive_s)
+    try:
+        index = write_actions([plan_action(plan, q_start, ur5e_limits())], args.out / "ur5e", rate_hz=args.export_rate)
+        check_dir(index.parent)
+    except ExportError as error:
+        record["trajectory"] = {"error": one_line(error)}
+        atomic_write_json(args.out / "decision.json", record)
+        print(f"no arm trajectory: {one_line(error)}", file=sys.stderr)
+        return 1
+    record["trajectory"] = {"index": str(index.relative_to(args.out)), "q_start": q_start.tolist()}
     atomic_write_json(args.out / "decision.json", record)
     decision_figure(
         obs.color_heightmap,

@@ -26,13 +26,27 @@ def saved(cache, tmp_path_factory):
     return folder, spec.target.label
 
 
-def test_plan_writes_the_decision_its_key_poses_and_a_picture(saved, tmp_path):
+def test_plan_writes_the_decision_its_key_poses_a_picture_and_the_arms_files(saved, tmp_path):
+    """The decision, and its trajectory for the UR5e: starting at --q-start, passing `export
+    check`, the flange at each key pose where the plan put the tool."""
     folder, target = saved
-    result = run_cli("plan", "--frame", folder, "--target", target, "--out", tmp_path)
+    q_start = [0.2, -1.5, 0.1, -1.6, 0.05, 0.3]
+    result = run_cli("plan", "--frame", folder, "--target", target, "--out", tmp_path, "--q-start", *q_start)
     assert result.returncode == 0, result.stderr
     record = json.loads((tmp_path / "decision.json").read_text())
     action = record["action"]
-    assert action["primitive"] in ("grasp", "push") and record["trajectory"] is None
+    assert action["primitive"] in ("grasp", "push") and record["trajectory"]["q_start"] == q_start
+    rows = np.loadtxt(tmp_path / "ur5e" / "action_00.csv", delimiter=",", skiprows=1)
+    assert np.allclose(rows[0, 1:7], q_start, atol=1e-9) and np.allclose(rows[0, 7:], 0.0, atol=1e-6)
+    checked = run_cli("export", "check", tmp_path / "ur5e")
+    assert checked.returncode == 0 and checked.stdout.strip().endswith("ok"), checked.stdout + checked.stderr
+    index = json.loads((tmp_path / "ur5e" / "index.json").read_text())
+    from ge_drake.core.gripper import RG2
+
+    for planned, written in zip(record["key_poses_X_BT"], index["actions"][0]["key_poses"]):
+        X_BF = np.asarray(written["X_BF"])
+        p_BT = X_BF[:3, :3] @ np.asarray(RG2.p_GT) + X_BF[:3, 3]
+        assert written["name"] == planned["name"] and np.linalg.norm(p_BT - planned["xyz"]) < 1e-3
     names = [k["name"] for k in record["key_poses_X_BT"]]
     assert names[:2] in (["pregrasp", "grasp"], ["push_pre", "push_start"])
     # The tool points down (z_T = -z_B) above the table at every key pose.
@@ -71,10 +85,13 @@ def broken(folder, tmp_path, name: str):
         (copy / "camera_pose.yaml").write_text("X_BC: [[1, 0], [0, 1]]\n")
     elif name == "not_an_image":
         (copy / "color.png").write_bytes(b"not a png")
+    elif name == "q_start":
+        return copy, ["--frame", copy, "--q-start", 0, -1.5, 0, -1.5, 0, 9]
     return copy, []
 
 
 BAD = [
+    ("q_start", r"--q-start: joint 5 = 9.0000 rad outside the UR5e's limits"),
     ("sizes", r"--depth .*depth.png: 400 x 392 pixels but --rgb is 400 x 400; expected frames of the same size"),
     ("unit", r"--depth .*depth.npy: median depth .* m with --depth-scale 1, but the table is 0.50 m from the camera"),
     ("no_intrinsics", r"--camera-info .*camera_info.yaml: not found"),
@@ -92,7 +109,9 @@ def test_plan_refuses_bad_input_with_one_line(saved, tmp_path, name, message):
 
     folder, target = saved
     copy, extra = broken(folder, tmp_path, name)
-    if extra:  # the files named one by one
+    if extra and extra[0] == "--frame":
+        args = extra
+    elif extra:  # the files named one by one
         args = [*extra, "--camera-info", copy / "camera_info.yaml", "--camera-pose", copy / "camera_pose.yaml"]
     else:
         args = ["--frame", copy]

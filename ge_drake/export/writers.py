@@ -165,6 +165,12 @@ def _exported_action(name: str, action, rate_hz: int, limits: Limits, plant, con
 def export_episode(station, record, out_dir: Path, *, rate_hz: int = 500) -> Path:
     """Validates every executed action of an episode and writes its files; writes nothing at
     all if any action is invalid."""
+    return write_actions(record.executed, out_dir, rate_hz=rate_hz)
+
+
+def write_actions(actions, out_dir: Path, *, rate_hz: int = 500) -> Path:
+    """Validates the actions (executed ones, or `planned.PlannedAction`s) and writes their files
+    and index.json; nothing at all if any is invalid."""
     if rate_hz not in SERVO_RATES_HZ:
         raise ExportError(f"--export-rate: {rate_hz} Hz; expected one of {SERVO_RATES_HZ}")
     limits = ur5e_limits()
@@ -180,7 +186,7 @@ def export_episode(station, record, out_dir: Path, *, rate_hz: int = 500) -> Pat
         "acceleration_cap_rad_s2": limits.acceleration,
         "actions": [],
     }
-    for k, action in enumerate(record.executed):
+    for k, action in enumerate(actions):
         name = f"action_{k:02d}"
         texts, entry = _exported_action(name, action, rate_hz, limits, plant, context)
         files.update({out_dir / file: text for file, text in texts.items()})
