@@ -74,7 +74,10 @@ def perceived_scene(obs: Observation, target_mask: np.ndarray, workspace: Worksp
     owners = shadow_casters(instances, seen, occupied, obs.camera, workspace)
     owners = np.where(owners == NO_INSTANCE, UNSEEN, owners)
     heights = np.where(seen | could_hide_a_block(seen, heights, owners, occupied, workspace), heights, 0.0)
-    scene = scene_from_columns(heights, owners, workspace, footprint_m=obs.footprint_m)
+    # Columns from the height at which a cell holds something (a d415 table cell reads +-2 mm:
+    # a lower bound would raise thousands of phantom columns); nothing the primitives move goes
+    # lower than that (fingertips at least 5 mm above the table).
+    scene = scene_from_columns(heights, owners, workspace, min_height_m=OCCUPIED_MIN_M, footprint_m=obs.footprint_m)
     return PerceivedScene(scene, owners, heights, target)
 
 
