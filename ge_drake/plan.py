@@ -44,7 +44,7 @@ from ge_drake.core.validation import InputError, OneLineParser, one_line, output
 from ge_drake.export.checks import check_dir
 from ge_drake.export.limits import ExportError, ur5e_limits
 from ge_drake.export.planned import check_q_start, plan_action
-from ge_drake.export.writers import write_actions
+from ge_drake.export.writers import ServoSettings, write_actions
 from ge_drake.perception.frame import CameraFrame
 from ge_drake.perception.frame_inputs import load_user_frame
 from ge_drake.perception.observation import Observation
@@ -92,6 +92,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="the arm's joint angles now (rad, UR order shoulder_pan..wrist_3); default: the station's home",
     )
     parser.add_argument("--export-rate", type=int, default=500, choices=[500, 125], help="servo rate of the files (Hz)")
+    parser.add_argument(
+        "--lookahead-time",
+        type=float,
+        default=ServoSettings.lookahead_time_s,
+        help="URScript servoj lookahead_time (s)",
+    )
+    parser.add_argument("--gain", type=float, default=ServoSettings.gain, help="URScript servoj gain")
     parser.add_argument("--out", type=Path, required=True, help="where decision.json and decision.png go")
     return parser
 
@@ -175,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
         policy = make_policy("ge_camera", args.weights, seed=args.policy_seed)
         q_start = np.asarray(args.q_start if args.q_start is not None else Q_HOME, float)
         check_q_start(q_start, ur5e_limits())
+        servo = ServoSettings(args.lookahead_time, args.gain)
+        servo.check()
     except EvaluatorError as error:
         print(f"error: --weights: {one_line(error)}", file=sys.stderr)
         return 2
@@ -190,7 +199,8 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     record, plan = decision_record(decision, obs, config, policy, perceive_s)
     try:
-        index = write_actions([plan_action(plan, q_start, ur5e_limits())], args.out / "ur5e", rate_hz=args.export_rate)
+        actions = [plan_action(plan, q_start, ur5e_limits())]
+        index = write_actions(actions, args.out / "ur5e", rate_hz=args.export_rate, servo=servo)
         check_dir(index.parent)
     except ExportError as error:
         record["trajectory"] = {"error": one_line(error)}

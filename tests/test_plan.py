@@ -31,13 +31,16 @@ def test_plan_writes_the_decision_its_key_poses_a_picture_and_the_arms_files(sav
     check`, the flange at each key pose where the plan put the tool."""
     folder, target = saved
     q_start = [0.2, -1.5, 0.1, -1.6, 0.05, 0.3]
-    result = run_cli("plan", "--frame", folder, "--target", target, "--out", tmp_path, "--q-start", *q_start)
+    result = run_cli(
+        "plan", "--frame", folder, "--target", target, "--out", tmp_path, "--q-start", *q_start, "--gain", 500
+    )
     assert result.returncode == 0, result.stderr
     record = json.loads((tmp_path / "decision.json").read_text())
     action = record["action"]
     assert action["primitive"] in ("grasp", "push") and record["trajectory"]["q_start"] == q_start
     rows = np.loadtxt(tmp_path / "ur5e" / "action_00.csv", delimiter=",", skiprows=1)
     assert np.allclose(rows[0, 1:7], q_start, atol=1e-9) and np.allclose(rows[0, 7:], 0.0, atol=1e-6)
+    assert "lookahead_time=0.1, gain=500)" in (tmp_path / "ur5e" / "action_00.script").read_text()
     checked = run_cli("export", "check", tmp_path / "ur5e")
     assert checked.returncode == 0 and checked.stdout.strip().endswith("ok"), checked.stdout + checked.stderr
     index = json.loads((tmp_path / "ur5e" / "index.json").read_text())
@@ -87,11 +90,14 @@ def broken(folder, tmp_path, name: str):
         (copy / "color.png").write_bytes(b"not a png")
     elif name == "q_start":
         return copy, ["--frame", copy, "--q-start", 0, -1.5, 0, -1.5, 0, 9]
+    elif name == "gain":
+        return copy, ["--frame", copy, "--gain", 5]
     return copy, []
 
 
 BAD = [
     ("q_start", r"--q-start: joint 5 = 9.0000 rad outside the UR5e's limits"),
+    ("gain", r"--gain: 5.0; expected 100 to 2000 \(servoj's range\)"),
     ("sizes", r"--depth .*depth.png: 400 x 392 pixels but --rgb is 400 x 400; expected frames of the same size"),
     ("unit", r"--depth .*depth.npy: median depth .* m with --depth-scale 1, but the table is 0.50 m from the camera"),
     ("no_intrinsics", r"--camera-info .*camera_info.yaml: not found"),

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import csv
 import io
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -72,7 +73,22 @@ def csv_text(t, q, qd) -> str:
     return buffer.getvalue()
 
 
-def urscript_text(name: str, t, q, events: list[dict], period: float) -> str:
+@dataclass(frozen=True)
+class ServoSettings:
+    """URScript `servoj`'s smoothing: `lookahead_time` (s, UR's range 0.03-0.2) and `gain`
+    (100-2000); 0.1 s and 300 are the common choices (and UR's examples')."""
+
+    lookahead_time_s: float = 0.1
+    gain: float = 300.0
+
+    def check(self) -> None:
+        if not 0.03 <= self.lookahead_time_s <= 0.2:
+            raise ExportError(f"--lookahead-time: {self.lookahead_time_s} s; expected 0.03 to 0.2 s (servoj's range)")
+        if not 100 <= self.gain <= 2000:
+            raise ExportError(f"--gain: {self.gain}; expected 100 to 2000 (servoj's range)")
+
+
+def urscript_text(name: str, t, q, events: list[dict], period: float, servo: ServoSettings = ServoSettings()) -> str:
     lines = [
         f"def {name}():",
         "  # RG2 hook: replace the body with your RG2 URCap's call, e.g. rg_grip(width_mm, force_n).",
@@ -88,7 +104,10 @@ def urscript_text(name: str, t, q, events: list[dict], period: float) -> str:
             event = pending.pop(0)
             width = 1000 * (event.get("opening_m", RG2.max_opening_m) if event["command"] == "open" else 0.0)
             lines.append(f"  ge_rg2_set_width({width:.1f}, {force:.1f})  # t = {event['t']:.3f} s")
-        lines.append(f"  servoj([{', '.join(f'{v:.6f}' for v in qk)}], t={period:.4f}, lookahead_time=0.1, gain=300)")
+        lines.append(
+            f"  servoj([{', '.join(f'{v:.6f}' for v in qk)}], t={period:.4f}, "
+            f"lookahead_time={servo.lookahead_time_s:g}, gain={servo.gain:g})"
+        )
     lines.append("  stopj(2.0)")
     lines.append("end")
     lines.append(f"{name}()")
@@ -129,7 +148,9 @@ def _retimed_motion(name: str, action, rate_hz: int, limits: Limits):
     return t, q, qd, events, key_times, retimed, duration_executed, smoothing
 
 
-def _exported_action(name: str, action, rate_hz: int, limits: Limits, plant, context) -> tuple[dict, dict]:
+def _exported_action(
+    name: str, action, rate_hz: int, limits: Limits, plant, context, servo: ServoSettings = ServoSettings()
+) -> tuple[dict, dict]:
     """One action's files (name -> text) and its index.json entry, validated first."""
     t, q, qd, events, key_times, retimed, duration_executed, smoothing = _retimed_motion(name, action, rate_hz, limits)
     validate(f"{name}.csv", t, q, qd, limits)
@@ -143,7 +164,7 @@ def _exported_action(name: str, action, rate_hz: int, limits: Limits, plant, con
         )
     files = {
         f"{name}.csv": csv_text(t, q, qd),
-        f"{name}.script": urscript_text(f"ge_drake_{name}", t, q, events, 1.0 / rate_hz),
+        f"{name}.script": urscript_text(f"ge_drake_{name}", t, q, events, 1.0 / rate_hz, servo),
         f"{name}.yaml": ros2_yaml_text(t, q, qd),
     }
     entry = {
@@ -168,7 +189,7 @@ def export_episode(station, record, out_dir: Path, *, rate_hz: int = 500) -> Pat
     return write_actions(record.executed, out_dir, rate_hz=rate_hz)
 
 
-def write_actions(actions, out_dir: Path, *, rate_hz: int = 500) -> Path:
+def write_actions(actions, out_dir: Path, *, rate_hz: int = 500, servo: ServoSettings = ServoSettings()) -> Path:
     """Validates the actions (executed ones, or `planned.PlannedAction`s) and writes their files
     and index.json; nothing at all if any is invalid."""
     if rate_hz not in SERVO_RATES_HZ:
@@ -188,7 +209,7 @@ def write_actions(actions, out_dir: Path, *, rate_hz: int = 500) -> Path:
     }
     for k, action in enumerate(actions):
         name = f"action_{k:02d}"
-        texts, entry = _exported_action(name, action, rate_hz, limits, plant, context)
+        texts, entry = _exported_action(name, action, rate_hz, limits, plant, context, servo)
         files.update({out_dir / file: text for file, text in texts.items()})
         index["actions"].append(entry)
     for path, text in files.items():
