@@ -21,6 +21,7 @@ from processes import wait_until_gone
 
 pytestmark = pytest.mark.slow  # real collections with worker processes: scheduled first
 
+PYTHON = Path(sys.executable).name  # the resume line names the interpreter the command ran on
 ARGS = ["--samples", "8", "--seed", "5", "--objects", "4,5", "--steps", "3", "--quiet"]
 OPTIONS = CollectOptions(seed=5, objects=(4, 5), steps=3)
 
@@ -84,7 +85,7 @@ def test_a_collector_interrupted_then_killed_leaves_nothing_and_resumes_to_the_s
     assert process.returncode == 130, stderr
     lines = stderr.strip().splitlines()
     assert lines[-1].startswith("SIGINT: stopped with ") and "Traceback" not in stderr, stderr
-    assert lines[-1].endswith(f"resume with: python -m ge_drake.collect --out {out} --workers 1 " + " ".join(ARGS))
+    assert lines[-1].endswith(f"resume with: {PYTHON} -m ge_drake.collect --out {out} --workers 1 " + " ".join(ARGS))
     assert wait_until_gone(process.pid, 5) == [], "a worker outlived the interrupted run"
     after_interrupt = finished_lines(log)
     assert after_interrupt >= 1
@@ -225,7 +226,7 @@ def test_training_interrupted_keeps_its_checkpoint_and_resumes(uninterrupted, tm
     line = stderr.strip().splitlines()[-1]
     done = checkpoint_epochs(out / "checkpoint.pt")
     assert line.startswith(f"SIGINT: stopped with {done} of 400 epochs done") and "Traceback" not in stderr, stderr
-    assert line.endswith("resume with: python -m ge_drake.train " + " ".join(args))
+    assert line.endswith(f"resume with: {PYTHON} -m ge_drake.train " + " ".join(args))
     process, stderr = train_until(args, out / "checkpoint.pt", done + 1)  # the same command goes on
     assert process.returncode == 130, stderr
     assert checkpoint_epochs(out / "checkpoint.pt") > done
@@ -298,7 +299,7 @@ def test_a_read_only_folder_stops_the_run_and_a_full_disk_keeps_whole_lines(smal
     subprocess.run(["umount", str(out)], check=False)
     assert process.returncode == 1, stderr
     line = stderr.strip().splitlines()[-1]
-    assert "Read-only file system" in line and "resume with: python -m ge_drake.collect" in line, stderr
+    assert "Read-only file system" in line and f"resume with: {PYTHON} -m ge_drake.collect" in line, stderr
     assert "Traceback" not in stderr
     text = (out / "episodes.jsonl").read_text()
     assert text.endswith("\n") and all(json.loads(record)["ok"] for record in text.splitlines())
