@@ -79,14 +79,13 @@ FOOTPRINT_MIN_M = 0.002
 
 def cell_footprints(cell: np.ndarray, p_W: np.ndarray, height: np.ndarray, n: int) -> np.ndarray:
     """(n, n, 4): per cell, the world x and y extent of its points higher than FOOTPRINT_MIN_M
-    (NaN where none). A cell is 2 mm and the pixels land about 1.4 mm apart on the table, so a
-    block's edge cells are partly empty: the model check's columns shrink to what was seen
-    there instead of covering the whole cell (up to a cell's width per side)."""
+    (NaN where none); the points come sorted by cell (as `make_heightmaps` sorts them). A cell
+    is 2 mm and the pixels land about 1.4 mm apart on the table, so a block's edge cells are
+    partly empty: the model check's columns shrink to what was seen there instead of covering
+    the whole cell (up to a cell's width per side)."""
     out = np.full((n * n, 4), np.nan, np.float32)
     above = height > FOOTPRINT_MIN_M
     cell, x, y = cell[above], p_W[above, 0], p_W[above, 1]
-    order = np.argsort(cell, kind="stable")
-    cell, x, y = cell[order], x[order], y[order]
     if len(cell):
         start = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1]])
         owner = cell[start]
@@ -109,10 +108,10 @@ def make_heightmaps(
     cell = row[inside] * n + col[inside]
     height = np.maximum(p_W[inside, 2] - workspace.table_top_z_m, 0.0)
     pixel = flat[inside]
-    footprint = cell_footprints(cell, p_W[inside], height, n)
     # Highest point per cell: sort by (cell, height); the last of each cell's run wins.
     order = np.lexsort((height, cell))
     cell, height, pixel = cell[order], height[order], pixel[order]
+    footprint = cell_footprints(cell, p_W[inside][order], height, n)
     last = np.r_[cell[1:] != cell[:-1], True]
     cell, height, pixel = cell[last], height[last], pixel[last]
 
