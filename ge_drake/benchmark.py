@@ -288,16 +288,16 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser().parse_args(argv)
+    command = ["-m", "ge_drake.benchmark", *map(str, argv)]
     try:
         if args.command == "run":
             integer_in_range(args.workers, (1, 256), "--workers")
-            return run_main(args, ["-m", "ge_drake.benchmark", *map(str, argv)])
+            return run_main(args, command)
         return report_main(args)
     except (BenchmarkError, SceneError, EvaluatorError, ValueError) as error:
         print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
     except RunStopped as stopped:
-        command = ["-m", "ge_drake.benchmark", *map(str, argv)]
         print(stopped.line(f"trials of {stopped.policy}", args.out, command), file=sys.stderr)
         return stopped.exit_code
     except OSError as error:

@@ -49,6 +49,7 @@ from ge_drake.perception.frame import CameraFrame
 from ge_drake.perception.frame_inputs import load_user_frame
 from ge_drake.perception.observation import Observation
 from ge_drake.perception.perceive import observation_from_frame
+from ge_drake.perception.segmentation import segment_color
 from ge_drake.planning.evaluators.weights import EvaluatorError
 from ge_drake.planning.policy import DEFAULT_WEIGHTS, PlanningContext, make_policy
 from ge_drake.planning.primitives import planner_for
@@ -126,14 +127,13 @@ def read_inputs(args: argparse.Namespace, config: Config) -> CameraFrame:
     )
 
 
-def check_target_in_view(obs: Observation, frame: CameraFrame, config: Config, target: str) -> None:
+def check_target_in_view(obs: Observation, config: Config, target: str) -> None:
     if obs.target_mask.sum() >= MIN_TARGET_CELLS:
         return
-    seen = [
+    seen = [  # the same heightmaps, each color's segmentation
         color
         for color in sorted(TARGET_COLORS)
-        if observation_from_frame(frame, color, config.workspace, config.perception).target_mask.sum()
-        >= MIN_TARGET_CELLS
+        if segment_color(obs.color_heightmap, color, config.perception).sum() >= MIN_TARGET_CELLS
     ]
     raise InputError(
         f"--target {target}",
@@ -178,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
         started = time.perf_counter()
         obs = observation_from_frame(frame, args.target, config.workspace, config.perception)
         perceive_s = time.perf_counter() - started
-        check_target_in_view(obs, frame, config, args.target)
+        check_target_in_view(obs, config, args.target)
         policy = make_policy("ge_camera", args.weights, seed=args.policy_seed)
         q_start = np.asarray(args.q_start if args.q_start is not None else Q_HOME, float)
         check_q_start(q_start, ur5e_limits())

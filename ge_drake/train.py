@@ -102,6 +102,7 @@ def check_numbers(args: argparse.Namespace) -> None:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser().parse_args(argv)
+    command = ["-m", "ge_drake.train", *map(str, argv)]
     try:
         check_numbers(args)
         read_dataset(args.data)
@@ -122,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
             args.input_px,
             args.camera,
         )
-        with folder_lock(args.out, "--out", ["-m", "ge_drake.train", *map(str, argv)]), interrupts_raised():
+        with folder_lock(args.out, "--out", command), interrupts_raised():
             card = train(
                 args.data,
                 args.out,
@@ -138,7 +139,6 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     except Interrupted as interrupted:  # every finished epoch is in the checkpoint
         interrupted.done, interrupted.total = checkpoint_epochs(args.out / "checkpoint.pt"), args.epochs
-        command = ["-m", "ge_drake.train", *map(str, argv)]
         print(interrupted.line("epochs", args.out / "checkpoint.pt", command), file=sys.stderr)
         return interrupted.exit_code
     print(

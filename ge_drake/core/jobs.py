@@ -41,7 +41,7 @@ from typing import Any, Protocol
 
 from ge_drake.core.signals import (
     LIBC,
-    Interrupted,
+    RunStopped,
     WriteFailed,
     die_with_parent,
     interrupts_raised,
@@ -192,12 +192,10 @@ def run_jobs(
                     _run_ray(task, todo, log, ray_address, workers, on_record, stop)
                 else:
                     _run_local(task, todo, log, workers, on_record, stop)
-        except Interrupted as interrupted:
+        except RunStopped as stopped:  # interrupted, or the log cannot be written: say how far it got
             finished = log.records()
-            raise Interrupted(interrupted.signum, sum(j in finished for j in jobs), len(jobs)) from None
-        except WriteFailed as failed:
-            finished = log.records()
-            raise WriteFailed(failed.error, sum(j in finished for j in jobs), len(jobs)) from None
+            stopped.done, stopped.total = sum(j in finished for j in jobs), len(jobs)
+            raise
     return log.records()
 
 

@@ -86,8 +86,7 @@ def hiding_poses(shapes=BLOCK_SHAPES) -> list[tuple[float, float]]:
     faces, less those another pose undercuts in both (lower and narrower)."""
     poses = set()
     for name in shapes:
-        vertices = SHAPES[name].vertices_O()
-        a, b, c = np.sort(vertices.max(axis=0) - vertices.min(axis=0))
+        a, b, c = np.sort(SHAPES[name].extent_m)
         poses |= {(float(a), float(b)), (float(b), float(a)), (float(c), float(a))}
     return sorted(p for p in poses if not any(q != p and q[0] <= p[0] and q[1] <= p[1] for q in poses))
 
@@ -143,10 +142,7 @@ def could_hide_a_block(
 
 
 # The longest a block's footprint can be (its bounding box's two longer sides' diagonal).
-LONGEST_FOOTPRINT_M = max(
-    float(np.hypot(*np.sort(SHAPES[n].vertices_O().max(axis=0) - SHAPES[n].vertices_O().min(axis=0))[1:]))
-    for n in BLOCK_SHAPES
-)
+LONGEST_FOOTPRINT_M = max(float(np.hypot(*np.sort(SHAPES[n].extent_m)[1:])) for n in BLOCK_SHAPES)
 SEGMENT_SAMPLES = 24
 SEGMENT_END_CELLS = 2  # a segment's ends are at quantised cells: its first and last cells are not evidence
 
