@@ -6,6 +6,13 @@ the same seeded episodes (the collection is deterministic: both runs make the sa
 Wall time is the whole command (the pool sizing over 20000 scene draws, the worker processes'
 start and their station builds included); compute time is the sum of the episodes' own times.
 Per core-hour = samples / (wall seconds x workers / 3600).
+
+With `--ray`, a third run puts the same episodes on Ray (`collect --ray local`, two workers) and
+the script exits 1 unless its samples are the process pool's, timings aside. That check was a
+test (tests/test_collect.py) until the suite reached its 6-minute bound (38 s of two cores);
+tests/test_runner.py still runs the job runner itself on Ray.
+
+    python benchmarks/bench_collect.py --samples 8 --seed 5 --ray --out benchmarks/results/collect-ray.json
 """
 
 from __future__ import annotations
@@ -21,7 +28,14 @@ from pathlib import Path
 from ge_drake.core.files import atomic_write_json
 
 
-def run(workers: int, samples: int, seed: int) -> dict:
+def samples_of(folder: Path) -> list[str]:
+    """The dataset's episodes without their timings: what must not depend on how it was run."""
+    from ge_drake.learning.dataset import read_dataset
+
+    return [json.dumps(e, sort_keys=True) for e in read_dataset(folder)[1]]
+
+
+def run(workers: int, samples: int, seed: int, ray: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         result = subprocess.run(
@@ -38,6 +52,7 @@ def run(workers: int, samples: int, seed: int) -> dict:
                 "--seed",
                 str(seed),
                 "--quiet",
+                *(["--ray", "local"] if ray else []),
             ],
             capture_output=True,
             text=True,
@@ -51,6 +66,8 @@ def run(workers: int, samples: int, seed: int) -> dict:
         n = manifest["counts"]["samples"]
         compute = sum(r["wall_s"] for r in used)
         return {
+            "runner": "ray" if ray else "process pool",
+            "samples_digest": samples_of(Path(tmp)),
             "workers": workers,
             "samples": n,
             "episodes": manifest["episodes"],
@@ -67,18 +84,24 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=60)
     parser.add_argument("--seed", type=int, default=100, help="not the training set's seed")
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--ray", action="store_true", help="also run on Ray (local) and require the same samples")
     args = parser.parse_args()
-    one = run(1, args.samples, args.seed)
-    two = run(2, args.samples, args.seed)
+    runs = {"one_worker": run(1, args.samples, args.seed), "two_workers": run(2, args.samples, args.seed)}
+    if args.ray:
+        runs["ray_two_workers"] = run(2, args.samples, args.seed, ray=True)
+    reference = runs["one_worker"]["samples_digest"]
+    same = {name: r.pop("samples_digest") == reference for name, r in runs.items()}
     result = {
-        "one_worker": one,
-        "two_workers": two,
-        "speedup_two_over_one": one["wall_s"] / two["wall_s"],
+        **runs,
+        "same_samples_as_one_worker": same,
+        "speedup_two_over_one": runs["one_worker"]["wall_s"] / runs["two_workers"]["wall_s"],
         "date": time.strftime("%Y-%m-%d"),
         "command": " ".join(sys.argv),
     }
     atomic_write_json(args.out, result)
     print(json.dumps({k: v for k, v in result.items() if k != "command"}, indent=1, default=str)[:2000])
+    if not all(same.values()):
+        raise SystemExit(f"different samples: {same}")
 
 
 if __name__ == "__main__":

@@ -1,5 +1,7 @@
-"""Data collection: resumable after SIGINT and SIGKILL with the same samples, the same samples on Ray, a
-folder of another configuration refused, and a cache that re-renders exactly what was seen."""
+"""Data collection: resumable after SIGINT and SIGKILL with the same samples, a folder of another
+configuration refused, and a cache that re-renders exactly what was seen. That a collection on
+Ray gives the process pool's samples is checked by `benchmarks/bench_collect.py --ray` (38 s of
+two cores); tests/test_runner.py runs the job runner itself on Ray."""
 
 import hashlib
 import json
@@ -14,7 +16,7 @@ import pytest
 
 from conftest import run_cli
 from ge_drake.core.config import Config
-from ge_drake.learning.collection import build_cache, collect
+from ge_drake.learning.collection import build_cache
 from ge_drake.learning.dataset import EvaluatorSamples, is_validation_episode, read_dataset
 from ge_drake.learning.manifest import CollectOptions
 from processes import wait_until_gone
@@ -100,23 +102,6 @@ def test_a_collector_interrupted_then_killed_leaves_nothing_and_resumes_to_the_s
     restarted = run_cli("collect", "--out", out, "--workers", "1", *ARGS)  # the same command, resumed
     assert restarted.returncode == 0, restarted.stderr
     assert dataset_samples(out) == dataset_samples(uninterrupted)
-
-
-def test_ray_gives_the_same_samples_as_the_process_pool(uninterrupted, tmp_path):
-    ray = pytest.importorskip("ray", reason="the cluster extra is not installed (pip install -e .[cluster])")
-    try:
-        ray.init(
-            num_cpus=2,
-            include_dashboard=False,
-            log_to_driver=False,
-            runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}},
-        )
-        collect(
-            tmp_path / "ray", samples=8, workers=2, options=OPTIONS, config=Config(), ray_address="auto", progress=False
-        )
-    finally:
-        ray.shutdown()
-    assert dataset_samples(tmp_path / "ray") == dataset_samples(uninterrupted)
 
 
 def is_data(path: Path) -> bool:
