@@ -199,33 +199,34 @@ def test_the_split_is_by_episode_and_pinned():
 
 
 def test_training_interrupted_keeps_its_checkpoint_and_resumes(uninterrupted, tmp_path):
-    """SIGINT mid-training: exit 130, one line with the epochs done and the command that resumes;
-    the checkpoint holds every finished epoch, and the same command goes on from it."""
+    """SIGTERM mid-training (a cluster's preemption, `kill`): exit 143, one line with the epochs
+    done and the command that resumes; the checkpoint holds every finished epoch, and the same
+    command goes on from it, until a SIGINT (exit 130)."""
     from ge_drake.learning.training import checkpoint_epochs
 
     build_cache(uninterrupted, workers=1, progress=False)
     out = tmp_path / "weights"
     args = ["--data", str(uninterrupted), "--primitive", "grasp", "--out", str(out), "--epochs", "400", "--quiet"]
-    process, stderr = train_until(args, out / "checkpoint.pt", 2)
-    assert process.returncode == 130, stderr
+    process, stderr = train_until(args, out / "checkpoint.pt", 2, signal.SIGTERM)
+    assert process.returncode == 143, stderr
     line = stderr.strip().splitlines()[-1]
     done = checkpoint_epochs(out / "checkpoint.pt")
-    assert line.startswith(f"SIGINT: stopped with {done} of 400 epochs done") and "Traceback" not in stderr, stderr
+    assert line.startswith(f"SIGTERM: stopped with {done} of 400 epochs done") and "Traceback" not in stderr, stderr
     assert line.endswith(f"resume with: {PYTHON} -m ge_drake.train " + " ".join(args))
-    process, stderr = train_until(args, out / "checkpoint.pt", done + 1)  # the same command goes on
-    assert process.returncode == 130, stderr
+    process, stderr = train_until(args, out / "checkpoint.pt", done + 1, signal.SIGINT)  # the same command goes on
+    assert process.returncode == 130 and stderr.strip().splitlines()[-1].startswith("SIGINT: stopped with "), stderr
     assert checkpoint_epochs(out / "checkpoint.pt") > done
 
 
-def train_until(args: list[str], checkpoint: Path, epochs: int) -> tuple[subprocess.Popen, str]:
-    """`python -m ge_drake.train ARGS`, sent SIGINT once its checkpoint holds `epochs` epochs."""
+def train_until(args: list[str], checkpoint: Path, epochs: int, signum: int) -> tuple[subprocess.Popen, str]:
+    """`python -m ge_drake.train ARGS`, sent `signum` once its checkpoint holds `epochs` epochs."""
     process = subprocess.Popen(
         [sys.executable, "-m", "ge_drake.train", *args], stderr=subprocess.PIPE, text=True, start_new_session=True
     )
     deadline = time.time() + 120
     while time.time() < deadline and checkpoint_epochs_safe(checkpoint) < epochs and process.poll() is None:
         time.sleep(0.2)
-    process.send_signal(signal.SIGINT)
+    process.send_signal(signum)
     _, stderr = process.communicate(timeout=60)
     return process, stderr
 

@@ -1,11 +1,18 @@
-"""The long-job runner: durable results, resume, a failing job recorded, a dying worker survived."""
+"""The long-job runner: durable results, resume, a failing job recorded, a dying worker survived,
+a Ray run whose driver is killed."""
 
 import json
 import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import pytest
 
 from ge_drake.core.jobs import ResultLog, run_jobs
+from processes import wait_until_gone
 
 
 class Squares:
@@ -62,12 +69,31 @@ def test_stop_ends_the_run_once_the_jobs_in_flight_finish(tmp_path):
     assert len(records) == 4
 
 
-def test_ray_runs_the_same_jobs_with_the_same_results(tmp_path):
-    ray = pytest.importorskip("ray", reason="the cluster extra is not installed (pip install -e .[cluster])")
-    log = ResultLog(tmp_path / "ray.jsonl")
-    try:
-        records = run_jobs(Squares(), range(6), log, workers=2, ray_address="local")
-    finally:
-        ray.shutdown()
-    assert {k: r.get("result") for k, r in records.items() if r["ok"]} == {0: 0, 1: 1, 2: 4, 4: 16, 5: 25}
-    assert not records[3]["ok"]
+def test_a_ray_driver_killed_mid_run_leaves_no_process_and_its_log_resumes(tmp_path):
+    """Issue 31 on Ray: the driver of a local Ray cluster SIGKILLed with jobs in flight leaves no
+    process of its session alive 5 s later (Ray's own agents outlived it before `core.reaper`);
+    what Ray finished is in the log, a failing job recorded as failed, and the process pool
+    resumes the rest to the same results."""
+    pytest.importorskip("ray", reason="the cluster extra is not installed (pip install -e .[cluster])")
+    log = tmp_path / "ray.jsonl"
+    driver = subprocess.Popen(
+        [sys.executable, str(Path(__file__).with_name("ray_driver.py")), str(log), "12"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and driver.poll() is None and len(ResultLog(log).records()) < 4:
+        time.sleep(0.2)
+    assert driver.poll() is None, driver.stderr.read()
+    os.kill(driver.pid, signal.SIGKILL)
+    driver.wait(timeout=30)
+    assert wait_until_gone(driver.pid, 5) == [], "a process of the Ray run outlived its SIGKILLed driver"
+    done_on_ray = ResultLog(log).records()
+    assert 4 <= len(done_on_ray) < 12, "the kill came after the last job: nothing was left to resume"
+    from ray_driver import SlowSquares
+
+    records = run_jobs(SlowSquares(), range(12), ResultLog(log), workers=1)
+    assert {k: r["result"] for k, r in records.items() if r["ok"]} == {k: k * k for k in range(12) if k != 3}
+    assert records[3]["error"].startswith("ValueError: three is not allowed")

@@ -6,7 +6,8 @@ truth the Drake model, the FCL model, the SCT and the masks derive from), the bl
 (`blocks`), user meshes and their convex pieces (`meshes`), scene descriptions and the files
 they come from (`scene`, `scene_files`, `cases/`), the decision records a policy returns
 (`decisions`), resumable job logs and worker pools (`jobs`), what stops a long run cleanly
-(signals, write faults, one run per folder: `signals`), and stage timing (`timing`).
+(signals, write faults, one run per folder: `signals`; a local Ray cluster that dies with its
+driver: `reaper`), and stage timing (`timing`).
 
 May import: nothing else of ge_drake.
 """

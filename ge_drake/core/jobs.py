@@ -39,6 +39,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any, Protocol
 
+from ge_drake.core.reaper import start_reaper
 from ge_drake.core.signals import (
     LIBC,
     RunStopped,
@@ -275,6 +276,7 @@ def _run_ray(task: Task, todo: list[int], log: ResultLog, address: str, workers:
 
     if not ray.is_initialized():
         if address == "local":
+            _reap_local_ray()
             # Workers started here import what this process can (the tests' own modules too).
             path = os.pathsep.join(p for p in sys.path if p)
             ray.init(
@@ -296,6 +298,16 @@ def _run_ray(task: Task, todo: list[int], log: ResultLog, address: str, workers:
         for ref in in_flight:
             ray.cancel(ref, force=True)
         raise
+
+
+_REAPER: list = []
+
+
+def _reap_local_ray() -> None:
+    """A local Ray cluster is this process's: a watcher kills what is left of it if this
+    process dies unannounced (`core.reaper`: two of Ray's agents outlive a SIGKILLed driver)."""
+    if not _REAPER:
+        _REAPER.append(start_reaper())
 
 
 def _drain_ray(ray, remote, task_ref, pending: list, in_flight: dict, limit: int, log, on_record, stop) -> None:
