@@ -269,35 +269,57 @@ def small_filesystem(tmp_path):
     subprocess.run(["umount", "-l", str(mount)], check=False)
 
 
-def test_a_read_only_folder_stops_the_run_and_a_full_disk_keeps_whole_lines(small_filesystem):
-    """Issue 31: the output folder made read-only under a running collector (a read-only bind
-    mount): the run stops with one line and exit 1, and the log holds whole records only. Then
-    the same filesystem filled: a record that no longer fits is cut back, not left half-written
-    (the log's own append, in this process: the command's path is the one above)."""
-    from ge_drake.core.jobs import ResultLog
-
-    out = small_filesystem / "data"
-    process = run_collect(out)
-    wait_for_lines(out / "episodes.jsonl", 1, process)
-    subprocess.run(["mount", "--bind", str(out), str(out)], check=True)
-    subprocess.run(["mount", "-o", "remount,bind,ro", str(out)], check=True)
-    _, stderr = process.communicate(timeout=300)
-    subprocess.run(["umount", str(out)], check=False)
-    assert process.returncode == 1, stderr
-    line = stderr.strip().splitlines()[-1]
-    assert "Read-only file system" in line and f"resume with: {PYTHON} -m ge_drake.collect" in line, stderr
-    assert "Traceback" not in stderr
-    text = (out / "episodes.jsonl").read_text()
-    assert text.endswith("\n") and all(json.loads(record)["ok"] for record in text.splitlines())
-    assert f"stopped with {len(text.splitlines())} episodes done" in line, line
-
-    with open(small_filesystem / "filler", "wb") as f:  # the disk full, to the last block
+def fill(filesystem: Path) -> Path:
+    """The filesystem full, to the last block: a file of zeros written until it fails."""
+    filler = filesystem / "filler"
+    with open(filler, "wb") as f:
         try:
             while True:
                 f.write(b"\0" * 65536)
                 f.flush()
         except OSError:
             pass
+    return filler
+
+
+def stopped_on_a_write_fault(process: subprocess.Popen, out: Path, fault: str) -> int:
+    """The collector's one-line stop on `fault` (exit 1, the resume command, no traceback) and a
+    log of whole records only; the number of records."""
+    _, stderr = process.communicate(timeout=300)
+    assert process.returncode == 1, stderr
+    line = stderr.strip().splitlines()[-1]
+    assert fault in line and f"resume with: {PYTHON} -m ge_drake.collect" in line, stderr
+    assert "Traceback" not in stderr
+    text = (out / "episodes.jsonl").read_text()
+    assert text.endswith("\n") and all(json.loads(record)["ok"] for record in text.splitlines())
+    assert f"stopped with {len(text.splitlines())} episodes done" in line, line
+    return len(text.splitlines())
+
+
+def test_a_full_disk_and_a_read_only_folder_stop_the_run_with_whole_lines(small_filesystem):
+    """Issue 31, under a running collector: the disk filled (ENOSPC), then, resumed, its folder
+    made read-only (a read-only bind mount): each time the run stops with one line and exit 1,
+    and the log holds whole records only. Then, in this process, a record that no longer fits
+    is cut back by the log's own append, not left half-written."""
+    from ge_drake.core.jobs import ResultLog
+
+    out = small_filesystem / "data"
+    process = run_collect(out)
+    wait_for_lines(out / "episodes.jsonl", 1, process)
+    filler = fill(small_filesystem)
+    done = stopped_on_a_write_fault(process, out, "No space left on device")
+
+    filler.unlink()
+    process = run_collect(out)  # the same command, resumed
+    wait_for_lines(out / "episodes.jsonl", done + 1, process)
+    subprocess.run(["mount", "--bind", str(out), str(out)], check=True)
+    subprocess.run(["mount", "-o", "remount,bind,ro", str(out)], check=True)
+    try:
+        assert stopped_on_a_write_fault(process, out, "Read-only file system") > done
+    finally:
+        subprocess.run(["umount", str(out)], check=False)
+
+    fill(small_filesystem)
     log = ResultLog(out / "episodes.jsonl")
     before = log.path.read_bytes()
     with pytest.raises(OSError, match="No space left on device"):
