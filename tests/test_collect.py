@@ -16,6 +16,7 @@ import pytest
 
 from conftest import run_cli
 from ge_drake.core.config import Config
+from ge_drake.core.signals import LOCK_FILE
 from ge_drake.learning.collection import build_cache
 from ge_drake.learning.dataset import EvaluatorSamples, is_validation_episode, read_dataset
 from ge_drake.learning.manifest import CollectOptions
@@ -105,8 +106,6 @@ def test_a_collector_interrupted_then_killed_leaves_nothing_and_resumes_to_the_s
 
 
 def is_data(path: Path) -> bool:
-    from ge_drake.core.signals import LOCK_FILE
-
     return path.is_file() and path.name != LOCK_FILE
 
 
@@ -190,6 +189,37 @@ def test_a_tampered_fingerprint_is_reported_by_the_cache(uninterrupted, tmp_path
     assert task.run(untouched)["mismatched_steps"] == []
 
 
+def test_a_cache_rebuild_interrupted_resumes_to_the_same_cache(uninterrupted, tmp_path):
+    """Issue 31 for the cache: `collect cache` sent SIGINT after its first rendered episode
+    stops with exit 130 and one line naming the command that resumes; the same build then
+    renders only the rest, every sample matching its fingerprint."""
+    import shutil
+
+    copy = tmp_path / "data"
+    shutil.copytree(uninterrupted, copy, ignore=shutil.ignore_patterns("cache*", LOCK_FILE))
+    log = copy / "cache" / "rendered.jsonl"
+    argv = ["cache", "--data", str(copy), "--workers", "1", "--quiet"]
+    process = subprocess.Popen(
+        [sys.executable, "-m", "ge_drake.collect", *argv], stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    wait_for_lines(log, 1, process)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    line = stderr.strip().splitlines()[-1]
+    assert line.startswith("SIGINT: stopped with ") and "Traceback" not in stderr, stderr
+    assert line.endswith(f"resume with: {PYTHON} -m ge_drake.collect " + " ".join(argv)), line
+    assert wait_until_gone(process.pid, 5) == [], "a worker outlived the interrupted cache build"
+    before = log.read_text()
+    episodes = read_dataset(copy)[0]["episodes"]
+    assert 1 <= before.count("\n") < episodes, "the interrupt came after the last episode: nothing was left"
+    result = build_cache(copy, workers=1, progress=False)
+    after = log.read_text()
+    assert after.startswith(before) and after.count("\n") == episodes  # the rest rendered, once
+    assert result["failed"] == 0 and result["mismatched"] == {}, result
+    assert result["samples"] == read_dataset(copy)[0]["counts"]["samples"]
+
+
 def test_the_split_is_by_episode_and_pinned():
     """The validation episodes are fixed by their ids (a hash of the id): pinned here, so a
     change to the split shows, and about a tenth of them."""
@@ -269,9 +299,11 @@ def small_filesystem(tmp_path):
     subprocess.run(["umount", "-l", str(mount)], check=False)
 
 
-def fill(filesystem: Path) -> Path:
-    """The filesystem full, to the last block: a file of zeros written until it fails."""
-    filler = filesystem / "filler"
+def fill(filesystem: Path, leave_bytes: int = 0) -> Path:
+    """The filesystem full, to the last block but `leave_bytes`: a file of zeros written until
+    it fails (after a reserve of that size, removed at the end)."""
+    reserve, filler = filesystem / "reserve", filesystem / "filler"
+    reserve.write_bytes(b"\0" * leave_bytes)
     with open(filler, "wb") as f:
         try:
             while True:
@@ -279,6 +311,7 @@ def fill(filesystem: Path) -> Path:
                 f.flush()
         except OSError:
             pass
+    reserve.unlink()
     return filler
 
 
@@ -325,3 +358,20 @@ def test_a_full_disk_and_a_read_only_folder_stop_the_run_with_whole_lines(small_
     with pytest.raises(OSError, match="No space left on device"):
         log.append({"job": 10**6, "ok": True, "result": {"padding": "x" * 20000}})
     assert log.path.read_bytes() == before
+
+
+def test_training_on_a_full_disk_stops_with_one_line_and_leaves_no_partial_file(uninterrupted, small_filesystem):
+    """Issue 31 for training: the weights folder on a filesystem with room for the folder's lock
+    but not for a checkpoint: exit 1, one line naming the file and the fault, and no checkpoint
+    or temporary file half-written there."""
+    build_cache(uninterrupted, workers=1, progress=False)
+    out = small_filesystem / "weights"
+    out.mkdir()
+    fill(small_filesystem, leave_bytes=64 * 1024)
+    args = ["--data", str(uninterrupted), "--primitive", "grasp", "--out", str(out), "--epochs", "1", "--quiet"]
+    result = run_cli("train", *args)
+    assert result.returncode == 1, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "No space left on device" in lines[0] and "Traceback" not in result.stderr, lines
+    assert str(out / "checkpoint.pt") in lines[0], lines
+    assert [p.name for p in out.iterdir() if p.name != LOCK_FILE] == [], lines

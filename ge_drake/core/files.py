@@ -19,14 +19,20 @@ MODELS_DIR = REPOSITORY_DIR / "models"  # the arm, gripper and block models, and
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    """`data` as the file at `path`, whole or not at all (a temporary file beside it, renamed).
+    A failed write (a full disk) raises an OSError naming `path`: a file object's own errors
+    name no file, and "No space left on device" alone does not say where."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
+            try:
+                f.write(data)
+                f.flush()
+                os.fsync(f.fileno())
+            except OSError as error:
+                raise OSError(error.errno, error.strerror, str(path)) from None
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; results are ordinary files

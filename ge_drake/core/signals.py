@@ -160,7 +160,10 @@ def folder_lock(folder: Path, where: str, command: list[str]) -> Iterator[None]:
         ) from None
     try:
         os.ftruncate(fd, 0)
-        os.write(fd, f"pid {os.getpid()}: {command_line(command)}".encode())
+        try:
+            os.write(fd, f"pid {os.getpid()}: {command_line(command)}".encode())
+        except OSError as error:  # a full disk: say which file (os.write's error names none)
+            raise OSError(error.errno, error.strerror, str(path)) from None
         yield
     finally:
         os.close(fd)
