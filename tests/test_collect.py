@@ -18,7 +18,7 @@ from conftest import run_cli
 from ge_drake.core.config import Config
 from ge_drake.core.signals import LOCK_FILE
 from ge_drake.learning.collection import build_cache
-from ge_drake.learning.dataset import EvaluatorSamples, is_validation_episode, read_dataset
+from ge_drake.learning.dataset import EvaluatorSamples, cache_dir, is_validation_episode, read_dataset
 from ge_drake.learning.manifest import CollectOptions
 from processes import wait_until_gone
 
@@ -121,8 +121,33 @@ def test_continuing_a_folder_of_another_configuration_is_refused_and_changes_not
     assert contents() == before
 
 
-def test_the_cache_re_renders_exactly_what_was_seen_and_the_dataset_reads_it(uninterrupted):
+def test_the_cache_re_renders_exactly_what_was_seen_resumes_after_sigint_and_reads_back(uninterrupted):
+    """`collect cache` sent SIGINT after its first rendered episode stops with exit 130 and one
+    line naming the command that resumes, leaving no process (issue 31); the same build then
+    renders only the rest, every sample matching its fingerprint, and the dataset reads it."""
+    import shutil
+
+    shutil.rmtree(cache_dir(uninterrupted), ignore_errors=True)  # another test may have built it
+    log = cache_dir(uninterrupted) / "rendered.jsonl"
+    argv = ["cache", "--data", str(uninterrupted), "--workers", "1", "--quiet"]
+    process = subprocess.Popen(
+        [sys.executable, "-m", "ge_drake.collect", *argv], stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    wait_for_lines(log, 1, process)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    line = stderr.strip().splitlines()[-1]
+    assert line.startswith("SIGINT: stopped with ") and "Traceback" not in stderr, stderr
+    assert line.endswith(f"resume with: {PYTHON} -m ge_drake.collect " + " ".join(argv)), line
+    assert wait_until_gone(process.pid, 5) == [], "a worker outlived the interrupted cache build"
+    before = log.read_text()
+    episodes = read_dataset(uninterrupted)[0]["episodes"]
+    assert 1 <= before.count("\n") < episodes, "the interrupt came after the last episode: nothing was left"
+
     result = build_cache(uninterrupted, workers=1, progress=False)
+    after = log.read_text()
+    assert after.startswith(before) and after.count("\n") == episodes  # the rest rendered, once
     assert result["failed"] == 0 and result["mismatched"] == {}, result
     manifest, episodes = read_dataset(uninterrupted)
     assert result["samples"] == manifest["counts"]["samples"]
@@ -187,37 +212,6 @@ def test_a_tampered_fingerprint_is_reported_by_the_cache(uninterrupted, tmp_path
     assert task.run(record["job"])["mismatched_steps"] == [sample["step"]]
     untouched = json.loads(lines[1])["job"]
     assert task.run(untouched)["mismatched_steps"] == []
-
-
-def test_a_cache_rebuild_interrupted_resumes_to_the_same_cache(uninterrupted, tmp_path):
-    """Issue 31 for the cache: `collect cache` sent SIGINT after its first rendered episode
-    stops with exit 130 and one line naming the command that resumes; the same build then
-    renders only the rest, every sample matching its fingerprint."""
-    import shutil
-
-    copy = tmp_path / "data"
-    shutil.copytree(uninterrupted, copy, ignore=shutil.ignore_patterns("cache*", LOCK_FILE))
-    log = copy / "cache" / "rendered.jsonl"
-    argv = ["cache", "--data", str(copy), "--workers", "1", "--quiet"]
-    process = subprocess.Popen(
-        [sys.executable, "-m", "ge_drake.collect", *argv], stderr=subprocess.PIPE, text=True, start_new_session=True
-    )
-    wait_for_lines(log, 1, process)
-    process.send_signal(signal.SIGINT)
-    _, stderr = process.communicate(timeout=60)
-    assert process.returncode == 130, stderr
-    line = stderr.strip().splitlines()[-1]
-    assert line.startswith("SIGINT: stopped with ") and "Traceback" not in stderr, stderr
-    assert line.endswith(f"resume with: {PYTHON} -m ge_drake.collect " + " ".join(argv)), line
-    assert wait_until_gone(process.pid, 5) == [], "a worker outlived the interrupted cache build"
-    before = log.read_text()
-    episodes = read_dataset(copy)[0]["episodes"]
-    assert 1 <= before.count("\n") < episodes, "the interrupt came after the last episode: nothing was left"
-    result = build_cache(copy, workers=1, progress=False)
-    after = log.read_text()
-    assert after.startswith(before) and after.count("\n") == episodes  # the rest rendered, once
-    assert result["failed"] == 0 and result["mismatched"] == {}, result
-    assert result["samples"] == read_dataset(copy)[0]["counts"]["samples"]
 
 
 def test_the_split_is_by_episode_and_pinned():

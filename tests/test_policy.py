@@ -119,8 +119,9 @@ def drake_verdicts(station, obs, candidates, chosen, rng):
     return verdicts
 
 
-@pytest.mark.parametrize("policy_name", ["ge", "random_choice"])
-@pytest.mark.parametrize("n_objects, seed", [(10, 7000), (15, 7003)])
+# Each policy on one scene (the four pairs cost the suite 58 s; a pair's scene differs only in
+# what the candidates meet, and both scenes are checked).
+@pytest.mark.parametrize("policy_name, n_objects, seed", [("ge", 10, 7000), ("random_choice", 15, 7003)])
 def test_model_checked_mode_scores_only_candidates_drakes_geometry_passes(
     cache, monkeypatch, policy_name, n_objects, seed
 ):

@@ -39,7 +39,7 @@ def test_every_shape_settles_at_its_expected_height(cache):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("seed", [0])  # one seed: every collection and benchmark settles hundreds
 def test_random_20_object_drop_settles_on_the_table(cache, seed):
     spec = random_scene(20, seed)
     station = cache.for_scene(spec)

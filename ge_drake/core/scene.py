@@ -6,6 +6,7 @@ or from a file (`scene_files`: peer presets and YAML cases).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -78,6 +79,7 @@ def resting_z_m(shape_name: str, R_WO: RotationMatrix, table_z_m: float = 0.0) -
     return table_z_m - float(p_WV[2].min())
 
 
+@functools.cache  # a shape's name stands for fixed geometry; random_scene asks for it per object
 def bounding_radius_m(shape_name: str) -> float:
     return float(np.linalg.norm(SHAPES[shape_name].vertices_O(), axis=1).max())
 

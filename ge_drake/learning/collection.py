@@ -8,6 +8,7 @@ The protocol, the sampling rule and the files are described where the command is
 from __future__ import annotations
 
 import base64
+import functools
 import json
 from collections import Counter
 from dataclasses import asdict, dataclass
@@ -57,7 +58,12 @@ def episode_scene(options: CollectOptions, job: int, config: Config) -> SceneSpe
 def pool_capacity_for(options: CollectOptions, config: Config) -> dict[str, int]:
     """Blocks per shape for every scene of the first CAPACITY_EPISODES episodes: one pool for the
     whole collection, so that a scene plays out the same in every worker, fresh or not."""
-    return capacity_for(episode_scene(options, job, config) for job in range(CAPACITY_EPISODES))
+    return dict(_pool_capacity(options, config))
+
+
+@functools.cache  # 5000 scene draws (about 2 s): once per process for a collection and its cache
+def _pool_capacity(options: CollectOptions, config: Config) -> tuple[tuple[str, int], ...]:
+    return tuple(capacity_for(episode_scene(options, job, config) for job in range(CAPACITY_EPISODES)).items())
 
 
 def scene_state(station: Station) -> list[dict[str, Any]]:
