@@ -25,9 +25,9 @@ import numpy as np
 from ge_drake.core.config import Config
 from ge_drake.core.files import atomic_write_json
 from ge_drake.core.scene import random_scene
+from ge_drake.perception.perceive import camera_view
 from ge_drake.planning import scene_model
 from ge_drake.planning.candidates import MODEL_CHECK_CLEARANCE_M, camera_checker, model_checker
-from ge_drake.planning.policy import camera_view
 from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.observe import observe, visible_target
 from ge_drake.sim.station import StationCache

@@ -24,7 +24,7 @@ import numpy as np
 import torch
 
 from ge_drake.core.files import atomic_write_json
-from ge_drake.learning.dataset import EvaluatorSamples
+from ge_drake.learning.samples import EvaluatorSamples
 from ge_drake.learning.training import metrics, predict
 from ge_drake.planning.evaluators.calibration import apply_calibration
 from ge_drake.planning.evaluators.weights import load_weights, save_weights

@@ -18,8 +18,9 @@ from conftest import run_cli
 from ge_drake.core.config import Config
 from ge_drake.core.signals import LOCK_FILE
 from ge_drake.learning.collection import build_cache
-from ge_drake.learning.dataset import EvaluatorSamples, cache_dir, is_validation_episode, read_dataset
+from ge_drake.learning.dataset import cache_dir, is_validation_episode, read_dataset
 from ge_drake.learning.manifest import CollectOptions
+from ge_drake.learning.samples import EvaluatorSamples
 from processes import wait_until_gone
 
 pytestmark = pytest.mark.slow  # real collections with worker processes: scheduled first

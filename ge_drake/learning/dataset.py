@@ -1,4 +1,4 @@
-"""Reading the training data: the observation cache and a torch Dataset over it.
+"""Reading the training data: the dataset's files and its observation cache (no torch here).
 
 The canonical dataset (learning.collection) stores scene states, not images.
 `python -m ge_drake.collect cache --data DIR` (collection.build_cache, with `RenderTask`)
@@ -8,12 +8,14 @@ each re-rendered depth heightmap and target mask is compared with the fingerprin
 collection, and a mismatch is reported (the cache command exits 1).
 
 `--camera d415` renders the same states through the noisy camera instead, into DIR/cache-d415,
-with the target mask the camera-only planner reads (the color segmenter's, policy.camera_view).
+with the target mask the camera-only planner reads (the color segmenter's,
+perception.perceive.camera_view).
 The labels stay valid: an action is a pose in the world, and its outcome was judged in the
 simulator whatever the camera saw. There is no fingerprint to compare (the collection saw the
 ideal camera); each frame's noise is seeded by the config's noise seed and the sample.
 
-`EvaluatorSamples(data_dir, primitive, split)` serves one primitive's samples as tensors:
+`learning.samples.EvaluatorSamples(data_dir, primitive, split)` serves one primitive's samples
+as tensors:
 heightmap (1, 224, 224) metres, target mask and action mask (1, 224, 224) (the action mask
 drawn from the gripper model, generators.grasp_mask / push_mask), and the label. The split into
 training and validation is by scene (episode), never by sample, and deterministic: an episode is
@@ -30,15 +32,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from ge_drake.core.config import Config, config_from_dict
 from ge_drake.core.files import atomic_save_npz
 from ge_drake.core.jobs import ResultLog
 from ge_drake.core.scene import ObjectSpec, SceneSpec
 from ge_drake.perception.observation import Observation
-from ge_drake.planning.generators import grasp_mask, push_mask
-from ge_drake.planning.policy import camera_view
+from ge_drake.perception.perceive import camera_view
 from ge_drake.sim.observe import observe
 from ge_drake.sim.station import Station, StationCache, build_station, load_scene
 
@@ -153,88 +153,3 @@ class RenderTask:
             steps=np.array([s["step"] for s in episode["samples"]]),
         )
         return {"samples": len(episode["samples"]), "mismatched_steps": mismatches}
-
-
-# ------------------------------------------------------------------ the torch Dataset
-def _load_episode(path: Path) -> dict[str, np.ndarray]:
-    with np.load(path) as data:
-        return {k: data[k] for k in data.files}
-
-
-class EvaluatorSamples(torch.utils.data.Dataset):
-    """One primitive's samples of a dataset, from its cache, as the evaluators read them. The
-    maps are read into memory once (float16 heights, boolean masks: about 150 kB a sample), so
-    that an epoch's shuffled reads do not decompress an episode file per sample."""
-
-    def __init__(
-        self,
-        data_dir: Path,
-        primitive: str,
-        split: str = "train",
-        validation_fraction: float = VALIDATION_FRACTION,
-        camera: str = "ideal",
-    ) -> None:
-        if primitive not in ("grasp", "push"):
-            raise ValueError(f"primitive: {primitive!r}; expected 'grasp' or 'push'")
-        if split not in ("train", "val", "all"):
-            raise ValueError(f"split: {split!r}; expected 'train', 'val' or 'all'")
-        self.data_dir = Path(data_dir)
-        manifest, episodes = read_dataset(self.data_dir)
-        self.config = config_of(manifest)
-        self.primitive = primitive
-        self.camera = camera
-        self.items: list[tuple[int, int, dict[str, Any]]] = []  # (episode, position in its cache, sample)
-        for episode in episodes:
-            validation = is_validation_episode(episode["episode"], validation_fraction)
-            if split != "all" and validation != (split == "val"):
-                continue
-            for position, sample in enumerate(episode["samples"]):
-                if sample["action"]["primitive"] == primitive:
-                    self.items.append((episode["episode"], position, sample))
-        missing = sorted({e for e, _, _ in self.items if not cache_path(self.data_dir, e, camera).exists()})
-        if missing:
-            raise ValueError(
-                f"{cache_dir(self.data_dir, camera)}: {len(missing)} episode(s) not rendered (first "
-                f"{missing[0]}); expected python -m ge_drake.collect cache --data {self.data_dir} --camera {camera}"
-            )
-        self.heightmaps, self.target_masks = self._read_maps()
-
-    def _read_maps(self) -> tuple[np.ndarray, np.ndarray]:
-        cells = self.config.workspace.cells
-        heights = np.zeros((len(self.items), cells, cells), np.float16)
-        targets = np.zeros((len(self.items), cells, cells), bool)
-        by_episode: dict[int, list[int]] = {}
-        for i, (episode, _, _) in enumerate(self.items):
-            by_episode.setdefault(episode, []).append(i)
-        for episode, indices in by_episode.items():
-            arrays = _load_episode(cache_path(self.data_dir, episode, self.camera))
-            positions = [self.items[i][1] for i in indices]
-            heights[indices] = arrays["depth_heightmap_m"][positions]
-            targets[indices] = arrays["target_mask"][positions]
-        return heights, targets
-
-    def __len__(self) -> int:
-        return len(self.items)
-
-    def labels(self) -> np.ndarray:
-        return np.array([s["label"] for _, _, s in self.items], dtype=np.int64)
-
-    def episodes(self) -> np.ndarray:
-        return np.array([e for e, _, _ in self.items], dtype=np.int64)
-
-    def __getitem__(self, i: int) -> dict[str, Any]:
-        episode, _, sample = self.items[i]
-        cells = self.config.workspace.cells
-        action = sample["action"]
-        draw = grasp_mask if action["primitive"] == "grasp" else push_mask
-        mask = draw(tuple(action["pixel"]), action["angle_rad"], cells, workspace=self.config.workspace)
-        return {
-            "heightmap": torch.from_numpy(self.heightmaps[i].astype(np.float32))[None],
-            "target_mask": torch.from_numpy(self.target_masks[i].astype(np.float32))[None],
-            "action_mask": torch.from_numpy(mask.astype(np.float32))[None],
-            "label": torch.tensor(float(sample["label"])),
-            "pixel": torch.tensor(action["pixel"]),
-            "angle_rad": torch.tensor(action["angle_rad"]),
-            "episode": episode,
-            "step": sample["step"],
-        }

@@ -21,7 +21,7 @@ from tqdm import tqdm
 from ge_drake.core.files import atomic_save_figure, atomic_write_bytes
 from ge_drake.core.signals import signals_deferred
 from ge_drake.core.timing import Stopwatch
-from ge_drake.learning.dataset import EvaluatorSamples
+from ge_drake.learning.samples import EvaluatorSamples
 from ge_drake.planning.evaluators.calibration import apply_calibration, fit_calibration
 from ge_drake.planning.evaluators.nets import ARCHITECTURES, FastEvaluator
 from ge_drake.planning.evaluators.weights import manifest_hash, save_weights

@@ -4,6 +4,10 @@ names it). No label image, no poses: what a real RGB-D camera gives."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
+import numpy as np
+
 from ge_drake.core.config import PerceptionConfig, Workspace
 from ge_drake.perception.frame import CameraFrame
 from ge_drake.perception.heightmaps import make_heightmaps
@@ -21,3 +25,11 @@ def observation_from_frame(
     return Observation(
         hm.color_heightmap, hm.depth_heightmap_m, mask, mask, None, hm.seen, frame.camera, hm.footprint_m
     )
+
+
+def camera_view(obs: Observation) -> Observation:
+    """The observation as the camera-only planner reads it: the target's mask from the color
+    segmenter (empty when the target is not a color it knows), no label image."""
+    segmented = obs.target_mask_segmented
+    mask = segmented if segmented is not None else np.zeros_like(obs.target_mask)
+    return replace(obs, target_mask=mask, target_mask_segmented=mask, label_heightmap=None)

@@ -5,7 +5,7 @@ evaluators and chosen by the conditional-greedy rule (`choose`); the named ablat
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -17,7 +17,7 @@ from ge_drake.core.files import MODELS_DIR
 from ge_drake.core.gripper import RG2
 from ge_drake.core.timing import timed
 from ge_drake.perception.masks import mask_center
-from ge_drake.perception.observation import Observation
+from ge_drake.perception.perceive import camera_view
 from ge_drake.planning.baselines import baseline_policy, sct_grasp_policy
 from ge_drake.planning.blockers import BLOCKER_RULE, blocker_grasp, target_probe_grasps
 from ge_drake.planning.candidates import (
@@ -316,14 +316,6 @@ class PlanningContext:
     `GEPolicy` with `scene_model="camera"` reads nothing else of the station."""
 
     config: Config
-
-
-def camera_view(obs: Observation) -> Observation:
-    """The observation as the camera-only planner reads it: the target's mask from the color
-    segmenter (empty when the target is not a color it knows), no label image."""
-    segmented = obs.target_mask_segmented
-    mask = segmented if segmented is not None else np.zeros_like(obs.target_mask)
-    return replace(obs, target_mask=mask, target_mask_segmented=mask, label_heightmap=None)
 
 
 def log_proposals(log: DecisionLog, checked: CheckedCandidates, grasps: Candidates) -> None:
