@@ -72,3 +72,26 @@ def test_gripper_geometry_drives_the_drake_model():
     assert joint.position_upper_limits()[0] == pytest.approx(RG2.max_opening_m / 2)
     tool = plant.GetFrameByName("tool", model)
     np.testing.assert_allclose(tool.GetFixedPoseInBodyFrame().translation(), RG2.p_GT)
+
+
+def test_the_pool_is_parsed_as_one_world_whatever_its_files_folder_is_called(tmp_path, monkeypatch):
+    """The pool's models in one SDFormat world (one parse, not one per body): mesh URIs made
+    absolute, a folder with a space and an ampersand included (Drake reads file:// paths as they
+    are; the XML needs its escapes)."""
+    import shutil
+
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    import ge_drake.sim.model_files as model_files
+    from ge_drake.core.files import MODELS_DIR
+
+    folder = tmp_path / "R&D x"
+    shutil.copytree(MODELS_DIR / "blocks", folder)
+    monkeypatch.setattr(model_files, "block_sdf_path", lambda name: folder / f"{name}.sdf")
+    world = model_files.pool_world_sdf(["cube", "arch", "cube"])
+    assert f"<uri>file://{tmp_path}/R&amp;D x/pieces/arch_0.obj</uri>" in world
+    plant = MultibodyPlant(0.001)
+    models = Parser(plant).AddModelsFromString(world, "sdf")
+    assert [plant.GetModelInstanceName(m) for m in models] == ["cube_pool0", "arch_pool1", "cube_pool2"]
+    assert plant.HasBodyNamed("arch", models[1])

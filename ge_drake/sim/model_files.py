@@ -8,7 +8,10 @@ and `core.blocks.SHAPES`; a test fails if the committed files are stale. The UR5
 from __future__ import annotations
 
 import argparse
+import functools
+import re
 from pathlib import Path
+from xml.sax.saxutils import escape
 
 import numpy as np
 from pydrake.common import MemoryFile
@@ -44,6 +47,45 @@ def block_sdf_path(shape_name: str) -> Path:
             file.parent.mkdir(parents=True, exist_ok=True)
             atomic_write_text(file, text)
     return path
+
+
+_MODEL_TAG = re.compile(r"<model name='([^']*)'>")
+_URI = re.compile(r"<uri>([^<]+)</uri>")
+
+
+def pool_world_sdf(shape_names: list[str]) -> str:
+    """One SDFormat world holding a model per entry of `shape_names` (model k named
+    `NAME_poolK`), each its shape's model file as `block_sdf_path` gives it, mesh URIs made
+    absolute. Parsed in one call: Drake's parser costs about 70 ms a file, whatever is in it,
+    and a station's pool holds dozens of bodies (2.9 s of a 3.2 s build, measured)."""
+    models = []
+    for k, name in enumerate(shape_names):
+        path = block_sdf_path(name)
+        model = _model_element(str(path))
+        models.append(_MODEL_TAG.sub(lambda m: f"<model name='{m.group(1)}_pool{k}'>", model, count=1))
+    return (
+        "<?xml version='1.0'?><sdf version='1.9' xmlns:drake='http://drake.mit.edu'><world name='pool'>"
+        + "".join(models)
+        + "</world></sdf>"
+    )
+
+
+@functools.cache  # a model file is the same for the process's life (mesh files are cached once made)
+def _model_element(path: str) -> str:
+    """The file's <model> element, its relative URIs resolved against the file's folder."""
+    text = Path(path).read_text()
+    model = text[text.index("<model ") : text.rindex("</model>") + len("</model>")]
+    folder = Path(path).parent
+
+    def absolute(match: re.Match) -> str:
+        uri = match.group(1)
+        if "://" in uri or uri.startswith("/"):
+            return match.group(0)
+        # Drake reads file:// paths as they are (no %-decoding: a space stays a space); the XML
+        # needs its own escapes (a folder named "R&D").
+        return f"<uri>file://{escape(str((folder / uri).resolve()))}</uri>"
+
+    return _URI.sub(absolute, model)
 
 
 def _fmt(values) -> str:

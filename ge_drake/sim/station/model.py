@@ -40,7 +40,7 @@ from ge_drake.core.blocks import SHAPES
 from ge_drake.core.config import Config
 from ge_drake.core.gripper import RG2
 from ge_drake.perception.frame import CameraModel
-from ge_drake.sim.model_files import UR5E_URDF, block_sdf_path
+from ge_drake.sim.model_files import UR5E_URDF, pool_world_sdf
 
 ARM_JOINTS = (
     "shoulder_pan_joint",
@@ -116,19 +116,14 @@ def add_table(plant: MultibodyPlant, config: Config) -> None:
 def add_pool_bodies(plant: MultibodyPlant, capacity: dict[str, int]) -> dict[str, list[tuple]]:
     """`capacity[shape]` bodies of each shape, each with the place under the table where it waits:
     {shape: [(body, X_WO_parked)]}."""
-    parser = Parser(plant)
-    parser.SetAutoRenaming(True)
-    pool: dict[str, list[tuple]] = {}
-    slot = 0
-    for name in capacity:  # the blocks, and any mesh objects the scenes need
-        pool[name] = []
-        for _ in range(capacity[name]):
-            model = parser.AddModels(str(block_sdf_path(name)))[0]
-            body = plant.GetBodyByName(SHAPES[name].sdf_name, model)
-            row, col = divmod(slot, 20)
-            X_WO_parked = RigidTransform([-3.0 + 0.3 * col, -3.0 + 0.3 * row, PARK_DEPTH_M])
-            pool[name].append((body, X_WO_parked))
-            slot += 1
+    names = [name for name in capacity for _ in range(capacity[name])]  # the blocks, and any meshes
+    models = Parser(plant).AddModelsFromString(pool_world_sdf(names), "sdf") if names else []
+    pool: dict[str, list[tuple]] = {name: [] for name in capacity}
+    for slot, (name, model) in enumerate(zip(names, models)):
+        body = plant.GetBodyByName(SHAPES[name].sdf_name, model)
+        row, col = divmod(slot, 20)
+        X_WO_parked = RigidTransform([-3.0 + 0.3 * col, -3.0 + 0.3 * row, PARK_DEPTH_M])
+        pool[name].append((body, X_WO_parked))
     return pool
 
 
