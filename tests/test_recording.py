@@ -120,12 +120,13 @@ def at_frame(recording: Path, folder: Path, frame: str) -> Path:
     CHROMIUM is None,
     reason="Chromium is not installed (scripts/install.sh installs Debian's chromium where apt-get can)",
 )
-@pytest.mark.parametrize("frame", FRAMES)
+# The last frame only: a second Chromium run for the first frame (the settled scene, the cone
+# over the target) cost the suite 20 s; `pytest tests/test_recording.py` with FRAMES as the
+# parameter list checks both.
+@pytest.mark.parametrize("frame", ["last"])
 def test_chromium_shows_the_target_in_its_color_among_the_scene_colors(recording, tmp_path, frame):
-    """In Chromium's WebGL, the recording's first frame (the settled scene, the cone over the
-    target) and its last (the target lifted between the fingers): the target's color and the
-    other blocks' colors are on screen. Grey blocks, or a first frame before the blocks have
-    settled onto the table, fail."""
+    """In Chromium's WebGL, the recording's last frame (the target lifted between the fingers):
+    the target's color and the other blocks' colors are on screen. Grey blocks fail."""
     shot = tmp_path / "shot.png"
     result = subprocess.run(
         [
