@@ -136,7 +136,8 @@ def could_hide_a_block(
         keep = np.zeros(len(q_rows), bool)
         for b in np.unique(block):
             mine = block == b
-            keep[mine] = convex_continuation(q_rows[mine], q_cols[mine], owners == b, seen, occupied, res)
+            # The block's seen cells: its shadow (owned by it too) is not where it was seen.
+            keep[mine] = convex_continuation(q_rows[mine], q_cols[mine], (owners == b) & seen, seen, occupied, res)
         out[q_rows[keep], q_cols[keep]] = True
     return out
 
