@@ -12,7 +12,6 @@ definition of each mesh's scale and upright pose.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -20,6 +19,8 @@ import time
 from pathlib import Path
 
 from tqdm import tqdm
+
+from ge_drake.core.files import atomic_write_json
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
@@ -52,20 +53,9 @@ def main() -> int:
         low, high = wilson_interval(wins, len(outcomes))
         rows.append({"mesh": name, "lifted": wins, "trials": len(outcomes), "wilson95": [low, high], "each": outcomes})
         print(f"{name}: {wins}/{len(outcomes)} [{100 * low:.0f}, {100 * high:.0f}]")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(
-        json.dumps(
-            {
-                "date": time.strftime("%Y-%m-%d"),
-                "machine": platform.processor() or platform.machine(),
-                "cpus": os.cpu_count(),
-                "command": " ".join(sys.argv),
-                "rows": rows,
-            },
-            indent=1,
-        )
-        + "\n"
-    )
+    machine = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count()}
+    command = " ".join(sys.argv)
+    atomic_write_json(args.out, {"date": time.strftime("%Y-%m-%d"), **machine, "command": command, "rows": rows})
     return 0
 
 
