@@ -65,7 +65,7 @@ def corpus_meshes(data: Path) -> list[tuple[Path, float]]:
 
 def try_mesh(cache: StationCache, mesh: Path, scale: float, k: int) -> dict:
     rng = np.random.default_rng(k)
-    row = {"mesh": str(mesh.relative_to(mesh.parents[2])), "scale": scale}
+    row = {"mesh": corpus_name(mesh), "scale": scale}
     started = time.perf_counter()
     try:
         shape = mesh_shape_name(mesh, scale)
@@ -87,6 +87,19 @@ def try_mesh(cache: StationCache, mesh: Path, scale: float, k: int) -> dict:
     return row
 
 
+def corpus_name(mesh: Path) -> str:
+    """The mesh's name in the corpus (random_urdfs/000/000.obj): a row's key."""
+    return str(mesh.relative_to(mesh.parents[2]))
+
+
+def finished_rows(out: Path) -> list[dict]:
+    """The rows of an earlier run of this corpus into `out`, to resume from ([] if none)."""
+    if not out.is_file():
+        return []
+    earlier = json.loads(out.read_text())
+    return earlier["rows"] if earlier.get("corpus") == WHEEL else []
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "ge_drake" / "corpus")
@@ -96,8 +109,11 @@ def main() -> None:
     meshes = corpus_meshes(fetch_corpus(args.cache))
     chosen = meshes[: args.limit - 7] + meshes[-7:] if args.limit < len(meshes) else meshes  # objects, toys too
     cache = StationCache(Config())
-    rows = []
+    rows = finished_rows(args.out)  # a run stopped early resumes: its rows are kept, not redone
+    done = {r["mesh"] for r in rows}
     for k, (mesh, scale) in enumerate(chosen):
+        if corpus_name(mesh) in done:
+            continue
         rows.append(try_mesh(cache, mesh, scale, k))
         print(json.dumps(rows[-1]), flush=True)
         counts = {o: sum(r["outcome"] == o for r in rows) for o in ("loaded", "refused", "fault", "crashed")}
