@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 from pydrake.math import RigidTransform, RollPitchYaw
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]  # ge_drake/
@@ -92,3 +93,20 @@ def pose_record(X: RigidTransform) -> dict[str, Any]:
         "rpy": [float(v) for v in RollPitchYaw(X.rotation()).vector()],
         "quaternion_wxyz": [q.w(), q.x(), q.y(), q.z()],
     }
+
+
+# LibYAML's C loader and dumper where PyYAML was built with it (the wheels are): the pure-Python
+# ones took about 5 s each way for one exported action's ROS 2 trajectory (5000 points), most
+# of `plan`'s 10 s. The same safe subset of YAML either way.
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+_SAFE_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
+def yaml_text(data: Any) -> str:
+    """`data` as safe YAML, keys in their order (yaml.safe_dump, through LibYAML when present)."""
+    return yaml.dump(data, Dumper=_SAFE_DUMPER, sort_keys=False)
+
+
+def yaml_data(text: str) -> Any:
+    """yaml.safe_load, through LibYAML when present."""
+    return yaml.load(text, Loader=_SAFE_LOADER)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from ge_drake.core.files import yaml_data
 from ge_drake.core.gripper import RG2
 from ge_drake.export.limits import ACCELERATION_CAP_RAD_S2, SERVO_RATES_HZ, ExportError, Limits, ur5e_limits, validate
 from ge_drake.export.writers import CSV_COLUMNS, flange_pose_in_base
@@ -286,7 +287,7 @@ def check_ros2_yaml(path: Path, t: np.ndarray, q: np.ndarray, qd: np.ndarray) ->
     """The ROS 2 JointTrajectory parsed: the joint names, one point per CSV sample with its
     positions, velocities and time."""
     try:
-        message = yaml.safe_load(path.read_text(encoding="utf-8"))
+        message = yaml_data(path.read_text(encoding="utf-8"))
     except UnicodeDecodeError:
         raise _fail(path.name, "is not UTF-8 text", "the ROS 2 YAML export wrote") from None
     except yaml.YAMLError as error:

@@ -43,9 +43,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from ge_drake.core.files import atomic_write_json, atomic_write_text
+from ge_drake.core.files import atomic_write_json, atomic_write_text, yaml_text
 from ge_drake.core.gripper import RG2
 from ge_drake.export.limits import SERVO_RATES_HZ, ExportError, Limits, ur5e_limits, validate
 from ge_drake.export.retiming import retime_factor, retime_toppra, smooth_executed
@@ -126,7 +125,7 @@ def ros2_yaml_text(t, q, qd) -> str:
             }
         )
     message = {"header": {"frame_id": "base"}, "joint_names": list(ARM_JOINTS), "points": points}
-    return "# trajectory_msgs/JointTrajectory\n" + yaml.safe_dump(message, sort_keys=False)
+    return "# trajectory_msgs/JointTrajectory\n" + yaml_text(message)
 
 
 def _retimed_motion(name: str, action, rate_hz: int, limits: Limits):
