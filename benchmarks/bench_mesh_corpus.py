@@ -108,13 +108,14 @@ def main() -> None:
     args = parser.parse_args()
     meshes = corpus_meshes(fetch_corpus(args.cache))
     chosen = meshes[: args.limit - 7] + meshes[-7:] if args.limit < len(meshes) else meshes  # objects, toys too
-    cache = StationCache(Config())
     rows = finished_rows(args.out)  # a run stopped early resumes: its rows are kept, not redone
     done = {r["mesh"] for r in rows}
     for k, (mesh, scale) in enumerate(chosen):
         if corpus_name(mesh) in done:
             continue
-        rows.append(try_mesh(cache, mesh, scale, k))
+        # A station per mesh: a StationCache grows its pool to hold every shape it has seen, and
+        # over 115 meshes one process reached 24 GB and was killed for memory (2026-12-21).
+        rows.append(try_mesh(StationCache(Config()), mesh, scale, k))
         print(json.dumps(rows[-1]), flush=True)
         counts = {o: sum(r["outcome"] == o for r in rows) for o in ("loaded", "refused", "fault", "crashed")}
         atomic_write_json(args.out, {"corpus": WHEEL, "meshes": len(rows), "counts": counts, "rows": rows})
