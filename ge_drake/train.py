@@ -23,7 +23,7 @@ from pathlib import Path
 import matplotlib
 import torch
 
-from ge_drake.core.signals import Interrupted, folder_lock, interrupts_raised
+from ge_drake.core.signals import Interrupted, command_line, folder_lock, interrupts_raised
 from ge_drake.core.validation import OneLineParser, one_line, output_folder
 from ge_drake.learning.dataset import read_dataset
 from ge_drake.learning.training import TrainOptions, checkpoint_epochs, train
@@ -134,8 +134,11 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, EvaluatorError) as error:
         print(f"error: {one_line(error)}", file=sys.stderr)
         return 2
-    except OSError as error:
-        print(f"error: {one_line(error)}", file=sys.stderr)
+    except OSError as error:  # a full disk, a read-only folder: the checkpoint keeps what finished
+        print(
+            f"error: {one_line(error)}; the finished epochs are kept: {command_line(command)} resumes",
+            file=sys.stderr,
+        )
         return 1
     except Interrupted as interrupted:  # every finished epoch is in the checkpoint
         interrupted.done, interrupted.total = checkpoint_epochs(args.out / "checkpoint.pt"), args.epochs

@@ -357,8 +357,8 @@ def test_a_full_disk_and_a_read_only_folder_stop_the_run_with_whole_lines(small_
 
 def test_training_on_a_full_disk_stops_with_one_line_and_leaves_no_partial_file(uninterrupted, small_filesystem):
     """Issue 31 for training: the weights folder on a filesystem with room for the folder's lock
-    but not for a checkpoint: exit 1, one line naming the file and the fault, and no checkpoint
-    or temporary file half-written there."""
+    but not for a checkpoint: exit 1, one line naming the file, the fault and the command that
+    resumes, and no checkpoint or temporary file half-written there."""
     build_cache(uninterrupted, workers=1, progress=False)
     out = small_filesystem / "weights"
     out.mkdir()
@@ -369,4 +369,6 @@ def test_training_on_a_full_disk_stops_with_one_line_and_leaves_no_partial_file(
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "No space left on device" in lines[0] and "Traceback" not in result.stderr, lines
     assert str(out / "checkpoint.pt") in lines[0], lines
+    resumes = f"the finished epochs are kept: {PYTHON} -m ge_drake.train {' '.join(args)} resumes"
+    assert lines[0].endswith(resumes), lines
     assert [p.name for p in out.iterdir() if p.name != LOCK_FILE] == [], lines
