@@ -26,12 +26,11 @@ import time
 from pathlib import Path
 
 from ge_drake.core.files import atomic_write_json
+from ge_drake.learning.dataset import read_dataset
 
 
 def samples_of(folder: Path) -> list[str]:
     """The dataset's episodes without their timings: what must not depend on how it was run."""
-    from ge_drake.learning.dataset import read_dataset
-
     return [json.dumps(e, sort_keys=True) for e in read_dataset(folder)[1]]
 
 

@@ -1,14 +1,45 @@
-"""What the kernel says about a test's process tree: the processes of a session, and the TCP
-sockets a process listens on (from /proc, Linux only)."""
+"""A test's process trees: a command started as a person starts it, waiting on what it has
+written, and what the kernel says of it: the processes of a session, and the TCP sockets a
+process listens on (from /proc, Linux only)."""
 
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 LOOPBACK_V4 = "0100007F"  # 127.0.0.1 as /proc/net/tcp writes it (little-endian hex)
 LOOPBACK_V6 = "00000000000000000000000001000000"  # ::1
+
+
+def started(*argv: str) -> subprocess.Popen:
+    """`python ARGV` in a session of its own (a kill of the session takes its workers), its
+    stderr kept for the one line a command stops with."""
+    return subprocess.Popen(
+        [sys.executable, *map(str, argv)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+
+
+def wait_until(done: Callable[[], bool], process: subprocess.Popen, seconds: float = 300) -> None:
+    """Polls until `done()`, `process` ends, or `seconds` pass (the caller asserts which)."""
+    deadline = time.time() + seconds
+    while time.time() < deadline and not done() and process.poll() is None:
+        time.sleep(0.2)
+
+
+def finished_lines(log: Path) -> int:
+    return log.read_text().count("\n") if log.exists() else 0
+
+
+def wait_for_lines(log: Path, n: int, process: subprocess.Popen, seconds: float = 300) -> None:
+    wait_until(lambda: finished_lines(log) >= n, process, seconds)
 
 
 def session_processes(session_id: int) -> list[int]:

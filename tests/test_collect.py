@@ -9,7 +9,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -21,7 +20,7 @@ from ge_drake.learning.collection import build_cache
 from ge_drake.learning.dataset import cache_dir, is_validation_episode, read_dataset
 from ge_drake.learning.manifest import CollectOptions
 from ge_drake.learning.samples import EvaluatorSamples
-from processes import wait_until_gone
+from processes import finished_lines, started, wait_for_lines, wait_until, wait_until_gone
 
 pytestmark = pytest.mark.slow  # real collections with worker processes: scheduled first
 
@@ -32,13 +31,7 @@ OPTIONS = CollectOptions(seed=5, objects=(4, 5), steps=3)
 
 def run_collect(out: Path) -> subprocess.Popen:
     """The collector as a person starts it, in a session of its own (a kill takes its workers)."""
-    return subprocess.Popen(
-        [sys.executable, "-m", "ge_drake.collect", "--out", str(out), "--workers", "1", *ARGS],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
+    return started("-m", "ge_drake.collect", "--out", out, "--workers", "1", *ARGS)
 
 
 def dataset_samples(out: Path) -> list:
@@ -63,16 +56,6 @@ def test_the_manifest_counts_the_dataset(uninterrupted):
     assert c.get("grasp", 0) >= 4 and c.get("push", 0) >= 4, "half the samples asked for are grasps, half pushes"
     assert sum(c.get(f"grasp/label{k}", 0) for k in range(3)) == c.get("grasp", 0)
     assert manifest["configuration"]["options"]["objects"] == [4, 5] and manifest["code_commit"]
-
-
-def finished_lines(log: Path) -> int:
-    return log.read_text().count("\n") if log.exists() else 0
-
-
-def wait_for_lines(log: Path, n: int, process: subprocess.Popen, seconds: float = 300) -> None:
-    deadline = time.time() + seconds
-    while time.time() < deadline and finished_lines(log) < n and process.poll() is None:
-        time.sleep(0.2)
 
 
 def test_a_collector_interrupted_then_killed_leaves_nothing_and_resumes_to_the_same_samples(uninterrupted, tmp_path):
@@ -131,9 +114,7 @@ def test_the_cache_re_renders_exactly_what_was_seen_resumes_after_sigint_and_rea
     shutil.rmtree(cache_dir(uninterrupted), ignore_errors=True)  # another test may have built it
     log = cache_dir(uninterrupted) / "rendered.jsonl"
     argv = ["cache", "--data", str(uninterrupted), "--workers", "1", "--quiet"]
-    process = subprocess.Popen(
-        [sys.executable, "-m", "ge_drake.collect", *argv], stderr=subprocess.PIPE, text=True, start_new_session=True
-    )
+    process = started("-m", "ge_drake.collect", *argv)
     wait_for_lines(log, 1, process)
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=60)
@@ -245,12 +226,8 @@ def test_training_interrupted_keeps_its_checkpoint_and_resumes(uninterrupted, tm
 
 def train_until(args: list[str], checkpoint: Path, epochs: int, signum: int) -> tuple[subprocess.Popen, str]:
     """`python -m ge_drake.train ARGS`, sent `signum` once its checkpoint holds `epochs` epochs."""
-    process = subprocess.Popen(
-        [sys.executable, "-m", "ge_drake.train", *args], stderr=subprocess.PIPE, text=True, start_new_session=True
-    )
-    deadline = time.time() + 120
-    while time.time() < deadline and checkpoint_epochs_safe(checkpoint) < epochs and process.poll() is None:
-        time.sleep(0.2)
+    process = started("-m", "ge_drake.train", *args)
+    wait_until(lambda: checkpoint_epochs_safe(checkpoint) >= epochs, process, 120)
     process.send_signal(signum)
     _, stderr = process.communicate(timeout=60)
     return process, stderr

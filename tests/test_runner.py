@@ -4,15 +4,12 @@ a Ray run whose driver is killed."""
 import json
 import os
 import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from ge_drake.core.jobs import ResultLog, run_jobs
-from processes import wait_until_gone
+from processes import started, wait_until, wait_until_gone
 
 
 class Squares:
@@ -76,16 +73,8 @@ def test_a_ray_driver_killed_mid_run_leaves_no_process_and_its_log_resumes(tmp_p
     resumes the rest to the same results."""
     pytest.importorskip("ray", reason="the cluster extra is not installed (pip install -e .[cluster])")
     log = tmp_path / "ray.jsonl"
-    driver = subprocess.Popen(
-        [sys.executable, str(Path(__file__).with_name("ray_driver.py")), str(log), "12"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
-    deadline = time.time() + 120
-    while time.time() < deadline and driver.poll() is None and len(ResultLog(log).records()) < 4:
-        time.sleep(0.2)
+    driver = started(Path(__file__).with_name("ray_driver.py"), log, 12)
+    wait_until(lambda: len(ResultLog(log).records()) >= 4, driver, 120)
     assert driver.poll() is None, driver.stderr.read()
     os.kill(driver.pid, signal.SIGKILL)
     driver.wait(timeout=30)

@@ -14,6 +14,8 @@ import numpy as np
 import yaml
 from pydrake.math import RigidTransform, RollPitchYaw
 
+from ge_drake.core.signals import naming
+
 PACKAGE_DIR = Path(__file__).resolve().parents[1]  # ge_drake/
 REPOSITORY_DIR = PACKAGE_DIR.parent
 MODELS_DIR = REPOSITORY_DIR / "models"  # the arm, gripper and block models, and the shipped weights
@@ -21,8 +23,7 @@ MODELS_DIR = REPOSITORY_DIR / "models"  # the arm, gripper and block models, and
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     """`data` as the file at `path`, whole or not at all (a temporary file beside it, renamed).
-    A failed write (a full disk) raises an OSError naming `path`: a file object's own errors
-    name no file, and "No space left on device" alone does not say where."""
+    A failed write (a full disk) raises an OSError naming `path` (`signals.naming`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -33,7 +34,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
                 f.flush()
                 os.fsync(f.fileno())
             except OSError as error:
-                raise OSError(error.errno, error.strerror, str(path)) from None
+                raise naming(error, path) from None
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; results are ordinary files

@@ -26,10 +26,12 @@ and exit code 128 + the signal's number (130, 143).
 
 from __future__ import annotations
 
+import functools
 import json
 import multiprocessing
 import os
 import signal
+import subprocess
 import sys
 import traceback
 from collections import deque
@@ -300,14 +302,11 @@ def _run_ray(task: Task, todo: list[int], log: ResultLog, address: str, workers:
         raise
 
 
-_REAPER: list = []
-
-
-def _reap_local_ray() -> None:
+@functools.cache  # one watcher for the process, however many runs start Ray here
+def _reap_local_ray() -> subprocess.Popen | None:
     """A local Ray cluster is this process's: a watcher kills what is left of it if this
     process dies unannounced (`core.reaper`: two of Ray's agents outlive a SIGKILLed driver)."""
-    if not _REAPER:
-        _REAPER.append(start_reaper())
+    return start_reaper()
 
 
 def _drain_ray(ray, remote, task_ref, pending: list, in_flight: dict, limit: int, log, on_record, stop) -> None:

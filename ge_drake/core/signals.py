@@ -69,6 +69,12 @@ class WriteFailed(RunStopped):
         super().__init__(f"error: {error.filename or 'a result file'}: {error.strerror or error}")
 
 
+def naming(error: OSError, path: Path | str) -> OSError:
+    """`error` as an OSError that names `path`: a write on an open file fails (a full disk)
+    with an error naming no file, and "No space left on device" alone does not say where."""
+    return OSError(error.errno, error.strerror, str(path))
+
+
 def command_line(argv: list[str]) -> str:
     return shlex.join([os.path.basename(sys.executable), *argv])
 
@@ -162,8 +168,8 @@ def folder_lock(folder: Path, where: str, command: list[str]) -> Iterator[None]:
         os.ftruncate(fd, 0)
         try:
             os.write(fd, f"pid {os.getpid()}: {command_line(command)}".encode())
-        except OSError as error:  # a full disk: say which file (os.write's error names none)
-            raise OSError(error.errno, error.strerror, str(path)) from None
+        except OSError as error:
+            raise naming(error, path) from None
         yield
     finally:
         os.close(fd)
