@@ -84,6 +84,8 @@ def protocol_from_args(args: argparse.Namespace) -> Protocol:
     in_range(number(args.jitter_mm, "--jitter-mm"), 0.0, 20.0, "--jitter-mm", " mm")
     in_range(number(args.jitter_deg, "--jitter-deg"), 0.0, 30.0, "--jitter-deg", " deg")
     common = {"trials": args.trials, "budget": args.budget, "jitter_mm": args.jitter_mm, "jitter_deg": args.jitter_deg}
+    if args.mesh_size_mm is not None and args.protocol != "novel":
+        raise BenchmarkError("--mesh-size-mm: applies to --protocol novel only (with --mesh-dir)")
     if args.protocol in ("random", "novel"):
         counts = parse_object_counts(args.objects or DEFAULT_OBJECTS[args.protocol])
         cases = tuple(f"objects{n}" for n in counts)
@@ -91,7 +93,7 @@ def protocol_from_args(args: argparse.Namespace) -> Protocol:
             return Protocol("random", cases, **common)
         if args.mesh_dir is None:
             raise BenchmarkError("--mesh-dir: needed by --protocol novel; expected a folder of OBJ files")
-        return Protocol("novel", cases, meshes=mesh_folder(args.mesh_dir), **common)
+        return Protocol("novel", cases, meshes=mesh_folder(args.mesh_dir, size_mm=args.mesh_size_mm), **common)
     if args.protocol == "cases":
         return Protocol("cases", tuple(case_names()), **common)
     if args.protocol == "gi":
@@ -256,6 +258,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--files", nargs="*", default=None, help="files protocol: preset files")
     run.add_argument(
         "--mesh-dir", type=Path, default=None, help="novel protocol: a folder of OBJ meshes (scales in its meshes.yaml)"
+    )
+    run.add_argument(
+        "--mesh-size-mm",
+        type=float,
+        default=None,
+        help="novel protocol: scale each mesh so that its largest extent is this many mm (meshes.yaml ignored)",
     )
     run.add_argument("--target-index", type=int, default=None, help="files protocol: the target's object line")
     run.add_argument("--jitter-mm", type=float, default=2.0, help="preset protocols: start-pose jitter per trial")

@@ -64,6 +64,12 @@ def build_parser() -> argparse.ArgumentParser:
         "meshes.yaml: file name -> scale to metres)",
     )
     scene.add_argument(
+        "--mesh-size-mm",
+        type=float,
+        default=None,
+        help="with --mesh-dir: scale each mesh so that its largest extent is this many mm (meshes.yaml ignored)",
+    )
+    scene.add_argument(
         "--target",
         choices=sorted(TARGET_COLORS),
         default=None,
@@ -177,7 +183,9 @@ def scene_from_args(args: argparse.Namespace, config) -> SceneSpec:
     if kind == "random":
         if rest:
             raise SceneError("--scene", "'random' takes no argument; use --objects and --seed")
-        meshes = mesh_folder(args.mesh_dir) if args.mesh_dir is not None else ()
+        if args.mesh_size_mm is not None and args.mesh_dir is None:
+            raise SceneError("--mesh-size-mm", "scales the meshes of --mesh-dir, which was not given")
+        meshes = mesh_folder(args.mesh_dir, size_mm=args.mesh_size_mm) if args.mesh_dir is not None else ()
         return random_scene(
             args.objects, args.seed, target=args.target, workspace=config.workspace, scene=config.scene, meshes=meshes
         )

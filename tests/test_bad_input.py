@@ -179,6 +179,17 @@ CORPUS = [
     ("run_episode", "--mesh-dir {dir}/no_meshes --out {out}", r"--mesh-dir: .*no_meshes is not a folder"),
     ("run_episode", "--mesh-dir {empty_mesh_dir} --out {out}", r"--mesh-dir: .*holds no \.obj files"),
     ("benchmark", "run --protocol novel --out {out}", r"--mesh-dir: needed by --protocol novel"),
+    ("run_episode", "--mesh-size-mm 60 --out {out}", r"--mesh-size-mm: .*--mesh-dir, which was not given"),
+    (
+        "run_episode",
+        "--mesh-dir {empty_mesh_dir} --mesh-size-mm 1000 --out {out}",
+        r"--mesh-size-mm: 1000; .*5 to 300 mm",
+    ),
+    (
+        "benchmark",
+        "run --protocol random --mesh-size-mm 60 --out {out}",
+        r"--mesh-size-mm: applies to --protocol novel",
+    ),
     ("run_episode", "--scene random extra --out {out}", r"--scene: 'random' takes no argument"),
     # run_episode: numbers
     ("run_episode", "--objects 500 --out {out}", r"--objects: 500 objects is out of range"),

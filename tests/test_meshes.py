@@ -23,6 +23,7 @@ from ge_drake.sim.episode import prepare_scene, run_episode
 from ge_drake.sim.execution import execute
 from ge_drake.sim.observe import observe
 from ge_drake.sim.station import StationCache, build_station, capacity_for
+from ge_drake.study.benchmark import Protocol, pool_capacity, trial_pool
 
 MESH_DIR = Path(__file__).parent / "data" / "meshes"
 SCALES = {"mug": 0.6, "bunny": 0.04, "duck": 0.04, "teddy": 0.07, "shape_sorter": 0.15}
@@ -221,3 +222,37 @@ def test_a_piece_is_welded_and_a_sheet_has_none():
     assert welded is not None and len(welded) == 8
     sheet = box * [1, 1, MIN_PIECE_THICKNESS_M / 0.02]  # half the least thickness
     assert usable_piece(sheet) is None
+
+
+def _box_obj(path: Path, size: tuple[float, float, float]) -> None:
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float) * size
+    faces = [(1, 3, 4, 2), (5, 6, 8, 7), (1, 2, 6, 5), (3, 7, 8, 4), (1, 5, 7, 3), (2, 4, 8, 6)]
+    path.write_text(
+        "".join(f"v {x} {y} {z}\n" for x, y, z in corners) + "".join("f " + " ".join(map(str, f)) + "\n" for f in faces)
+    )
+
+
+def test_a_mesh_folder_sized_to_fit_and_a_pool_per_trial_of_its_meshes(tmp_path):
+    """`--mesh-size-mm`: each mesh's largest extent, whatever its file's units (meshes.yaml
+    ignored). A novel protocol pools blocks over all trials but meshes per trial: a corpus
+    of hundreds would not fit in one pool (issue 30); a trial's station holds its own meshes."""
+    _box_obj(tmp_path / "inches.obj", (1.0, 2.0, 0.5))
+    _box_obj(tmp_path / "millimetres.obj", (10.0, 30.0, 20.0))
+    (tmp_path / "meshes.yaml").write_text("inches.obj: 0.0254\nmillimetres.obj: 0.001\n")
+    sized = mesh_folder(tmp_path, size_mm=60)
+    assert [max(SHAPES[s].extent_m) for s in sized] == pytest.approx([0.06, 0.06], abs=1e-6)
+    assert [max(SHAPES[s].extent_m) for s in mesh_folder(tmp_path)] == pytest.approx([2 * 0.0254, 0.03])
+
+    config = Config()
+    protocol = Protocol("novel", ("objects10",), trials=4, meshes=sized)
+    blocks = pool_capacity(protocol, config)
+    assert blocks and not any(s.startswith("mesh:") for s in blocks)
+    pools = [trial_pool(blocks, protocol.scene(job, config)) for job in protocol.jobs()]
+    assert all(sum(n for s, n in pool.items() if s.startswith("mesh:")) == 5 for pool in pools)
+    different = next(p for p in pools[1:] if p != pools[0])
+    stations = StationCache(config)
+    first = stations.with_pool(pools[0])
+    assert stations.with_pool(dict(pools[0])) is first  # the same pool: the station is kept
+    second = stations.with_pool(different)
+    meshes_held = {s: len(e) for s, e in second.blocks.by_shape.items() if s.startswith("mesh:")}
+    assert second is not first and meshes_held == {s: n for s, n in different.items() if s.startswith("mesh:")}

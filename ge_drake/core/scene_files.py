@@ -11,16 +11,18 @@ Every error is a `SceneError` whose text names the file and line (or the case na
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 from pydrake.math import RollPitchYaw, RotationMatrix
+from tqdm import tqdm
 
 from ge_drake.core.blocks import BLOCK_SHAPES, LABEL_COLORS, SHAPE_BY_PEER_MESH, SHAPES, TARGET_COLORS
 from ge_drake.core.config import DEFAULT_CONFIG, Workspace
-from ge_drake.core.meshes import mesh_shape_name
+from ge_drake.core.meshes import MESH_SIZE_RANGE_M, mesh_shape_name, read_obj
 from ge_drake.core.scene import ObjectSpec, SceneError, SceneSpec, bounding_radius_m, resting_z_m
 from ge_drake.core.validation import (
     ANGLE_LIMIT_DEG,
@@ -99,31 +101,57 @@ def mesh_object(path: Path, scale: float, where: str) -> str:
     return name
 
 
-def mesh_folder(folder: str | Path, where: str = "--mesh-dir") -> tuple[str, ...]:
+def mesh_folder(folder: str | Path, where: str = "--mesh-dir", size_mm: float | None = None) -> tuple[str, ...]:
     """The mesh objects of a folder: each *.obj at the scale `meshes.yaml` gives it (a mapping
-    file name -> scale, optional; default 1)."""
+    file name -> scale, optional; default 1), or with `size_mm` scaled so that its largest
+    extent is that many millimetres (the folder's meshes.yaml then ignored)."""
+    low, high = (1000 * m for m in MESH_SIZE_RANGE_M)
+    if size_mm is not None and not (math.isfinite(size_mm) and low <= size_mm <= high):
+        raise SceneError("--mesh-size-mm", f"{size_mm:g}", f"a size from {low:g} to {high:g} mm")
     folder = Path(folder)
     if not folder.is_dir():
         raise SceneError(where, f"{folder} is not a folder", "a folder of OBJ files (and an optional meshes.yaml)")
-    scales = {}
-    if (folder / "meshes.yaml").is_file():
-        try:
-            scales = yaml.safe_load(read_text(folder / "meshes.yaml", "meshes.yaml: file name -> scale")) or {}
-        except yaml.YAMLError:
-            raise SceneError(str(folder / "meshes.yaml"), "not valid YAML", "a mapping of file name to scale") from None
-        if not isinstance(scales, dict):
-            raise SceneError(str(folder / "meshes.yaml"), "is not a mapping", "file name: scale")
     files = sorted(folder.glob("*.obj"))
     if not files:
         raise SceneError(where, f"{folder} holds no .obj files", "a folder of OBJ files")
+    if size_mm is not None:
+        scales = {f.name: size_mm / 1000 / raw_extent(f, where) for f in files}
+    else:
+        scales = folder_scales(folder)
+    # A first use decomposes each mesh (seconds each): a folder of hundreds shows its progress.
     return tuple(
         mesh_object(
             f,
             finite_number(scales.get(f.name, 1.0), f"{folder / 'meshes.yaml'}: {f.name}", "a positive scale"),
             f"{where}: {f.name}",
         )
-        for f in files
+        for f in tqdm(files, desc=f"{where}: meshes", unit="mesh", leave=False, disable=len(files) < 10)
     )
+
+
+def folder_scales(folder: Path) -> dict:
+    """A mesh folder's meshes.yaml (file name -> scale), {} where it has none."""
+    if not (folder / "meshes.yaml").is_file():
+        return {}
+    try:
+        scales = yaml.safe_load(read_text(folder / "meshes.yaml", "meshes.yaml: file name -> scale")) or {}
+    except yaml.YAMLError:
+        raise SceneError(str(folder / "meshes.yaml"), "not valid YAML", "a mapping of file name to scale") from None
+    if not isinstance(scales, dict):
+        raise SceneError(str(folder / "meshes.yaml"), "is not a mapping", "file name: scale")
+    return scales
+
+
+def raw_extent(path: Path, where: str) -> float:
+    """The largest side of an OBJ file's bounding box, in the file's units."""
+    try:
+        vertices, _ = read_obj(path)
+    except InputError as error:
+        raise SceneError(f"{where}: {path.name}", str(error)) from None
+    extent = float(np.ptp(vertices, axis=0).max()) if len(vertices) else 0.0
+    if not (math.isfinite(extent) and extent > 0):
+        raise SceneError(f"{where}: {path.name}", "its vertices span no size", "a solid mesh")
+    return extent
 
 
 def _check_in_workspace(p: tuple[float, ...], where: str, workspace: Workspace) -> None:

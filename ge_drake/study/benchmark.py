@@ -18,6 +18,7 @@ import numpy as np
 
 from ge_drake.core.config import Config
 from ge_drake.core.files import REPOSITORY_DIR, atomic_write_text
+from ge_drake.core.meshes import is_mesh_shape
 from ge_drake.core.scene import SceneSpec, random_scene
 from ge_drake.core.scene_files import load_case, load_preset
 from ge_drake.planning.policy import make_policy
@@ -26,7 +27,7 @@ from ge_drake.sim.execution import execute
 from ge_drake.sim.observe import visible_target
 from ge_drake.sim.outcomes import Failure, SimulatorFault, Stop
 from ge_drake.sim.recording import EpisodeStory, start_meshcat
-from ge_drake.sim.station import StationCache, build_station, capacity_for
+from ge_drake.sim.station import StationCache, build_station, capacity_for, shape_counts
 
 matplotlib.use("Agg")
 
@@ -210,6 +211,7 @@ class TrialTask:
         spec = self.protocol.scene(job, self.config)
         case, trial = divmod(job, TRIAL_STRIDE)
         drawn = spec.target_index
+        self.cache.with_pool(trial_pool(self.capacity, spec))
         if self.protocol.name in ("random", "novel"):
             # A random scene's drawn target can end buried after the drop: the trial's target is
             # then another colored block the camera sees (seeded), as in data collection. The
@@ -268,8 +270,15 @@ class TrialTask:
 
 def pool_capacity(protocol: Protocol, config: Config) -> dict[str, int]:
     """Blocks per shape for every trial's scene: one pool, so that a trial plays out the same in
-    any worker, fresh or not."""
-    return capacity_for(protocol.scene(job, config) for job in protocol.jobs())
+    any worker, fresh or not. Meshes are pooled per trial (`trial_pool`): a novel protocol over
+    a corpus draws hundreds, and a pool holding them all does not fit in memory."""
+    every = capacity_for(protocol.scene(job, config) for job in protocol.jobs())
+    return {shape: n for shape, n in every.items() if not is_mesh_shape(shape)}
+
+
+def trial_pool(blocks: dict[str, int], spec: SceneSpec) -> dict[str, int]:
+    """The pool a trial runs in: every trial's blocks (`pool_capacity`) and this scene's meshes."""
+    return {**blocks, **{shape: n for shape, n in shape_counts(spec).items() if is_mesh_shape(shape)}}
 
 
 def weights_digest(weights: Path) -> str:

@@ -201,3 +201,12 @@ class StationCache:
             self.rebuilds += 1
         self.station = build_station(self.config, meshcat=self.meshcat, capacity=needed)
         return self.station
+
+    def with_pool(self, capacity: dict[str, int]) -> Station:
+        """The station whose pool is exactly `capacity` (after `_pool_sizes`' minimums): the one
+        held when it is, else a new one. A trial then plays out the same whatever ran before it
+        in this process, and a pool never grows past one trial's meshes."""
+        if self.station is None or pool_capacity(self.station) != _pool_sizes(self.config, capacity):
+            self.station = build_station(self.config, meshcat=self.meshcat, capacity=capacity)
+            self.rebuilds += 1
+        return self.station
