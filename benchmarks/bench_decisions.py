@@ -12,7 +12,7 @@ decisions. The stages are the policy's own timers (`DecisionLog.wall_s`); "total
 which is what a decision costs beside observing. The `densenet` evaluator replaces only the
 evaluate stage, on the same candidates (the same seeds), over fewer decisions (it is slow).
 
-`--camera ideal|d415` adds the camera-only planner (`ge_camera`, issue 28) on the same scenes
+`--camera ideal|d415` adds the camera-only planner (`ge`, issue 28; the oracle `ge_oracle`) on the same scenes
 and seeds, through that camera: its "check" builds the perceived scene (instances, unseen
 space, columns), and "perceive" is the frame's heightmaps and the target's color segmentation
 (`observation_from_frame`), which an episode does before the decision; its total includes it.
@@ -80,7 +80,11 @@ def main() -> None:
     if args.camera:
         config = replace(config, camera=replace(config.camera, model=args.camera))
     cache = StationCache(config)
-    fast = GEPolicy(load_evaluator(args.weights / "grasp"), load_evaluator(args.weights / "push"))
+    fast = GEPolicy(
+        load_evaluator(args.weights / "grasp"),
+        load_evaluator(args.weights / "push"),
+        GEConfig(**ABLATIONS["ge_oracle"]),
+    )
     # The baseline in the same run: the same evaluators without the model check's object
     # knowledge (ge_geometry_only, GE-Grasp as issue 14 first timed it), decision for decision.
     geometry_only = GEPolicy(fast.grasp_evaluator, fast.push_evaluator, GEConfig(**ABLATIONS["ge_geometry_only"]))
@@ -94,7 +98,7 @@ def main() -> None:
         GEPolicy(
             load_evaluator(camera_weights / "grasp"),
             load_evaluator(camera_weights / "push"),
-            GEConfig(**ABLATIONS["ge_camera"]),
+            GEConfig(**ABLATIONS["ge"]),
         )
         if args.camera
         else None
@@ -119,7 +123,7 @@ def main() -> None:
                     rows["densenet"].append(row(dense))
                 if camera is not None:
                     decided, perceived = row(camera), perceive_time(scene, spec, config)
-                rows["camera"].append({**decided, **perceived, "total": decided["total"] + perceived["perceive"]})
+                    rows["camera"].append({**decided, **perceived, "total": decided["total"] + perceived["perceive"]})
             print(
                 n_objects,
                 k,

@@ -47,9 +47,10 @@ def episodes():
     yield "random20-seed2-baseline", random_scene(20, 2), baseline_policy
     yield "random15-seed7004-sct", random_scene(15, 7004), sct_grasp_policy
     yield "case-stacked_on_target-baseline", load_case("stacked_on_target"), baseline_policy
-    # GE-Grasp itself: generators, model check, evaluators, the conditional-greedy rule.
-    yield "random15-seed7004-ge", random_scene(15, 7004), make_policy("ge", DEFAULT_WEIGHTS)
-    yield "case-hemmed_in-ge", load_case("hemmed_in"), make_policy("ge", DEFAULT_WEIGHTS)
+    # GE-Grasp itself: generators, model check, evaluators, the conditional-greedy rule; the
+    # oracle's check (`ge_oracle`, named `ge` before issue 28's switch: the keys kept it).
+    yield "random15-seed7004-ge", random_scene(15, 7004), make_policy("ge_oracle", DEFAULT_WEIGHTS)
+    yield "case-hemmed_in-ge", load_case("hemmed_in"), make_policy("ge_oracle", DEFAULT_WEIGHTS)
     if PEER.is_dir():
         yield "gi-coordination-04-sct", load_preset(PEER / "coordination-04.txt"), sct_grasp_policy
 

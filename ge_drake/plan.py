@@ -1,5 +1,5 @@
 """python -m ge_drake.plan: the next action from a real camera's frame, as the camera-only
-GE-Grasp planner (`ge_camera`) chooses it.
+GE-Grasp planner (`ge`, the camera-only one) chooses it.
 
     python -m ge_drake.plan --frame runs/r3/frame_00 --target red --out runs/plan
     python -m ge_drake.plan --rgb color.png --depth depth.png --camera-info camera_info.yaml \\
@@ -179,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
         obs = observation_from_frame(frame, args.target, config.workspace, config.perception)
         perceive_s = time.perf_counter() - started
         check_target_in_view(obs, config, args.target)
-        policy = make_policy("ge_camera", args.weights, seed=args.policy_seed)
+        policy = make_policy("ge", args.weights, seed=args.policy_seed)
         q_start = np.asarray(args.q_start if args.q_start is not None else Q_HOME, float)
         check_q_start(q_start, ur5e_limits())
         servo = ServoSettings(args.lookahead_time, args.gain)

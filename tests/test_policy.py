@@ -121,7 +121,9 @@ def drake_verdicts(station, obs, candidates, chosen, rng):
 
 # Each policy on one scene (the four pairs cost the suite 58 s; a pair's scene differs only in
 # what the candidates meet, and both scenes are checked).
-@pytest.mark.parametrize("policy_name, n_objects, seed", [("ge", 10, 7000), ("random_choice", 15, 7003)])
+# The oracle's check is exact against the true geometry both ways (what it keeps passes, what it
+# removes fails); the camera-only check's own tests are in test_scene_model.py.
+@pytest.mark.parametrize("policy_name, n_objects, seed", [("ge_oracle", 10, 7000), ("random_choice", 15, 7003)])
 def test_model_checked_mode_scores_only_candidates_drakes_geometry_passes(
     cache, monkeypatch, policy_name, n_objects, seed
 ):
@@ -135,7 +137,7 @@ def test_model_checked_mode_scores_only_candidates_drakes_geometry_passes(
     station = cache.for_scene(spec)
     prepare_scene(station, spec)
     obs = observe(station, spec)
-    cfg = GEConfig(**ABLATIONS[policy_name])
+    cfg = GEConfig(**{**ABLATIONS[policy_name], "scene_model": "truth"})
     evaluators = (Scripted("grasp", (112, 112)), Scripted("push", (0, 0))) if cfg.choice != "random" else (None, None)
     policy = GEPolicy(*evaluators, cfg, seed=1)
     decision = policy(obs, station, spec, None)
@@ -238,7 +240,7 @@ def test_the_random_choice_ablation_runs_an_episode_and_records_its_decisions(ca
 
 
 class MapOnly:
-    """An observation reduced to what the decision reads: the depth heightmap and target mask."""
+    """An observation reduced to what the oracle's decision reads: the depth heightmap and the target mask."""
 
     def __init__(self, depth, target):
         self.depth_heightmap_m, self.target_mask = depth, target
@@ -251,7 +253,11 @@ def test_with_no_valid_push_start_the_fallback_push_is_scored_and_chosen(cache):
     target = np.zeros((224, 224), bool)
     target[106:119, 54:67] = True  # centered at (112, 60)
     station = cache.for_scene(random_scene(4, 0))
-    policy = GEPolicy(Scripted("grasp", (0, 0), scale=1.0), Scripted("push", (112, 85)), GEConfig(model_checked=False))
+    policy = GEPolicy(
+        Scripted("grasp", (0, 0), scale=1.0),
+        Scripted("push", (112, 85)),
+        GEConfig(model_checked=False, scene_model="truth"),
+    )
     decision = policy(MapOnly(depth, target), station)
     assert policy.last_log.fallback_push and policy.last_log.push.scored == 1
     assert decision.primitive == "push" and decision.pixel == tuple(fallback_push((112, 60), 224).pixels[0])
@@ -340,7 +346,7 @@ def test_a_grasp_that_lifted_the_blocker_it_was_chosen_for_ends_the_run_of_failu
 
 def test_the_policy_and_the_collector_share_one_candidate_check_differing_only_in_named_settings():
     """GEPolicy and the collector both call `candidates.checked_candidates`; what differs between
-    them is two CandidateSettings fields, and the ablations are settings too."""
+    them is three CandidateSettings fields, and the ablations are settings too."""
     import ge_drake.learning.collection as collection
     import ge_drake.planning.policy as policy
     from ge_drake.core.gripper import RG2
@@ -348,9 +354,13 @@ def test_the_policy_and_the_collector_share_one_candidate_check_differing_only_i
 
     assert collection.checked_candidates is checked_candidates is policy.checked_candidates
     ge, collector = asdict(GEConfig().candidates), asdict(COLLECTOR_SETTINGS)
-    assert {k for k in ge if ge[k] != collector[k]} == {"openings_m", "exclusive_target"}
+    # The collector labels its data with the simulator's truth (what labels are for); the
+    # planner reads its camera.
+    assert {k for k in ge if ge[k] != collector[k]} == {"openings_m", "exclusive_target", "scene_source"}
+    assert GEConfig().candidates.scene_source == "camera" and COLLECTOR_SETTINGS.scene_source == "truth"
     assert GEConfig().candidates.openings_m == RG2.pregrasp_openings_m and COLLECTOR_SETTINGS.openings_m is None
-    assert GEConfig(adaptive_opening=False, exclusive_target_grasps=False).candidates == COLLECTOR_SETTINGS
+    oracle_full_stroke = GEConfig(adaptive_opening=False, exclusive_target_grasps=False, scene_model="truth")
+    assert oracle_full_stroke.candidates == COLLECTOR_SETTINGS
     assert GEConfig(**ABLATIONS["no_push"]).candidates.pushes is False
     assert GEConfig(**ABLATIONS["no_nontarget_grasp"]).candidates.target_grasps_only is True
     assert GEConfig(**ABLATIONS["random_sampler"]).candidates.sampler == "uniform"

@@ -71,10 +71,11 @@ class GEConfig:
     blocker_angles: int = 8
     blocker_min_value: float = 0.3
     sct: SCTConfig = field(default_factory=SCTConfig)
-    # "truth": the model check reads the blocks' true poses and identities and the label image's
-    # target mask (the oracle); "camera": only the frame (planning.scene_model, the color
-    # segmenter's target mask).
-    scene_model: Literal["truth", "camera"] = "truth"
+    # "camera": the decision reads only the frame (planning.scene_model's perceived scene, the
+    # color segmenter's target mask), as on a real arm; "truth": the model check reads the
+    # blocks' true poses and identities and the label image's target mask (the oracle
+    # ablation, `ge_oracle`).
+    scene_model: Literal["truth", "camera"] = "camera"
 
     @property
     def openings_m(self) -> tuple[float, ...] | None:
@@ -330,7 +331,10 @@ def log_proposals(log: DecisionLog, checked: CheckedCandidates, grasps: Candidat
 
 
 ABLATIONS = {  # --policy NAME: the GEConfig changes of the paper's comparison rows
-    "ge": {},
+    "ge": {},  # GE-Grasp as a real arm runs it: from the camera's frame alone (issue 28)
+    # The oracle: the model check reads the simulator's true poses and identities and the
+    # label image's target mask. What the camera costs, measured against it; never deployable.
+    "ge_oracle": {"scene_model": "truth"},
     "no_push": {"pushes": False},
     "no_nontarget_grasp": {"nontarget_grasps": False},
     "random_sampler": {"sampler": "uniform"},
@@ -341,13 +345,16 @@ ABLATIONS = {  # --policy NAME: the GEConfig changes of the paper's comparison r
     "ge_full_stroke": {"adaptive_opening": False},
     # Without the model check's object knowledge (no exclusive target grasps, no probed target
     # grasps, no blocker-aware choice): GE-Grasp as Table I and II first measured it.
-    "ge_geometry_only": {"exclusive_target_grasps": False, "probe_target_grasps": False, "blocker_aware": False},
+    # An oracle too: the true geometry, without the identities.
+    "ge_geometry_only": {
+        "exclusive_target_grasps": False,
+        "probe_target_grasps": False,
+        "blocker_aware": False,
+        "scene_model": "truth",
+    },
     # The object-aware check without its blocker rule: with no target grasp free, the evaluators'
     # choice stands. What the blocker grasps cost in motions and buy in success.
     "ge_no_blocker_rule": {"blocker_aware": False},
-    # The planner that sees only its camera: its scene model, instances and target mask from the
-    # frame (issue 28). It becomes `ge` once it holds the oracle's figures.
-    "ge_camera": {"scene_model": "camera"},
 }
 
 
