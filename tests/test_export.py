@@ -18,6 +18,7 @@ import shutil
 
 import numpy as np
 import pytest
+import yaml
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 from conftest import run_cli
@@ -197,8 +198,6 @@ def test_limits_hold_on_every_exported_sample_by_finite_differences(exported, de
     """What `servoj` follows is the positions: their finite differences (velocity, then
     acceleration) within the UR5e's limits, and the velocity column too; every servoj line and
     every ROS 2 point says what the CSV says."""
-    import yaml
-
     limits = ur5e_limits()
     for directory in exports_to_check(exported, default_runs):
         check_dir(directory)  # raises on any violation
@@ -236,8 +235,6 @@ def test_limits_hold_on_every_exported_sample_by_finite_differences(exported, de
 
 
 def test_urscript_and_ros2_files_are_well_formed(exported):
-    import yaml
-
     directory = exported[0]
     script = (directory / "action_00.script").read_text()
     assert script.count("servoj(") == len(read_csv(directory / "action_00.csv")[0])
@@ -370,7 +367,8 @@ def test_check_passes_the_export_as_written_and_names_the_three_files_agreeing(e
         ("script_drops_a_sample", "servoj samples"),
         ("script_wrong_width", "RG2 width"),
         ("yaml_garbage", "not valid YAML"),
-        ("yaml_differs", "points[20]: differs from the CSV's row 22"),
+        ("yaml_differs", "points[20]: positions differ from the CSV's row 22"),
+        ("yaml_acceleration", "points[30]: accelerations differ from the CSV's row 32"),
         ("yaml_binary", "not UTF-8"),
         ("index_list", "holds a list"),
         ("index_bad_rate", "rate_hz"),
@@ -424,12 +422,15 @@ def test_check_refuses_every_hand_corrupted_file(exported, tmp_path, corruption,
         )
     elif corruption == "yaml_garbage":
         ros2.write_text("{[: garbage\n")
-    elif corruption == "yaml_differs":
-        lines = ros2.read_text().splitlines()
-        k = [i for i, line in enumerate(lines) if line.strip() == "- positions:"][20]
-        value = float(lines[k + 1].split("- ")[1])
-        lines[k + 1] = lines[k + 1].split("- ")[0] + f"- {value + 2 * YAML_TOLERANCE_RAD!r}"
-        ros2.write_text("\n".join(lines) + "\n")
+    elif corruption == "yaml_differs":  # rewritten as block YAML, as a user's tool might: read as YAML
+        trajectory = yaml.safe_load(ros2.read_text())
+        trajectory["points"][20]["positions"][0] += 2 * YAML_TOLERANCE_RAD
+        ros2.write_text(yaml.safe_dump(trajectory))
+    elif corruption == "yaml_acceleration":  # the JSON the export writes, one value changed
+        head, body = ros2.read_text().split("\n", 1)
+        trajectory = json.loads(body)
+        trajectory["points"][30]["accelerations"][2] += 1e-3
+        ros2.write_text(head + "\n" + json.dumps(trajectory) + "\n")
     elif corruption == "yaml_binary":
         ros2.write_bytes(b"\xff\xfe\x00garbage")
     elif corruption == "index_list":

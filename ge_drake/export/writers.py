@@ -21,7 +21,8 @@ Per action KK of an episode, in DIR:
 - action_KK.script: URScript: movej to the first sample, then every sample with servoj
   (t = the sample period); the RG2 opens and closes at its event times through the function
   `ge_rg2_set_width(width_mm, force_n)`, a hook to replace with your RG2 URCap's call.
-- action_KK.yaml: a ROS 2 trajectory_msgs/JointTrajectory.
+- action_KK.yaml: a ROS 2 trajectory_msgs/JointTrajectory (positions, velocities, accelerations;
+  written as JSON, which any YAML reader takes).
 - index.json: the actions in order, each with its files, gripper events (t, open/close) and
   key poses (name, t, X_BF: the flange pose in B, 4 x 4 row-major, metres).
 
@@ -39,12 +40,13 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ge_drake.core.files import atomic_write_json, atomic_write_text, yaml_text
+from ge_drake.core.files import atomic_write_json, atomic_write_text
 from ge_drake.core.gripper import RG2
 from ge_drake.export.limits import SERVO_RATES_HZ, ExportError, Limits, ur5e_limits, validate
 from ge_drake.export.retiming import retime_factor, retime_toppra, smooth_executed
@@ -114,18 +116,28 @@ def urscript_text(name: str, t, q, events: list[dict], period: float, servo: Ser
 
 
 def ros2_yaml_text(t, q, qd) -> str:
-    points = []
-    for tk, qk, vk in zip(t, q, qd):
-        sec = int(np.floor(tk + 1e-12))
-        points.append(
-            {
-                "positions": [float(v) for v in qk],
-                "velocities": [float(v) for v in vk],
-                "time_from_start": {"sec": sec, "nanosec": int(round((tk - sec) * 1e9))},
-            }
-        )
-    message = {"header": {"frame_id": "base"}, "joint_names": list(ARM_JOINTS), "points": points}
-    return "# trajectory_msgs/JointTrajectory\n" + yaml_text(message)
+    """A trajectory_msgs/JointTrajectory: one point per sample, with positions, velocities,
+    accelerations (the velocities' central differences) and its time. Written as JSON, which is
+    YAML too (any ROS 2 YAML reader takes it), one point per line: as block YAML a 7 s action's
+    3700 points took 3 s to write and 4 s to read back; as JSON, hundredths."""
+    qdd = np.gradient(qd, t, axis=0) if len(t) > 1 else np.zeros_like(qd)
+    sec = np.floor(np.asarray(t) + 1e-12).astype(int)
+    nanosec = np.rint((np.asarray(t) - sec) * 1e9).astype(int)
+    points = ",\n".join(
+        f'  {{"positions": {_json_floats(qk)}, "velocities": {_json_floats(vk)}, '
+        f'"accelerations": {_json_floats(ak)}, "time_from_start": {{"sec": {sk}, "nanosec": {nk}}}}}'
+        for qk, vk, ak, sk, nk in zip(q, qd, qdd, sec, nanosec)
+    )
+    joints = json.dumps(list(ARM_JOINTS))
+    return (
+        "# trajectory_msgs/JointTrajectory (JSON, which is YAML)\n"
+        f'{{"header": {{"frame_id": "base"}}, "joint_names": {joints}, "points": [\n{points}\n]}}\n'
+    )
+
+
+def _json_floats(values) -> str:
+    """Floats exactly (repr's shortest round trip) as a JSON list."""
+    return "[" + ", ".join(repr(float(v)) for v in values) + "]"
 
 
 def _retimed_motion(name: str, action, rate_hz: int, limits: Limits):

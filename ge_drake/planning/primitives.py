@@ -89,10 +89,11 @@ class PrimitivePlan:
 def R_WT_top_down_matrix(angle_rad: float) -> np.ndarray:
     """R_WT (3 x 3) of the tool pointing down (z_T = -z_W), the jaw axis x_T at angle_rad from
     +x_W in the table plane; as numpy for the exact checker's per-candidate loop."""
-    x = np.array([np.cos(angle_rad), np.sin(angle_rad), 0.0])
-    z = np.array([0.0, 0.0, -1.0])
-    y = np.cross(z, x)
-    return np.column_stack([x, y, z])
+    c, s = float(np.cos(angle_rad)), float(np.sin(angle_rad))
+    # y_T = z_T x x_T written out term by term as np.cross computes it, signed zeros and all
+    # (np.cross here was a tenth of a camera-only decision).
+    y = (0.0 * 0.0 - (-1.0) * s, (-1.0) * c - 0.0 * 0.0, 0.0 * s - 0.0 * c)
+    return np.array([[c, y[0], 0.0], [s, y[1], 0.0], [0.0, y[2], -1.0]])
 
 
 def R_WT_top_down(angle_rad: float) -> RotationMatrix:

@@ -14,6 +14,7 @@ from ge_drake.core.files import atomic_save_figure
 
 matplotlib.use("Agg")
 from matplotlib import pyplot as plt  # noqa: E402  (after choosing the headless backend)
+from matplotlib.collections import LineCollection  # noqa: E402
 
 MARK_HALF_PX = 8  # a grasp mark's half length along the jaw axis; a push arrow's length is twice it
 
@@ -48,14 +49,21 @@ def decision_figure(
     values = np.concatenate([v for _, _, v in scored.values()]) if scored else np.zeros(0)
     low, high = (float(values.min()), float(values.max())) if len(values) else (0.0, 1.0)
     cmap = plt.get_cmap("viridis")
+    norm = plt.Normalize(low, high) if high > low else plt.Normalize(low - 1.0, low + 1.0)
+    # One artist per kind (hundreds of lines and arrows each cost `plan` most of a second).
     for kind, (pixels, angles, vals) in scored.items():
-        for (row, col), angle, value in zip(pixels, angles, vals):
-            color = cmap((value - low) / (high - low) if high > low else 0.5)
-            dx, dy = MARK_HALF_PX * np.cos(angle), MARK_HALF_PX * np.sin(angle)
-            if kind == "grasp":
-                axis.plot([col - dx, col + dx], [row - dy, row + dy], color=color, linewidth=1.2, alpha=0.8)
-            else:
-                axis.arrow(col, row, 2 * dx, 2 * dy, color=color, width=0.4, head_width=2.5, alpha=0.8)
+        if not len(vals):
+            continue
+        rows, cols = np.asarray(pixels, float).T
+        dx, dy = MARK_HALF_PX * np.cos(angles), MARK_HALF_PX * np.sin(angles)
+        colors = cmap(norm(np.asarray(vals)))
+        if kind == "grasp":
+            ends = np.stack([np.stack([cols - dx, rows - dy], 1), np.stack([cols + dx, rows + dy], 1)], axis=1)
+            axis.add_collection(LineCollection(ends, colors=colors, linewidths=1.2, alpha=0.8))
+        else:
+            axis.quiver(
+                cols, rows, 2 * dx, 2 * dy, color=colors, angles="xy", scale_units="xy", scale=1, width=0.004, alpha=0.8
+            )
     if chosen is not None:
         row, col = chosen.pixel
         dx, dy = 2 * MARK_HALF_PX * np.cos(chosen.angle_rad), 2 * MARK_HALF_PX * np.sin(chosen.angle_rad)
@@ -63,7 +71,7 @@ def decision_figure(
             axis.plot([col - dx, col + dx], [row - dy, row + dy], color="red", linewidth=3)
         else:
             axis.arrow(col, row, dx, dy, color="red", width=1.2, head_width=5)
-    mappable = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(low, high))
+    mappable = plt.cm.ScalarMappable(cmap=cmap, norm=norm)
     figure.colorbar(mappable, ax=axis, fraction=0.046, pad=0.04, label="value")
     axis.set_title(title, fontsize=9)
     axis.set_xlabel("col (x)")
