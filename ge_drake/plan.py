@@ -49,7 +49,7 @@ from ge_drake.perception.frame import CameraFrame
 from ge_drake.perception.frame_inputs import load_user_frame
 from ge_drake.perception.observation import Observation
 from ge_drake.perception.perceive import observation_from_frame
-from ge_drake.perception.segmentation import segment_color
+from ge_drake.perception.segmentation import TargetColor, parse_target, segment_color
 from ge_drake.planning.evaluators.weights import EvaluatorError
 from ge_drake.planning.policy import DEFAULT_WEIGHTS, PlanningContext, make_policy
 from ge_drake.planning.primitives import planner_for
@@ -80,7 +80,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="metres per depth count (default 0.001 for a PNG: RealSense, ROS 16UC1; 1 for a .npy)",
     )
-    parser.add_argument("--target", required=True, choices=sorted(TARGET_COLORS), help="the target's color")
+    parser.add_argument(
+        "--target",
+        required=True,
+        help=f"the target's color: one of {', '.join(sorted(TARGET_COLORS))}, or any RGB as '#c83232' or '200,50,50'",
+    )
     parser.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS, help="evaluators (grasp/, push/)")
     parser.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
     parser.add_argument("--policy-seed", type=int, default=0, help="the generators' sampling seed")
@@ -127,7 +131,7 @@ def read_inputs(args: argparse.Namespace, config: Config) -> CameraFrame:
     )
 
 
-def check_target_in_view(obs: Observation, config: Config, target: str) -> None:
+def check_target_in_view(obs: Observation, config: Config, target: TargetColor) -> None:
     if obs.target_mask.sum() >= MIN_TARGET_CELLS:
         return
     seen = [  # the same heightmaps, each color's segmentation
@@ -174,11 +178,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         output_folder(args.out, "--out")
         config = load_config(args.config)
+        target = parse_target(args.target)
         frame = read_inputs(args, config)
         started = time.perf_counter()
-        obs = observation_from_frame(frame, args.target, config.workspace, config.perception)
+        obs = observation_from_frame(frame, target, config.workspace, config.perception)
         perceive_s = time.perf_counter() - started
-        check_target_in_view(obs, config, args.target)
+        check_target_in_view(obs, config, target)
         policy = make_policy("ge", args.weights, seed=args.policy_seed)
         q_start = np.asarray(args.q_start if args.q_start is not None else Q_HOME, float)
         check_q_start(q_start, ur5e_limits())
@@ -215,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
         policy.last_scored,
         decision,
         args.out / "decision.png",
-        f"{args.target} target: {decision.primitive}{value_text(decision)}",
+        f"{target} target: {decision.primitive}{value_text(decision)}",
     )
     print(
         f"{decision.primitive} at pixel {tuple(decision.pixel)}, {np.degrees(decision.angle_rad):.0f} deg"

@@ -143,3 +143,53 @@ def test_color_segmenter_agrees_with_the_label_mask_for_every_color(cache):
         obs = observe(station, spec)
         assert obs.target_mask.sum() > 100, colors[target]
         assert iou(obs.target_mask, obs.target_mask_segmented) > 0.9, colors[target]
+
+
+# Nine colors of a peer scene's kind (each object its own, none of the named seven), from
+# saturated to greyish and dark; neighbours close in hue (the two reds, the two blues); a light
+# violet whose shadow is the table's own color.
+CUSTOM_COLORS = [
+    (216, 44, 22),
+    (230, 90, 60),
+    (69, 78, 10),
+    (128, 155, 248),
+    (60, 80, 200),
+    (186, 161, 139),
+    (8, 195, 186),
+    (19, 4, 44),
+    (208, 166, 233),
+]
+
+
+def test_any_rgb_target_is_segmented_as_the_lighting_shows_it(cache):
+    """A target the user names by its RGB (peer scenes give every object its own color): its
+    mask from the color image alone agrees with the label image's for each of nine colors,
+    beside a grey block; and the names and forms `--target` takes parse, the rest are refused."""
+    from pydrake.math import RollPitchYaw
+
+    from ge_drake.core.validation import InputError
+    from ge_drake.perception.segmentation import parse_target
+
+    shapes = ["cube", "arch", "cylinder", "slab", "prism", "tile", "half_cylinder", "cube", "slab"]
+    objects = []
+    for i, (rgb, shape) in enumerate(zip(CUSTOM_COLORS, shapes)):
+        R = RotationMatrix.MakeYRotation(np.pi / 2) if shape == "tile" else RotationMatrix(RollPitchYaw(0, 0, 0.4 * i))
+        x, y = -0.66 + 0.08 * (i % 5), -0.1 + 0.17 * (i // 5)
+        objects.append(
+            ObjectSpec(shape, "custom", rgb, (x, y, resting_z_m(shape, R) + 0.002), tuple(RollPitchYaw(R).vector()))
+        )
+    objects.append(ObjectSpec("cube", "block", LABEL_COLORS["block"], (-0.33, 0.16, 0.026), (0, 0, 0.3)))
+    for target in range(len(CUSTOM_COLORS)):
+        spec = scene_of(*objects, target=target)
+        station = cache.for_scene(spec)
+        if target == 0:
+            prepare_scene(station, spec)
+        obs = observe(station, spec)
+        assert obs.target_mask.sum() > 100, CUSTOM_COLORS[target]
+        assert iou(obs.target_mask, obs.target_mask_segmented) > 0.85, CUSTOM_COLORS[target]
+    assert parse_target("red").rgb == tuple(LABEL_COLORS["red"])
+    assert parse_target("#d82c16") == parse_target("216,44,22") and parse_target("216,44,22").name == "custom"
+    assert str(parse_target("216, 44, 22")) == "#d82c16"
+    for bad in ("magenta", "#12345", "1,2", "256,0,0", "a,b,c"):
+        with pytest.raises(InputError, match="--target"):
+            parse_target(bad)

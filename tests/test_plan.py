@@ -128,7 +128,7 @@ def test_plan_refuses_bad_input_with_one_line(saved, tmp_path, name, message):
     assert not (tmp_path / "out" / "decision.json").exists()
 
 
-def test_plan_refuses_a_target_not_in_view_naming_those_in_view(cache, tmp_path):
+def test_plan_refuses_a_target_not_in_view_naming_those_in_view_and_takes_any_rgb(cache, tmp_path):
     from ge_drake.core.blocks import TARGET_COLORS
     from ge_drake.core.config import Config
     from ge_drake.perception.perceive import observation_from_frame
@@ -146,3 +146,14 @@ def test_plan_refuses_a_target_not_in_view_naming_those_in_view(cache, tmp_path)
     line = result.stderr.strip()
     assert f"--target {absent[0]}: no {absent[0]} object in the workspace's view; expected a color in view:" in line
     assert all(c in line for c, n in cells.items() if n >= 10)
+    # Named by its RGB instead: the same object; a color that is neither is refused in one line.
+    from ge_drake.core.blocks import LABEL_COLORS
+    from ge_drake.perception.masks import iou
+
+    shown = max(cells, key=cells.get)
+    by_rgb = observation_from_frame(frame, "{},{},{}".format(*LABEL_COLORS[shown]), config.workspace).target_mask
+    assert iou(by_rgb, observation_from_frame(frame, shown, config.workspace).target_mask) > 0.8
+    result = run_cli("plan", "--frame", folder, "--target", "magenta", "--out", tmp_path / "out2")
+    assert result.returncode == 2 and result.stderr.strip().startswith(
+        "error: --target: 'magenta'; expected a target color"
+    )

@@ -12,16 +12,17 @@ from ge_drake.core.config import PerceptionConfig, Workspace
 from ge_drake.perception.frame import CameraFrame
 from ge_drake.perception.heightmaps import make_heightmaps
 from ge_drake.perception.observation import Observation
-from ge_drake.perception.segmentation import segment_color
+from ge_drake.perception.segmentation import TargetColor, parse_target, segment_target
 
 
 def observation_from_frame(
-    frame: CameraFrame, target_color: str, workspace: Workspace, perception: PerceptionConfig | None = None
+    frame: CameraFrame, target: TargetColor | str, workspace: Workspace, perception: PerceptionConfig | None = None
 ) -> Observation:
-    """The frame's heightmaps and the mask of the `target_color` object (one of the named target
-    colors); the mask is empty when no such color is in view."""
+    """The frame's heightmaps and the mask of the `target` object (a named target color or any
+    RGB, `segmentation.parse_target`); the mask is empty when no such color is in view."""
+    target = parse_target(target) if isinstance(target, str) else target
     hm = make_heightmaps(frame.rgb, frame.depth_m, None, frame.camera, workspace)
-    mask = segment_color(hm.color_heightmap, target_color, perception)
+    mask = segment_target(hm.color_heightmap, hm.depth_heightmap_m, target, perception)
     return Observation(
         hm.color_heightmap, hm.depth_heightmap_m, mask, mask, None, hm.seen, frame.camera, hm.footprint_m
     )

@@ -16,7 +16,7 @@ from ge_drake.perception.frame import CameraFrame
 from ge_drake.perception.heightmaps import Heightmaps, make_heightmaps
 from ge_drake.perception.masks import label_mask, mask_center
 from ge_drake.perception.observation import Observation
-from ge_drake.perception.segmentation import segment_color
+from ge_drake.perception.segmentation import TargetColor, segment_target
 from ge_drake.sim.camera_noise import D415, noisy_color, noisy_depth
 from ge_drake.sim.station import CameraImages, Station, render, render_label_of
 
@@ -57,9 +57,13 @@ def observed_frame(
     )
     target = spec.objects[target_index]
     mask = label_mask(hm, render_label_of(station, target_index), station.config.perception)
+    # What the camera-only planner is told: the target's color, by name or by its RGB (a
+    # peer scene's target is a color of its own; a grey block is no target to name).
     segmented = (
-        segment_color(hm.color_heightmap, target.label, station.config.perception)
-        if target.label in TARGET_COLORS
+        segment_target(
+            hm.color_heightmap, hm.depth_heightmap_m, TargetColor(target.label, target.rgb), station.config.perception
+        )
+        if target.label != "block"
         else None
     )
     obs = Observation(
