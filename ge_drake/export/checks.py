@@ -32,7 +32,13 @@ def read_csv(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             f"{path.name}: row 1: header {rows[0] if rows else []} lacks columns {missing}; "
             f"expected {','.join(CSV_COLUMNS)}"
         )
-    values = []
+    try:  # every row whole and numeric (the export's own files): one conversion, no per-row loop
+        data = np.array(rows[1:], dtype=float)
+    except ValueError:
+        data = None
+    if data is not None and data.ndim == 2 and data.shape[1] == len(CSV_COLUMNS) and np.all(np.isfinite(data)):
+        return data[:, 0], data[:, 1:7], data[:, 7:13]
+    values = []  # else the first bad row, named
     for number, row in enumerate(rows[1:], start=2):
         if len(row) != len(CSV_COLUMNS):
             raise ExportError(f"{path.name}: row {number}: {len(row)} columns, expected {len(CSV_COLUMNS)}")
