@@ -18,8 +18,9 @@ the stage times), `decision.png` (the scored candidates on the color heightmap),
 the action planned for the arm from `--q-start` (`export.planned`: a joint-space move to the
 first key pose, then IK along the key poses), retimed by TOPP-RA within the UR5e's limits and
 written as `run_episode --export` writes an executed action (CSV, URScript, ROS 2 YAML,
-index.json), validated as `export check` validates it. Not yet: the arm checked against the
-perceived scene along the path (issue 29).
+index.json), validated as `export check` validates it; the arm checked against the perceived
+scene at every planned sample (`export.clearance`: the free move from --q-start with the open
+gripper, the arm's links all along).
 
 Exit codes: 0 an action chosen and its files written; 1 no action (none left that the model
 check passes, or no arm posture reaches it; the reason is printed and written, and no arm
@@ -42,6 +43,7 @@ from ge_drake.core.decisions import Decision, NoAction
 from ge_drake.core.files import atomic_write_json, pose_record
 from ge_drake.core.validation import InputError, OneLineParser, one_line, output_folder
 from ge_drake.export.checks import check_dir
+from ge_drake.export.clearance import arm_contact
 from ge_drake.export.limits import ExportError, ur5e_limits
 from ge_drake.export.planned import check_q_start, plan_action
 from ge_drake.export.writers import ServoSettings, write_actions
@@ -51,6 +53,7 @@ from ge_drake.perception.observation import Observation
 from ge_drake.perception.perceive import observation_from_frame
 from ge_drake.perception.segmentation import TargetColor, parse_target, segment_color
 from ge_drake.planning.evaluators.weights import EvaluatorError
+from ge_drake.planning.model_check import TABLE
 from ge_drake.planning.policy import DEFAULT_WEIGHTS, PlanningContext, make_policy
 from ge_drake.planning.primitives import planner_for
 from ge_drake.sim.station import Q_HOME
@@ -168,6 +171,17 @@ def decision_record(decision: Decision, obs: Observation, config: Config, policy
     }, plan
 
 
+def clear_of_the_scene(action, scene) -> None:
+    """ExportError where the planned arm would touch what the camera perceived
+    (`export.clearance`): the free move from --q-start, the arm's links all along."""
+    free_move_end_s = float(action.key_poses[0]["t"])
+    contact = arm_contact(action.joint_trajectory, free_move_end_s, scene) if scene is not None else None
+    if contact is not None:
+        what = "the table" if contact.owner == TABLE else f"perceived object {contact.owner}"
+        phase = "moving from --q-start" if contact.t_s <= free_move_end_s else "during the action"
+        raise ExportError(f"the arm's {contact.part} would touch {what} at t = {contact.t_s:.2f} s ({phase})")
+
+
 def value_text(decision: Decision) -> str:
     return f", value {decision.score:.2f}" if decision.score is not None else ""
 
@@ -205,6 +219,7 @@ def main(argv: list[str] | None = None) -> int:
     record, plan = decision_record(decision, obs, config, policy, perceive_s)
     try:
         actions = [plan_action(plan, q_start, ur5e_limits())]
+        clear_of_the_scene(actions[0], policy.last_scene)
         index = write_actions(actions, args.out / "ur5e", rate_hz=args.export_rate, servo=servo)
         check_dir(index.parent)
     except ExportError as error:

@@ -157,3 +157,40 @@ def test_plan_refuses_a_target_not_in_view_naming_those_in_view_and_takes_any_rg
     assert result.returncode == 2 and result.stderr.strip().startswith(
         "error: --target: 'magenta'; expected a target color"
     )
+
+
+def test_the_planned_arm_is_checked_against_the_perceived_scene_at_every_sample():
+    """`export.clearance`: over an empty table a planned grasp touches nothing; a block where the
+    open gripper passes during the free move from --q-start, or where the elbow is during the
+    action, is found at its sample; one where the gripper closes is the grasp's own business."""
+    from ge_drake.core.config import DEFAULT_CONFIG
+    from ge_drake.export.clearance import arm_contact
+    from ge_drake.export.limits import ur5e_limits
+    from ge_drake.export.planned import plan_action
+    from ge_drake.planning.model_check import scene_from_boxes
+    from ge_drake.planning.primitives import plan_grasp
+    from ge_drake.sim.station import Q_HOME, make_control_plant
+
+    ws = DEFAULT_CONFIG.workspace
+    action = plan_action(plan_grasp((112, 112), 0.3, np.zeros((224, 224)), ws), Q_HOME, ur5e_limits())
+    path, free_end = action.joint_trajectory, float(action.key_poses[0]["t"])
+    assert arm_contact(path, free_end, scene_from_boxes([], ws)) is None
+    plant, tool = make_control_plant()
+    context = plant.CreateDefaultContext()
+
+    def point(row, frame_name, offset=(0.0, 0.0, 0.0)):
+        plant.SetPositions(context, row[1:])
+        return tuple(plant.GetFrameByName(frame_name).CalcPoseInWorld(context).multiply(np.asarray(offset)))
+
+    cube = (0.04, 0.04, 0.04)
+    moving = path[np.searchsorted(path[:, 0], free_end / 2)]
+    contact = arm_contact(path, free_end, scene_from_boxes([(cube, point(moving, "flange", (0, 0, 0.12)))], ws))
+    assert contact is not None and contact.part.startswith("rg2_") and contact.t_s <= free_end and contact.owner == 0
+    grasping = path[np.searchsorted(path[:, 0], action.key_poses[1]["t"])]  # at the grasp key pose
+    assert (
+        arm_contact(path[path[:, 0] > free_end], free_end, scene_from_boxes([(cube, point(grasping, "tool"))], ws))
+        is None
+    )
+    action_only = path[path[:, 0] > free_end]
+    contact = arm_contact(action_only, free_end, scene_from_boxes([(cube, point(grasping, "forearm_link"))], ws))
+    assert contact is not None and contact.t_s > free_end and ("forearm" in contact.part or "upper_arm" in contact.part)

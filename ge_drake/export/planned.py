@@ -2,7 +2,7 @@
 ge_drake.plan`): the joint path the export writes, without a simulation.
 
 From `q_start` the arm moves in joint space to the IK solution of the primitive's first key
-pose (nearest `q_start`), along a cosine profile whose peak speed is half the UR5e's joint
+pose (the elbow-up one nearest the IK seeds), along a cosine profile whose peak speed is half the UR5e's joint
 limit; then the grasp point T follows the primitive's key poses in straight lines, each segment
 on a cosine profile between the key poses' own times (as `planning.primitives` sets them), so
 that the arm comes to rest at every key pose and its speed never jumps, solved by IK every
@@ -90,7 +90,10 @@ def plan_action(plan: PrimitivePlan, q_start: np.ndarray, limits: Limits) -> Pla
     rows, q = [], None
     for t in times:
         p_WT = RigidTransform(path.GetPose(eased(t, key_times))).translation()
-        q = ik.solve(p_WT, q_near=q if q is not None else q_start)
+        # The first posture from the IK seeds (elbow up), not from q_start: from the station's
+        # folded home the local solution put the elbow 15 cm over the workspace's near side,
+        # where `export.clearance` found it touching 10 cm blocks. The free move gets there.
+        q = ik.solve(p_WT, q_near=q)
         if q is None:
             raise ExportError(f"{plan.primitive}: no arm posture reaches the tool position {p_WT.round(4).tolist()} m")
         rows.append(np.concatenate([[t], q]))

@@ -185,6 +185,7 @@ class GEPolicy:
         self.last_log: DecisionLog | None = None
         self.last_scored: dict = {}  # the last decision's scored candidates, for plots
         self.last_checked: dict[str, Candidates] = {}  # the candidates the last decision scored, by kind
+        self.last_scene = None  # the FclScene the last decision's model check read (None: unchecked)
 
     def __call__(self, obs, station, spec=None, record=None) -> Decision | NoAction | None:
         self.last_log = log = DecisionLog()
@@ -196,6 +197,7 @@ class GEPolicy:
             return None
         target = spec.target_index if spec is not None and self.cfg.scene_model == "truth" else None
         checked = checked_candidates(obs, station, self.rng, self.cfg.candidates, target)
+        self.last_scene = checked.checker.scene if checked.checker is not None else None
         target = checked.target
         grasps = self._with_target_probes(checked, obs, center, target, log)
         pushes = checked.pushes
