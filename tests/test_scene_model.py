@@ -96,6 +96,22 @@ def test_the_perceived_target_is_the_color_segmenters_and_its_shadow_is_its_own(
     assert (perceived.instances[behind] == perceived.target).mean() > 0.9
 
 
+def test_the_label_instances_ablation_reads_the_label_images_objects(shadowed):
+    """`ge_label_instances`: the camera's geometry with the label image's instances. Each
+    object's seen cells are one instance, the target the segmented target's; the camera-only
+    planner's own view of the frame keeps no label image to read them from."""
+    from ge_drake.perception.perceive import camera_view
+
+    station, spec, obs = shadowed
+    perceived = perceived_scene(obs, obs.target_mask_segmented, station.config.workspace, label_instances=True)
+    truth = object_heightmap(station, obs.label_heightmap, len(spec.objects))
+    occupied = obs.seen & (obs.depth_heightmap_m > 0.005)
+    for k in range(len(spec.objects)):
+        ids = np.unique(perceived.instances[occupied & (truth == k) & ~obs.target_mask_segmented])
+        assert len(ids) == 1 and (ids[0] == perceived.target) == (k == spec.target_index), (k, ids)
+    assert camera_view(obs).label_heightmap is None and camera_view(obs, keep_labels=True).label_heightmap is not None
+
+
 # Measured over 102 seeded scenes of 10, 15 and 20 objects with the ideal camera
 # (benchmarks/bench_instances.py, BENCHMARKS.md): the bound sits below the spread seen there.
 SCENES = [(10, 1), (15, 2), (20, 3)]

@@ -28,9 +28,11 @@ def observation_from_frame(
     )
 
 
-def camera_view(obs: Observation) -> Observation:
+def camera_view(obs: Observation, keep_labels: bool = False) -> Observation:
     """The observation as the camera-only planner reads it: the target's mask from the color
-    segmenter (empty when the target is not a color it knows), no label image."""
+    segmenter (empty when the target is not a color it knows), no label image (kept only for
+    the oracle ablation that takes its instances from it)."""
     segmented = obs.target_mask_segmented
     mask = segmented if segmented is not None else np.zeros_like(obs.target_mask)
-    return replace(obs, target_mask=mask, target_mask_segmented=mask, label_heightmap=None)
+    labels = obs.label_heightmap if keep_labels else None
+    return replace(obs, target_mask=mask, target_mask_segmented=mask, label_heightmap=labels)

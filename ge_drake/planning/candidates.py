@@ -47,6 +47,9 @@ class CandidateSettings:
     # simulator's: the collector's labels, the oracle); "camera", the planner's own model of
     # the frame (planning.scene_model: seen geometry, unseen space, segmented instances).
     scene_source: Literal["truth", "camera"] = "truth"
+    # With the camera's scene, whose instances: "camera", segmented from the frame; "labels",
+    # the render's label image (an oracle ablation: what segmentation costs).
+    instances: Literal["camera", "labels"] = "camera"
 
 
 COLLECTOR_SETTINGS = CandidateSettings()
@@ -79,9 +82,11 @@ def model_checker(
     )
 
 
-def camera_checker(obs: Observation, workspace: Workspace, clearance_m: float, exclusive: bool):
+def camera_checker(
+    obs: Observation, workspace: Workspace, clearance_m: float, exclusive: bool, label_instances: bool = False
+):
     """The exact checker of the scene the planner perceives, and the perceived target's id."""
-    perceived = perceived_scene(obs, obs.target_mask, workspace)
+    perceived = perceived_scene(obs, obs.target_mask, workspace, label_instances=label_instances)
     checker = ExactChecker(
         perceived.scene,
         obs.depth_heightmap_m,
@@ -159,7 +164,9 @@ def checked_candidates(
     checker = None
     with timed(wall_s, "check"):
         if settings.model_checked and settings.scene_source == "camera":
-            checker, target = camera_checker(obs, workspace, settings.clearance_m, settings.exclusive_target)
+            checker, target = camera_checker(
+                obs, workspace, settings.clearance_m, settings.exclusive_target, settings.instances == "labels"
+            )
         elif settings.model_checked:
             exclusive = target if settings.exclusive_target else None
             checker = model_checker(station, obs.depth_heightmap_m, settings.clearance_m, exclusive)

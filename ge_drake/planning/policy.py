@@ -76,6 +76,9 @@ class GEConfig:
     # blocks' true poses and identities and the label image's target mask (the oracle
     # ablation, `ge_oracle`).
     scene_model: Literal["truth", "camera"] = "camera"
+    # The camera's scene with the label image's instances instead of its own segmentation (an
+    # oracle ablation, `ge_label_instances`: what segmentation costs).
+    instances: Literal["camera", "labels"] = "camera"
 
     @property
     def openings_m(self) -> tuple[float, ...] | None:
@@ -94,6 +97,7 @@ class GEConfig:
             openings_m=self.openings_m,
             exclusive_target=self.exclusive_target_grasps,
             scene_source=self.scene_model,
+            instances=self.instances,
         )
 
 
@@ -191,7 +195,7 @@ class GEPolicy:
         self.last_log = log = DecisionLog()
         self.last_scored, self.last_checked = {}, {}
         if self.cfg.scene_model == "camera":
-            obs = camera_view(obs)
+            obs = camera_view(obs, keep_labels=self.cfg.instances == "labels")
         center = mask_center(obs.target_mask)
         if center is None:
             return None
@@ -337,6 +341,9 @@ ABLATIONS = {  # --policy NAME: the GEConfig changes of the paper's comparison r
     # The oracle: the model check reads the simulator's true poses and identities and the
     # label image's target mask. What the camera costs, measured against it; never deployable.
     "ge_oracle": {"scene_model": "truth"},
+    # The camera's geometry and target mask, the label image's instances: what segmentation
+    # costs (an oracle ablation; `--camera ideal` is the other, what the camera's noise costs).
+    "ge_label_instances": {"instances": "labels"},
     "no_push": {"pushes": False},
     "no_nontarget_grasp": {"nontarget_grasps": False},
     "random_sampler": {"sampler": "uniform"},

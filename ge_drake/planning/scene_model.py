@@ -64,10 +64,17 @@ def target_instances(instances: np.ndarray, target_mask: np.ndarray) -> tuple[np
     return out, target
 
 
-def perceived_scene(obs: Observation, target_mask: np.ndarray, workspace: Workspace) -> PerceivedScene:
-    """The FCL scene of what the camera saw and could not see, with the planner's instances."""
+def perceived_scene(
+    obs: Observation, target_mask: np.ndarray, workspace: Workspace, label_instances: bool = False
+) -> PerceivedScene:
+    """The FCL scene of what the camera saw and could not see, with the planner's instances
+    (with `label_instances`, the render's label image's: the oracle ablation
+    `ge_label_instances`, what segmentation costs)."""
     depth, seen = obs.depth_heightmap_m, obs.seen
-    instances = segment_instances(obs.color_heightmap, depth, seen, workspace.resolution_m)
+    if label_instances:
+        instances = np.where((depth > OCCUPIED_MIN_M) & seen, obs.label_heightmap, NO_INSTANCE).astype(np.int32)
+    else:
+        instances = segment_instances(obs.color_heightmap, depth, seen, workspace.resolution_m)
     instances, target = target_instances(instances, target_mask)
     occupied = (depth > OCCUPIED_MIN_M) & seen
     heights = unseen_ceiling_m(depth, seen, obs.camera, workspace, UNSEEN_CAP_M)
