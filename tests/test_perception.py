@@ -116,33 +116,43 @@ def test_coordination_04_shows_each_cube_where_the_file_puts_it(cache, peer_case
         assert np.median(obs.depth_heightmap_m[rows, cols]) == pytest.approx(0.05, abs=0.003), tokens
 
 
-def test_color_segmenter_agrees_with_the_label_mask_for_every_color(cache):
-    colors = list(TARGET_COLORS)
-    shapes = ["cube", "arch", "cylinder", "slab", "prism", "tile", "half_cylinder"]
-    objects = []
-    for i, (color, shape) in enumerate(zip(colors, shapes)):
-        R = RotationMatrix.MakeYRotation(np.pi / 2) if shape == "tile" else RotationMatrix()
-        x, y = -0.62 + 0.08 * (i % 4), -0.08 + 0.16 * (i // 4)
-        from pydrake.math import RollPitchYaw
+def laid_out(colored: list[tuple[str, tuple[int, int, int]]], columns: int, x0: float, y0: float, dx: float, dy: float):
+    """One object per (label, rgb), a shape each from the block set, in a grid of `columns`, each
+    turned a little (a tile stood on edge); and a grey cube beside them."""
+    from pydrake.math import RollPitchYaw
 
+    shapes = ["cube", "arch", "cylinder", "slab", "prism", "tile", "half_cylinder", "cube", "slab"]
+    objects = []
+    for i, ((label, rgb), shape) in enumerate(zip(colored, shapes)):
+        R = RotationMatrix.MakeYRotation(np.pi / 2) if shape == "tile" else RotationMatrix(RollPitchYaw(0, 0, 0.4 * i))
+        x, y = x0 + dx * (i % columns), y0 + dy * (i // columns)
         objects.append(
-            ObjectSpec(
-                shape,
-                color,
-                LABEL_COLORS[color],
-                (x, y, resting_z_m(shape, R) + 0.002),
-                tuple(RollPitchYaw(R).vector()),
-            )
+            ObjectSpec(shape, label, rgb, (x, y, resting_z_m(shape, R) + 0.002), tuple(RollPitchYaw(R).vector()))
         )
-    objects.append(ObjectSpec("cube", "block", LABEL_COLORS["block"], (-0.35, 0.15, 0.026), (0, 0, 0.3)))
-    for target in range(len(colors)):
+    objects.append(ObjectSpec("cube", "block", LABEL_COLORS["block"], (-0.33, 0.16, 0.026), (0, 0, 0.3)))
+    return objects
+
+
+def segmented_ious(cache, objects, targets: int) -> list[float]:
+    """Each of the first `targets` objects as the target in turn: its segmented mask's IoU with
+    the label image's (the scene settled once)."""
+    ious = []
+    for target in range(targets):
         spec = scene_of(*objects, target=target)
         station = cache.for_scene(spec)
         if target == 0:
             prepare_scene(station, spec)
         obs = observe(station, spec)
-        assert obs.target_mask.sum() > 100, colors[target]
-        assert iou(obs.target_mask, obs.target_mask_segmented) > 0.9, colors[target]
+        assert obs.target_mask.sum() > 100, spec.objects[target]
+        ious.append(iou(obs.target_mask, obs.target_mask_segmented))
+    return ious
+
+
+def test_color_segmenter_agrees_with_the_label_mask_for_every_color(cache):
+    colors = list(TARGET_COLORS)
+    objects = laid_out([(c, LABEL_COLORS[c]) for c in colors], 4, -0.62, -0.08, 0.08, 0.16)
+    ious = segmented_ious(cache, objects, len(colors))
+    assert min(ious) > 0.9, dict(zip(colors, ious))
 
 
 # Nine colors of a peer scene's kind (each object its own, none of the named seven), from
@@ -165,28 +175,12 @@ def test_any_rgb_target_is_segmented_as_the_lighting_shows_it(cache):
     """A target the user names by its RGB (peer scenes give every object its own color): its
     mask from the color image alone agrees with the label image's for each of nine colors,
     beside a grey block; and the names and forms `--target` takes parse, the rest are refused."""
-    from pydrake.math import RollPitchYaw
-
     from ge_drake.core.validation import InputError
     from ge_drake.perception.segmentation import parse_target
 
-    shapes = ["cube", "arch", "cylinder", "slab", "prism", "tile", "half_cylinder", "cube", "slab"]
-    objects = []
-    for i, (rgb, shape) in enumerate(zip(CUSTOM_COLORS, shapes)):
-        R = RotationMatrix.MakeYRotation(np.pi / 2) if shape == "tile" else RotationMatrix(RollPitchYaw(0, 0, 0.4 * i))
-        x, y = -0.66 + 0.08 * (i % 5), -0.1 + 0.17 * (i // 5)
-        objects.append(
-            ObjectSpec(shape, "custom", rgb, (x, y, resting_z_m(shape, R) + 0.002), tuple(RollPitchYaw(R).vector()))
-        )
-    objects.append(ObjectSpec("cube", "block", LABEL_COLORS["block"], (-0.33, 0.16, 0.026), (0, 0, 0.3)))
-    for target in range(len(CUSTOM_COLORS)):
-        spec = scene_of(*objects, target=target)
-        station = cache.for_scene(spec)
-        if target == 0:
-            prepare_scene(station, spec)
-        obs = observe(station, spec)
-        assert obs.target_mask.sum() > 100, CUSTOM_COLORS[target]
-        assert iou(obs.target_mask, obs.target_mask_segmented) > 0.85, CUSTOM_COLORS[target]
+    objects = laid_out([("custom", rgb) for rgb in CUSTOM_COLORS], 5, -0.66, -0.1, 0.08, 0.17)
+    ious = segmented_ious(cache, objects, len(CUSTOM_COLORS))
+    assert min(ious) > 0.85, dict(zip(CUSTOM_COLORS, ious))
     assert parse_target("red").rgb == tuple(LABEL_COLORS["red"])
     assert parse_target("#d82c16") == parse_target("216,44,22") and parse_target("216,44,22").name == "custom"
     assert str(parse_target("216, 44, 22")) == "#d82c16"
