@@ -86,3 +86,18 @@ def test_a_ray_driver_killed_mid_run_leaves_no_process_and_its_log_resumes(tmp_p
     records = run_jobs(SlowSquares(), range(12), ResultLog(log), workers=1)
     assert {k: r["result"] for k, r in records.items() if r["ok"]} == {k: k * k for k in range(12) if k != 3}
     assert records[3]["error"].startswith("ValueError: three is not allowed")
+
+
+class Recycled(Squares):
+    jobs_per_worker = 2  # a task that leaks per job asks for a fresh worker this often
+
+    def run(self, job: int):
+        return os.getpid()
+
+
+def test_a_worker_is_replaced_after_the_jobs_its_task_allows(tmp_path):
+    """`jobs_per_worker`: no worker runs more jobs than that (the benchmark's mesh protocols
+    leak a station per trial in pydrake); the runs still finish every job."""
+    records = run_jobs(Recycled(), range(5), ResultLog(tmp_path / "log.jsonl"), workers=1)
+    pids = [records[k]["result"] for k in range(5)]
+    assert max(pids.count(p) for p in pids) <= 2 and len(set(pids)) >= 3

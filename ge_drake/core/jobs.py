@@ -55,6 +55,8 @@ from ge_drake.core.timing import Stopwatch
 
 class Task(Protocol):
     identity: str  # a description of what the task computes (its configuration): equal tasks, equal results
+    # Optional attribute `jobs_per_worker` (int): a local pool's worker is replaced by a fresh
+    # one after that many jobs (a task that leaks per job; None or absent: never).
 
     def setup(self) -> None: ...
 
@@ -238,7 +240,11 @@ def _run_pool(task: Task, pending: deque, log: ResultLog, workers: int, on_recor
     returns the jobs in flight if a worker process died (their records are not written)."""
     context = multiprocessing.get_context("spawn")  # a fresh interpreter: no forked Drake state
     pool = ProcessPoolExecutor(
-        max_workers=workers, mp_context=context, initializer=_init_worker, initargs=(task, os.getpid())
+        max_workers=workers,
+        mp_context=context,
+        initializer=_init_worker,
+        initargs=(task, os.getpid()),
+        max_tasks_per_child=getattr(task, "jobs_per_worker", None),
     )
     in_flight: dict = {}
     try:

@@ -175,6 +175,9 @@ def scene_digest(scene: dict[str, Any]) -> str:
 
 
 # ------------------------------------------------------------------ the runner's task
+MESH_TRIALS_PER_WORKER = 10
+
+
 @dataclass
 class TrialTask:
     """One policy's trials of one protocol (job = case index * TRIAL_STRIDE + trial)."""
@@ -200,6 +203,13 @@ class TrialTask:
             },
             sort_keys=True,
         )
+
+    @property
+    def jobs_per_worker(self) -> int | None:
+        """A protocol with meshes builds a station per trial (`trial_pool`), and pydrake keeps
+        some 30 MB of each one built (measured: 695 to 1716 MB over 30 trials); such a worker is
+        replaced after MESH_TRIALS_PER_WORKER trials. A fresh worker plays a trial the same."""
+        return MESH_TRIALS_PER_WORKER if self.protocol.meshes else None
 
     def setup(self) -> None:
         # Recording needs a Meshcat in the diagram; it only publishes, so the physics is the same.
