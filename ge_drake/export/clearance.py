@@ -23,7 +23,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
 from ge_drake.core.gripper import RG2
-from ge_drake.planning.model_check import FclScene
+from ge_drake.planning.model_check import FclScene, owners_touched, touches
 from ge_drake.sim.station.model import add_ur5e_with_tool
 
 ARM_CLEARANCE_M = 0.005
@@ -81,7 +81,6 @@ def arm_contact(joint_trajectory: np.ndarray, free_move_end_s: float, scene: Fcl
     context = plant.CreateDefaultContext()
     objects = [(part, fcl.CollisionObject(part.geometry, fcl.Transform())) for part in parts]
     bodies = {part.body: plant.GetBodyByName(part.body, arm) for part in parts}
-    request = fcl.CollisionRequest()
     for row in joint_trajectory:
         t, q = float(row[0]), row[1:]
         plant.SetPositions(context, arm, q)
@@ -93,14 +92,8 @@ def arm_contact(joint_trajectory: np.ndarray, free_move_end_s: float, scene: Fcl
             if _lowest_z(part, X) > scene.top_z_m:
                 continue  # wholly above every perceived object
             obj.setTransform(fcl.Transform(X[:3, :3], X[:3, 3]))
-            data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=1))
-            scene.manager.collide(obj, data, fcl.defaultCollisionCallback)
-            if data.result.is_collision:  # which object: one query each, only now
-                owner = next(
-                    o
-                    for other, o in zip(scene.objects, scene.owners)
-                    if fcl.collide(obj, other, request, fcl.CollisionResult())
-                )
+            if touches(scene.manager, obj):  # which object: asked only now
+                owner = min(owners_touched(obj, zip(scene.objects, scene.owners)))
                 return ArmContact(part.name, int(owner), t)
     return None
 

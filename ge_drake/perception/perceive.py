@@ -30,8 +30,8 @@ def observation_from_frame(
 
 def camera_view(obs: Observation, keep_labels: bool = False) -> Observation:
     """The observation as the camera-only planner reads it: the target's mask from the color
-    segmenter (empty when the target is not a color it knows), no label image (kept only for
-    the oracle ablation that takes its instances from it)."""
+    segmenter (empty when no target color was named), no label image (kept only for the oracle
+    ablation that takes its instances from it)."""
     segmented = obs.target_mask_segmented
     mask = segmented if segmented is not None else np.zeros_like(obs.target_mask)
     labels = obs.label_heightmap if keep_labels else None

@@ -80,7 +80,7 @@ def parse_target(text: str, where: str = "--target") -> TargetColor:
     if text in TARGET_COLORS:
         return TargetColor(text, tuple(LABEL_COLORS[text]))
     hex_match = re.fullmatch(r"#([0-9a-fA-F]{6})", text.strip())
-    parts = [bytes.fromhex(hex_match.group(1))[k] for k in range(3)] if hex_match else text.split(",")
+    parts = list(bytes.fromhex(hex_match.group(1))) if hex_match else text.split(",")
     try:
         rgb = tuple(int(v) for v in parts)
     except ValueError:

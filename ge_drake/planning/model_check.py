@@ -158,6 +158,21 @@ class _SweptParts:
             self.bottoms_G.append(part.p_GBo[2] + part.size[2] / 2)
 
 
+def touches(manager: fcl.DynamicAABBTreeCollisionManager, obj: fcl.CollisionObject) -> bool:
+    """Whether `obj`, where it is, touches anything `manager` holds (one contact is enough)."""
+    data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=1))
+    manager.collide(obj, data, fcl.defaultCollisionCallback)
+    return data.result.is_collision
+
+
+def owners_touched(obj: fcl.CollisionObject, objects_and_owners) -> set[int]:
+    """The owners of the (object, owner) pairs that `obj` touches: one yes-or-no query each
+    (listing every contact instead costs a Python object per contact: thousands against a
+    heightmap's columns). Ask after `touches` says yes."""
+    request = fcl.CollisionRequest()
+    return {owner for other, owner in objects_and_owners if fcl.collide(obj, other, request, fcl.CollisionResult())}
+
+
 class ExactChecker:
     """Exact checks of candidates against one FclScene. `clearance_m` > 0 grows the gripper's
     swept parts sideways by that much: a safety margin for the arm's tracking error (the
@@ -213,20 +228,13 @@ class ExactChecker:
 
     def _hits(self, manager, obj, R: np.ndarray, p: np.ndarray) -> bool:
         obj.setTransform(fcl.Transform(R, p))
-        data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=1))
-        manager.collide(obj, data, fcl.defaultCollisionCallback)
-        return data.result.is_collision
+        return touches(manager, obj)
 
     def _owners_met(self, manager, obj, R: np.ndarray, p: np.ndarray) -> set[int]:
-        """The scene objects (owners) that `obj` at (R, p) touches: one yes-or-no query per
-        scene object the broadphase finds near it (listing every contact instead costs a Python
-        object per contact: thousands against a heightmap's columns)."""
-        obj.setTransform(fcl.Transform(R, p))
+        """The scene objects (owners) that `obj` at (R, p) touches (`owners_touched`)."""
         if not self._hits(manager, obj, R, p):
             return set()
-        objects = self._blocks if manager is self._block_manager else self._objects
-        request = fcl.CollisionRequest()
-        return {owner for other, owner in objects if fcl.collide(obj, other, request, fcl.CollisionResult())}
+        return owners_touched(obj, self._blocks if manager is self._block_manager else self._objects)
 
     def _swept_near(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray):
         """(part, its center) for the parts whose sweep reaches down to the blocks or the table."""

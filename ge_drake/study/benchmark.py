@@ -27,7 +27,7 @@ from ge_drake.sim.execution import execute
 from ge_drake.sim.observe import visible_target
 from ge_drake.sim.outcomes import Failure, SimulatorFault, Stop
 from ge_drake.sim.recording import EpisodeStory, start_meshcat
-from ge_drake.sim.station import StationCache, build_station, capacity_for, shape_counts
+from ge_drake.sim.station import StationCache, capacity_for, shape_counts
 
 matplotlib.use("Agg")
 
@@ -214,8 +214,7 @@ class TrialTask:
     def setup(self) -> None:
         # Recording needs a Meshcat in the diagram; it only publishes, so the physics is the same.
         meshcat = start_meshcat() if self.record_failures else None
-        self.cache = StationCache(self.config, meshcat=meshcat)
-        self.cache.station = build_station(self.config, capacity=self.capacity, meshcat=meshcat)
+        self.cache = StationCache(self.config, meshcat=meshcat)  # each trial's pool is built in `run`
 
     def run(self, job: int) -> dict[str, Any]:
         spec = self.protocol.scene(job, self.config)
