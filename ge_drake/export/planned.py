@@ -5,11 +5,11 @@ From `q_start` the arm moves in joint space to the IK solution of the primitive'
 pose (the elbow-up one nearest the IK seeds), along a cosine profile whose peak speed is half
 the UR5e's joint limit; then the grasp point T follows the primitive's key poses in straight
 lines, each segment on a cosine profile between the key poses' own times (as
-`planning.primitives` sets them), so that the arm comes to rest at every key pose and its speed never jumps, solved by IK every
-`SAMPLE_PERIOD_S`, each solution nearest the last, so that the path is continuous. The gripper
-events and key poses keep their times, shifted by the free move. The export then resamples,
-retimes by TOPP-RA where too fast, validates and writes it (`writers.write_actions`), as it
-does an executed action.
+`planning.primitives` sets them), so that the arm comes to rest at every key pose and its speed
+never jumps, solved by IK every `SAMPLE_PERIOD_S`, each solution nearest the last, so that the
+path is continuous. The gripper events and key poses keep their times, shifted by the free
+move. The export then resamples, retimes by TOPP-RA where too fast, validates and writes it
+(`writers.write_actions`), as it does an executed action.
 """
 
 from __future__ import annotations
