@@ -175,7 +175,7 @@ def clear_of_the_scene(action, scene) -> None:
     """ExportError where the planned arm would touch what the camera perceived
     (`export.clearance`): the free move from --q-start, the arm's links all along."""
     free_move_end_s = float(action.key_poses[0]["t"])
-    contact = arm_contact(action.joint_trajectory, free_move_end_s, scene) if scene is not None else None
+    contact = arm_contact(action.joint_trajectory, free_move_end_s, scene.fcl) if scene is not None else None
     if contact is not None:
         what = "the table" if contact.owner == TABLE else f"perceived object {contact.owner}"
         phase = "moving from --q-start" if contact.t_s <= free_move_end_s else "during the action"

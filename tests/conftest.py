@@ -92,6 +92,16 @@ def cache():
     return StationCache(Config())
 
 
+@pytest.fixture(scope="session")
+def d415():
+    """A station with the d415 camera for the session: its depth is whole millimetres, as a
+    RealSense's."""
+    from ge_drake.core.config import Config, with_camera
+    from ge_drake.sim.station import StationCache
+
+    return StationCache(with_camera(Config(), "d415"))
+
+
 # ------------------------------------------------------------------ command-line entry points
 @dataclass(frozen=True)
 class CliResult:

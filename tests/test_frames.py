@@ -1,8 +1,6 @@
 """Camera frames on disk (perception.frame_files) and the camera-only decision made from one: the
 same heightmaps and the same decision as the episode's own, from files a real camera writes."""
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
@@ -13,16 +11,6 @@ from ge_drake.perception.perceive import observation_from_frame
 from ge_drake.planning.policy import DEFAULT_WEIGHTS, PlanningContext, make_policy
 from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.observe import camera_frame, observe
-
-
-@pytest.fixture(scope="module")
-def d415():
-    """A station with the d415 camera: its depth is whole millimetres, as a RealSense's."""
-    from ge_drake.core.config import Config
-    from ge_drake.sim.station import StationCache
-
-    config = Config()
-    return StationCache(replace(config, camera=replace(config.camera, model="d415")))
 
 
 def scene(cache, n: int, seed: int):

@@ -3,6 +3,8 @@ scene) and what the camera-only planner perceives, merged into few boxes."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import fcl
 import numpy as np
 
@@ -32,13 +34,19 @@ def boxes_mesh(
     """Boxes over cell ranges [row0, row1) x [col0, col1), table top to `heights_m`, in one BVH;
     with the cells' `bounds` (`side_bounds`), each box's sides drawn in to its cells' points."""
     x, y = box_sides(row0, row1, col0, col1, workspace, bounds)
-    z = np.stack([np.full(len(row0), workspace.table_top_z_m), workspace.table_top_z_m + heights_m.astype(float)])
+    return boxes_mesh_at(x, y, heights_m, workspace)
+
+
+def boxes_mesh_at(x: np.ndarray, y: np.ndarray, heights_m: np.ndarray, workspace: Workspace) -> fcl.BVHModel:
+    """Boxes with sides `x` (2, N), `y` (2, N), the table top to `heights_m` above it, in one BVH."""
+    n = x.shape[1]
+    z = np.stack([np.full(n, workspace.table_top_z_m), workspace.table_top_z_m + heights_m.astype(float)])
     corners = np.stack(
         [np.stack([x[dx], y[dy], z[dz]], axis=-1) for dz in (0, 1) for dy in (0, 1) for dx in (0, 1)], axis=1
     )  # (N, 8, 3)
-    triangles = (np.arange(len(row0))[:, None, None] * 8 + _BOX_FACES[None]).reshape(-1, 3)
+    triangles = (np.arange(n)[:, None, None] * 8 + _BOX_FACES[None]).reshape(-1, 3)
     mesh = fcl.BVHModel()
-    mesh.beginModel(len(row0) * 8, len(triangles))
+    mesh.beginModel(n * 8, len(triangles))
     mesh.addSubModel(corners.reshape(-1, 3), triangles)
     mesh.endModel()
     return mesh
@@ -129,6 +137,43 @@ _BOX_FACES = np.array(
 )
 
 
+def column_boxes(
+    heights_m: np.ndarray,
+    owners: np.ndarray,
+    workspace: Workspace = DEFAULT_CONFIG.workspace,
+    min_height_m: float = FOOTPRINT_MIN_M,
+    footprint_m: np.ndarray | None = None,
+) -> list[ColumnBoxes]:
+    """The merged boxes of `scene_from_columns`, one set per owner."""
+    column = heights_m > min_height_m
+    heights_mm = np.ceil(heights_m * 1000.0 - 1e-6).astype(np.int64)
+    bounds = side_bounds(footprint_m, workspace) if footprint_m is not None else None
+    out = []
+    for owner in np.unique(owners[column]):
+        r0, r1, c0, c1, h = merged_columns(column & (owners == owner), heights_mm)
+        x, y = box_sides(r0, r1, c0, c1, workspace, bounds)
+        out.append(ColumnBoxes(int(owner), r0, r1, c0, c1, h / 1000.0, x, y))
+    return out
+
+
+@dataclass
+class ColumnBoxes:
+    """One owner's merged boxes: cells [row0, row1) x [col0, col1), the table top to
+    `heights_m` above it, sides `x` (2, N) and `y` (2, N) in W."""
+
+    owner: int
+    row0: np.ndarray
+    row1: np.ndarray
+    col0: np.ndarray
+    col1: np.ndarray
+    heights_m: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+
+    def mesh(self, workspace: Workspace) -> fcl.BVHModel:
+        return boxes_mesh_at(self.x, self.y, self.heights_m, workspace)
+
+
 def scene_from_columns(
     heights_m: np.ndarray,
     owners: np.ndarray,
@@ -144,20 +189,19 @@ def scene_from_columns(
     several times faster. Without, each column is exact. With `footprint_m`, the boxes' sides
     are drawn in to the points the camera saw in their cells (`box_sides`)."""
     parts = [table_part(workspace)]
-    column = heights_m > min_height_m
-    heights_mm = np.ceil(heights_m * 1000.0 - 1e-6).astype(np.int64)
-    bounds = side_bounds(footprint_m, workspace) if footprint_m is not None else None
-    for owner in np.unique(owners[column]):
-        cells = column & (owners == owner)
-        if merge:
-            r0, r1, c0, c1, h = merged_columns(cells, heights_mm)
-            mesh = boxes_mesh(r0, r1, c0, c1, h / 1000.0, workspace, bounds)
-        else:
-            rows, cols = np.nonzero(cells)
-            mesh = columns_mesh(rows, cols, heights_m[rows, cols], workspace)
-        parts.append((mesh, fcl.Transform(), int(owner)))
-    top = workspace.table_top_z_m + float(heights_m.max(initial=0.0))
-    return make_scene(parts, top)
+    if merge:
+        boxes = column_boxes(heights_m, owners, workspace, min_height_m, footprint_m)
+        parts += [(b.mesh(workspace), fcl.Transform(), b.owner) for b in boxes]
+    else:
+        column = heights_m > min_height_m
+        for owner in np.unique(owners[column]):
+            rows, cols = np.nonzero(column & (owners == owner))
+            parts.append((columns_mesh(rows, cols, heights_m[rows, cols], workspace), fcl.Transform(), int(owner)))
+    return make_scene(parts, columns_top_z_m(heights_m, workspace))
+
+
+def columns_top_z_m(heights_m: np.ndarray, workspace: Workspace) -> float:
+    return workspace.table_top_z_m + float(heights_m.max(initial=0.0))
 
 
 def scene_from_heightmap(

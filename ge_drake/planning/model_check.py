@@ -16,6 +16,8 @@ Checks, for a candidate:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
+from typing import Protocol
 
 import fcl
 import numpy as np
@@ -59,6 +61,58 @@ class FclScene:
     @property
     def owner_by_geometry(self) -> dict[int, int]:
         return {id(g): owner for g, owner in zip(self.geometries, self.owners)}
+
+    @property
+    def fcl(self) -> FclScene:
+        """This scene as FCL objects (the arm's clearance check poses cylinders in it)."""
+        return self
+
+    @cached_property
+    def _blocks(self) -> list[tuple[fcl.CollisionObject, int]]:
+        return [(o, owner) for o, owner in zip(self.objects, self.owners) if owner != TABLE]
+
+    @cached_property
+    def _block_manager(self) -> fcl.DynamicAABBTreeCollisionManager:
+        manager = fcl.DynamicAABBTreeCollisionManager()
+        manager.registerObjects([o for o, _ in self._blocks])
+        manager.setup()
+        return manager
+
+    def hits(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> bool:
+        """Whether `box` at (R, p) touches the scene (with `blocks_only`, a block)."""
+        box.obj.setTransform(fcl.Transform(R, p))
+        return touches(self._block_manager if blocks_only else self.manager, box.obj)
+
+    def owners_met(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> set[int]:
+        """The scene objects (owners) that `box` at (R, p) touches (`owners_touched`)."""
+        if not self.hits(box, R, p, blocks_only):
+            return set()
+        return owners_touched(box.obj, self._blocks if blocks_only else zip(self.objects, self.owners))
+
+
+@dataclass
+class SweptBox:
+    """One box of the gripper's model, as FCL moves it (`obj`) and as a raster test reads it
+    (`half_m`, its half extents in the gripper's frame)."""
+
+    obj: fcl.CollisionObject
+    half_m: np.ndarray
+
+    @staticmethod
+    def of_size(size_m) -> SweptBox:
+        size = np.asarray(size_m, float)
+        return SweptBox(fcl.CollisionObject(fcl.Box(*size), fcl.Transform()), size / 2)
+
+
+class SceneQueries(Protocol):
+    """What the exact checker asks of a scene: FCL's (`FclScene`) or a raster of columns
+    (`planning.column_raster.ColumnScene`), which answer alike."""
+
+    top_z_m: float
+
+    def hits(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> bool: ...
+
+    def owners_met(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> set[int]: ...
 
 
 def _fcl_transform(X: RigidTransform) -> fcl.Transform:
@@ -146,14 +200,14 @@ class _SweptParts:
     moves them (numpy poses: pydrake transforms per candidate would dominate the time)."""
 
     def __init__(self, rg2: RG2Geometry, opening_m: float, lift_m: float, clearance_m: float = 0.0) -> None:
-        self.objects, self.offsets_G, self.bottoms_G = [], [], []
+        self.boxes, self.offsets_G, self.bottoms_G = [], [], []
         for part in rg2.parts(opening_m):
             size = np.array(part.size, float)
             size[:2] += 2 * clearance_m  # sideways only: the descent's end is where it is meant to be
             size[2] += lift_m
             p_GBo = np.array(part.p_GBo, float)
             p_GBo[2] -= lift_m / 2
-            self.objects.append(fcl.CollisionObject(fcl.Box(*size), fcl.Transform()))
+            self.boxes.append(SweptBox.of_size(size))
             self.offsets_G.append(p_GBo)
             self.bottoms_G.append(part.p_GBo[2] + part.size[2] / 2)
 
@@ -182,7 +236,7 @@ class ExactChecker:
 
     def __init__(
         self,
-        scene: FclScene,
+        scene: SceneQueries,
         depth_heightmap_m: np.ndarray,
         *,
         rg2: RG2Geometry = RG2,
@@ -193,29 +247,23 @@ class ExactChecker:
     ) -> None:
         self.scene = scene
         self.target = target
-        self._owner_by_geometry = scene.owner_by_geometry
         self.depth = depth_heightmap_m
         self.rg2 = rg2
         self.workspace = workspace
         self.primitives = primitives
-        self._objects = list(zip(scene.objects, scene.owners))
-        self._blocks = [(o, owner) for o, owner in self._objects if owner != TABLE]
-        self._block_manager = fcl.DynamicAABBTreeCollisionManager()
-        self._block_manager.registerObjects([o for o, _ in self._blocks])
-        self._block_manager.setup()
         self._lift_m, self._clearance_m = primitives.approach_height_m, clearance_m
-        self._open_at: dict[float, tuple[_SweptParts, fcl.CollisionObject]] = {}  # per pre-grasp opening
+        self._open_at: dict[float, tuple[_SweptParts, SweptBox]] = {}  # per pre-grasp opening
         self._closed = _SweptParts(rg2, 0.0, self._lift_m, clearance_m)
         self._closing_offset_G = np.array([0.0, 0.0, rg2.finger_box(+1, rg2.max_opening_m).p_GBo[2]])
         self._p_TG_T = -np.asarray(rg2.p_GT)
 
-    def _open_parts(self, opening_m: float) -> tuple[_SweptParts, fcl.CollisionObject]:
+    def _open_parts(self, opening_m: float) -> tuple[_SweptParts, SweptBox]:
         """The open gripper's swept parts and its closing region (the box between the pads) at
         a pre-grasp opening, made once per opening."""
         key = round(opening_m, 6)
         if key not in self._open_at:
             rg2 = self.rg2
-            closing = fcl.CollisionObject(fcl.Box(opening_m, rg2.finger_width_m, rg2.finger_length_m), fcl.Transform())
+            closing = SweptBox.of_size((opening_m, rg2.finger_width_m, rg2.finger_length_m))
             self._open_at[key] = (_SweptParts(rg2, opening_m, self._lift_m, self._clearance_m), closing)
         return self._open_at[key]
 
@@ -226,25 +274,15 @@ class ExactChecker:
         R = R_WT_top_down_matrix(angle_rad)
         return R, np.array([xy[0], xy[1], z_T]) + R @ self._p_TG_T
 
-    def _hits(self, manager, obj, R: np.ndarray, p: np.ndarray) -> bool:
-        obj.setTransform(fcl.Transform(R, p))
-        return touches(manager, obj)
-
-    def _owners_met(self, manager, obj, R: np.ndarray, p: np.ndarray) -> set[int]:
-        """The scene objects (owners) that `obj` at (R, p) touches (`owners_touched`)."""
-        if not self._hits(manager, obj, R, p):
-            return set()
-        return owners_touched(obj, self._blocks if manager is self._block_manager else self._objects)
-
     def _swept_near(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray):
         """(part, its center) for the parts whose sweep reaches down to the blocks or the table."""
-        for obj, offset, bottom in zip(parts.objects, parts.offsets_G, parts.bottoms_G):
+        for box, offset, bottom in zip(parts.boxes, parts.offsets_G, parts.bottoms_G):
             if p_WG[2] - bottom > self.scene.top_z_m + TOUCH_TOLERANCE_M:
                 continue  # wholly above every block and the table: no query needed
-            yield obj, p_WG + R @ offset
+            yield box, p_WG + R @ offset
 
     def _descent_free(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray) -> bool:
-        return not any(self._hits(self.scene.manager, obj, R, p) for obj, p in self._swept_near(parts, R, p_WG))
+        return not any(self.scene.hits(box, R, p) for box, p in self._swept_near(parts, R, p_WG))
 
     def _grasp_pose(self, pixel, angle_rad: float, opening_m: float | None):
         parts, closing = self._open_parts(self.rg2.opening_or_max(opening_m))
@@ -259,23 +297,23 @@ class ExactChecker:
         parts, closing, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m)
         free = self._descent_free(parts, R, p_WG)
         p_close = p_WG + R @ self._closing_offset_G
-        closes = self._hits(self._block_manager, closing, R, p_close)
+        closes = self.scene.hits(closing, R, p_close, blocks_only=True)
         if closes and free and self.target is not None:
-            met = self._owners_met(self._block_manager, closing, R, p_close)
+            met = self.scene.owners_met(closing, R, p_close, blocks_only=True)
             closes = not (self.target in met and len(met) > 1)
         return free, closes
 
     def closing_owners(self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None) -> set[int]:
         """The blocks (scene objects) in the grasp's closing region: what the pads would close on."""
         _, closing, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m)
-        return self._owners_met(self._block_manager, closing, R, p_WG + R @ self._closing_offset_G)
+        return self.scene.owners_met(closing, R, p_WG + R @ self._closing_offset_G, blocks_only=True)
 
     def descent_blockers(self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None) -> set[int]:
         """What the open gripper's descent strikes: the blocks' scene objects, TABLE for the table."""
         parts, _, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m)
         met: set[int] = set()
-        for obj, p in self._swept_near(parts, R, p_WG):
-            met |= self._owners_met(self.scene.manager, obj, R, p)
+        for box, p in self._swept_near(parts, R, p_WG):
+            met |= self.scene.owners_met(box, R, p)
         return met
 
     def widest_safe_openings(self, candidates: Candidates, openings_m: tuple[float, ...]) -> np.ndarray:

@@ -189,7 +189,7 @@ class GEPolicy:
         self.last_log: DecisionLog | None = None
         self.last_scored: dict = {}  # the last decision's scored candidates, for plots
         self.last_checked: dict[str, Candidates] = {}  # the candidates the last decision scored, by kind
-        self.last_scene = None  # the FclScene the last decision's model check read (None: unchecked)
+        self.last_scene = None  # the scene the last decision's model check read (None: unchecked)
 
     def __call__(self, obs, station, spec=None, record=None) -> Decision | NoAction | None:
         self.last_log = log = DecisionLog()

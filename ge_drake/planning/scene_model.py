@@ -22,15 +22,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import binary_dilation, binary_opening, distance_transform_edt
+from scipy.ndimage import binary_dilation, distance_transform_edt
 
 from ge_drake.core.blocks import BLOCK_SHAPES, SHAPES
 from ge_drake.core.config import Workspace
 from ge_drake.perception.instances import NO_INSTANCE, OCCUPIED_MIN_M, segment_instances
 from ge_drake.perception.observation import Observation
 from ge_drake.perception.visibility import shadow_casters, unseen_ceiling_m
-from ge_drake.planning.columns import scene_from_columns
-from ge_drake.planning.model_check import FclScene
+from ge_drake.planning.column_raster import ColumnScene
 
 UNSEEN = -2  # the owner of unseen space no seen object casts
 # What an unseen cell with no ray over it may hold: the tallest block standing on end.
@@ -45,7 +44,7 @@ TARGET_SHARE = 0.5
 
 @dataclass
 class PerceivedScene:
-    scene: FclScene
+    scene: ColumnScene  # its `fcl` is the same scene as FCL objects
     instances: np.ndarray  # (H, W) int: the object each cell's column belongs to
     heights_m: np.ndarray  # (H, W): the columns' heights (seen surface or unseen ceiling)
     target: int  # the target's instance
@@ -84,7 +83,7 @@ def perceived_scene(
     # Columns from the height at which a cell holds something (a d415 table cell reads +-2 mm:
     # a lower bound would raise thousands of phantom columns); nothing the primitives move goes
     # lower than that (fingertips at least 5 mm above the table).
-    scene = scene_from_columns(heights, owners, workspace, min_height_m=OCCUPIED_MIN_M, footprint_m=obs.footprint_m)
+    scene = ColumnScene(heights, owners, workspace, OCCUPIED_MIN_M, obs.footprint_m)
     return PerceivedScene(scene, owners, heights, target)
 
 
@@ -107,6 +106,61 @@ def _disc(diameter_cells: int) -> np.ndarray:
     return np.hypot(x - r, y - r) <= r + 1e-9
 
 
+def _disc_rectangles(diameter_cells: int) -> list[tuple[int, int, int, int]]:
+    """The disc (`_disc`) as a union of rectangles (row0, row1, col0, col1), inclusive: for each
+    row of its upper half, that row's span over every row down to its mirror (rows widen toward
+    the middle, so each rectangle lies in the disc, and their union is it)."""
+    disc = _disc(diameter_cells)
+    out = set()
+    for a in range((diameter_cells + 1) // 2):
+        cols = np.flatnonzero(disc[a])
+        if len(cols):  # a small disc's first rows can be empty
+            out.add((a, diameter_cells - 1 - a, int(cols[0]), int(cols[-1])))
+    return sorted(out)
+
+
+def disc_opening(mask: np.ndarray, diameter_cells: int) -> np.ndarray:
+    """`scipy.ndimage.binary_opening(mask, structure=_disc(diameter_cells))`, by rectangle
+    counts on summed-area tables: erosion by a union of rectangles is the intersection of the
+    erosions by each, dilation the union of the dilations, and a rectangle's count is four
+    lookups. Ten times faster than scipy's, whose cost grows with the disc's area. (An opening
+    does not depend on where the disc's origin is, so long as both steps use the same.)"""
+    c = diameter_cells // 2
+    offsets = [(r0 - c, r1 - c, c0 - c, c1 - c) for r0, r1, c0, c1 in _disc_rectangles(diameter_cells)]
+    table = _summed_area(mask, diameter_cells)
+    eroded = np.ones(mask.shape, bool)
+    for r0, r1, c0, c1 in offsets:
+        eroded &= _rectangle_counts(table, mask.shape, diameter_cells, (r0, r1, c0, c1)) == (r1 - r0 + 1) * (
+            c1 - c0 + 1
+        )
+    table = _summed_area(eroded, diameter_cells)
+    opened = np.zeros(mask.shape, bool)
+    for r0, r1, c0, c1 in offsets:  # the dilation's structure: the erosion's, reflected
+        opened |= _rectangle_counts(table, mask.shape, diameter_cells, (-r1, -r0, -c1, -c0)) > 0
+    return opened
+
+
+def _summed_area(mask: np.ndarray, pad: int) -> np.ndarray:
+    """The summed-area table of `mask` zero-padded by `pad` cells (outside counts as empty)."""
+    table = np.zeros((mask.shape[0] + 2 * pad + 1, mask.shape[1] + 2 * pad + 1), np.int32)
+    table[1:, 1:] = np.pad(mask, pad).astype(np.int32).cumsum(0).cumsum(1)
+    return table
+
+
+def _rectangle_counts(table: np.ndarray, shape: tuple[int, int], pad: int, offsets) -> np.ndarray:
+    """(H, W): how many mask cells lie in rows [i + row0, i + row1] and columns [j + col0,
+    j + col1] (`offsets`, each within `pad`) of each cell (i, j)."""
+    r0, r1, c0, c1 = offsets
+    h, w = shape
+    top, bottom, left, right = pad + r0, pad + r1 + 1, pad + c0, pad + c1 + 1
+    return (
+        table[bottom : bottom + h, right : right + w]
+        - table[top : top + h, right : right + w]
+        - table[bottom : bottom + h, left : left + w]
+        + table[top : top + h, left : left + w]
+    )
+
+
 def could_hide_a_block(
     seen: np.ndarray, ceiling_m: np.ndarray, owners: np.ndarray, occupied: np.ndarray, workspace: Workspace
 ) -> np.ndarray:
@@ -117,7 +171,7 @@ def could_hide_a_block(
     out = unseen & (owners == UNSEEN)
     for height, width in HIDING_POSES:
         cells = max(1, int(np.floor(width / res)) - 1)  # a cell under the block's width: conservative
-        out |= binary_opening(unseen & (ceiling_m >= height - res), structure=_disc(cells))
+        out |= disc_opening(unseen & (ceiling_m >= height - res), cells)
     border = binary_dilation(unseen) & occupied  # seen block cells next to the unseen
     reach = int(np.ceil(CONTINUATION_REACH_M / res))
     for caster in np.unique(owners[unseen & (owners >= 0)]):

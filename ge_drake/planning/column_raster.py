@@ -1,0 +1,147 @@
+"""The perceived scene's columns as a raster for the model check: the geometry of
+`columns.scene_from_columns` (merged boxes, sides drawn in), answered without FCL.
+
+Every box the check sweeps has a vertical axis (the tool points straight down) and every
+perceived part is a vertical column standing on the table, so a box touches a column exactly when
+its bottom is at or below the column's top and their footprints overlap: a rotated rectangle
+against an axis-aligned one, four separating axes. Each cell of a merged box carries the box's
+top and the part of the box over that cell (the box's drawn-in sides on its outer cells); the
+cells' union is the box, so the raster answers as the boxes do. Building the BVH of a noisy
+camera's thousands of columns was half of a camera-only decision (issue 28); the raster is a few
+array passes. A test checks its verdicts against FCL's on the same boxes. One difference by
+design: the raster's columns are solid, so a box wholly inside a merged column touches it, where
+FCL's test of the column's faces would not (no query of the test's met that case).
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cached_property
+
+import fcl
+import numpy as np
+
+from ge_drake.core.config import Workspace
+from ge_drake.planning.columns import ColumnBoxes, column_boxes, columns_top_z_m
+from ge_drake.planning.model_check import TABLE, TOUCH_TOLERANCE_M, FclScene, SweptBox, make_scene, table_part
+
+# Boxes this close count as touching. The grasp depth and a d415 column's top are both whole
+# millimetres, so a finger's bottom often meets a top to the last bit, where FCL's closed-set
+# test answers by its rounding; the raster says touching there. (At 1e-9 it refused pushes that
+# FCL passes; at 1e-12 the two agree on every query of the test's scenes.)
+CONTACT_EPS_M = 1e-12
+
+
+class ColumnScene:
+    """Columns of `heights_m` owned by `owners` (as `scene_from_columns` takes them, merged),
+    and the table, for `ExactChecker`; `fcl` is the same scene as FCL objects, built on demand
+    (the arm's clearance check poses cylinders, which the raster does not answer)."""
+
+    def __init__(
+        self,
+        heights_m: np.ndarray,
+        owners: np.ndarray,
+        workspace: Workspace,
+        min_height_m: float,
+        footprint_m: np.ndarray | None = None,
+    ) -> None:
+        self.workspace = workspace
+        self.top_z_m = columns_top_z_m(heights_m, workspace)
+        self._boxes = column_boxes(heights_m, owners, workspace, min_height_m, footprint_m)
+        self._tops = np.full(heights_m.shape, -np.inf)  # a cell's column top in W; -inf: no column
+        self._owners = np.full(heights_m.shape, TABLE, dtype=np.int64)
+        self._cells = np.zeros((*heights_m.shape, 4))  # (center x, center y, half x, half y) of its column
+        for boxes in self._boxes:
+            self._paint(boxes)
+        size, (cx, cy) = workspace.table_size_m, workspace.center_xy_m
+        self._table_cell = np.array([[cx, cy, size / 2, size / 2]])
+        # The FCL table's top face is sunk by the touch tolerance (model_check.table_part).
+        self._table_top_z_m = workspace.table_top_z_m - TOUCH_TOLERANCE_M
+
+    def _paint(self, boxes: ColumnBoxes) -> None:
+        """Every cell of every box: its top, owner and its share of the box."""
+        n_rows, n_cols = boxes.row1 - boxes.row0, boxes.col1 - boxes.col0
+        counts = n_rows * n_cols
+        k = np.repeat(np.arange(len(counts)), counts)
+        local = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+        rows, cols = boxes.row0[k] + local // n_cols[k], boxes.col0[k] + local % n_cols[k]
+        ws, res = self.workspace, self.workspace.resolution_m
+        # Inner cell edges from the same formula as the boxes' own (columns.box_sides): the
+        # cells of a box tile it without gaps or overlaps.
+        x_lo = np.where(cols == boxes.col0[k], boxes.x[0][k], ws.x_min_m + cols * res)
+        x_hi = np.where(cols == boxes.col1[k] - 1, boxes.x[1][k], ws.x_min_m + (cols + 1) * res)
+        y_lo = np.where(rows == boxes.row0[k], boxes.y[0][k], ws.y_min_m + rows * res)
+        y_hi = np.where(rows == boxes.row1[k] - 1, boxes.y[1][k], ws.y_min_m + (rows + 1) * res)
+        self._tops[rows, cols] = ws.table_top_z_m + boxes.heights_m[k]
+        self._owners[rows, cols] = boxes.owner
+        center, half = ((x_lo + x_hi) / 2, (y_lo + y_hi) / 2), ((x_hi - x_lo) / 2, (y_hi - y_lo) / 2)
+        self._cells[rows, cols] = np.stack([*center, *half], axis=1)
+
+    @cached_property
+    def fcl(self) -> FclScene:
+        parts = [table_part(self.workspace)]
+        parts += [(b.mesh(self.workspace), fcl.Transform(), b.owner) for b in self._boxes]
+        return make_scene(parts, self.top_z_m)
+
+    def hits(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> bool:
+        """Whether `box` at (R, p) touches a column (or, unless `blocks_only`, the table)."""
+        bottom, footprint = _footprint(box, R, p)
+        if not blocks_only and self._touches_table(bottom, footprint):
+            return True
+        cells, _ = self._columns_under(bottom, footprint)
+        return bool(len(cells)) and bool(_overlaps(footprint, cells).any())
+
+    def owners_met(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> set[int]:
+        """The owners of the columns `box` at (R, p) touches, and TABLE for the table unless
+        `blocks_only`."""
+        bottom, footprint = _footprint(box, R, p)
+        cells, owners = self._columns_under(bottom, footprint)
+        met = set(np.unique(owners[_overlaps(footprint, cells)]).tolist()) if len(cells) else set()
+        if not blocks_only and self._touches_table(bottom, footprint):
+            met.add(TABLE)
+        return met
+
+    def _touches_table(self, bottom_z_m: float, footprint: tuple) -> bool:
+        return bottom_z_m <= self._table_top_z_m + CONTACT_EPS_M and bool(_overlaps(footprint, self._table_cell)[0])
+
+    def _columns_under(self, bottom_z_m: float, footprint: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """(cells (K, 4), owners (K,)) of the columns in the footprint's bounding window whose
+        tops reach the box's bottom."""
+        ws, res = self.workspace, self.workspace.resolution_m
+        (cx, cy), (ex, ey), *_ = footprint
+        n_rows, n_cols = self._tops.shape
+        ex, ey = ex + CONTACT_EPS_M, ey + CONTACT_EPS_M
+        c0, c1 = math.floor((cx - ex - ws.x_min_m) / res), math.floor((cx + ex - ws.x_min_m) / res)
+        r0, r1 = math.floor((cy - ey - ws.y_min_m) / res), math.floor((cy + ey - ws.y_min_m) / res)
+        window = (slice(max(r0, 0), min(r1, n_rows - 1) + 1), slice(max(c0, 0), min(c1, n_cols - 1) + 1))
+        reach = self._tops[window] >= bottom_z_m - CONTACT_EPS_M
+        if not reach.any():
+            return _NO_CELLS, _NO_OWNERS
+        return self._cells[window][reach], self._owners[window][reach]
+
+
+_NO_CELLS, _NO_OWNERS = np.zeros((0, 4)), np.zeros(0, np.int64)
+
+
+def _footprint(box: SweptBox, R: np.ndarray, p: np.ndarray) -> tuple[float, tuple]:
+    """(the box's bottom z, its footprint: (center (2,), half extents of its bounding rectangle,
+    the separating axes (4, 2): x, y and its own two, and its half lengths along them (4,))).
+    Scalar arithmetic: this runs for every query, thousands a decision."""
+    if R[2, 0] != 0.0 or R[2, 1] != 0.0:
+        raise ValueError("the column raster answers only boxes with a vertical axis (a top-down tool)")
+    a, b, c = box.half_m.tolist()
+    (r00, r01), (r10, r11) = R[0, :2].tolist(), R[1, :2].tolist()
+    ex, ey = abs(r00) * a + abs(r01) * b, abs(r10) * a + abs(r11) * b
+    axes = np.array([[1.0, 0.0], [0.0, 1.0], [r00, r10], [r01, r11]])
+    eps = CONTACT_EPS_M
+    return float(p[2]) - c, (p[:2], (ex, ey), axes, np.array([ex + eps, ey + eps, a + eps, b + eps]))
+
+
+def _overlaps(footprint: tuple, cells: np.ndarray) -> np.ndarray:
+    """(K,) bool: whether the rotated rectangle `footprint` meets each closed axis-aligned
+    rectangle `cells` (center x, center y, half x, half y): no separating axis among x, y and
+    its own two (a rectangle's projection on an axis: its center's, plus or minus its half
+    sides' projections)."""
+    center, _, axes, reach = footprint
+    gap = np.abs((cells[:, :2] - center) @ axes.T)  # (K, 4) center distances along each axis
+    return (gap <= reach + cells[:, 2:] @ np.abs(axes).T).all(axis=1)

@@ -1,0 +1,73 @@
+"""The camera-only model check's raster of columns (planning.column_raster) answers as FCL does
+on the same boxes, and its fast disc opening is scipy's."""
+
+import numpy as np
+import pytest
+from scipy.ndimage import binary_opening
+
+from ge_drake.core.config import DEFAULT_CONFIG
+from ge_drake.core.scene import random_scene
+from ge_drake.perception.instances import OCCUPIED_MIN_M
+from ge_drake.planning.column_raster import ColumnScene
+from ge_drake.planning.model_check import TABLE, ExactChecker, SweptBox
+from ge_drake.planning.scene_model import _disc, disc_opening, perceived_scene
+from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.observe import observe
+
+
+def verdicts(checker: ExactChecker, pixel, angle: float, opening: float):
+    return (
+        checker.grasp(pixel, angle, opening),
+        checker.push(pixel, angle),
+        checker.edge_push(pixel, angle),
+        checker.closing_owners(pixel, angle, opening),
+        checker.descent_blockers(pixel, angle, opening),
+    )
+
+
+def test_the_raster_answers_every_query_as_fcl_on_the_same_perceived_columns(d415):
+    """Grasps at several openings, pushes and edge pushes, and which objects a grasp closes on
+    and strikes, on a d415 frame's perceived scene (whole-millimetre depth: finger bottoms meet
+    column tops to the last bit): the raster and FCL's BVH of the same boxes agree on every one."""
+    seed = 9142
+    spec = random_scene(12, seed)
+    station = d415.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    ws = station.config.workspace
+    perceived = perceived_scene(obs, obs.target_mask, ws)
+    raster = perceived.scene
+    assert isinstance(raster, ColumnScene)
+    checkers = [
+        ExactChecker(scene, obs.depth_heightmap_m, workspace=ws, clearance_m=0.003, target=perceived.target)
+        for scene in (raster, raster.fcl)
+    ]
+    rng = np.random.default_rng(seed)
+    occupied = np.argwhere(obs.depth_heightmap_m > OCCUPIED_MIN_M)
+    pixels = np.concatenate([occupied[rng.integers(len(occupied), size=100)], rng.integers(0, ws.cells, (20, 2))])
+    answers = [[], []]
+    for row, col in pixels:
+        angle, opening = float(rng.uniform(0, np.pi)), float(rng.choice([0.02, 0.05, 0.085]))
+        for checker, out in zip(checkers, answers):
+            out.append(verdicts(checker, (int(row), int(col)), angle, opening))
+    assert answers[0] == answers[1]
+    # The sample is not trivial: descents and pushes pass and fail, and meet several objects.
+    for verdict in ([a[0][0] for a in answers[0]], [a[1] for a in answers[0]]):
+        assert 0 < sum(verdict) < len(verdict)
+    assert len(set().union(*(a[4] for a in answers[0])) - {TABLE}) >= 5
+
+
+def test_the_raster_refuses_a_tilted_box():
+    """The raster's footprint test holds for boxes with a vertical axis only: any other is an error."""
+    raster = ColumnScene(np.zeros((4, 4)), np.zeros((4, 4), int), DEFAULT_CONFIG.workspace, OCCUPIED_MIN_M)
+    tilted = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    with pytest.raises(ValueError, match="vertical axis"):
+        raster.hits(SweptBox.of_size((0.01, 0.01, 0.01)), tilted, np.zeros(3))
+
+
+@pytest.mark.parametrize("diameter", [1, 2, 3, 11, 21, 24])
+def test_the_disc_opening_is_scipys(diameter):
+    rng = np.random.default_rng(diameter)
+    for density in (0.5, 0.8, 0.95, 0.99):
+        mask = rng.random((60, 70)) < density
+        assert np.array_equal(disc_opening(mask, diameter), binary_opening(mask, structure=_disc(diameter)))
