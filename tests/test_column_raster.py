@@ -9,6 +9,7 @@ from ge_drake.core.config import DEFAULT_CONFIG
 from ge_drake.core.scene import random_scene
 from ge_drake.perception.instances import OCCUPIED_MIN_M
 from ge_drake.planning.column_raster import ColumnScene
+from ge_drake.planning.generators import Candidates
 from ge_drake.planning.model_check import TABLE, ExactChecker, SweptBox
 from ge_drake.planning.scene_model import _disc, disc_opening, perceived_scene
 from ge_drake.sim.episode import prepare_scene
@@ -55,14 +56,26 @@ def test_the_raster_answers_every_query_as_fcl_on_the_same_perceived_columns(d41
     for verdict in ([a[0][0] for a in answers[0]], [a[1] for a in answers[0]]):
         assert 0 < sum(verdict) < len(verdict)
     assert len(set().union(*(a[4] for a in answers[0])) - {TABLE}) >= 5
+    # The batched checks the policy runs (every candidate's query at once) answer the same too.
+    openings = (0.085, 0.06, 0.04, 0.025)
+    grasps = Candidates("grasp", pixels, rng.uniform(0, np.pi, len(pixels)), np.ones(len(pixels), bool))
+    grasps = grasps.with_openings(rng.choice(openings, len(pixels)))
+    widest = [checker.widest_safe_openings(grasps, openings) for checker in checkers]
+    np.testing.assert_array_equal(*widest)
+    assert 0 < np.isfinite(widest[0]).sum() < len(pixels)
+    pushes = Candidates("push", pixels, grasps.angles_rad, np.ones(len(pixels), bool))
+    np.testing.assert_array_equal(*(checker.check(pushes) for checker in checkers))
 
 
 def test_the_raster_refuses_a_tilted_box():
     """The raster's footprint test holds for boxes with a vertical axis only: any other is an error."""
     raster = ColumnScene(np.zeros((4, 4)), np.zeros((4, 4), int), DEFAULT_CONFIG.workspace, OCCUPIED_MIN_M)
     tilted = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    box = SweptBox.of_size((0.01, 0.01, 0.01))
     with pytest.raises(ValueError, match="vertical axis"):
-        raster.hits(SweptBox.of_size((0.01, 0.01, 0.01)), tilted, np.zeros(3))
+        raster.hits(box, tilted, np.zeros(3))
+    with pytest.raises(ValueError, match="vertical axis"):
+        raster.hits_many(box, tilted[None], np.zeros((1, 3)))
 
 
 @pytest.mark.parametrize("diameter", [1, 2, 3, 11, 21, 24])

@@ -91,6 +91,42 @@ class ColumnScene:
         cells, _ = self._columns_under(bottom, footprint)
         return bool(len(cells)) and bool(_overlaps(footprint, cells).any())
 
+    def hits_many(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> np.ndarray:
+        """(N,) `hits` at each of the poses R (N, 3, 3), p (N, 3): every pose's window of cells
+        (one size, the largest) gathered at once, the footprint test on the cells its bottom
+        reaches."""
+        if not len(p):
+            return np.zeros(0, bool)
+        if np.any(R[:, 2, :2] != 0.0):
+            raise ValueError("the column raster answers only boxes with a vertical axis (a top-down tool)")
+        a, b, c = box.half_m.tolist()
+        extent = np.abs(R[:, :2, :2]) @ np.array([a, b])  # (N, 2): the bounding rectangles' half sides
+        axes = np.concatenate([np.broadcast_to(np.eye(2), (len(p), 2, 2)), R[:, :2, :2].transpose(0, 2, 1)], axis=1)
+        reach = np.concatenate([extent, np.broadcast_to([a, b], extent.shape)], axis=1) + CONTACT_EPS_M
+        center, bottom = p[:, :2], p[:, 2] - c
+        hit = np.zeros(len(p), bool)
+        if not blocks_only:
+            table = np.broadcast_to(self._table_cell, (len(p), 4))
+            hit |= (bottom <= self._table_top_z_m + CONTACT_EPS_M) & _overlaps_each(center, axes, reach, table)
+        rows, cols = self._windows(center, extent)
+        tops = self._tops[rows[:, :, None], cols[:, None, :]]
+        k, i, j = np.nonzero(tops >= (bottom - CONTACT_EPS_M)[:, None, None])
+        cells = self._cells[rows[k, i], cols[k, j]]
+        hit[k[_overlaps_each(center[k], axes[k], reach[k], cells)]] = True
+        return hit
+
+    def _windows(self, center: np.ndarray, extent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(rows (N, h), cols (N, w)): each footprint's window of cells, all as large as the
+        largest, clipped to the grid (a cell outside a footprint fails its test)."""
+        ws, res = self.workspace, self.workspace.resolution_m
+        lo = np.floor((center - extent - CONTACT_EPS_M - (ws.x_min_m, ws.y_min_m)) / res).astype(int)
+        hi = np.floor((center + extent + CONTACT_EPS_M - (ws.x_min_m, ws.y_min_m)) / res).astype(int)
+        size = (hi - lo).max(axis=0) + 1  # (x, y)
+        n_rows, n_cols = self._tops.shape
+        cols = np.clip(lo[:, :1] + np.arange(size[0]), 0, n_cols - 1)
+        rows = np.clip(lo[:, 1:] + np.arange(size[1]), 0, n_rows - 1)
+        return rows, cols
+
     def owners_met(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> set[int]:
         """The owners of the columns `box` at (R, p) touches, and TABLE for the table unless
         `blocks_only`."""
@@ -135,6 +171,13 @@ def _footprint(box: SweptBox, R: np.ndarray, p: np.ndarray) -> tuple[float, tupl
     axes = np.array([[1.0, 0.0], [0.0, 1.0], [r00, r10], [r01, r11]])
     eps = CONTACT_EPS_M
     return float(p[2]) - c, (p[:2], (ex, ey), axes, np.array([ex + eps, ey + eps, a + eps, b + eps]))
+
+
+def _overlaps_each(center: np.ndarray, axes: np.ndarray, reach: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """(K,) bool: `_overlaps` of footprint k (center (K, 2), axes (K, 4, 2), reach (K, 4)) and
+    cell k (K, 4)."""
+    gap = np.abs(np.einsum("kd,kad->ka", cells[:, :2] - center, axes))
+    return (gap <= reach + np.einsum("kd,kad->ka", cells[:, 2:], np.abs(axes))).all(axis=1)
 
 
 def _overlaps(footprint: tuple, cells: np.ndarray) -> np.ndarray:

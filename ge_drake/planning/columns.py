@@ -144,16 +144,29 @@ def column_boxes(
     min_height_m: float = FOOTPRINT_MIN_M,
     footprint_m: np.ndarray | None = None,
 ) -> list[ColumnBoxes]:
-    """The merged boxes of `scene_from_columns`, one set per owner."""
+    """The merged boxes of `scene_from_columns`, one set per owner (ascending)."""
     column = heights_m > min_height_m
+    if not column.any():
+        return []
     heights_mm = np.ceil(heights_m * 1000.0 - 1e-6).astype(np.int64)
     bounds = side_bounds(footprint_m, workspace) if footprint_m is not None else None
+    # Every owner's cells in one pass: a run breaks where the owner or the height changes (the
+    # key), so each box is one owner's, the boxes merging each owner's cells alone would give.
+    key = owners.astype(np.int64) * _OWNER_STRIDE + heights_mm
+    r0, r1, c0, c1, k = merged_columns(column, key)
+    owner = k // _OWNER_STRIDE
+    x, y = box_sides(r0, r1, c0, c1, workspace, bounds)
     out = []
-    for owner in np.unique(owners[column]):
-        r0, r1, c0, c1, h = merged_columns(column & (owners == owner), heights_mm)
-        x, y = box_sides(r0, r1, c0, c1, workspace, bounds)
-        out.append(ColumnBoxes(int(owner), r0, r1, c0, c1, h / 1000.0, x, y))
+    order = np.argsort(owner, kind="stable")
+    starts = np.flatnonzero(np.r_[True, owner[order][1:] != owner[order][:-1]])
+    for first, last in zip(starts, [*starts[1:], len(order)]):
+        i = order[first:last]
+        heights = (k[i] - owner[i] * _OWNER_STRIDE) / 1000.0
+        out.append(ColumnBoxes(int(owner[i[0]]), r0[i], r1[i], c0[i], c1[i], heights, x[:, i], y[:, i]))
     return out
+
+
+_OWNER_STRIDE = 1 << 24  # above any column's height in mm
 
 
 @dataclass

@@ -83,6 +83,10 @@ class FclScene:
         box.obj.setTransform(fcl.Transform(R, p))
         return touches(self._block_manager if blocks_only else self.manager, box.obj)
 
+    def hits_many(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> np.ndarray:
+        """(N,) `hits` at each of the poses R (N, 3, 3), p (N, 3)."""
+        return np.array([self.hits(box, R_k, p_k, blocks_only) for R_k, p_k in zip(R, p)], bool)
+
     def owners_met(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> set[int]:
         """The scene objects (owners) that `box` at (R, p) touches (`owners_touched`)."""
         if not self.hits(box, R, p, blocks_only):
@@ -111,6 +115,8 @@ class SceneQueries(Protocol):
     top_z_m: float
 
     def hits(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> bool: ...
+
+    def hits_many(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> np.ndarray: ...
 
     def owners_met(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> set[int]: ...
 
@@ -286,9 +292,11 @@ class ExactChecker:
 
     def _grasp_pose(self, pixel, angle_rad: float, opening_m: float | None):
         parts, closing = self._open_parts(self.rg2.opening_or_max(opening_m))
+        return parts, closing, *self._grasp_pose_G(pixel, angle_rad)
+
+    def _grasp_pose_G(self, pixel, angle_rad: float) -> tuple[np.ndarray, np.ndarray]:
         z_T = grasp_tool_height_m(float(self.depth[pixel]), self.primitives, self.workspace)
-        R, p_WG = self._pose_G(pixel, z_T, angle_rad)
-        return parts, closing, R, p_WG
+        return self._pose_G(pixel, z_T, angle_rad)
 
     def grasp(self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None) -> tuple[bool, bool]:
         """(the open gripper's descent touches nothing, the closing region meets a block it can
@@ -318,21 +326,49 @@ class ExactChecker:
 
     def widest_safe_openings(self, candidates: Candidates, openings_m: tuple[float, ...]) -> np.ndarray:
         """(N,) the widest opening of `openings_m` (widest first), no wider than the candidate's
-        own, at which its grasp passes the exact check; NaN where none does."""
+        own, at which its grasp passes the exact check; NaN where none does. Each opening is
+        one batch of the candidates no wider one passed: each query asked of the whole batch at
+        once (a raster scene answers a batch in a few array passes)."""
         out = np.full(len(candidates), np.nan)
-        for k, (pixel, angle) in enumerate(zip(candidates.pixels, candidates.angles_rad)):
-            own = candidates.opening_m(k) or self.rg2.max_opening_m
-            for opening in (w for w in openings_m if w <= own + 1e-9):
-                if all(self.grasp(tuple(pixel), float(angle), opening)):
-                    out[k] = opening
-                    break
+        own = np.array([candidates.opening_m(k) or self.rg2.max_opening_m for k in range(len(candidates))])
+        poses = self._grasp_poses(candidates.pixels, candidates.angles_rad)  # the same at every opening
+        pending = np.ones(len(candidates), bool)
+        for opening in openings_m:
+            ask = np.flatnonzero(pending & (opening <= own + 1e-9))
+            passed = ask[self._grasps_pass_at(poses[0][ask], poses[1][ask], opening)]
+            out[passed], pending[passed] = opening, False
         return out
+
+    def _grasp_poses(self, pixels: np.ndarray, angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(R (N, 3, 3), p_WG (N, 3)): the grasps' gripper poses, each as `grasp` computes it."""
+        poses = [self._grasp_pose_G(tuple(px), float(a)) for px, a in zip(pixels, angles_rad)]
+        return np.array([R for R, _ in poses]).reshape(-1, 3, 3), np.array([p for _, p in poses]).reshape(-1, 3)
+
+    def _grasps_pass_at(self, R: np.ndarray, p_WG: np.ndarray, opening_m: float) -> np.ndarray:
+        parts, closing = self._open_parts(self.rg2.opening_or_max(opening_m))
+        ok = self._descents_free(parts, R, p_WG)
+        ask = np.flatnonzero(ok)
+        ok[ask] = self.scene.hits_many(closing, R[ask], p_WG[ask] + R[ask] @ self._closing_offset_G, blocks_only=True)
+        for k in np.flatnonzero(ok) if self.target is not None else ():
+            met = self.scene.owners_met(closing, R[k], p_WG[k] + R[k] @ self._closing_offset_G, blocks_only=True)
+            ok[k] = not (self.target in met and len(met) > 1)
+        return ok
+
+    def _descents_free(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray) -> np.ndarray:
+        """(N,) `_descent_free` of each pose, part by part over the poses still free."""
+        free = np.ones(len(p_WG), bool)
+        for box, offset, bottom in zip(parts.boxes, parts.offsets_G, parts.bottoms_G):
+            ask = np.flatnonzero(free & (p_WG[:, 2] - bottom <= self.scene.top_z_m + TOUCH_TOLERANCE_M))
+            free[ask] = ~self.scene.hits_many(box, R[ask], p_WG[ask] + R[ask] @ offset)
+        return free
 
     def push(self, pixel: tuple[int, int], angle_rad: float) -> bool:
         """The closed gripper's descent to the push height at the start touches nothing."""
+        return self._descent_free(self._closed, *self._push_pose(pixel, angle_rad))
+
+    def _push_pose(self, pixel: tuple[int, int], angle_rad: float) -> tuple[np.ndarray, np.ndarray]:
         z_T = push_tool_height_m(float(self.depth[pixel]), self.primitives, self.rg2, self.workspace)
-        R, p_WG = self._pose_G(pixel, z_T, angle_rad + np.pi / 2)
-        return self._descent_free(self._closed, R, p_WG)
+        return self._pose_G(pixel, z_T, angle_rad + np.pi / 2)
 
     def edge_push(self, pixel: tuple[int, int], angle_rad: float) -> bool:
         """The edge rule's push (primitives.edge_push_geometry): the closed gripper's descent at
@@ -345,7 +381,14 @@ class ExactChecker:
         """Exact verdicts (N,) bool for grasp or push candidates."""
         if candidates.kind == "grasp":
             return self.check_grasps(candidates).valid
-        return np.array([self.push(tuple(p), a) for p, a in zip(candidates.pixels, candidates.angles_rad)], dtype=bool)
+        return self.pushes_free(candidates.pixels, candidates.angles_rad)
+
+    def pushes_free(self, pixels: np.ndarray, angles_rad: np.ndarray) -> np.ndarray:
+        """(N,) `push` of each, its queries asked of the whole batch at once."""
+        if not len(pixels):
+            return np.zeros(0, bool)
+        poses = [self._push_pose(tuple(px), float(a)) for px, a in zip(pixels, angles_rad)]
+        return self._descents_free(self._closed, np.stack([R for R, _ in poses]), np.stack([p for _, p in poses]))
 
     def check_grasps(self, candidates: Candidates) -> GraspVerdicts:
         out = [

@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import binary_dilation, distance_transform_edt
+from scipy.ndimage import binary_dilation, distance_transform_edt, find_objects
 
 from ge_drake.core.blocks import BLOCK_SHAPES, SHAPES
 from ge_drake.core.config import Workspace
@@ -174,14 +174,15 @@ def could_hide_a_block(
         out |= disc_opening(unseen & (ceiling_m >= height - res), cells)
     border = binary_dilation(unseen) & occupied  # seen block cells next to the unseen
     reach = int(np.ceil(CONTINUATION_REACH_M / res))
-    for caster in np.unique(owners[unseen & (owners >= 0)]):
-        shadow = unseen & (owners == caster)
+    seen_blocks: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # a block's seen cells, their extremes
+    # Each caster's shadow's bounding box, all in one pass (labels from 1).
+    shadows = find_objects(np.where(unseen & (owners >= 0), owners + 1, 0))
+    for caster, box in enumerate(shadows):
+        if box is None:
+            continue
         # Only the window around this caster's shadow (and the reach beyond it) matters.
-        rs, cs = np.nonzero(shadow)
-        window = (
-            slice(max(0, rs.min() - reach), rs.max() + reach + 1),
-            slice(max(0, cs.min() - reach), cs.max() + reach + 1),
-        )
+        window = tuple(slice(max(0, side.start - reach), side.stop + reach) for side in box)
+        shadow = unseen[window] & (owners[window] == caster)
         others = border[window] & (owners[window] != caster)
         if not others.any():
             continue
@@ -190,15 +191,19 @@ def could_hide_a_block(
         # below the height it shows at the border, its continuation would have been seen.
         ceiling = ceiling_m[window]
         runs_on = ceiling >= ceiling[rows, cols] - CONTINUATION_SLACK_M
-        near = shadow[window] & (distance * res <= CONTINUATION_REACH_M) & runs_on
+        near = shadow & (distance * res <= CONTINUATION_REACH_M) & runs_on
         q_rows, q_cols = np.nonzero(near)
         block = owners[window][rows[near], cols[near]]  # the seen block each cell would continue
         q_rows, q_cols = q_rows + window[0].start, q_cols + window[1].start
         keep = np.zeros(len(q_rows), bool)
-        for b in np.unique(block):
+        for b in np.unique(block).tolist():
+            if b not in seen_blocks:
+                # The block's seen cells: its shadow (owned by it too) is not where it was seen.
+                cells = (owners == b) & seen
+                seen_blocks[b] = cells, extreme_cells(cells)
             mine = block == b
-            # The block's seen cells: its shadow (owned by it too) is not where it was seen.
-            keep[mine] = convex_continuation(q_rows[mine], q_cols[mine], (owners == b) & seen, seen, occupied, res)
+            cells, ends = seen_blocks[b]
+            keep[mine] = convex_continuation(q_rows[mine], q_cols[mine], cells, seen, occupied, res, ends)
         out[q_rows[keep], q_cols[keep]] = True
     return out
 
@@ -218,13 +223,20 @@ def extreme_cells(cells: np.ndarray) -> np.ndarray:
 
 
 def convex_continuation(
-    q_rows: np.ndarray, q_cols: np.ndarray, block: np.ndarray, seen: np.ndarray, occupied: np.ndarray, res: float
+    q_rows: np.ndarray,
+    q_cols: np.ndarray,
+    block: np.ndarray,
+    seen: np.ndarray,
+    occupied: np.ndarray,
+    res: float,
+    ends: np.ndarray | None = None,
 ) -> np.ndarray:
     """(N,) bool: whether the seen block `block` (cells) can run on hidden to each cell q. A
     block is convex: with q, it holds every segment from q to its seen part, and the camera
     would have seen it wherever that segment crosses a seen cell showing the bare table; and it
-    is no longer than the longest block (where its seen part is, it is not two blocks merged)."""
-    ends = extreme_cells(block)
+    is no longer than the longest block (where its seen part is, it is not two blocks merged).
+    `ends`: `extreme_cells(block)`, when the caller has it."""
+    ends = extreme_cells(block) if ends is None else ends
     q = np.stack([q_rows, q_cols], axis=1).astype(float)
     span = np.linalg.norm(ends[:, None] - ends[None], axis=-1).max() * res
     keep = np.ones(len(q), bool)
@@ -235,6 +247,7 @@ def convex_continuation(
     length = np.linalg.norm(ends[None] - q[:, None], axis=-1)[..., None]  # (N, 8, 1) cells
     inner = (t * length >= SEGMENT_END_CELLS) & ((1 - t) * length >= SEGMENT_END_CELLS)
     cells = np.rint(points).astype(int)
-    bare = seen & ~occupied & ~block
-    crosses = (bare[cells[..., 0], cells[..., 1]] & inner).any(axis=(1, 2))
+    at = (cells[..., 0], cells[..., 1])
+    bare = seen[at] & ~occupied[at] & ~block[at]  # at the samples only: a full map each call cost more
+    crosses = (bare & inner).any(axis=(1, 2))
     return keep & ~crosses
