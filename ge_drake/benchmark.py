@@ -60,7 +60,7 @@ from ge_drake.core.validation import (
     output_folder,
 )
 from ge_drake.planning.evaluators.weights import EvaluatorError
-from ge_drake.planning.policy import DEFAULT_WEIGHTS, POLICIES, make_policy, policy_settings
+from ge_drake.planning.policy import POLICIES, default_weights, make_policy, policy_settings
 from ge_drake.sim.camera_noise import CAMERA_MODELS
 from ge_drake.study.benchmark import (
     DEFAULT_GI_DIR,
@@ -132,6 +132,7 @@ def _what_was_run(run: dict[str, Any]) -> dict[str, Any]:
 
 def run_main(args: argparse.Namespace, command: list[str]) -> int:
     config = with_camera(load_config(args.config), args.camera)
+    args.weights = args.weights or default_weights(config.camera.model)
     protocol = protocol_from_args(args)
     for job in protocol.jobs()[:: max(1, protocol.trials)]:  # every case loads, before anything runs
         protocol.scene(job, config)
@@ -268,14 +269,21 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--target-index", type=int, default=None, help="files protocol: the target's object line")
     run.add_argument("--jitter-mm", type=float, default=2.0, help="preset protocols: start-pose jitter per trial")
     run.add_argument("--jitter-deg", type=float, default=2.0, help="preset protocols: start-yaw jitter per trial")
-    run.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS, help="evaluator weights (grasp/, push/)")
+    run.add_argument(
+        "--weights",
+        type=Path,
+        default=None,
+        help="evaluator weights (grasp/, push/); default: those trained on the camera's frames "
+        "(models/evaluators/fast-d415 for d415, fast for ideal)",
+    )
     run.add_argument("--rule", choices=("paper", "reference"), default="paper")
     run.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
     run.add_argument(
         "--camera",
         choices=CAMERA_MODELS,
-        default=None,
-        help="the camera: ideal (exact render, the default) or d415 (a RealSense D415's noise and holes)",
+        default="d415",
+        help="the camera: d415 (a RealSense D415's noise and holes, the default: the planner sees what a "
+        "real camera gives) or ideal (the exact render, as the tables before 2026-12-21 ran)",
     )
     run.add_argument("--workers", type=int, default=2, help="local worker processes (one station each)")
     run.add_argument(

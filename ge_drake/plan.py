@@ -54,7 +54,7 @@ from ge_drake.perception.perceive import observation_from_frame
 from ge_drake.perception.segmentation import TargetColor, parse_target, segment_color
 from ge_drake.planning.evaluators.weights import EvaluatorError
 from ge_drake.planning.model_check import TABLE
-from ge_drake.planning.policy import DEFAULT_WEIGHTS, PlanningContext, make_policy
+from ge_drake.planning.policy import D415_WEIGHTS, PlanningContext, make_policy
 from ge_drake.planning.primitives import planner_for
 from ge_drake.sim.station import Q_HOME
 from ge_drake.study.plots import decision_figure
@@ -88,7 +88,13 @@ def build_parser() -> argparse.ArgumentParser:
         required=True,
         help=f"the target's color: one of {', '.join(sorted(TARGET_COLORS))}, or any RGB as '#c83232' or '200,50,50'",
     )
-    parser.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS, help="evaluators (grasp/, push/)")
+    parser.add_argument(
+        "--weights",
+        type=Path,
+        default=D415_WEIGHTS,
+        help="evaluators (grasp/, push/); default: those trained on the d415 camera model's frames, "
+        "the nearest to a real RealSense's",
+    )
     parser.add_argument("--config", type=Path, default=None, help="YAML overriding the default configuration")
     parser.add_argument("--policy-seed", type=int, default=0, help="the generators' sampling seed")
     parser.add_argument(

@@ -28,7 +28,7 @@ from ge_drake.core.validation import (
 from ge_drake.export.limits import ExportError
 from ge_drake.export.writers import export_episode
 from ge_drake.planning.evaluators.weights import EvaluatorError
-from ge_drake.planning.policy import DEFAULT_WEIGHTS, POLICIES, make_policy
+from ge_drake.planning.policy import POLICIES, default_weights, make_policy
 from ge_drake.sim.camera_noise import CAMERA_MODELS
 from ge_drake.sim.episode import run_episode
 from ge_drake.sim.execution import execute
@@ -102,9 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--weights",
         type=Path,
-        default=DEFAULT_WEIGHTS,
+        default=None,
         help="evaluator weights: a folder holding grasp/ and push/ (model.safetensors, card.json); "
-        "default: the shipped ones",
+        "default: the shipped ones trained on the camera's frames (fast, or fast-d415 with --camera d415)",
     )
     run.add_argument(
         "--rule",
@@ -226,6 +226,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         check_args(args)
         config = with_camera(load_config(args.config), args.camera)
+        args.weights = args.weights or default_weights(config.camera.model)
         spec = scene_from_args(args, config)
     except (SceneError, ValueError) as error:
         print(f"error: {one_line(error)}", file=sys.stderr)

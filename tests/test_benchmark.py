@@ -356,13 +356,14 @@ def test_a_run_written_before_a_protocol_field_existed_resumes(small_run, tmp_pa
 
 def test_a_resume_after_the_weights_changed_on_disk_is_refused(small_run, tmp_path):
     """Issue 31: the run records its weights' digest; the same command after the weights file
-    changed is refused with one line, and with the same bytes elsewhere it resumes."""
-    from ge_drake.core.files import MODELS_DIR
+    changed is refused with one line, and with the same bytes elsewhere it resumes. (The run's
+    default weights follow its camera: the d415's.)"""
+    from ge_drake.planning.policy import D415_WEIGHTS
 
     run_dir = copy_of(small_run, tmp_path)
     same, changed = tmp_path / "same", tmp_path / "changed"
-    shutil.copytree(MODELS_DIR / "evaluators" / "fast", same)
-    shutil.copytree(MODELS_DIR / "evaluators" / "fast", changed)
+    shutil.copytree(D415_WEIGHTS, same)
+    shutil.copytree(D415_WEIGHTS, changed)
     weights = changed / "push" / "model.safetensors"
     weights.write_bytes(weights.read_bytes()[:-2] + b"\0\0")  # one tensor's last value changed
     before = (run_dir / "baseline" / "trials.jsonl").read_text()
@@ -371,3 +372,11 @@ def test_a_resume_after_the_weights_changed_on_disk_is_refused(small_run, tmp_pa
     assert "another protocol, weights or configuration" in refused.stderr
     assert run_cli("benchmark", *SMALL, "--workers", "1", "--weights", same, "--out", run_dir).returncode == 0
     assert (run_dir / "baseline" / "trials.jsonl").read_text() == before
+
+
+def test_the_benchmark_runs_the_d415_camera_and_its_weights_by_default(small_run):
+    """Issue 28: a benchmark's planner sees what a real camera gives unless told otherwise, and
+    its evaluators are the ones trained on that camera's frames."""
+    run = json.loads((small_run / "run.json").read_text())
+    assert run["config"]["camera"]["model"] == "d415"
+    assert run["weights"].endswith("fast-d415")

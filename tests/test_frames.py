@@ -8,7 +8,7 @@ from ge_drake.core.scene import random_scene
 from ge_drake.perception.frame_files import load_frame, save_frame
 from ge_drake.perception.heightmaps import make_heightmaps
 from ge_drake.perception.perceive import observation_from_frame
-from ge_drake.planning.policy import DEFAULT_WEIGHTS, PlanningContext, make_policy
+from ge_drake.planning.policy import D415_WEIGHTS, PlanningContext, make_policy
 from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.observe import camera_frame, observe
 
@@ -47,10 +47,10 @@ def test_the_decision_from_a_saved_frame_is_the_episodes_decision(d415, tmp_path
     """ge (the camera-only planner) in the episode (given the station, reading only its configuration) and from the
     frame's files (given only the configuration) choose the same action."""
     station, spec = scene(d415, 15, 5)
-    in_episode = make_policy("ge", DEFAULT_WEIGHTS, seed=0)(observe(station, spec), station, spec, None)
+    in_episode = make_policy("ge", D415_WEIGHTS, seed=0)(observe(station, spec), station, spec, None)
     loaded = load_frame(save_frame(tmp_path / "frame", camera_frame(station, spec)))
     obs = observation_from_frame(loaded, spec.target.label, station.config.workspace, station.config.perception)
-    from_files = make_policy("ge", DEFAULT_WEIGHTS, seed=0)(obs, PlanningContext(station.config), None, None)
+    from_files = make_policy("ge", D415_WEIGHTS, seed=0)(obs, PlanningContext(station.config), None, None)
     assert from_files.primitive == in_episode.primitive and from_files.pixel == in_episode.pixel
     assert from_files.angle_rad == in_episode.angle_rad and from_files.opening_m == in_episode.opening_m
     assert from_files.score == pytest.approx(in_episode.score, abs=1e-6)

@@ -371,6 +371,13 @@ POLICIES = ("baseline", "sct", *ABLATIONS)  # every policy a command can name
 
 
 DEFAULT_WEIGHTS = MODELS_DIR / "evaluators" / "fast"  # the shipped evaluators: grasp/, push/
+# The same evaluators trained on frames from the d415 camera model (issue 28).
+D415_WEIGHTS = MODELS_DIR / "evaluators" / "fast-d415"
+
+
+def default_weights(camera_model: str) -> Path:
+    """The shipped evaluators trained on frames from `camera_model`."""
+    return D415_WEIGHTS if camera_model == "d415" else DEFAULT_WEIGHTS
 
 
 def policy_settings(name: str, rule: str = "paper") -> dict[str, Any]:
