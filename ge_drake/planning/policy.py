@@ -371,8 +371,7 @@ POLICIES = ("baseline", "sct", *ABLATIONS)  # every policy a command can name
 
 
 DEFAULT_WEIGHTS = MODELS_DIR / "evaluators" / "fast"  # the shipped evaluators: grasp/, push/
-# The same evaluators trained on frames from the d415 camera model (issue 28).
-D415_WEIGHTS = MODELS_DIR / "evaluators" / "fast-d415"
+D415_WEIGHTS = MODELS_DIR / "evaluators" / "fast-d415"  # the same, trained on the d415 camera's frames
 
 
 def default_weights(camera_model: str) -> Path:
@@ -392,10 +391,8 @@ def make_policy(name: str, weights: Path, rule: str = "paper", seed: int = 0):
     """The policy called `name` (one of POLICIES); `weights` a folder holding grasp/ and push/
     evaluators (unused by baseline, sct and random_choice). Raises EvaluatorError for missing or
     broken weights."""
-    if name == "baseline":
-        return baseline_policy
-    if name == "sct":
-        return sct_grasp_policy
+    if name in ("baseline", "sct"):
+        return baseline_policy if name == "baseline" else sct_grasp_policy
     cfg = GEConfig(rule=rule, **ABLATIONS[name])
     if cfg.choice == "random":
         return GEPolicy(None, None, cfg, seed=seed)
