@@ -5,11 +5,13 @@ import numpy as np
 import pytest
 
 from ge_drake.core.scene import random_scene
+from ge_drake.export.replay import replay_in_scene
 from ge_drake.perception.frame_files import load_frame, save_frame
 from ge_drake.perception.heightmaps import make_heightmaps
 from ge_drake.perception.perceive import observation_from_frame
 from ge_drake.planning.policy import D415_WEIGHTS, PlanningContext, make_policy
 from ge_drake.sim.episode import prepare_scene
+from ge_drake.sim.execution import execute
 from ge_drake.sim.observe import camera_frame, observe
 
 
@@ -68,6 +70,19 @@ def test_the_decision_from_a_saved_frame_is_the_episodes_decision(d415, tmp_path
         in_episode.angle_rad,
     )
     assert action["value"] == pytest.approx(in_episode.score, abs=1e-6)
+    # The files, driven in the station from the state the episode started from (the scene
+    # settled again: bit-identical), do what the episode's own action does, the flange passing
+    # each key pose within 1 mm (issue 29, part 4; bench_plan_agreement.py runs 40 scenes).
+    prepare_scene(station, spec)
+    replayed = replay_in_scene(station, tmp_path / "plan" / "ur5e")[0]
+    assert max(replayed["closest_approach_m"]) < 1e-3, replayed["closest_approach_m"]
+    prepare_scene(station, spec)
+    episode = execute(station, spec, in_episode)
+    if in_episode.primitive == "grasp":
+        assert episode.held_objects and replayed["held_objects"] == episode.held_objects
+    else:
+        target = station.object_poses()[spec.target_index].translation()
+        assert np.linalg.norm(np.array(replayed["object_xyz_m"][spec.target_index]) - target) < 0.01
 
 
 def test_run_episode_saves_each_steps_frame_in_real_camera_formats(tmp_path):
