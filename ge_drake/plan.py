@@ -41,6 +41,7 @@ from ge_drake.core.blocks import TARGET_COLORS
 from ge_drake.core.config import Config, load_config
 from ge_drake.core.decisions import Decision, NoAction
 from ge_drake.core.files import atomic_write_json, pose_record
+from ge_drake.core.timing import timed
 from ge_drake.core.validation import InputError, OneLineParser, one_line, output_folder
 from ge_drake.export.checks import check_dir
 from ge_drake.export.clearance import arm_contact
@@ -181,7 +182,7 @@ def clear_of_the_scene(action, scene) -> None:
     """ExportError where the planned arm would touch what the camera perceived
     (`export.clearance`): the free move from --q-start, the arm's links all along."""
     free_move_end_s = float(action.key_poses[0]["t"])
-    contact = arm_contact(action.joint_trajectory, free_move_end_s, scene.fcl) if scene is not None else None
+    contact = arm_contact(action.joint_trajectory, free_move_end_s, scene) if scene is not None else None
     if contact is not None:
         what = "the table" if contact.owner == TABLE else f"perceived object {contact.owner}"
         phase = "moving from --q-start" if contact.t_s <= free_move_end_s else "during the action"
@@ -223,26 +224,28 @@ def main(argv: list[str] | None = None) -> int:
         print(f"no action: {reason}", file=sys.stderr)
         return 1
     record, plan = decision_record(decision, obs, config, policy, perceive_s)
-    try:
-        actions = [plan_action(plan, q_start, ur5e_limits())]
-        clear_of_the_scene(actions[0], policy.last_scene)
-        index = write_actions(actions, args.out / "ur5e", rate_hz=args.export_rate, servo=servo)
-        check_dir(index.parent)
-    except ExportError as error:
-        record["trajectory"] = {"error": one_line(error)}
-        atomic_write_json(args.out / "decision.json", record)
-        print(f"no arm trajectory: {one_line(error)}", file=sys.stderr)
-        return 1
+    with timed(record["wall_s"], "trajectory"):
+        try:
+            actions = [plan_action(plan, q_start, ur5e_limits())]
+            clear_of_the_scene(actions[0], policy.last_scene)
+            index = write_actions(actions, args.out / "ur5e", rate_hz=args.export_rate, servo=servo)
+            check_dir(index.parent)
+        except ExportError as error:
+            record["trajectory"] = {"error": one_line(error)}
+            atomic_write_json(args.out / "decision.json", record)
+            print(f"no arm trajectory: {one_line(error)}", file=sys.stderr)
+            return 1
     record["trajectory"] = {"index": str(index.relative_to(args.out)), "q_start": q_start.tolist()}
+    with timed(record["wall_s"], "picture"):
+        decision_figure(
+            obs.color_heightmap,
+            obs.target_mask,
+            policy.last_scored,
+            decision,
+            args.out / "decision.png",
+            f"{target} target: {decision.primitive}{value_text(decision)}",
+        )
     atomic_write_json(args.out / "decision.json", record)
-    decision_figure(
-        obs.color_heightmap,
-        obs.target_mask,
-        policy.last_scored,
-        decision,
-        args.out / "decision.png",
-        f"{target} target: {decision.primitive}{value_text(decision)}",
-    )
     print(
         f"{decision.primitive} at pixel {tuple(decision.pixel)}, {np.degrees(decision.angle_rad):.0f} deg"
         f"{value_text(decision)}: {args.out / 'decision.json'}"

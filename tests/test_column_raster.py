@@ -65,6 +65,13 @@ def test_the_raster_answers_every_query_as_fcl_on_the_same_perceived_columns(d41
     assert 0 < np.isfinite(widest[0]).sum() < len(pixels)
     pushes = Candidates("push", pixels, grasps.angles_rad, np.ones(len(pixels), bool))
     np.testing.assert_array_equal(*(checker.check(pushes) for checker in checkers))
+    # The FCL scene built only near a query (the arm's clearance check) answers it as the whole.
+    for row, col in pixels[:40]:
+        x, y = ws.xy_of_pixel(int(row), int(col))
+        around = np.array([[x - 0.02, x + 0.02, y - 0.02, y + 0.02]])
+        probe = SweptBox.of_size((0.03, 0.03, 0.04))
+        pose = (np.eye(3), np.array([x, y, 0.02]))
+        assert raster.fcl_near(around).owners_met(probe, *pose) == raster.fcl.owners_met(probe, *pose)
 
 
 def test_the_raster_refuses_a_tilted_box():

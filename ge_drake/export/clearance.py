@@ -23,7 +23,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
 from ge_drake.core.gripper import RG2
-from ge_drake.planning.model_check import FclScene, owners_touched, touches
+from ge_drake.planning.model_check import owners_touched, touches
 from ge_drake.sim.station.model import add_ur5e_with_tool
 
 ARM_CLEARANCE_M = 0.005
@@ -74,35 +74,49 @@ def _arm_model():
     return plant, arm, parts
 
 
-def arm_contact(joint_trajectory: np.ndarray, free_move_end_s: float, scene: FclScene) -> ArmContact | None:
+def arm_contact(joint_trajectory: np.ndarray, free_move_end_s: float, scene) -> ArmContact | None:
     """The first sample (t, then the UR joints) of `joint_trajectory` at which a part touches
-    the perceived `scene`, as the module docstring says; None if none does."""
+    the perceived `scene` (an FclScene, or a ColumnScene: anything with `top_z_m` and
+    `fcl_near`), as the module docstring says; None if none does. The scene's FCL objects are
+    built only near the parts that reach down to it: a noisy camera's whole scene takes longer
+    to build than the check takes."""
     plant, arm, parts = _arm_model()
+    near = list(_poses_near_the_scene(joint_trajectory, free_move_end_s, scene.top_z_m, plant, arm, parts))
+    if not near:
+        return None
+    around = np.array([[X[0, 3] - r, X[0, 3] + r, X[1, 3] - r, X[1, 3] + r] for *_, X, r in near])
+    fcl_scene = scene.fcl_near(around)
+    objects = [fcl.CollisionObject(part.geometry, fcl.Transform()) for part in parts]
+    for t, k, X, _ in near:
+        obj = objects[k]
+        obj.setTransform(fcl.Transform(X[:3, :3], X[:3, 3]))
+        if touches(fcl_scene.manager, obj):  # which object: asked only now
+            owner = min(owners_touched(obj, zip(fcl_scene.objects, fcl_scene.owners)))
+            return ArmContact(parts[k].name, int(owner), t)
+    return None
+
+
+def _poses_near_the_scene(joint_trajectory, free_move_end_s: float, top_z_m: float, plant, arm, parts):
+    """(t, part index, X_WP, its bounding sphere's radius) of every sample's part that the check
+    asks about (module docstring) and that reaches down to the scene's top, in time order."""
     context = plant.CreateDefaultContext()
-    objects = [(part, fcl.CollisionObject(part.geometry, fcl.Transform())) for part in parts]
     bodies = {part.body: plant.GetBodyByName(part.body, arm) for part in parts}
     for row in joint_trajectory:
         t, q = float(row[0]), row[1:]
         plant.SetPositions(context, arm, q)
         X_W = {name: body.EvalPoseInWorld(context).GetAsMatrix4() for name, body in bodies.items()}
-        for part, obj in objects:
+        for k, part in enumerate(parts):
             if part.gripper and t > free_move_end_s:
                 continue
             X = X_W[part.body] @ part.X_BP
-            if _lowest_z(part, X) > scene.top_z_m:
-                continue  # wholly above every perceived object
-            obj.setTransform(fcl.Transform(X[:3, :3], X[:3, 3]))
-            if touches(scene.manager, obj):  # which object: asked only now
-                owner = min(owners_touched(obj, zip(scene.objects, scene.owners)))
-                return ArmContact(part.name, int(owner), t)
-    return None
+            reach = _reach(part)
+            if float(X[2, 3]) - reach <= top_z_m:  # else wholly above every perceived object
+                yield t, k, X, reach
 
 
-def _lowest_z(part: ArmPart, X: np.ndarray) -> float:
-    """A lower bound on the part's lowest point in W (its bounding sphere's)."""
+def _reach(part: ArmPart) -> float:
+    """The radius of the part's bounding sphere about its frame's origin."""
     geometry = part.geometry
     if isinstance(geometry, fcl.Cylinder):
-        reach = float(np.hypot(geometry.radius, geometry.lz / 2))
-    else:
-        reach = float(np.linalg.norm(geometry.side) / 2)
-    return float(X[2, 3]) - reach
+        return float(np.hypot(geometry.radius, geometry.lz / 2))
+    return float(np.linalg.norm(geometry.side) / 2)

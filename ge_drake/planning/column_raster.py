@@ -22,7 +22,7 @@ import fcl
 import numpy as np
 
 from ge_drake.core.config import Workspace
-from ge_drake.planning.columns import ColumnBoxes, column_boxes, columns_top_z_m
+from ge_drake.planning.columns import ColumnBoxes, boxes_mesh_at, column_boxes, columns_top_z_m
 from ge_drake.planning.model_check import TABLE, TOUCH_TOLERANCE_M, FclScene, SweptBox, make_scene, table_part
 
 # Boxes this close count as touching. The grasp depth and a d415 column's top are both whole
@@ -81,6 +81,28 @@ class ColumnScene:
     def fcl(self) -> FclScene:
         parts = [table_part(self.workspace)]
         parts += [(b.mesh(self.workspace), fcl.Transform(), b.owner) for b in self._boxes]
+        return make_scene(parts, self.top_z_m)
+
+    def fcl_near(self, xy_boxes_m: np.ndarray) -> FclScene:
+        """The scene as FCL objects, less every box outside all of `xy_boxes_m` (M, 4: x low,
+        x high, y low, y high): what a query within them can touch, built in a fraction of the
+        time the whole scene takes (the arm's clearance check asks only near its parts)."""
+        near = np.zeros(self._tops.shape, bool)
+        ws, res = self.workspace, self.workspace.resolution_m
+        n_rows, n_cols = near.shape
+        for x0, x1, y0, y1 in xy_boxes_m:
+            c0, c1 = max(math.floor((x0 - ws.x_min_m) / res), 0), min(math.floor((x1 - ws.x_min_m) / res), n_cols - 1)
+            r0, r1 = max(math.floor((y0 - ws.y_min_m) / res), 0), min(math.floor((y1 - ws.y_min_m) / res), n_rows - 1)
+            near[r0 : r1 + 1, c0 : c1 + 1] = True
+        table = np.zeros((n_rows + 1, n_cols + 1), np.int64)
+        table[1:, 1:] = near.cumsum(0).cumsum(1)
+        parts = [table_part(self.workspace)]
+        for b in self._boxes:
+            inside = table[b.row1, b.col1] - table[b.row0, b.col1] - table[b.row1, b.col0] + table[b.row0, b.col0]
+            keep = np.flatnonzero(inside > 0)
+            if len(keep):
+                mesh = boxes_mesh_at(b.x[:, keep], b.y[:, keep], b.heights_m[keep], self.workspace)
+                parts.append((mesh, fcl.Transform(), b.owner))
         return make_scene(parts, self.top_z_m)
 
     def hits(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> bool:

@@ -62,9 +62,8 @@ class FclScene:
     def owner_by_geometry(self) -> dict[int, int]:
         return {id(g): owner for g, owner in zip(self.geometries, self.owners)}
 
-    @property
-    def fcl(self) -> FclScene:
-        """This scene as FCL objects (the arm's clearance check poses cylinders in it)."""
+    def fcl_near(self, xy_boxes_m: np.ndarray) -> FclScene:
+        """This scene as FCL objects (the arm's clearance check poses cylinders in it): all of it."""
         return self
 
     @cached_property
