@@ -75,7 +75,8 @@ def one_scene(cache: StationCache, k: int, folder: Path) -> dict:
     args = ["--frame", folder / "frame", "--target", spec.target.label, "--out", folder / "plan"]
     returncode = plan_main([str(a) for a in args] + ["--q-start", *map(str, q_start)])
     row["plan_wall_s"] = time.perf_counter() - started
-    planned = json.loads((folder / "plan" / "decision.json").read_text()).get("action")
+    record = json.loads((folder / "plan" / "decision.json").read_text())
+    planned, row["plan_stages_s"] = record.get("action"), record.get("wall_s")
     row["same_decision"] = bool(planned) and (planned["primitive"], planned["pixel"], planned["angle_rad"]) == (
         decision.primitive,
         list(decision.pixel),
@@ -122,6 +123,11 @@ def summary(rows: list[dict]) -> dict:
             for key in ("closest_approach_m", "deviation_at_key_times_m")
         },
         "plan_wall_s": sorted(r["plan_wall_s"] for r in decided),
+        # Decision plus trajectory: the frame's perception, the policy's stages, the trajectory
+        # (IK, clearance, retiming, files, their check); not the picture or reading the files.
+        "plan_decision_and_trajectory_s": sorted(
+            sum(v for k, v in r["plan_stages_s"].items() if k != "picture") for r in decided if r.get("plan_stages_s")
+        ),
     }
 
 

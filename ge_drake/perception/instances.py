@@ -83,8 +83,12 @@ def _nearest_large(labels: np.ndarray, occupied: np.ndarray) -> np.ndarray:
 
 
 def _renumbered(labels: np.ndarray) -> np.ndarray:
-    ids, inverse = np.unique(labels, return_inverse=True)
-    out = inverse.reshape(labels.shape).astype(np.int32) - int(ids[0] == NO_INSTANCE)
+    """The labels renumbered 0, 1, ... in their order (NO_INSTANCE kept): each label's rank
+    among those present, by counting (np.unique sorts the whole map)."""
+    lowest = int(labels.min())
+    shifted = labels - lowest
+    rank = np.cumsum(np.bincount(shifted.ravel()) > 0) - 1
+    out = rank[shifted].astype(np.int32) - int(lowest == NO_INSTANCE)
     return np.where(labels == NO_INSTANCE, NO_INSTANCE, out).astype(np.int32)
 
 

@@ -242,6 +242,10 @@ def convex_continuation(
     keep = np.ones(len(q), bool)
     if span <= LONGEST_FOOTPRINT_M:
         keep &= np.linalg.norm(q[:, None] - ends[None], axis=-1).max(axis=1) * res <= LONGEST_FOOTPRINT_M
+    if not keep.any():
+        return keep
+    asked = np.flatnonzero(keep)  # the segments only where the length allows the cell at all
+    q = q[asked]
     t = np.linspace(0.0, 1.0, SEGMENT_SAMPLES)
     points = q[:, None, None] + t[None, None, :, None] * (ends[None, :, None] - q[:, None, None])  # (N, 8, T, 2)
     length = np.linalg.norm(ends[None] - q[:, None], axis=-1)[..., None]  # (N, 8, 1) cells
@@ -249,5 +253,5 @@ def convex_continuation(
     cells = np.rint(points).astype(int)
     at = (cells[..., 0], cells[..., 1])
     bare = seen[at] & ~occupied[at] & ~block[at]  # at the samples only: a full map each call cost more
-    crosses = (bare & inner).any(axis=(1, 2))
-    return keep & ~crosses
+    keep[asked] = ~(bare & inner).any(axis=(1, 2))
+    return keep
