@@ -181,7 +181,7 @@ MUTATIONS = (
     ),
     Mutation(
         "export check lets the ROS 2 YAML differ by 1e-8",
-        "ge_drake/export/checks.py",
+        "ge_drake/export/ros2_file.py",
         "YAML_TOLERANCE_RAD = 2e-9",
         "YAML_TOLERANCE_RAD = 1e-8",
         ("tests/test_export.py::test_check_refuses_every_hand_corrupted_file",),

@@ -10,11 +10,18 @@ import re
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from ge_drake.core.files import yaml_data
 from ge_drake.core.gripper import RG2
-from ge_drake.export.limits import ACCELERATION_CAP_RAD_S2, SERVO_RATES_HZ, ExportError, Limits, ur5e_limits, validate
+from ge_drake.export.limits import (
+    ACCELERATION_CAP_RAD_S2,
+    SERVO_RATES_HZ,
+    ExportError,
+    Limits,
+    ur5e_limits,
+    validate,
+)
+from ge_drake.export.limits import export_error as _fail
+from ge_drake.export.ros2_file import TIME_TOLERANCE_S, check_ros2_yaml
 from ge_drake.export.writers import CSV_COLUMNS, flange_pose_in_base
 from ge_drake.sim.station import ARM_JOINTS, make_control_plant
 
@@ -63,14 +70,6 @@ def read_csv(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 SCRIPT_TOLERANCE_RAD = 2e-6
 
 
-YAML_TOLERANCE_RAD = 2e-9
-# The CSV's velocities (9 decimals) differenced over a 2 ms step: about 5e-7 rad/s^2 of rounding.
-ACCELERATION_TOLERANCE_RAD_S2 = 1e-5
-
-
-TIME_TOLERANCE_S = 1e-6
-
-
 WIDTH_TOLERANCE_MM = 0.06
 
 
@@ -100,10 +99,6 @@ def check_dir(directory: Path) -> list[str]:
         check_ros2_yaml(files["ros2"], t, q, qd)
         report.append(f"{action['name']}: {len(t)} samples, {t[-1]:.3f} s; CSV, URScript and ROS 2 YAML agree; ok")
     return report
-
-
-def _fail(where: str, problem: str, expected: str) -> ExportError:
-    return ExportError(f"{where}: {problem}; expected {expected}")
 
 
 def _finite_number(value, where: str, what: str) -> float:
@@ -289,88 +284,6 @@ def _check_widths(path: Path, widths, t: np.ndarray, events: list[dict]) -> None
                 f"the RG2 command comes before sample {before_sample}",
                 f"before sample {due} (t = {event['t']:.3f} s)",
             )
-
-
-def trajectory_message(path: Path) -> object:
-    """The ROS 2 YAML file parsed: as JSON when it is JSON (what the export writes; a JSON
-    parser reads it a hundred times faster than PyYAML), else as YAML (a file a user rewrote)."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise _fail(path.name, "is not UTF-8 text", "the ROS 2 YAML export wrote") from None
-    try:
-        return json.loads("\n".join(line for line in text.splitlines() if not line.startswith("#")))
-    except json.JSONDecodeError:
-        pass
-    try:
-        return yaml_data(text)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        raise _fail(
-            f"{path.name}:{mark.line + 1}" if mark else path.name, "not valid YAML", "a trajectory_msgs/JointTrajectory"
-        ) from None
-
-
-def check_ros2_yaml(path: Path, t: np.ndarray, q: np.ndarray, qd: np.ndarray) -> None:
-    """The ROS 2 JointTrajectory parsed: the joint names, one point per CSV sample with its
-    positions, velocities, accelerations (the CSV velocities' central differences) and time."""
-    message = trajectory_message(path)
-    if (
-        not isinstance(message, dict)
-        or message.get("joint_names") != list(ARM_JOINTS)
-        or not isinstance(message.get("points"), list)
-    ):
-        raise _fail(
-            path.name,
-            "is not a JointTrajectory of the UR5e's joints",
-            f"joint_names {list(ARM_JOINTS)} and a list of points",
-        )
-    points = message["points"]
-    if len(points) != len(t):
-        raise _fail(path.name, f"{len(points)} points", f"{len(t)}, one per CSV sample")
-    p, v, a, stamps = point_arrays(path, points)
-    qdd = np.gradient(qd, t, axis=0) if len(t) > 1 else np.zeros_like(qd)
-    for name, read, expected, tolerance in (
-        ("positions", p, q, YAML_TOLERANCE_RAD),
-        ("velocities", v, qd, YAML_TOLERANCE_RAD),
-        ("accelerations", a, qdd, ACCELERATION_TOLERANCE_RAD_S2),
-    ):
-        error = np.max(np.abs(read - expected), axis=1)
-        if np.any(error > tolerance):
-            k = int(np.argmax(error > tolerance))
-            raise _fail(
-                f"{path.name}: points[{k}]",
-                f"{name} differ from the CSV's row {k + 2} by {error[k]:.2e}",
-                f"at most {tolerance:g}"
-                + (" (rad/s^2, the CSV velocities' central differences)" if name[0] == "a" else ""),
-            )
-    late = np.abs(stamps - t) > TIME_TOLERANCE_S
-    if np.any(late):
-        k = int(np.argmax(late))
-        raise _fail(
-            f"{path.name}: points[{k}]", f"time_from_start {stamps[k]:.6f} s", f"{t[k]:.6f} s (the CSV's row {k + 2})"
-        )
-
-
-def point_arrays(path: Path, points: list) -> tuple[np.ndarray, ...]:
-    """(positions, velocities, accelerations (N, 6), times (N,)) of the points; the first
-    malformed point named."""
-    rows = []
-    for k, point in enumerate(points):
-        try:
-            row = [np.array(point[key], float) for key in ("positions", "velocities", "accelerations")]
-            stamp = point["time_from_start"]["sec"] + point["time_from_start"]["nanosec"] * 1e-9
-        except (TypeError, KeyError, ValueError):
-            raise _fail(
-                f"{path.name}: points[{k}]", "is malformed", "positions, velocities, accelerations, time_from_start"
-            ) from None
-        if any(r.shape != (6,) or not np.all(np.isfinite(r)) for r in row):
-            raise _fail(
-                f"{path.name}: points[{k}]", "positions, velocities or accelerations are not 6 finite numbers", "6 each"
-            )
-        rows.append((*row, float(stamp)))
-    p, v, a, stamps = zip(*rows) if rows else ((), (), (), ())
-    return np.array(p).reshape(-1, 6), np.array(v).reshape(-1, 6), np.array(a).reshape(-1, 6), np.array(stamps)
 
 
 KEY_POSE_TOLERANCE_M = 1e-3

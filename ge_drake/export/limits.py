@@ -23,6 +23,11 @@ class ExportError(ValueError):
     """An invalid trajectory: the message names the file, the row and the limit."""
 
 
+def export_error(where: str, problem: str, expected: str) -> ExportError:
+    """The one-line error `export check` raises: where, what is wrong, what was expected."""
+    return ExportError(f"{where}: {problem}; expected {expected}")
+
+
 @dataclass(frozen=True)
 class Limits:
     lower: np.ndarray
