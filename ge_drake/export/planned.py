@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 from pydrake.math import RigidTransform
+from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.trajectories import PiecewisePose
 
 from ge_drake.core.files import pose_record
@@ -29,6 +30,7 @@ from ge_drake.sim.execution import ToolIk
 from ge_drake.sim.station import make_control_plant
 
 SAMPLE_PERIOD_S = 0.01
+TRACK_TOLERANCE = 1e-6  # m and rad together
 FREE_MOVE_SPEED_SHARE = 0.5  # of the joint velocity limit, at the free move's fastest
 MIN_FREE_MOVE_S = 0.5
 
@@ -79,6 +81,38 @@ def eased(t: float, key_times: list[float]) -> float:
     return t0 + (t1 - t0) * (1 - np.cos(np.pi * u)) / 2
 
 
+class NewtonTracker:
+    """The tool point T at p_WT with the primitive's orientation R_WT, by Newton steps on the
+    arm's 6 x 6 spatial Jacobian from a posture near the answer: within a micrometre and a
+    microradian (tighter than the IK solve's 10 um and 1e-4 rad), or None."""
+
+    STEPS = 4
+
+    def __init__(self, plant, tool, R_WT) -> None:
+        self.plant, self.tool, self.R_WT = plant, tool, R_WT
+        self.context = plant.CreateDefaultContext()
+
+    def track(self, q_from: np.ndarray, p_WT: np.ndarray) -> np.ndarray | None:
+        q = np.array(q_from, float)
+        world = self.plant.world_frame()
+        for step in range(self.STEPS + 1):
+            self.plant.SetPositions(self.context, q)
+            X_WT = self.tool.CalcPoseInWorld(self.context)
+            turn = self.R_WT.multiply(X_WT.rotation().inverse()).ToAngleAxis()
+            error = np.r_[turn.axis() * turn.angle(), p_WT - X_WT.translation()]  # as the Jacobian's rows
+            if np.linalg.norm(error) < TRACK_TOLERANCE:
+                return q
+            if step == self.STEPS:
+                return None
+            J = self.plant.CalcJacobianSpatialVelocity(
+                self.context, JacobianWrtVariable.kQDot, self.tool, np.zeros(3), world, world
+            )
+            try:
+                q = q + np.linalg.solve(J, error)
+            except np.linalg.LinAlgError:
+                return None
+
+
 def plan_action(plan: PrimitivePlan, q_start: np.ndarray, limits: Limits) -> PlannedAction:
     """The arm's joint path for `plan` from `q_start`; ExportError where IK finds no posture."""
     plant, tool = make_control_plant()
@@ -88,12 +122,16 @@ def plan_action(plan: PrimitivePlan, q_start: np.ndarray, limits: Limits) -> Pla
     times = np.arange(0.0, plan.duration_s + 1e-9, SAMPLE_PERIOD_S)
     times[-1] = plan.duration_s
     rows, q = [], None
+    newton = NewtonTracker(plant, tool, plan.key_poses[0].X_WT.rotation())
     for t in times:
         p_WT = RigidTransform(path.GetPose(eased(t, key_times))).translation()
         # The first posture from the IK seeds (elbow up), not from q_start: from the station's
         # folded home the local solution put the elbow 15 cm over the workspace's near side,
         # where `export.clearance` found it touching 10 cm blocks. The free move gets there.
-        q = ik.solve(p_WT, q_near=q)
+        # Each next sample is a few millimetres on: Newton steps from the last posture reach it
+        # in a tenth of an IK solve's time (the solve where they do not converge).
+        tracked = newton.track(q, p_WT) if q is not None else None
+        q = tracked if tracked is not None else ik.solve(p_WT, q_near=q)
         if q is None:
             raise ExportError(f"{plan.primitive}: no arm posture reaches the tool position {p_WT.round(4).tolist()} m")
         rows.append(np.concatenate([[t], q]))

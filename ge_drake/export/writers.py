@@ -136,8 +136,8 @@ def ros2_yaml_text(t, q, qd) -> str:
 
 
 def _json_floats(values) -> str:
-    """Floats exactly (repr's shortest round trip) as a JSON list."""
-    return "[" + ", ".join(repr(float(v)) for v in values) + "]"
+    """Floats exactly (repr's shortest round trip, as the json module writes them) as a JSON list."""
+    return json.dumps(np.asarray(values, float).tolist())
 
 
 def _retimed_motion(name: str, action, rate_hz: int, limits: Limits):

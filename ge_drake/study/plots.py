@@ -76,7 +76,8 @@ def decision_figure(
     axis.set_title(title, fontsize=9)
     axis.set_xlabel("col (x)")
     axis.set_ylabel("row (y)")
-    atomic_save_figure(path, figure, dpi=90)
+    # The least PNG compression: `plan` writes one per frame, and the default level took 70 ms.
+    atomic_save_figure(path, figure, dpi=90, pil_kwargs={"compress_level": 1})
     plt.close(figure)
 
 
