@@ -36,11 +36,20 @@ def _stat(pid: int) -> tuple[int, int] | None:
 
 def descendants(root: int) -> dict[int, int]:
     """{pid: start time} of every live descendant of `root`."""
+    return _below(_children(), [root])
+
+
+def _children() -> dict[int, list[tuple[int, int]]]:
+    """{parent pid: [(pid, start time)]} of every live process."""
     children: dict[int, list[tuple[int, int]]] = {}
     for entry in Path("/proc").iterdir():
         if entry.name.isdigit() and (stat := _stat(int(entry.name))) is not None:
             children.setdefault(stat[0], []).append((int(entry.name), stat[1]))
-    found, todo = {}, [root]
+    return children
+
+
+def _below(children: dict[int, list[tuple[int, int]]], roots: list[int]) -> dict[int, int]:
+    found, todo = {}, list(roots)
     while todo:
         for pid, started in children.get(todo.pop(), []):
             if pid not in found:
@@ -50,15 +59,20 @@ def descendants(root: int) -> dict[int, int]:
 
 
 def watch(root: int) -> None:
-    """Until `root` dies, note its descendants; then kill each still the process noted."""
+    """Until `root` dies, note its descendants; then kill each still the process noted, and
+    what those started since the last look (Ray starts workers and agents on demand: one started
+    in the last half second would otherwise outlive the driver)."""
     me = os.getpid()
     noted: dict[int, int] = {}
     while _stat(root) is not None and os.getppid() == root:
         noted = {pid: t for pid, t in descendants(root).items() if pid != me}
         time.sleep(PERIOD_S)
-    for pid, started in noted.items():
+    alive = [pid for pid, started in noted.items() if (stat := _stat(pid)) is not None and stat[1] == started]
+    # Before any kill: a killed parent's children are handed to init, and the link is lost.
+    doomed = {pid: noted[pid] for pid in alive} | _below(_children(), alive)
+    for pid, started in doomed.items():
         stat = _stat(pid)
-        if stat is not None and stat[1] == started:
+        if stat is not None and stat[1] == started and pid != me:
             try:
                 os.kill(pid, signal.SIGKILL)
             except OSError:
