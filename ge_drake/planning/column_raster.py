@@ -34,8 +34,9 @@ CONTACT_EPS_M = 1e-12
 
 class ColumnScene:
     """Columns of `heights_m` owned by `owners` (as `scene_from_columns` takes them, merged),
-    and the table, for `ExactChecker`; `fcl` is the same scene as FCL objects, built on demand
-    (the arm's clearance check poses cylinders, which the raster does not answer)."""
+    and the table, for `ExactChecker`. `fcl` is the same scene as FCL objects, built on demand
+    (the test's reference), and `fcl_near` the part of it near given places (the arm's clearance
+    check poses cylinders, which the raster does not answer)."""
 
     def __init__(
         self,
