@@ -185,7 +185,9 @@ _NO_CELLS, _NO_OWNERS = np.zeros((0, 4)), np.zeros(0, np.int64)
 def _footprint(box: SweptBox, R: np.ndarray, p: np.ndarray) -> tuple[float, tuple]:
     """(the box's bottom z, its footprint: (center (2,), half extents of its bounding rectangle,
     the separating axes (4, 2): x, y and its own two, and its half lengths along them (4,))).
-    Scalar arithmetic: this runs for every query, thousands a decision."""
+    Scalar arithmetic: this runs for every single query, hundreds a decision. (`hits_many`'s
+    batch path asked one pose at a time instead put the decision's p95 from 0.240 to 0.297 s:
+    the single-pose path stays, its twin.)"""
     if R[2, 0] != 0.0 or R[2, 1] != 0.0:
         raise ValueError("the column raster answers only boxes with a vertical axis (a top-down tool)")
     a, b, c = box.half_m.tolist()

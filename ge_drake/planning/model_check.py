@@ -45,22 +45,13 @@ TABLE = -1  # the table's owner index in an FclScene
 class FclScene:
     """A broadphase manager over the scene's geometry; `owners[i]` is the scene object that
     FCL object i belongs to (its index in the scene's object list; TABLE for the table), so that
-    a query can say which blocks it met (`owner_by_geometry`: FCL names a contact's parts by
-    their geometry)."""
+    a query can say which blocks it met (`owners_met`)."""
 
     manager: fcl.DynamicAABBTreeCollisionManager
     objects: list
     owners: list[int]
-    geometries: list  # kept: the owner map is keyed by their ids
+    geometries: list  # kept alive beside the FCL objects built on them
     top_z_m: float  # the highest point of any block: parts swept above it cannot touch one
-
-    @property
-    def is_block(self) -> list[bool]:
-        return [owner != TABLE for owner in self.owners]
-
-    @property
-    def owner_by_geometry(self) -> dict[int, int]:
-        return {id(g): owner for g, owner in zip(self.geometries, self.owners)}
 
     def fcl_near(self, xy_boxes_m: np.ndarray) -> FclScene:
         """This scene as FCL objects (the arm's clearance check poses cylinders in it): all of it."""
@@ -306,9 +297,13 @@ class ExactChecker:
         p_close = p_WG + R @ self._closing_offset_G
         closes = self.scene.hits(closing, R, p_close, blocks_only=True)
         if closes and free and self.target is not None:
-            met = self.scene.owners_met(closing, R, p_close, blocks_only=True)
-            closes = not (self.target in met and len(met) > 1)
+            closes = not self._takes_the_target_with_another(closing, R, p_close)
         return free, closes
+
+    def _takes_the_target_with_another(self, closing: SweptBox, R: np.ndarray, p_close: np.ndarray) -> bool:
+        """Whether the closing region at (R, p_close) meets the target and another block."""
+        met = self.scene.owners_met(closing, R, p_close, blocks_only=True)
+        return self.target in met and len(met) > 1
 
     def closing_owners(self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None) -> set[int]:
         """The blocks (scene objects) in the grasp's closing region: what the pads would close on."""
@@ -349,8 +344,7 @@ class ExactChecker:
         ask = np.flatnonzero(ok)
         ok[ask] = self.scene.hits_many(closing, R[ask], p_WG[ask] + R[ask] @ self._closing_offset_G, blocks_only=True)
         for k in np.flatnonzero(ok) if self.target is not None else ():
-            met = self.scene.owners_met(closing, R[k], p_WG[k] + R[k] @ self._closing_offset_G, blocks_only=True)
-            ok[k] = not (self.target in met and len(met) > 1)
+            ok[k] = not self._takes_the_target_with_another(closing, R[k], p_WG[k] + R[k] @ self._closing_offset_G)
         return ok
 
     def _descents_free(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray) -> np.ndarray:
