@@ -101,6 +101,7 @@ def _poses_near_the_scene(joint_trajectory, free_move_end_s: float, top_z_m: flo
     asks about (module docstring) and that reaches down to the scene's top, in time order."""
     context = plant.CreateDefaultContext()
     bodies = {part.body: plant.GetBodyByName(part.body, arm) for part in parts}
+    reaches = [_reach(part) for part in parts]
     for row in joint_trajectory:
         t, q = float(row[0]), row[1:]
         plant.SetPositions(context, arm, q)
@@ -109,9 +110,8 @@ def _poses_near_the_scene(joint_trajectory, free_move_end_s: float, top_z_m: flo
             if part.gripper and t > free_move_end_s:
                 continue
             X = X_W[part.body] @ part.X_BP
-            reach = _reach(part)
-            if float(X[2, 3]) - reach <= top_z_m:  # else wholly above every perceived object
-                yield t, k, X, reach
+            if float(X[2, 3]) - reaches[k] <= top_z_m:  # else wholly above every perceived object
+                yield t, k, X, reaches[k]
 
 
 def _reach(part: ArmPart) -> float:
