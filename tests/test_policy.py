@@ -30,10 +30,12 @@ PAPER, REFERENCE = GEConfig(), GEConfig(rule="reference")
 
 @pytest.mark.parametrize("name", [n for n in ABLATIONS if n != "ge"])
 def test_each_ablation_changes_what_it_names_and_nothing_else(name):
-    """An ablation that set a field to its default would be GE-Grasp under another name."""
-    ge, ablation = asdict(GEConfig()), policy_settings(name)
-    changed = {k for k in ge if ablation[k] != ge[k]}
-    assert changed == set(ABLATIONS[name]) and name in POLICIES
+    """An ablation that set a field to its default would be GE-Grasp under another name. The
+    check's clearance follows its scene model unless an ablation sets it."""
+    ge, ablation = policy_settings("ge"), policy_settings(name)
+    changed = {k for k in ge if k != "policy" and ablation[k] != ge[k]}
+    follows = {"clearance_m"} if "scene_model" in ABLATIONS[name] else set()
+    assert changed == set(ABLATIONS[name]) | follows and name in POLICIES
 
 
 def test_the_best_grasp_at_or_above_one_is_taken():
@@ -144,7 +146,7 @@ def test_model_checked_mode_scores_only_candidates_drakes_geometry_passes(
     log = policy.last_log
     assert isinstance(decision, Decision) and log.rule
     assert log.grasp.removed_by_exact + log.push.removed_by_exact > 0, "a scene where the check removes some"
-    clearance, rng = cfg.clearance_m, np.random.default_rng(seed)
+    clearance, rng = cfg.candidates.check_clearance_m, np.random.default_rng(seed)
     for kind in ("grasp", "push"):
         offered, kept = getattr(proposed[0], {"grasp": "grasps", "push": "pushes"}[kind]), policy.last_checked[kind]
         assert len(policy.last_scored[kind][2]) == len(kept)
@@ -287,7 +289,8 @@ def ringed_target(walls: tuple[int, ...]):
     for (sx, sy, sz), (bx, by, bz) in boxes:
         hm = np.where((np.abs(x - bx) <= sx / 2) & (np.abs(y - by) <= sy / 2), np.maximum(hm, bz + sz / 2), hm)
     mask = (np.abs(x - cx) <= 0.025) & (np.abs(y - cy) <= 0.025)
-    checker = ExactChecker(scene_from_boxes(boxes, ws), hm, workspace=ws, clearance_m=GEConfig().clearance_m, target=0)
+    clearance = GEConfig().candidates.check_clearance_m
+    checker = ExactChecker(scene_from_boxes(boxes, ws), hm, workspace=ws, clearance_m=clearance, target=0)
     return checker, hm, mask
 
 

@@ -24,6 +24,12 @@ from ge_drake.sim.truth import scene_from_station
 # Sideways clearance the model check demands of the fingers' descent: the simulated arm tracks
 # its key poses within a few millimetres, so a zero-clearance pass can still graze a block.
 MODEL_CHECK_CLEARANCE_M = 0.003
+# The camera's check asks half of it: its columns already stand for all the space its rays leave
+# unexplained and round heights up to whole millimetres, and the full 3 mm on top of them refused
+# target grasps the truth passes, so the camera planner pushed three times as often as the
+# oracle at 20 objects (BENCHMARKS.md, "The sideways clearance"); at 1.5 mm it pushed at most
+# twice as often. The strikes are the price: measured in Table I and II.
+CAMERA_CLEARANCE_M = 0.0015
 
 
 @dataclass(frozen=True)
@@ -36,7 +42,7 @@ class CandidateSettings:
     target_grasps_only: bool = False  # the no-nontarget-grasp ablation
     pushes: bool = True  # False: the no-push ablation
     model_checked: bool = True
-    clearance_m: float = MODEL_CHECK_CLEARANCE_M
+    clearance_m: float | None = None  # None: the scene source's own (`check_clearance_m`)
     # The openings a grasp may take, widest first: each grasp takes the widest that the check
     # passes. None: every grasp at the full stroke, checked as it is.
     openings_m: tuple[float, ...] | None = None
@@ -50,6 +56,13 @@ class CandidateSettings:
     # With the camera's scene, whose instances: "camera", segmented from the frame; "labels",
     # the render's label image (an oracle ablation: what segmentation costs).
     instances: Literal["camera", "labels"] = "camera"
+
+    @property
+    def check_clearance_m(self) -> float:
+        """The sideways clearance the check asks: the one given, else its scene source's own."""
+        if self.clearance_m is not None:
+            return self.clearance_m
+        return CAMERA_CLEARANCE_M if self.scene_source == "camera" else MODEL_CHECK_CLEARANCE_M
 
 
 COLLECTOR_SETTINGS = CandidateSettings()
@@ -162,14 +175,15 @@ def checked_candidates(
         grasps, pushes = proposed_candidates(obs, generated, center, workspace, settings, rng)
     proposed = len(grasps), len(pushes)
     checker = None
+    clearance_m = settings.check_clearance_m
     with timed(wall_s, "check"):
         if settings.model_checked and settings.scene_source == "camera":
             checker, target = camera_checker(
-                obs, workspace, settings.clearance_m, settings.exclusive_target, settings.instances == "labels"
+                obs, workspace, clearance_m, settings.exclusive_target, settings.instances == "labels"
             )
         elif settings.model_checked:
             exclusive = target if settings.exclusive_target else None
-            checker = model_checker(station, obs.depth_heightmap_m, settings.clearance_m, exclusive)
+            checker = model_checker(station, obs.depth_heightmap_m, clearance_m, exclusive)
         if checker is not None:
             grasps, pushes = passing(checker, grasps, pushes, settings.openings_m)
     return CheckedCandidates(grasps, pushes, generated, *proposed, checker, wall_s, target)

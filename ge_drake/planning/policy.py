@@ -49,7 +49,7 @@ class GEConfig:
     sampler: Literal["generators", "uniform"] = "generators"
     choice: Literal["evaluators", "random"] = "evaluators"
     model_checked: bool = True
-    clearance_m: float = MODEL_CHECK_CLEARANCE_M
+    clearance_m: float | None = None  # None: the scene model's own (CandidateSettings)
     # A grasp opens only as wide as the scene allows (RG2.pregrasp_openings_m, widest first): the
     # SCT runs at each opening and the model check takes the widest that is free. False: the
     # paper's grasps, always at the full stroke.
@@ -384,7 +384,8 @@ def policy_settings(name: str, rule: str = "paper") -> dict[str, Any]:
     of what its trials ran (a changed default makes earlier trials of that policy stale)."""
     if name in ("baseline", "sct"):
         return {"policy": name, "model_checked": name == "sct", "clearance_m": MODEL_CHECK_CLEARANCE_M}
-    return {"policy": name, **asdict(GEConfig(rule=rule, **ABLATIONS[name]))}
+    cfg = GEConfig(rule=rule, **ABLATIONS[name])
+    return {"policy": name, **asdict(cfg), "clearance_m": cfg.candidates.check_clearance_m}
 
 
 def make_policy(name: str, weights: Path, rule: str = "paper", seed: int = 0):
