@@ -224,17 +224,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f"no action: {reason}", file=sys.stderr)
         return 1
     record, plan = decision_record(decision, obs, config, policy, perceive_s)
-    with timed(record["wall_s"], "trajectory"):
+    failure = None
+    with timed(record["wall_s"], "trajectory"):  # timed to the failure too: the record keeps it
         try:
             actions = [plan_action(plan, q_start, ur5e_limits())]
             clear_of_the_scene(actions[0], policy.last_scene)
             index = write_actions(actions, args.out / "ur5e", rate_hz=args.export_rate, servo=servo)
             check_dir(index.parent)
         except ExportError as error:
-            record["trajectory"] = {"error": one_line(error)}
-            atomic_write_json(args.out / "decision.json", record)
-            print(f"no arm trajectory: {one_line(error)}", file=sys.stderr)
-            return 1
+            failure = one_line(error)
+    if failure is not None:
+        record["trajectory"] = {"error": failure}
+        atomic_write_json(args.out / "decision.json", record)
+        print(f"no arm trajectory: {failure}", file=sys.stderr)
+        return 1
     record["trajectory"] = {"index": str(index.relative_to(args.out)), "q_start": q_start.tolist()}
     with timed(record["wall_s"], "picture"):
         decision_figure(

@@ -62,6 +62,19 @@ def write_png(path, image) -> None:
     assert cv2.imwrite(str(path), image)
 
 
+def test_a_start_posture_in_the_table_is_refused_with_the_decision_and_its_times_kept(saved, tmp_path):
+    """The forearm pointing down from a level upper arm lies in the table: the decision stands,
+    the trajectory is refused with one line naming the part and the table, exit 1, and
+    decision.json keeps the decision, the error and how long the trajectory stage took."""
+    folder, target = saved
+    result = run_cli("plan", "--frame", folder, "--target", target, "--out", tmp_path, "--q-start", 0, 0, 1.57, 0, 0, 0)
+    assert result.returncode == 1, (result.stdout, result.stderr)
+    assert "would touch the table at t = 0.00 s (moving from --q-start)" in result.stderr.strip().splitlines()[-1]
+    record = json.loads((tmp_path / "decision.json").read_text())
+    assert record["action"]["primitive"] in ("grasp", "push") and "the table" in record["trajectory"]["error"]
+    assert record["wall_s"]["trajectory"] > 0 and not (tmp_path / "ur5e" / "index.json").exists()
+
+
 def broken(folder, tmp_path, name: str):
     """A copy of the frame's folder with one input spoiled as `name` says; extra arguments."""
     copy = shutil.copytree(folder, tmp_path / "frame")
