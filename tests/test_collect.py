@@ -327,9 +327,9 @@ def test_a_full_disk_and_a_read_only_folder_stop_the_run_with_whole_lines(small_
     fill(small_filesystem)
     log = ResultLog(out / "episodes.jsonl")
     before = log.path.read_bytes()
-    with pytest.raises(OSError, match="No space left on device"):
+    with pytest.raises(OSError, match="No space left on device") as raised:
         log.append({"job": 10**6, "ok": True, "result": {"padding": "x" * 20000}})
-    assert log.path.read_bytes() == before
+    assert log.path.read_bytes() == before and raised.value.filename == str(log.path)
 
 
 def test_training_on_a_full_disk_stops_with_one_line_and_leaves_no_partial_file(uninterrupted, small_filesystem):

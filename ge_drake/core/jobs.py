@@ -48,6 +48,7 @@ from ge_drake.core.signals import (
     WriteFailed,
     die_with_parent,
     interrupts_raised,
+    naming,
     signals_deferred,
 )
 from ge_drake.core.timing import Stopwatch
@@ -86,7 +87,8 @@ class ResultLog:
 
     def append(self, record: dict[str, Any]) -> None:
         """One record, whole or not at all: a write that fails (no space left) is cut back to
-        the last whole line before the error goes on."""
+        the last whole line before the error goes on, naming the log (a write on an open file
+        fails naming no file)."""
         with signals_deferred():  # an interrupt waits for the line to be whole on disk
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._end_with_newline()
@@ -96,9 +98,9 @@ class ResultLog:
                     f.write(json.dumps(record, separators=(",", ":")) + "\n")
                     f.flush()
                     os.fsync(f.fileno())
-            except OSError:
+            except OSError as error:
                 self._cut_back_to(size)
-                raise
+                raise naming(error, self.path) from error
 
     def _cut_back_to(self, size: int) -> None:
         try:
