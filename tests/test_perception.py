@@ -187,3 +187,21 @@ def test_any_rgb_target_is_segmented_as_the_lighting_shows_it(cache):
     for bad in ("magenta", "#12345", "1,2", "256,0,0", "a,b,c"):
         with pytest.raises(InputError, match="--target"):
             parse_target(bad)
+
+
+def test_the_segmenter_removes_speckle_and_keeps_each_surviving_part_whole():
+    """A sliver of the target between its neighbours (one 3 x 3 core and a one-cell-wide tail, the
+    shape scene 520013's target showed) is kept with its tail, which a plain opening trims under
+    the size bound; lone cells and a two-cell pair, the color noise's speckle, are removed."""
+    from ge_drake.perception.segmentation import opened_by_reconstruction, segment_color
+
+    sliver = np.zeros((20, 20), bool)
+    sliver[5:8, 5:8] = True  # the core
+    sliver[8:14, 6] = True  # the tail, one cell wide
+    speckle = np.zeros_like(sliver)
+    speckle[15, 15] = speckle[2, 17] = speckle[17, 2] = speckle[17, 3] = True
+    assert np.array_equal(opened_by_reconstruction(sliver | speckle), sliver)
+    image = np.full((20, 20, 3), 90, np.uint8)  # grey: no target color
+    image[sliver | speckle] = LABEL_COLORS["blue"]
+    # 15 cells; a plain opening leaves the core's 9, under the size bound
+    assert np.array_equal(segment_color(image, "blue"), sliver)

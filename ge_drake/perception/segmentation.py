@@ -42,6 +42,20 @@ RGB_TOLERANCE = 18.0
 RGB_TOLERANCE_SHARE = 0.25
 
 
+def opened_by_reconstruction(mask: np.ndarray) -> np.ndarray:
+    """The mask's connected parts that hold a 3 x 3 square of it, whole. A plain 3 x 3 opening
+    also removes speckle, but it trims every part's edges as well: a target seen as a sliver
+    between its neighbours (16 cells on scene 520013) fell under the size bound and out of view
+    while the label image still showed it (benchmarks/bench_target_masks.py)."""
+    raw = mask.astype(np.uint8)
+    opened = cv2.morphologyEx(raw, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    count, parts = cv2.connectedComponents(raw, connectivity=8)
+    kept = np.zeros(count, bool)
+    kept[np.unique(parts[opened > 0])] = True
+    kept[0] = False  # the background
+    return kept[parts]
+
+
 def segment_rgb(
     color_heightmap: np.ndarray,
     rgb,
@@ -49,7 +63,7 @@ def segment_rgb(
     depth_heightmap_m: np.ndarray | None = None,
 ) -> np.ndarray:
     """Mask (H, W) bool of the cells showing the color `rgb` (0-255) as the station's lighting
-    shows it, after a small opening; with the depth heightmap, only cells standing above the
+    shows it, after an opening by reconstruction; with the depth heightmap, only cells standing above the
     table (a dimmed light color can be the table's own: the station's grey-violet table is
     0.43 of a light violet)."""
     c = np.asarray(rgb, float)
@@ -60,8 +74,7 @@ def segment_rgb(
     mask = residual <= tolerance
     if depth_heightmap_m is not None:
         mask &= depth_heightmap_m > OCCUPIED_MIN_M
-    mask = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    return keep_if_large(mask > 0, perception)
+    return keep_if_large(opened_by_reconstruction(mask), perception)
 
 
 @dataclass(frozen=True)
@@ -104,12 +117,11 @@ def segment_target(
 
 
 def segment_color(color_heightmap: np.ndarray, color: str, perception: PerceptionConfig | None = None) -> np.ndarray:
-    """Mask (H, W) bool of one named target color, by HSV thresholds and a small opening."""
+    """Mask (H, W) bool of one named target color, by HSV thresholds and an opening by reconstruction."""
     if color not in HSV_WINDOWS:
         raise ValueError(f"unknown target color {color!r}; expected one of {sorted(TARGET_COLORS)}")
     hsv = cv2.cvtColor(np.ascontiguousarray(color_heightmap), cv2.COLOR_RGB2HSV)
     mask = np.zeros(hsv.shape[:2], np.uint8)
     for lo, hi in HSV_WINDOWS[color]:
         mask |= cv2.inRange(hsv, np.array(lo, np.uint8), np.array(hi, np.uint8))
-    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    return keep_if_large(mask > 0, perception)
+    return keep_if_large(opened_by_reconstruction(mask > 0), perception)
