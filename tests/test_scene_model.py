@@ -107,7 +107,8 @@ def test_the_label_instances_ablation_reads_the_label_images_objects(shadowed):
     truth = object_heightmap(station, obs.label_heightmap, len(spec.objects))
     occupied = obs.seen & (obs.depth_heightmap_m > 0.005)
     for k in range(len(spec.objects)):
-        ids = np.unique(perceived.instances[occupied & (truth == k) & ~obs.target_mask_segmented])
+        cells = occupied & (truth == k)  # a neighbour's cells in the target's mask are the target's
+        ids = np.unique(perceived.instances[cells if k == spec.target_index else cells & ~obs.target_mask_segmented])
         assert len(ids) == 1 and (ids[0] == perceived.target) == (k == spec.target_index), (k, ids)
     assert camera_view(obs).label_heightmap is None and camera_view(obs, keep_labels=True).label_heightmap is not None
 
