@@ -10,7 +10,11 @@ training data nor the Table I scenes), settled; the target is the drawn one, or 
 block in view. Grasps: 40 pixels of the target's segmented mask, 8 jaw angles each. Variants:
 `cells` (columns over whole cells; a seen block's hidden continuation within the reach of its
 border), `+footprint` (columns drawn in to the points seen in their cells), `+convex` (a hidden
-continuation must keep the block convex and no longer than the longest block).
+continuation must keep the block convex and no longer than the longest block), and
+`+denoised` (the seen tops lowered to their neighbourhood's median within the camera's noise,
+`scene_model.denoised_tops_m`; the others run without it).
+`--clearance-mm`: the camera check's sideways clearance (default: the planner's,
+`CAMERA_CLEARANCE_M`); the truth's verdict keeps the oracle's 3 mm.
 """
 
 from __future__ import annotations
@@ -27,17 +31,21 @@ from ge_drake.core.files import atomic_write_json
 from ge_drake.core.scene import random_scene
 from ge_drake.perception.perceive import camera_view
 from ge_drake.planning import scene_model
-from ge_drake.planning.candidates import MODEL_CHECK_CLEARANCE_M, camera_checker, model_checker
+from ge_drake.planning.candidates import CAMERA_CLEARANCE_M, camera_checker, model_checker
 from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.observe import observe, visible_target
 from ge_drake.sim.station import StationCache
 
-VARIANTS = ("cells", "footprint", "cells+convex", "footprint+convex")
-CONVEX = scene_model.convex_continuation
+VARIANTS = ("cells", "footprint", "cells+convex", "footprint+convex", "footprint+convex+denoised")
+CONVEX, DENOISED = scene_model.convex_continuation, scene_model.denoised_tops_m
 
 
 def any_continuation(q_rows, *args, **kwargs) -> np.ndarray:
     return np.ones(len(q_rows), bool)
+
+
+def raw_tops(depth_m: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    return depth_m
 
 
 def target_grasps(mask: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -47,7 +55,7 @@ def target_grasps(mask: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
     return pixels, np.tile(np.arange(8) * np.pi / 8, len(pick))
 
 
-def scene_row(cache: StationCache, config: Config, k: int) -> dict | None:
+def scene_row(cache: StationCache, config: Config, k: int, clearance_m: float) -> dict | None:
     spec = random_scene((10, 15, 20)[k % 3], 530_000 + k, workspace=config.workspace, scene=config.scene)
     station = cache.for_scene(spec)
     prepare_scene(station, spec)
@@ -66,11 +74,12 @@ def scene_row(cache: StationCache, config: Config, k: int) -> dict | None:
     row["truth"] = {"passes": int(passes.sum()), "strikes": int(strikes.sum())}
     for variant in VARIANTS:
         scene_model.convex_continuation = CONVEX if "convex" in variant else any_continuation
+        scene_model.denoised_tops_m = DENOISED if "denoised" in variant else raw_tops
         seen = view if "footprint" in variant else replace(view, footprint_m=None)
-        checker, _ = camera_checker(seen, config.workspace, MODEL_CHECK_CLEARANCE_M, True)
+        checker, _ = camera_checker(seen, config.workspace, clearance_m, True)
         ok = np.array([all(checker.grasp(*g)) for g in grasps])
         row[variant] = {"kept": int((ok & passes).sum()), "strikes_passed": int((ok & strikes).sum())}
-    scene_model.convex_continuation = CONVEX
+    scene_model.convex_continuation, scene_model.denoised_tops_m = CONVEX, DENOISED
     return row
 
 
@@ -78,6 +87,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--camera", choices=("ideal", "d415"), default="ideal")
     parser.add_argument("--scenes", type=int, default=30)
+    parser.add_argument("--clearance-mm", type=float, default=CAMERA_CLEARANCE_M * 1000)
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     config = Config()
@@ -85,12 +95,15 @@ def main() -> None:
     cache = StationCache(config)
     rows = []
     for k in range(args.scenes):
-        row = scene_row(cache, config, k)
+        row = scene_row(cache, config, k, args.clearance_mm / 1000)
         if row is not None:
             rows.append(row)
             print(json.dumps(row), flush=True)
     totals = {name: {key: sum(r[name][key] for r in rows) for key in rows[0][name]} for name in ("truth", *VARIANTS)}
-    atomic_write_json(args.out, {"camera": args.camera, "scenes": len(rows), "totals": totals, "rows": rows})
+    atomic_write_json(
+        args.out,
+        {"camera": args.camera, "clearance_mm": args.clearance_mm, "scenes": len(rows), "totals": totals, "rows": rows},
+    )
     print(json.dumps(totals))
 
 

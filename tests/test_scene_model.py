@@ -218,3 +218,27 @@ def test_a_hidden_continuation_must_keep_the_block_convex():
     # is 8 cm at 2 mm cells, 14 cm at 3.5 mm.
     assert convex_continuation(np.array([25]), np.array([59]), block, seen, occupied, 0.002)[0]
     assert not convex_continuation(np.array([25]), np.array([59]), block, seen, occupied, 0.0035)[0]
+
+
+def test_a_noisy_flat_top_is_lowered_to_its_median_and_edges_corners_and_spikes_keep_theirs():
+    """A 20 x 20-cell top at 50 mm read with the D415's upper-tail noise (up to 3 mm above, as
+    each cell keeps its highest point): its inner cells come down to their neighbourhood's
+    median, none is raised and none goes below the lowest reading; its corner cells, a lone
+    8 mm spike and an unseen cell keep their heights, so the footprint does not shrink."""
+    from ge_drake.planning.scene_model import SURFACE_NOISE_M, denoised_tops_m
+
+    rng = np.random.default_rng(3)
+    depth = np.zeros((40, 40), np.float32)
+    depth[10:30, 10:30] = 0.050 + rng.integers(0, 4, (20, 20)) * 0.001
+    depth[20, 20] = 0.058  # a flying pixel over the top: not the camera's noise
+    seen = np.ones_like(depth, bool)
+    seen[15, 15] = False
+    out = denoised_tops_m(depth, seen)
+    assert (out <= depth).all() and (out[10:30, 10:30] >= 0.050 - 1e-7).all()
+    assert (depth - out).max() <= SURFACE_NOISE_M + 1e-7
+    inner = np.s_[11:29, 11:29]
+    # The upper tail a finger level with the top would "strike": about a quarter of the cells, then few.
+    assert (depth[inner] > 0.0525).mean() > 0.2 and (out[inner] > 0.0525).mean() < 0.05
+    for cell in ((10, 10), (10, 29), (29, 10), (29, 29), (20, 20), (15, 15)):
+        assert out[cell] == depth[cell], cell
+    assert (out[:10] == 0).all() and (out[30:] == 0).all()

@@ -1,8 +1,9 @@
 """The model check's scene from the camera alone: what a real UR5e's planner can know.
 
 From one observation (heightmaps, the cells the camera's rays reached, the camera's pose):
-- geometry: a column per seen occupied cell, up to its height, its sides drawn in to the points
-  seen in the cell (a block's edge cells are partly empty);
+- geometry: a column per seen occupied cell, up to its height less the camera's noise on a
+  flat top (`denoised_tops_m`), its sides drawn in to the points seen in the cell (a block's
+  edge cells are partly empty);
 - unseen space: a column per unseen cell up to the lowest ray that passes over it
   (`perception.visibility`), where something can be: a block fits under the ceiling there in
   one of its resting poses (`hiding_poses`: the pose's height under the ceiling, a disc as wide
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from scipy.ndimage import binary_dilation, distance_transform_edt, find_objects
 
@@ -40,6 +42,19 @@ CONTINUATION_REACH_M = 0.05  # how far a block seen beside the unseen may run on
 CONTINUATION_SLACK_M = 0.005  # a top sloping down into the unseen (a cylinder lying, a prism)
 # A target instance: one whose cells are at least this much the target mask's.
 TARGET_SHARE = 0.5
+# How far above a flat top a D415-class camera's cells read (each keeps its highest point: the
+# noise's upper tail, sigma near 2 mm at the table's distance, and its 1 mm step): fingers
+# descending beside a neighbour level with their tips "struck" its noise (BENCHMARKS.md).
+SURFACE_NOISE_M = 0.004
+
+
+def denoised_tops_m(depth_m: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    """The seen heights, each lowered to its 3 x 3 neighbourhood's median where that is at most
+    `SURFACE_NOISE_M` below it: a flat top's noise goes; an edge keeps its height (most of its
+    neighbourhood is the top) and so does a corner or a lone spike (the median is far below)."""
+    median = cv2.medianBlur(np.ascontiguousarray(depth_m, np.float32), 3)
+    drop = depth_m - median
+    return np.where(seen & (drop > 0) & (drop <= SURFACE_NOISE_M), median, depth_m)
 
 
 @dataclass
@@ -77,6 +92,7 @@ def perceived_scene(
     instances, target = target_instances(instances, target_mask)
     occupied = (depth > OCCUPIED_MIN_M) & seen
     heights = unseen_ceiling_m(depth, seen, obs.camera, workspace, UNSEEN_CAP_M)
+    heights = np.where(seen, denoised_tops_m(depth, seen), heights)
     owners = shadow_casters(instances, seen, occupied, obs.camera, workspace)
     owners = np.where(owners == NO_INSTANCE, UNSEEN, owners)
     heights = np.where(seen | could_hide_a_block(seen, heights, owners, occupied, workspace), heights, 0.0)
