@@ -42,18 +42,24 @@ RGB_TOLERANCE = 18.0
 RGB_TOLERANCE_SHARE = 0.25
 
 
-def opened_by_reconstruction(mask: np.ndarray) -> np.ndarray:
-    """The mask's connected parts that hold a 3 x 3 square of it, whole. A plain 3 x 3 opening
-    also removes speckle, but it trims every part's edges as well: a target seen as a sliver
-    between its neighbours (16 cells on scene 520013) fell under the size bound and out of view
-    while the label image still showed it (benchmarks/bench_target_masks.py)."""
-    raw = mask.astype(np.uint8)
+def cleaned_mask(raw: np.ndarray, perception: PerceptionConfig | None = None) -> np.ndarray:
+    """A color's raw mask, cleaned: its 3 x 3 opening, which removes the color noise's speckle
+    and the target's thin edges and side faces, leaving the top that grasps are planned on. If
+    that leaves too little to keep, the parts that hold a 3 x 3 core, whole (opening by
+    reconstruction): a target seen only as a sliver between its neighbours (16 cells on Table I's
+    scene 520013) is in view, as the label image says, not lost. Keeping every part whole always
+    matched the label masks better but cost Table II's case 04 nine of its thirty trials
+    (BENCHMARKS.md, "Two more changes")."""
+    raw = raw.astype(np.uint8)
     opened = cv2.morphologyEx(raw, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    kept = keep_if_large(opened > 0, perception)
+    if kept.any() or not opened.any():
+        return kept
     count, parts = cv2.connectedComponents(raw, connectivity=8)
-    kept = np.zeros(count, bool)
-    kept[np.unique(parts[opened > 0])] = True
-    kept[0] = False  # the background
-    return kept[parts]
+    whole = np.zeros(count, bool)
+    whole[np.unique(parts[opened > 0])] = True
+    whole[0] = False  # the background
+    return keep_if_large(whole[parts], perception)
 
 
 def segment_rgb(
@@ -63,7 +69,7 @@ def segment_rgb(
     depth_heightmap_m: np.ndarray | None = None,
 ) -> np.ndarray:
     """Mask (H, W) bool of the cells showing the color `rgb` (0-255) as the station's lighting
-    shows it, after an opening by reconstruction; with the depth heightmap, only cells standing above the
+    shows it, after an opening (`cleaned_mask`); with the depth heightmap, only cells standing above the
     table (a dimmed light color can be the table's own: the station's grey-violet table is
     0.43 of a light violet)."""
     c = np.asarray(rgb, float)
@@ -74,7 +80,7 @@ def segment_rgb(
     mask = residual <= tolerance
     if depth_heightmap_m is not None:
         mask &= depth_heightmap_m > OCCUPIED_MIN_M
-    return keep_if_large(opened_by_reconstruction(mask), perception)
+    return cleaned_mask(mask, perception)
 
 
 @dataclass(frozen=True)
@@ -117,11 +123,11 @@ def segment_target(
 
 
 def segment_color(color_heightmap: np.ndarray, color: str, perception: PerceptionConfig | None = None) -> np.ndarray:
-    """Mask (H, W) bool of one named target color, by HSV thresholds and an opening by reconstruction."""
+    """Mask (H, W) bool of one named target color, by HSV thresholds and an opening (`cleaned_mask`)."""
     if color not in HSV_WINDOWS:
         raise ValueError(f"unknown target color {color!r}; expected one of {sorted(TARGET_COLORS)}")
     hsv = cv2.cvtColor(np.ascontiguousarray(color_heightmap), cv2.COLOR_RGB2HSV)
     mask = np.zeros(hsv.shape[:2], np.uint8)
     for lo, hi in HSV_WINDOWS[color]:
         mask |= cv2.inRange(hsv, np.array(lo, np.uint8), np.array(hi, np.uint8))
-    return keep_if_large(opened_by_reconstruction(mask > 0), perception)
+    return cleaned_mask(mask > 0, perception)
