@@ -7,7 +7,9 @@ the mask's IoU with the label masks of every object of that color (what a color 
 
 Scenes: seeded random clutter of 10, 15 and 20 objects in turn (seeds 750000 + k, none in the
 training data nor the Table I scenes), settled. Variants: `opening` (a plain 3 x 3 opening, the
-segmenter before 2026-12-21) and `reconstruction` (the parts that survive it, kept whole: today's).
+segmenter before 2026-12-21), `reconstruction` (the parts that survive it, kept whole, always)
+and `opening_else_whole` (the opening's mask; the whole parts only when it leaves none: today's
+`segmentation.cleaned_mask`).
 """
 
 from __future__ import annotations
@@ -32,14 +34,23 @@ from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.observe import observe
 from ge_drake.sim.station import StationCache, render_label_of
 
-RECONSTRUCTION = segmentation.opened_by_reconstruction
+CLEANED = segmentation.cleaned_mask
 
 
-def plain_opening(mask: np.ndarray) -> np.ndarray:
-    return cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
+def plain_opening(mask: np.ndarray, perception=None) -> np.ndarray:
+    return keep_if_large(cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0)
 
 
-VARIANTS = {"opening": plain_opening, "reconstruction": RECONSTRUCTION}
+def whole_parts(mask: np.ndarray, perception=None) -> np.ndarray:
+    opened = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    count, parts = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
+    kept = np.zeros(count, bool)
+    kept[np.unique(parts[opened > 0])] = True
+    kept[0] = False
+    return keep_if_large(kept[parts])
+
+
+VARIANTS = {"opening": plain_opening, "reconstruction": whole_parts, "opening_else_whole": CLEANED}
 
 
 def scene_rows(cache: StationCache, config: Config, k: int) -> list[dict]:
@@ -57,10 +68,10 @@ def scene_rows(cache: StationCache, config: Config, k: int) -> list[dict]:
         same_color = np.any([labels[j] for j, p in enumerate(spec.objects) if p.label == o.label], axis=0)
         row = {"scene": k, "object": i, "color": o.label, "label_cells": int(seen.sum())}
         for name, clean in VARIANTS.items():
-            segmentation.opened_by_reconstruction = clean
+            segmentation.cleaned_mask = clean
             mask = segment_target(obs.color_heightmap, obs.depth_heightmap_m, TargetColor(o.label, o.rgb))
             row[name] = {"missed": bool(not (mask & seen).any()), "iou": round(iou(mask, same_color), 4)}
-        segmentation.opened_by_reconstruction = RECONSTRUCTION
+        segmentation.cleaned_mask = CLEANED
         rows.append(row)
     return rows
 

@@ -189,19 +189,25 @@ def test_any_rgb_target_is_segmented_as_the_lighting_shows_it(cache):
             parse_target(bad)
 
 
-def test_the_segmenter_removes_speckle_and_keeps_each_surviving_part_whole():
+def test_the_segmenter_keeps_a_targets_top_and_a_sliver_whole_and_removes_speckle():
     """A sliver of the target between its neighbours (one 3 x 3 core and a one-cell-wide tail, the
-    shape scene 520013's target showed) is kept with its tail, which a plain opening trims under
-    the size bound; lone cells and a two-cell pair, the color noise's speckle, are removed."""
-    from ge_drake.perception.segmentation import opened_by_reconstruction, segment_color
+    shape scene 520013's target showed) is kept with its tail, which the opening trims under the
+    size bound; a target seen in full keeps the opening's mask (its one-cell bumps trimmed); lone
+    cells and a two-cell pair, the color noise's speckle, are removed either way."""
+    from ge_drake.perception.segmentation import cleaned_mask, segment_color
 
     sliver = np.zeros((20, 20), bool)
     sliver[5:8, 5:8] = True  # the core
     sliver[8:14, 6] = True  # the tail, one cell wide
     speckle = np.zeros_like(sliver)
     speckle[15, 15] = speckle[2, 17] = speckle[17, 2] = speckle[17, 3] = True
-    assert np.array_equal(opened_by_reconstruction(sliver | speckle), sliver)
+    assert np.array_equal(cleaned_mask(sliver | speckle), sliver)
     image = np.full((20, 20, 3), 90, np.uint8)  # grey: no target color
     image[sliver | speckle] = LABEL_COLORS["blue"]
-    # 15 cells; a plain opening leaves the core's 9, under the size bound
+    # 15 cells; the opening alone leaves the core's 9, under the size bound
     assert np.array_equal(segment_color(image, "blue"), sliver)
+    top = np.zeros_like(sliver)
+    top[4:10, 4:10] = True
+    rim = top.copy()
+    rim[10, 6] = rim[3, 6] = rim[6, 10] = True  # one-cell bumps: a rim no 3 x 3 square fits in
+    assert np.array_equal(cleaned_mask(rim | speckle), top)
