@@ -193,6 +193,20 @@ def value_text(decision: Decision) -> str:
     return f", value {decision.score:.2f}" if decision.score is not None else ""
 
 
+def arm_files(plan, q_start: np.ndarray, scene, args: argparse.Namespace, servo, wall_s: dict):
+    """(the index of the arm's files, None) or (None, why not): the action planned from q_start,
+    clear of the perceived scene, written and checked; timed into `wall_s` either way."""
+    with timed(wall_s, "trajectory"):
+        try:
+            actions = [plan_action(plan, q_start, ur5e_limits())]
+            clear_of_the_scene(actions[0], scene)
+            index = write_actions(actions, args.out / "ur5e", rate_hz=args.export_rate, servo=servo)
+            check_dir(index.parent)
+        except ExportError as error:
+            return None, one_line(error)
+    return index, None
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     torch.set_flush_denormal(True)
@@ -224,15 +238,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"no action: {reason}", file=sys.stderr)
         return 1
     record, plan = decision_record(decision, obs, config, policy, perceive_s)
-    failure = None
-    with timed(record["wall_s"], "trajectory"):  # timed to the failure too: the record keeps it
-        try:
-            actions = [plan_action(plan, q_start, ur5e_limits())]
-            clear_of_the_scene(actions[0], policy.last_scene)
-            index = write_actions(actions, args.out / "ur5e", rate_hz=args.export_rate, servo=servo)
-            check_dir(index.parent)
-        except ExportError as error:
-            failure = one_line(error)
+    index, failure = arm_files(plan, q_start, policy.last_scene, args, servo, record["wall_s"])
     if failure is not None:
         record["trajectory"] = {"error": failure}
         atomic_write_json(args.out / "decision.json", record)
