@@ -172,7 +172,17 @@ def _two_default_runs(folder: Path) -> None:
         stderr=subprocess.PIPE,
         text=True,
     )
-    here = run_cli("run_episode", "--out", runs[1], "--export", runs[1] / "export")
+    # An xdist worker runs torch on one thread (above); the fresh interpreter on torch's default,
+    # and the evaluators' sums differ in their last bits between thread counts.
+    import torch
+
+    fresh = subprocess.run([sys.executable, "-c", "import torch; print(torch.get_num_threads())"], capture_output=True)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(int(fresh.stdout))
+    try:
+        here = run_cli("run_episode", "--out", runs[1], "--export", runs[1] / "export")
+    finally:
+        torch.set_num_threads(threads)
     stdout, stderr = process.communicate(timeout=900)
     assert process.returncode == 0, stderr[-3000:]
     assert here.returncode == 0, here.stderr[-3000:]
