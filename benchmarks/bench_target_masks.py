@@ -19,7 +19,6 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
-import cv2
 import numpy as np
 from tqdm import tqdm
 
@@ -38,16 +37,11 @@ CLEANED = segmentation.cleaned_mask
 
 
 def plain_opening(mask: np.ndarray, perception=None) -> np.ndarray:
-    return keep_if_large(cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0)
+    return keep_if_large(segmentation.opening(mask))
 
 
 def whole_parts(mask: np.ndarray, perception=None) -> np.ndarray:
-    opened = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    count, parts = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
-    kept = np.zeros(count, bool)
-    kept[np.unique(parts[opened > 0])] = True
-    kept[0] = False
-    return keep_if_large(kept[parts])
+    return keep_if_large(segmentation.whole_parts(mask, segmentation.opening(mask)))
 
 
 VARIANTS = {"opening": plain_opening, "reconstruction": whole_parts, "opening_else_whole": CLEANED}

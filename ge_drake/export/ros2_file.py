@@ -19,6 +19,7 @@ YAML_TOLERANCE_RAD = 2e-9
 # The CSV's velocities (9 decimals) differenced over a 2 ms step: about 5e-7 rad/s^2 of rounding.
 ACCELERATION_TOLERANCE_RAD_S2 = 1e-5
 TIME_TOLERANCE_S = 1e-6
+_POINT_FIELDS = ("positions", "velocities", "accelerations")
 
 
 def trajectory_message(path: Path) -> object:
@@ -96,14 +97,11 @@ def point_arrays(path: Path, points: list) -> tuple[np.ndarray, ...]:
     return _point_arrays_one_by_one(path, points)
 
 
-_POINT_FIELDS = ("positions", "velocities", "accelerations")
-
-
 def _point_arrays_one_by_one(path: Path, points: list) -> tuple[np.ndarray, ...]:
     rows = []
     for k, point in enumerate(points):
         try:
-            row = [np.array(point[key], float) for key in ("positions", "velocities", "accelerations")]
+            row = [np.array(point[key], float) for key in _POINT_FIELDS]
             stamp = point["time_from_start"]["sec"] + point["time_from_start"]["nanosec"] * 1e-9
         except (TypeError, KeyError, ValueError):
             raise export_error(

@@ -50,16 +50,25 @@ def cleaned_mask(raw: np.ndarray, perception: PerceptionConfig | None = None) ->
     scene 520013) is in view, as the label image says, not lost. Keeping every part whole always
     matched the label masks better but cost Table II's case 04 nine of its thirty trials
     (BENCHMARKS.md, "Two more changes")."""
-    raw = raw.astype(np.uint8)
-    opened = cv2.morphologyEx(raw, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    kept = keep_if_large(opened > 0, perception)
+    opened = opening(raw)
+    kept = keep_if_large(opened, perception)
     if kept.any() or not opened.any():
         return kept
-    count, parts = cv2.connectedComponents(raw, connectivity=8)
+    return keep_if_large(whole_parts(raw, opened), perception)
+
+
+def opening(raw: np.ndarray) -> np.ndarray:
+    """The mask's 3 x 3 opening, (H, W) bool."""
+    return cv2.morphologyEx(raw.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
+
+
+def whole_parts(raw: np.ndarray, opened: np.ndarray) -> np.ndarray:
+    """The connected parts of `raw` that hold a cell of its opening, whole (opening by reconstruction)."""
+    count, parts = cv2.connectedComponents(raw.astype(np.uint8), connectivity=8)
     whole = np.zeros(count, bool)
-    whole[np.unique(parts[opened > 0])] = True
+    whole[np.unique(parts[opened])] = True
     whole[0] = False  # the background
-    return keep_if_large(whole[parts], perception)
+    return whole[parts]
 
 
 def segment_rgb(
