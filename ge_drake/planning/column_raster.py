@@ -201,8 +201,11 @@ def _footprint(box: SweptBox, R: np.ndarray, p: np.ndarray) -> tuple[float, tupl
 def _overlaps_each(center: np.ndarray, axes: np.ndarray, reach: np.ndarray, cells: np.ndarray) -> np.ndarray:
     """(K,) bool: `_overlaps` of footprint k (center (K, 2), axes (K, 4, 2), reach (K, 4)) and
     cell k (K, 4)."""
-    gap = np.abs(np.einsum("kd,kad->ka", cells[:, :2] - center, axes))
-    return (gap <= reach + np.einsum("kd,kad->ka", cells[:, 2:], np.abs(axes))).all(axis=1)
+    # Written out, not einsum: two terms an axis, and einsum's set-up cost more than its sums.
+    d = cells[:, :2] - center
+    gap = np.abs(d[:, :1] * axes[:, :, 0] + d[:, 1:] * axes[:, :, 1])
+    half = cells[:, 2:3] * np.abs(axes[:, :, 0]) + cells[:, 3:] * np.abs(axes[:, :, 1])
+    return (gap <= reach + half).all(axis=1)
 
 
 def _overlaps(footprint: tuple, cells: np.ndarray) -> np.ndarray:

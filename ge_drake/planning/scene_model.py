@@ -190,17 +190,18 @@ def could_hide_a_block(
         out |= disc_opening(unseen & (ceiling_m >= height - res), cells)
     border = binary_dilation(unseen) & occupied  # seen block cells next to the unseen
     reach = int(np.ceil(CONTINUATION_REACH_M / res))
-    seen_blocks: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # a block's seen cells, their extremes
     # Each caster's shadow's bounding box, all in one pass (labels from 1).
     shadows = find_objects(np.where(unseen & (owners >= 0), owners + 1, 0))
+    asked: dict[int, list[np.ndarray]] = {}  # per seen block, the hidden cells it may continue to
     for caster, box in enumerate(shadows):
         if box is None:
             continue
         # Only the window around this caster's shadow (and the reach beyond it) matters.
         window = tuple(slice(max(0, side.start - reach), side.stop + reach) for side in box)
-        shadow = unseen[window] & (owners[window] == caster)
+        # Cells already open to a hidden block need no continuation to be.
+        shadow = unseen[window] & (owners[window] == caster) & ~out[window]
         others = border[window] & (owners[window] != caster)
-        if not others.any():
+        if not shadow.any() or not others.any():
             continue
         distance, (rows, cols) = distance_transform_edt(~others, return_indices=True)
         # A block runs on hidden only under rays that pass above its top: where the ceiling is
@@ -210,16 +211,14 @@ def could_hide_a_block(
         near = shadow & (distance * res <= CONTINUATION_REACH_M) & runs_on
         q_rows, q_cols = np.nonzero(near)
         block = owners[window][rows[near], cols[near]]  # the seen block each cell would continue
-        q_rows, q_cols = q_rows + window[0].start, q_cols + window[1].start
-        keep = np.zeros(len(q_rows), bool)
+        flat = (q_rows + window[0].start) * unseen.shape[1] + q_cols + window[1].start
         for b in np.unique(block).tolist():
-            if b not in seen_blocks:
-                # The block's seen cells: its shadow (owned by it too) is not where it was seen.
-                cells = (owners == b) & seen
-                seen_blocks[b] = cells, extreme_cells(cells)
-            mine = block == b
-            cells, ends = seen_blocks[b]
-            keep[mine] = convex_continuation(q_rows[mine], q_cols[mine], cells, seen, occupied, res, ends)
+            asked.setdefault(b, []).append(flat[block == b])
+    # Each block's cells asked once, whichever shadows they came from: a cell's verdict is its own.
+    for b, flats in asked.items():
+        q_rows, q_cols = np.divmod(np.unique(np.concatenate(flats)), unseen.shape[1])
+        cells = (owners == b) & seen  # the block's seen cells: its shadow (owned by it too) is not
+        keep = convex_continuation(q_rows, q_cols, cells, seen, occupied, res)
         out[q_rows[keep], q_cols[keep]] = True
     return out
 
@@ -266,8 +265,7 @@ def convex_continuation(
     points = q[:, None, None] + t[None, None, :, None] * (ends[None, :, None] - q[:, None, None])  # (N, 8, T, 2)
     length = np.linalg.norm(ends[None] - q[:, None], axis=-1)[..., None]  # (N, 8, 1) cells
     inner = (t * length >= SEGMENT_END_CELLS) & ((1 - t) * length >= SEGMENT_END_CELLS)
-    cells = np.rint(points).astype(int)
-    at = (cells[..., 0], cells[..., 1])
-    bare = seen[at] & ~occupied[at] & ~block[at]  # at the samples only: a full map each call cost more
+    cells = np.rint(points).astype(np.intp)
+    bare = (seen & ~occupied & ~block).ravel()[cells[..., 0] * seen.shape[1] + cells[..., 1]]
     keep[asked] = ~(bare & inner).any(axis=(1, 2))
     return keep
