@@ -7,6 +7,7 @@ import pytest
 from ge_drake.core.scene import random_scene
 from ge_drake.export.replay import replay_in_scene
 from ge_drake.perception.frame_files import load_frame, save_frame
+from ge_drake.perception.frame_inputs import load_user_frame
 from ge_drake.perception.heightmaps import make_heightmaps
 from ge_drake.perception.perceive import observation_from_frame
 from ge_drake.planning.policy import D415_WEIGHTS, PlanningContext, make_policy
@@ -29,7 +30,15 @@ def test_a_saved_frame_round_trips_to_the_same_heightmaps(d415, tmp_path):
     assert np.array_equal(loaded.rgb, frame.rgb[..., :3]) and np.array_equal(loaded.depth_m, frame.depth_m)
     assert loaded.camera.X_WC.IsExactlyEqualTo(frame.camera.X_WC)
     assert (loaded.camera.fx, loaded.camera.cy) == (frame.camera.fx, frame.camera.cy)
+    # The depth's step travels with the camera: whole millimetres, as the file holds them.
+    assert loaded.camera.depth_unit_m == frame.camera.depth_unit_m == 0.001
     ws = station.config.workspace
+    folder = tmp_path / "frame"
+    files = (folder / "color.png", folder / "depth.png", folder / "camera_info.yaml", folder / "camera_pose.yaml")
+    assert load_user_frame(*files, 0.001, ws).camera.depth_unit_m == 0.001
+    np.save(folder / "depth.npy", loaded.depth_m)  # float metres: continuous
+    npy = load_user_frame(files[0], folder / "depth.npy", *files[2:], 1.0, ws)
+    assert npy.camera.depth_unit_m == 0.0 and np.array_equal(npy.depth_m, loaded.depth_m)
     a = make_heightmaps(frame.rgb, frame.depth_m, None, frame.camera, ws)
     b = make_heightmaps(loaded.rgb, loaded.depth_m, None, loaded.camera, ws)
     assert np.array_equal(a.depth_heightmap_m, b.depth_heightmap_m) and np.array_equal(a.seen, b.seen)
@@ -42,6 +51,8 @@ def test_the_ideal_cameras_float_depth_is_kept_to_the_millimetre(cache, tmp_path
     loaded = load_frame(save_frame(tmp_path / "frame", frame))
     seen = frame.depth_m > 0
     assert np.abs(loaded.depth_m[seen] - frame.depth_m[seen]).max() <= 0.0005 + 1e-7
+    # The render's depth is continuous; the file's is in millimetre steps.
+    assert (frame.camera.depth_unit_m, loaded.camera.depth_unit_m) == (0.0, 0.001)
 
 
 @pytest.mark.slow

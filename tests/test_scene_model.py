@@ -1,6 +1,8 @@
 """The camera-only scene model (planning.scene_model): unseen space is not free, instances come
 from the frame, and the segmenter's quality holds on seeded scenes."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from pydrake.math import RotationMatrix
@@ -242,3 +244,35 @@ def test_a_noisy_flat_top_is_lowered_to_its_median_and_edges_corners_and_spikes_
     for cell in ((10, 10), (10, 29), (29, 10), (29, 29), (20, 20), (15, 15)):
         assert out[cell] == depth[cell], cell
     assert (out[:10] == 0).all() and (out[30:] == 0).all()
+
+
+def test_fingertips_level_with_a_neighbours_top_pass_on_a_whole_millimetre_camera(d415):
+    """A 10 cm block on end and a 5 cm cube beside it, under one finger of the full stroke: the
+    grasp puts the fingertips 5 cm up, level with the cube's top, which the true geometry clears.
+    A d415 cell keeps its highest point in whole millimetres, so the cube reads up to a step high;
+    the check's columns stand the camera's depth step lower and pass the grasp. Read as
+    continuous depth (no step), the same frame's columns strike the cube."""
+    upright = (0.0, 0.0, 0.0)
+    tall = ObjectSpec(
+        "long_block", "red", LABEL_COLORS["red"], (-0.40, 0.0, resting_z_m("long_block", RotationMatrix())), upright
+    )
+    cube = ObjectSpec(
+        "cube", "block", LABEL_COLORS["block"], (-0.315, 0.0, resting_z_m("cube", RotationMatrix())), upright
+    )
+    spec = SceneSpec("case", "level", (tall, cube), 0)
+    station = d415.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    ws = station.config.workspace
+    assert obs.camera.depth_unit_m == 0.001
+    grasp = (ws.pixel_of_xy(-0.40, 0.0), 0.0)
+    truth = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws)
+    assert truth.grasp(*grasp)[0]
+
+    def camera_verdict(observation) -> bool:
+        perceived = perceived_scene(observation, observation.target_mask_segmented, ws)
+        return ExactChecker(perceived.scene, observation.depth_heightmap_m, workspace=ws).grasp(*grasp)[0]
+
+    continuous = replace(obs, camera=replace(obs.camera, depth_unit_m=0.0))
+    assert camera_verdict(obs)
+    assert not camera_verdict(continuous)

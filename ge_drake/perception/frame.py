@@ -10,7 +10,8 @@ from pydrake.math import RigidTransform
 
 @dataclass
 class CameraModel:
-    """Pinhole intrinsics (pixels) and the pose of the camera frame C in W."""
+    """Pinhole intrinsics (pixels), the pose of the camera frame C in W, and the step of its
+    depth: a D4xx camera's depth unit, a 16-bit depth image's scale (0: continuous depth)."""
 
     width: int
     height: int
@@ -19,6 +20,7 @@ class CameraModel:
     cx: float
     cy: float
     X_WC: RigidTransform
+    depth_unit_m: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -63,6 +63,7 @@ def load_frame(folder: Path) -> CameraFrame:
         float(k[2]),
         float(k[5]),
         RigidTransform(np.asarray(pose["X_WC"], float)),
+        DEPTH_UNIT_M,
     )
     # As the D415 model makes it: whole millimetres in float64, then float32 (the same values).
     depth = (depth_mm.astype(np.float64) * DEPTH_UNIT_M).astype(np.float32)

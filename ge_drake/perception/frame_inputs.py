@@ -126,7 +126,10 @@ def load_user_frame(
             f"{k['width']} x {k['height']} pixels but the frames are {depth_m.shape[1]} x {depth_m.shape[0]}",
             "the intrinsics of these frames",
         )
-    camera = CameraModel(k["width"], k["height"], k["fx"], k["fy"], k["cx"], k["cy"], read_camera_pose(camera_pose))
+    unit = 0.0 if depth.suffix == ".npy" else depth_scale  # a 16-bit image's depth steps by its scale
+    camera = CameraModel(
+        k["width"], k["height"], k["fx"], k["fy"], k["cx"], k["cy"], read_camera_pose(camera_pose), unit
+    )
     check_view(camera, workspace, camera_pose)
     check_depth_unit(depth_m, camera, workspace, depth, depth_scale)
     return CameraFrame(color, depth_m, camera)
