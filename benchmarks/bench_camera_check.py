@@ -12,7 +12,9 @@ block in view. Grasps: 40 pixels of the target's segmented mask, 8 jaw angles ea
 border), `+footprint` (columns drawn in to the points seen in their cells), `+convex` (a hidden
 continuation must keep the block convex and no longer than the longest block), and
 `+denoised` (the seen tops lowered to their neighbourhood's median within the camera's noise,
-`scene_model.denoised_tops_m`; the others run without it).
+`scene_model.denoised_tops_m`; the others run without it), and `+step` (the columns a depth
+step lower, the camera's `depth_unit_m`: 1 mm on the d415 camera, none on the ideal one; the
+others read the depth as continuous).
 `--clearance-mm`: the camera check's sideways clearance (default: the planner's,
 `CAMERA_CLEARANCE_M`); the truth's verdict keeps the oracle's 3 mm.
 """
@@ -36,7 +38,7 @@ from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.observe import observe, visible_target
 from ge_drake.sim.station import StationCache
 
-VARIANTS = ("cells", "footprint", "cells+convex", "footprint+convex", "footprint+convex+denoised")
+VARIANTS = ("cells", "footprint", "cells+convex", "footprint+convex", "footprint+convex+denoised", "+step")
 CONVEX, DENOISED = scene_model.convex_continuation, scene_model.denoised_tops_m
 
 
@@ -73,9 +75,12 @@ def scene_row(cache: StationCache, config: Config, k: int, clearance_m: float) -
     row = {"scene": k, "objects": len(spec.objects), "grasps": len(grasps)}
     row["truth"] = {"passes": int(passes.sum()), "strikes": int(strikes.sum())}
     for variant in VARIANTS:
-        scene_model.convex_continuation = CONVEX if "convex" in variant else any_continuation
-        scene_model.denoised_tops_m = DENOISED if "denoised" in variant else raw_tops
-        seen = view if "footprint" in variant else replace(view, footprint_m=None)
+        full = variant == "+step"  # today's scene model, all of it
+        scene_model.convex_continuation = CONVEX if "convex" in variant or full else any_continuation
+        scene_model.denoised_tops_m = DENOISED if "denoised" in variant or full else raw_tops
+        seen = view if "footprint" in variant or full else replace(view, footprint_m=None)
+        if not full:
+            seen = replace(seen, camera=replace(seen.camera, depth_unit_m=0.0))
         checker, _ = camera_checker(seen, config.workspace, clearance_m, True)
         ok = np.array([all(checker.grasp(*g)) for g in grasps])
         row[variant] = {"kept": int((ok & passes).sum()), "strikes_passed": int((ok & strikes).sum())}
