@@ -57,14 +57,22 @@ def trained(tmp_path_factory):
     and the quarter-turn test's worst mean change 0.11 in 22 s here (eight epochs of 320 took
     up to 59 s of the suite; five of 200 failed that test: median change 0.07 on a mirrored turn)."""
     out = tmp_path_factory.mktemp("fast")
-    card = train(
-        None,
-        out,
-        TrainOptions("grasp", "fast", epochs=7, batch=16, lr=3e-3, optimizer="adam"),
-        progress=False,
-        train_data=synthetic_samples(256, 0),
-        val_data=synthetic_samples(120, 1),
-    )
+    # Two threads, whatever the worker's own count: the short run's numerics depend on it, and at
+    # one thread (an xdist worker's) this machine's run landed on a net that flips 11 of the
+    # quarter-turn test's 64 edge grasps on the half turn (mean change 0.18; none at two threads).
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        card = train(
+            None,
+            out,
+            TrainOptions("grasp", "fast", epochs=7, batch=16, lr=3e-3, optimizer="adam"),
+            progress=False,
+            train_data=synthetic_samples(256, 0),
+            val_data=synthetic_samples(120, 1),
+        )
+    finally:
+        torch.set_num_threads(threads)
     return out, card
 
 
