@@ -46,10 +46,6 @@ TARGET_SHARE = 0.5
 # noise's upper tail, sigma near 2 mm at the table's distance, and its 1 mm step): fingers
 # descending beside a neighbour level with their tips "struck" its noise (BENCHMARKS.md).
 SURFACE_NOISE_M = 0.004
-# The camera's depth step (`CameraModel.depth_unit_m`) lowers the check's columns: measured grasp
-# by grasp on the d415 camera (BENCHMARKS.md, "A depth step lower"), the check kept 799 -> 946 of
-# 1467 target grasps the truth passes and passed none of 7349 striking ones (2 mm: 1023, and 3
-# striking). Continuous depth (the ideal render) is not lowered: there 0.5 mm let 55 strike.
 
 
 def denoised_tops_m(depth_m: np.ndarray, seen: np.ndarray) -> np.ndarray:
@@ -103,9 +99,12 @@ def perceived_scene(
     # Columns from the height at which a cell holds something (a d415 table cell reads +-2 mm:
     # a lower bound would raise thousands of phantom columns); nothing the primitives move goes
     # lower than that (fingertips at least 5 mm above the table).
-    # The check's columns stand a depth step lower than the cells read: a cell keeps its highest
-    # point, in whole steps, so a flat top reads up to a step above itself, and fingertips level
-    # with a neighbour's top "struck" it (the same cells stand, from the same height).
+    # The check's columns stand a depth step (`CameraModel.depth_unit_m`) lower than the cells
+    # read: a cell keeps its highest point, in whole steps, so a flat top reads up to a step above
+    # itself, and fingertips level with a neighbour's top "struck" it (the same cells stand, from
+    # the same height). On the d415 camera, grasp by grasp (BENCHMARKS.md "A depth step lower"):
+    # 799 -> 946 of 1467 target grasps the truth passes kept, none of 7349 striking ones passed.
+    # Continuous depth (the ideal render) is not lowered: there 0.5 mm let 55 of 7322 strike.
     unit = obs.camera.depth_unit_m if obs.camera is not None else 0.0
     scene = ColumnScene(heights - unit, owners, workspace, OCCUPIED_MIN_M - unit, obs.footprint_m)
     return PerceivedScene(scene, owners, heights, target)
