@@ -252,12 +252,9 @@ def test_fingertips_level_with_a_neighbours_top_pass_on_a_whole_millimetre_camer
     A d415 cell keeps its highest point in whole millimetres, so the cube reads up to a step high;
     the check's columns stand the camera's depth step lower and pass the grasp. Read as
     continuous depth (no step), the same frame's columns strike the cube."""
-    upright = (0.0, 0.0, 0.0)
-    tall = ObjectSpec(
-        "long_block", "red", LABEL_COLORS["red"], (-0.40, 0.0, resting_z_m("long_block", RotationMatrix())), upright
-    )
+    tall = shadowed_scene().objects[0]
     cube = ObjectSpec(
-        "cube", "block", LABEL_COLORS["block"], (-0.315, 0.0, resting_z_m("cube", RotationMatrix())), upright
+        "cube", "block", LABEL_COLORS["block"], (-0.315, 0.0, resting_z_m("cube", RotationMatrix())), tall.rpy_WO
     )
     spec = SceneSpec("case", "level", (tall, cube), 0)
     station = d415.for_scene(spec)

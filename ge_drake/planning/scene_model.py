@@ -251,14 +251,12 @@ def convex_continuation(
     seen: np.ndarray,
     occupied: np.ndarray,
     res: float,
-    ends: np.ndarray | None = None,
 ) -> np.ndarray:
     """(N,) bool: whether the seen block `block` (cells) can run on hidden to each cell q. A
     block is convex: with q, it holds every segment from q to its seen part, and the camera
     would have seen it wherever that segment crosses a seen cell showing the bare table; and it
-    is no longer than the longest block (where its seen part is, it is not two blocks merged).
-    `ends`: `extreme_cells(block)`, when the caller has it."""
-    ends = extreme_cells(block) if ends is None else ends
+    is no longer than the longest block (where its seen part is, it is not two blocks merged)."""
+    ends = extreme_cells(block)
     q = np.stack([q_rows, q_cols], axis=1).astype(float)
     span = np.linalg.norm(ends[:, None] - ends[None], axis=-1).max() * res
     keep = np.ones(len(q), bool)
