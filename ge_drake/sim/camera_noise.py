@@ -53,6 +53,11 @@ D415 = DepthCameraNoise()
 CAMERA_MODELS = ("ideal", "d415")
 
 
+def camera_noise(model: str) -> DepthCameraNoise | None:
+    """The faults of a `--camera` model (`CAMERA_MODELS`); None: the ideal render's exact images."""
+    return None if model == "ideal" else D415
+
+
 def stereo_occluded(depth_m: np.ndarray, fx: float, baseline_m: float) -> np.ndarray:
     """(H, W) bool: pixels of the left-referenced depth map the right imager cannot see. Pixel
     u at disparity d lands at u - d in the right image; it is hidden when some pixel to its

@@ -17,7 +17,7 @@ from ge_drake.perception.heightmaps import Heightmaps, make_heightmaps
 from ge_drake.perception.masks import label_mask, mask_center
 from ge_drake.perception.observation import Observation
 from ge_drake.perception.segmentation import TargetColor, segment_target
-from ge_drake.sim.camera_noise import D415, noisy_color, noisy_depth
+from ge_drake.sim.camera_noise import camera_noise, noisy_color, noisy_depth
 from ge_drake.sim.station import CameraImages, Station, render, render_label_of
 
 
@@ -27,12 +27,13 @@ def camera_images(station: Station, spec: SceneSpec) -> CameraImages:
     same frame for the same scene at the same moment)."""
     images = render(station)
     camera = station.config.camera
-    if camera.model == "ideal":
+    noise = camera_noise(camera.model)
+    if noise is None:
         return images
     key = zlib.crc32(spec.name.encode())
     rng = np.random.default_rng([camera.noise_seed, key, int(round(station.context.get_time() * 1000))])
-    depth = noisy_depth(images.depth_m, station.camera_model.fx, D415, rng)
-    return CameraImages(noisy_color(images.rgb, D415, rng), depth, images.label)
+    depth = noisy_depth(images.depth_m, station.camera_model.fx, noise, rng)
+    return CameraImages(noisy_color(images.rgb, noise, rng), depth, images.label)
 
 
 def camera_frame(station: Station, spec: SceneSpec) -> CameraFrame:

@@ -40,7 +40,7 @@ from ge_drake.core.blocks import SHAPES
 from ge_drake.core.config import Config
 from ge_drake.core.gripper import RG2
 from ge_drake.perception.frame import CameraModel
-from ge_drake.sim.camera_noise import D415
+from ge_drake.sim.camera_noise import camera_noise
 from ge_drake.sim.model_files import UR5E_URDF, pool_world_sdf
 
 ARM_JOINTS = (
@@ -148,7 +148,8 @@ def add_camera(builder: DiagramBuilder, scene_graph, config: Config) -> tuple[Rg
     )
     sensor.set_name("camera")
     builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
-    unit = D415.depth_unit_m if cam.model == "d415" else 0.0  # the ideal render's depth is continuous
+    noise = camera_noise(cam.model)
+    unit = noise.depth_unit_m if noise is not None else 0.0  # the ideal render's depth is continuous
     model = CameraModel(
         info.width(), info.height(), info.focal_x(), info.focal_y(), info.center_x(), info.center_y(), X_WC, unit
     )
