@@ -54,7 +54,7 @@ from ge_drake.perception.observation import Observation
 from ge_drake.perception.perceive import observation_from_frame
 from ge_drake.perception.segmentation import TargetColor, parse_target, segment_color
 from ge_drake.planning.evaluators.weights import EvaluatorError
-from ge_drake.planning.model_check import TABLE
+from ge_drake.planning.fcl_scene import TABLE
 from ge_drake.planning.policy import D415_WEIGHTS, PlanningContext, make_policy
 from ge_drake.planning.primitives import planner_for
 from ge_drake.sim.station import Q_HOME

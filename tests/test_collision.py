@@ -19,8 +19,9 @@ from ge_drake.core.decisions import Decision, NoAction
 from ge_drake.core.scene import random_scene
 from ge_drake.planning.baselines import _fallback, sct_grasp_policy
 from ge_drake.planning.columns import scene_from_heightmap
+from ge_drake.planning.fcl_scene import TABLE, scene_from_boxes
 from ge_drake.planning.generators import SCTConfig, fallback_push, grasp_sct, push_sct, roi_pixels
-from ge_drake.planning.model_check import TABLE, ExactChecker, scene_from_boxes
+from ge_drake.planning.model_check import ExactChecker
 from ge_drake.planning.primitives import PrimitiveConfig
 from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.observe import observe

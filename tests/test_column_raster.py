@@ -9,8 +9,9 @@ from ge_drake.core.config import DEFAULT_CONFIG
 from ge_drake.core.scene import random_scene
 from ge_drake.perception.instances import OCCUPIED_MIN_M
 from ge_drake.planning.column_raster import ColumnScene
+from ge_drake.planning.fcl_scene import TABLE, SweptBox
 from ge_drake.planning.generators import Candidates
-from ge_drake.planning.model_check import TABLE, ExactChecker, SweptBox
+from ge_drake.planning.model_check import ExactChecker
 from ge_drake.planning.scene_model import _disc, disc_opening, perceived_scene
 from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.observe import observe

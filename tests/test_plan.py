@@ -180,7 +180,7 @@ def test_the_planned_arm_is_checked_against_the_perceived_scene_at_every_sample(
     from ge_drake.export.clearance import arm_contact
     from ge_drake.export.limits import ur5e_limits
     from ge_drake.export.planned import plan_action
-    from ge_drake.planning.model_check import scene_from_boxes
+    from ge_drake.planning.fcl_scene import scene_from_boxes
     from ge_drake.planning.primitives import plan_grasp
     from ge_drake.sim.station import Q_HOME, make_control_plant
 

@@ -10,8 +10,9 @@ from ge_drake.core.config import DEFAULT_CONFIG
 from ge_drake.core.decisions import Decision
 from ge_drake.core.scene import random_scene
 from ge_drake.planning.blockers import BLOCKER_RULE, blocker_grasp, blocker_weights, target_probe_grasps
+from ge_drake.planning.fcl_scene import scene_from_boxes
 from ge_drake.planning.generators import Candidates, fallback_push
-from ge_drake.planning.model_check import ExactChecker, scene_from_boxes
+from ge_drake.planning.model_check import ExactChecker
 from ge_drake.planning.policy import (
     ABLATIONS,
     POLICIES,

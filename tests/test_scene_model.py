@@ -11,8 +11,9 @@ from ge_drake.core.blocks import LABEL_COLORS
 from ge_drake.core.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
 from ge_drake.perception.instances import matched_quality, segment_instances
 from ge_drake.planning.columns import scene_from_heightmap
+from ge_drake.planning.fcl_scene import TABLE
 from ge_drake.planning.generators import Candidates
-from ge_drake.planning.model_check import TABLE, ExactChecker
+from ge_drake.planning.model_check import ExactChecker
 from ge_drake.planning.scene_model import UNSEEN, perceived_scene
 from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.observe import object_heightmap, observe

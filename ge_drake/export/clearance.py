@@ -23,7 +23,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
 from ge_drake.core.gripper import RG2
-from ge_drake.planning.model_check import owners_touched, touches
+from ge_drake.planning.fcl_scene import owners_touched, touches
 from ge_drake.sim.station.model import add_ur5e_with_tool
 
 ARM_CLEARANCE_M = 0.005

@@ -11,8 +11,9 @@ if TYPE_CHECKING:  # the policy's settings; the policy imports this module
 
 import numpy as np
 
+from ge_drake.planning.fcl_scene import TABLE
 from ge_drake.planning.generators import Candidates
-from ge_drake.planning.model_check import TABLE, ExactChecker
+from ge_drake.planning.model_check import ExactChecker
 
 BLOCKER_RULE = "grasp_lifts_blocker"  # the decision rule of a grasp chosen by `blocker_grasp`
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from ge_drake.core.config import Workspace
 from ge_drake.planning.columns import ColumnBoxes, boxes_mesh_at, column_boxes, columns_top_z_m
-from ge_drake.planning.model_check import TABLE, TOUCH_TOLERANCE_M, FclScene, SweptBox, make_scene, table_part
+from ge_drake.planning.fcl_scene import TABLE, TOUCH_TOLERANCE_M, FclScene, SweptBox, make_scene, table_part
 
 # Boxes this close count as touching. The grasp depth and a d415 column's top are both whole
 # millimetres, so a finger's bottom often meets a top to the last bit, where FCL's closed-set

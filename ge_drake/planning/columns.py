@@ -10,7 +10,7 @@ import numpy as np
 
 from ge_drake.core.config import DEFAULT_CONFIG, Workspace
 from ge_drake.perception.heightmaps import FOOTPRINT_MIN_M
-from ge_drake.planning.model_check import FclScene, make_scene, table_part
+from ge_drake.planning.fcl_scene import FclScene, make_scene, table_part
 
 
 def columns_mesh(rows: np.ndarray, cols: np.ndarray, heights_m: np.ndarray, workspace: Workspace) -> fcl.BVHModel:

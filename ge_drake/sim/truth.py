@@ -5,7 +5,7 @@ scene from the camera alone (issue 28).
 
 from __future__ import annotations
 
-from ge_drake.planning.model_check import FclScene, scene_from_poses
+from ge_drake.planning.fcl_scene import FclScene, scene_from_poses
 
 
 def scene_from_station(station) -> FclScene:
