@@ -14,7 +14,10 @@ continuation must keep the block convex and no longer than the longest block), a
 `+denoised` (the seen tops lowered to their neighbourhood's median within the camera's noise,
 `scene_model.denoised_tops_m`; the others run without it), and `+step` (the columns a depth
 step lower, the camera's `depth_unit_m`: 1 mm on the d415 camera, none on the ideal one; the
-others read the depth as continuous).
+others read the depth as continuous), and `+raised` (today's scene model and the adaptive grasp
+height: each grasp at the lowest raise of the ladder that the camera's check passes, judged by
+the truth at that height; `--raise-step-mm` and `--max-raise-mm` set the ladder, by default
+the planner's, `PrimitiveConfig.grasp_raises_m`).
 `--clearance-mm`: the camera check's sideways clearance (default: the planner's,
 `CAMERA_CLEARANCE_M`); the truth's verdict keeps the oracle's 3 mm.
 """
@@ -30,15 +33,18 @@ import numpy as np
 
 from ge_drake.core.config import Config
 from ge_drake.core.files import atomic_write_json
+from ge_drake.core.gripper import RG2
 from ge_drake.core.scene import random_scene
 from ge_drake.perception.perceive import camera_view
 from ge_drake.planning import scene_model
 from ge_drake.planning.candidates import CAMERA_CLEARANCE_M, camera_checker, model_checker
+from ge_drake.planning.generators import Candidates
+from ge_drake.planning.primitives import PrimitiveConfig
 from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.observe import observe, visible_target
 from ge_drake.sim.station import StationCache
 
-VARIANTS = ("cells", "footprint", "cells+convex", "footprint+convex", "footprint+convex+denoised", "+step")
+VARIANTS = ("cells", "footprint", "cells+convex", "footprint+convex", "footprint+convex+denoised", "+step", "+raised")
 CONVEX, DENOISED = scene_model.convex_continuation, scene_model.denoised_tops_m
 
 
@@ -57,7 +63,16 @@ def target_grasps(mask: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
     return pixels, np.tile(np.arange(8) * np.pi / 8, len(pick))
 
 
-def scene_row(cache: StationCache, config: Config, k: int, clearance_m: float) -> dict | None:
+def raised_row(checker, truth, touching, pixels: np.ndarray, angles: np.ndarray, raises_m) -> dict:
+    """`+raised`: each grasp at its lowest free raise in the camera's check, judged at it."""
+    grasps = Candidates("grasp", pixels, angles, np.ones(len(angles), bool))
+    _, raises = checker.safe_grasp_forms(grasps, (RG2.max_opening_m,), raises_m)
+    passed = [(tuple(pixels[k]), float(angles[k]), None, float(raises[k])) for k in np.flatnonzero(np.isfinite(raises))]
+    kept = sum(all(truth.grasp(*g)) for g in passed)
+    return {"kept": int(kept), "strikes_passed": int(sum(not touching.grasp(*g)[0] for g in passed))}
+
+
+def scene_row(cache: StationCache, config: Config, k: int, clearance_m: float, raises_m) -> dict | None:
     spec = random_scene((10, 15, 20)[k % 3], 530_000 + k, workspace=config.workspace, scene=config.scene)
     station = cache.for_scene(spec)
     prepare_scene(station, spec)
@@ -75,13 +90,16 @@ def scene_row(cache: StationCache, config: Config, k: int, clearance_m: float) -
     row = {"scene": k, "objects": len(spec.objects), "grasps": len(grasps)}
     row["truth"] = {"passes": int(passes.sum()), "strikes": int(strikes.sum())}
     for variant in VARIANTS:
-        full = variant == "+step"  # today's scene model, all of it
+        full = variant in ("+step", "+raised")  # today's scene model, all of it
         scene_model.convex_continuation = CONVEX if "convex" in variant or full else any_continuation
         scene_model.denoised_tops_m = DENOISED if "denoised" in variant or full else raw_tops
         seen = view if "footprint" in variant or full else replace(view, footprint_m=None)
         if not full:
             seen = replace(seen, camera=replace(seen.camera, depth_unit_m=0.0))
         checker, _ = camera_checker(seen, config.workspace, clearance_m, True)
+        if variant == "+raised":
+            row[variant] = raised_row(checker, truth, touching, pixels, angles, raises_m)
+            continue
         ok = np.array([all(checker.grasp(*g)) for g in grasps])
         row[variant] = {"kept": int((ok & passes).sum()), "strikes_passed": int((ok & strikes).sum())}
     scene_model.convex_continuation, scene_model.denoised_tops_m = CONVEX, DENOISED
@@ -93,21 +111,33 @@ def main() -> None:
     parser.add_argument("--camera", choices=("ideal", "d415"), default="ideal")
     parser.add_argument("--scenes", type=int, default=30)
     parser.add_argument("--clearance-mm", type=float, default=CAMERA_CLEARANCE_M * 1000)
+    parser.add_argument("--raise-step-mm", type=float, default=PrimitiveConfig().grasp_raise_step_m * 1000)
+    parser.add_argument("--max-raise-mm", type=float, default=PrimitiveConfig().max_grasp_raise_m * 1000)
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
+    ladder = replace(
+        PrimitiveConfig(), grasp_raise_step_m=args.raise_step_mm / 1000, max_grasp_raise_m=args.max_raise_mm / 1000
+    )
     config = Config()
     config = replace(config, camera=replace(config.camera, model=args.camera))
     cache = StationCache(config)
     rows = []
     for k in range(args.scenes):
-        row = scene_row(cache, config, k, args.clearance_mm / 1000)
+        row = scene_row(cache, config, k, args.clearance_mm / 1000, ladder.grasp_raises_m)
         if row is not None:
             rows.append(row)
             print(json.dumps(row), flush=True)
     totals = {name: {key: sum(r[name][key] for r in rows) for key in rows[0][name]} for name in ("truth", *VARIANTS)}
     atomic_write_json(
         args.out,
-        {"camera": args.camera, "clearance_mm": args.clearance_mm, "scenes": len(rows), "totals": totals, "rows": rows},
+        {
+            "camera": args.camera,
+            "clearance_mm": args.clearance_mm,
+            "raises_mm": [1000 * r for r in ladder.grasp_raises_m],
+            "scenes": len(rows),
+            "totals": totals,
+            "rows": rows,
+        },
     )
     print(json.dumps(totals))
 

@@ -56,7 +56,7 @@ from ge_drake.perception.segmentation import TargetColor, parse_target, segment_
 from ge_drake.planning.evaluators.weights import EvaluatorError
 from ge_drake.planning.fcl_scene import TABLE
 from ge_drake.planning.policy import D415_WEIGHTS, PlanningContext, make_policy
-from ge_drake.planning.primitives import planner_for
+from ge_drake.planning.primitives import plan_decision
 from ge_drake.sim.station import Q_HOME
 from ge_drake.study.plots import decision_figure
 
@@ -158,10 +158,7 @@ def check_target_in_view(obs: Observation, config: Config, target: TargetColor) 
 
 def decision_record(decision: Decision, obs: Observation, config: Config, policy, frame_s: float):
     """(decision.json's record, the primitive's plan)."""
-    extra = {"opening_m": decision.opening_m} if decision.primitive == "grasp" else {}
-    plan = planner_for(decision.primitive)(
-        decision.pixel, decision.angle_rad, obs.depth_heightmap_m, config.workspace, **extra
-    )
+    plan = plan_decision(decision, obs.depth_heightmap_m, config.workspace)
     log = policy.last_log
     return {
         "action": {
@@ -169,6 +166,7 @@ def decision_record(decision: Decision, obs: Observation, config: Config, policy
             "pixel": list(decision.pixel),
             "angle_rad": decision.angle_rad,
             "opening_m": plan.initial_opening_m,
+            "raise_m": decision.raise_m,
             "value": decision.score,
             "rule": log.rule if log is not None else None,
         },

@@ -210,6 +210,42 @@ def test_the_exact_check_finds_the_widest_opening_that_clears_the_neighbours():
     assert not alone.check_grasps(too_narrow).descent_free[0]
 
 
+def test_the_exact_check_raises_a_grasp_only_as_far_as_it_must_to_clear_a_neighbour():
+    """A 10 cm block and, under one finger of the full stroke, a box 5.3 cm tall: the rule's
+    height puts the fingertips 5 cm up, into the box; 2 mm higher still strikes it, 4 mm clears
+    it and the pads still close on the block. The decision at that raise plans the grasp 4 mm up."""
+    from ge_drake.core.decisions import Decision
+    from ge_drake.core.gripper import RG2
+    from ge_drake.planning.generators import Candidates
+    from ge_drake.planning.primitives import PrimitiveConfig, plan_decision, plan_grasp
+
+    ws = DEFAULT_CONFIG.workspace
+    center = ws.xy_of_pixel(112, 112)
+    block = ((0.05, 0.05, 0.10), (center[0], center[1], 0.05))
+    neighbour = ((0.046, 0.05, 0.053), (center[0] + 0.075, center[1], 0.0265))
+    depth = np.zeros((ws.cells, ws.cells))
+    depth[100:125, 100:125] = 0.10
+    checker = ExactChecker(scene_from_boxes([block, neighbour], ws), depth, workspace=ws)
+    assert checker.grasp((112, 112), 0.0) == (False, True)
+    assert checker.grasp((112, 112), 0.0, raise_m=0.002)[0] is False
+    assert checker.grasp((112, 112), 0.0, raise_m=0.004) == (True, True)
+    grasp_x = Candidates("grasp", np.array([[112, 112]]), np.array([0.0]), np.array([True]))
+    assert PrimitiveConfig().grasp_raises_m == (0.0, 0.002, 0.004)
+    openings, raises = checker.safe_grasp_forms(grasp_x, (RG2.max_opening_m,), PrimitiveConfig().grasp_raises_m)
+    assert (openings[0], raises[0]) == (pytest.approx(RG2.max_opening_m), pytest.approx(0.004))
+    assert np.isnan(checker.safe_grasp_forms(grasp_x, (RG2.max_opening_m,), (0.0, 0.002))[1][0])
+    # A batch that never needed a height grasps at the rule's beside one that did.
+    both = grasp_x.concat(grasp_x.with_raises(raises))
+    assert [both.raise_m(k) for k in range(2)] == [0.0, pytest.approx(0.004)]
+    raised = plan_decision(Decision("grasp", (112, 112), 0.0, raise_m=0.004), depth, ws)
+    rule = plan_grasp((112, 112), 0.0, depth, ws)
+    for name in ("pregrasp", "grasp", "lift"):
+        dz = raised.key_pose(name).X_WT.translation()[2] - rule.key_pose(name).X_WT.translation()[2]
+        assert dz == pytest.approx(0.004)
+    with pytest.raises(ValueError, match="grasp raise"):
+        plan_grasp((112, 112), 0.0, depth, ws, raise_m=0.01)
+
+
 def test_a_target_beside_a_block_between_the_pads_is_refused_when_the_check_knows_the_target():
     """Two blocks side by side along the jaw axis: the pads would lift both. Knowing the target
     (object 0), the check refuses that grasp and keeps the one across the other axis."""

@@ -117,6 +117,7 @@ def drake_verdicts(station, obs, candidates, chosen, rng):
             tuple(int(v) for v in candidates.pixels[k]),
             float(candidates.angles_rad[k]),
             opening_m=candidates.opening_m(k),
+            raise_m=candidates.raise_m(k),
         )
         verdicts.append((decision, candidate_verdict(station, decision, obs.depth_heightmap_m)))
     return verdicts
@@ -350,7 +351,7 @@ def test_a_grasp_that_lifted_the_blocker_it_was_chosen_for_ends_the_run_of_failu
 
 def test_the_policy_and_the_collector_share_one_candidate_check_differing_only_in_named_settings():
     """GEPolicy and the collector both call `candidates.checked_candidates`; what differs between
-    them is three CandidateSettings fields, and the ablations are settings too."""
+    them is four CandidateSettings fields, and the ablations are settings too."""
     import ge_drake.learning.collection as collection
     import ge_drake.planning.policy as policy
     from ge_drake.core.gripper import RG2
@@ -360,10 +361,12 @@ def test_the_policy_and_the_collector_share_one_candidate_check_differing_only_i
     ge, collector = asdict(GEConfig().candidates), asdict(COLLECTOR_SETTINGS)
     # The collector labels its data with the simulator's truth (what labels are for); the
     # planner reads its camera.
-    assert {k for k in ge if ge[k] != collector[k]} == {"openings_m", "exclusive_target", "scene_source"}
+    assert {k for k in ge if ge[k] != collector[k]} == {"openings_m", "raises_m", "exclusive_target", "scene_source"}
     assert GEConfig().candidates.scene_source == "camera" and COLLECTOR_SETTINGS.scene_source == "truth"
     assert GEConfig().candidates.openings_m == RG2.pregrasp_openings_m and COLLECTOR_SETTINGS.openings_m is None
-    oracle_full_stroke = GEConfig(adaptive_opening=False, exclusive_target_grasps=False, scene_model="truth")
+    oracle_full_stroke = GEConfig(
+        adaptive_opening=False, adaptive_height=False, exclusive_target_grasps=False, scene_model="truth"
+    )
     assert oracle_full_stroke.candidates == COLLECTOR_SETTINGS
     assert GEConfig(**ABLATIONS["no_push"]).candidates.pushes is False
     assert GEConfig(**ABLATIONS["no_nontarget_grasp"]).candidates.target_grasps_only is True

@@ -15,6 +15,7 @@ class Decision:
     score: float | None = None
     source: str = "baseline"
     opening_m: float | None = None  # a grasp's pre-grasp opening; None: the RG2's full stroke
+    raise_m: float = 0.0  # a grasp's height above the rule's (T 4 cm below the surface)
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ if TYPE_CHECKING:  # the policy's settings; the policy imports this module
 
 import numpy as np
 
+from ge_drake.planning.candidates import safe_grasps
 from ge_drake.planning.fcl_scene import TABLE
 from ge_drake.planning.generators import Candidates
 from ge_drake.planning.model_check import ExactChecker
@@ -40,19 +41,18 @@ def target_probe_grasps(
     checker: ExactChecker, target_mask: np.ndarray, center: tuple[int, int], target: int, cfg: GEConfig
 ) -> Candidates:
     """The probes that pass the model check and close on `target` (alone, when the checker
-    knows the target), each at its widest free opening."""
+    knows the target), each at its widest free opening and lowest free height."""
     probes = probe_grasps(target_mask, center, cfg)
-    if cfg.openings_m is not None:
-        probes = probes.with_openings(checker.widest_safe_openings(probes, cfg.openings_m))
-        passed = np.isfinite(probes.openings_m)
+    if cfg.openings_m is not None or cfg.raises_m is not None:
+        probes = safe_grasps(checker, probes, cfg.openings_m, cfg.raises_m)
     else:
-        passed = checker.check(probes)
+        probes = probes.subset(np.flatnonzero(checker.check(probes)))
     keep = [
         k
-        for k in np.flatnonzero(passed)
+        for k in range(len(probes))
         if target
         in checker.closing_owners(
-            tuple(int(v) for v in probes.pixels[k]), float(probes.angles_rad[k]), probes.opening_m(k)
+            tuple(int(v) for v in probes.pixels[k]), float(probes.angles_rad[k]), probes.opening_m(k), probes.raise_m(k)
         )
     ]
     return probes.subset(np.asarray(keep, int))
@@ -62,19 +62,20 @@ def blocker_weights(
     checker: ExactChecker, target_mask: np.ndarray, center: tuple[int, int], target: int, cfg: GEConfig
 ) -> dict[int, float]:
     """What keeps the target's grasps from passing the model check: for each probe (a target
-    pixel x an angle, at the narrowest opening) whose pads would close on the target, the
-    blocks its descent strikes and the other blocks between its pads (they would be lifted with
-    the target) each get 1/(their number). Probes that land on the target itself or strike the
+    pixel x an angle, at the narrowest opening and the highest raise) whose pads would close on
+    the target, the blocks its descent strikes and the other blocks between its pads (they would
+    be lifted with the target) each get 1/(their number). Probes that land on the target itself or strike the
     table say nothing about blockers."""
     opening = cfg.openings_m[-1] if cfg.openings_m else None
+    raise_m = cfg.raises_m[-1] if cfg.raises_m else 0.0
     weights: dict[int, float] = {}
     for pixel in probe_pixels(target_mask, center, cfg.blocker_probes):
         pixel = (int(pixel[0]), int(pixel[1]))
         for angle in np.arange(cfg.blocker_angles) * np.pi / cfg.blocker_angles:
-            struck = checker.descent_blockers(pixel, float(angle), opening)
+            struck = checker.descent_blockers(pixel, float(angle), opening, raise_m)
             if target in struck or TABLE in struck:
                 continue
-            between = checker.closing_owners(pixel, float(angle), opening)
+            between = checker.closing_owners(pixel, float(angle), opening, raise_m)
             if target not in between:
                 continue
             blockers = struck | (between - {target})
@@ -96,7 +97,7 @@ def blocker_grasp(
     least `cfg.blocker_min_value`; the best value among equals), or None: when some checked
     grasp would close on the target, when nothing blocks it, or when no grasp lifts a blocker."""
     owners = [
-        checker.closing_owners(tuple(int(v) for v in p), float(a), grasps.opening_m(k))
+        checker.closing_owners(tuple(int(v) for v in p), float(a), grasps.opening_m(k), grasps.raise_m(k))
         for k, (p, a) in enumerate(zip(grasps.pixels, grasps.angles_rad))
     ]
     if any(target in met for met in owners):

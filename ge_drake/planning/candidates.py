@@ -46,6 +46,9 @@ class CandidateSettings:
     # The openings a grasp may take, widest first: each grasp takes the widest that the check
     # passes. None: every grasp at the full stroke, checked as it is.
     openings_m: tuple[float, ...] | None = None
+    # The raises above the rule's grasp height a grasp may take, lowest first: each grasp takes
+    # the lowest at which the check passes it. None: every grasp at the rule's height.
+    raises_m: tuple[float, ...] | None = None
     # The check knows the target: a grasp whose pads would close on it beside another block
     # (lifting both, a failure) is removed like a strike.
     exclusive_target: bool = False
@@ -146,17 +149,37 @@ def proposed_candidates(
 
 
 def passing(
-    checker: ExactChecker, grasps: Candidates, pushes: Candidates, openings_m: tuple[float, ...] | None
+    checker: ExactChecker,
+    grasps: Candidates,
+    pushes: Candidates,
+    openings_m: tuple[float, ...] | None,
+    raises_m: tuple[float, ...] | None = None,
 ) -> tuple[Candidates, Candidates]:
     """The candidates the exact check passes; with `openings_m`, each grasp at its widest free
-    opening."""
-    if openings_m is not None and len(grasps):
-        openings = checker.widest_safe_openings(grasps, openings_m)
-        grasps = grasps.with_openings(openings).subset(np.flatnonzero(np.isfinite(openings)))
+    opening; with `raises_m`, at its lowest free height."""
+    if (openings_m is not None or raises_m is not None) and len(grasps):
+        grasps = safe_grasps(checker, grasps, openings_m, raises_m)
     elif len(grasps):
         grasps = grasps.subset(np.flatnonzero(checker.check(grasps)))
     pushes = pushes.subset(np.flatnonzero(checker.check(pushes))) if len(pushes) else pushes
     return grasps, pushes
+
+
+def safe_grasps(
+    checker: ExactChecker,
+    grasps: Candidates,
+    openings_m: tuple[float, ...] | None,
+    raises_m: tuple[float, ...] | None,
+) -> Candidates:
+    """The grasps that pass the exact check at one of `openings_m` (None: their own) and
+    `raises_m` (None: the rule's height), each at the widest opening of its lowest free height."""
+    own = (checker.rg2.max_opening_m,) if openings_m is None else openings_m
+    openings, raises = checker.safe_grasp_forms(grasps, own, (0.0,) if raises_m is None else raises_m)
+    if openings_m is not None:
+        grasps = grasps.with_openings(openings)
+    if raises_m is not None:
+        grasps = grasps.with_raises(raises)
+    return grasps.subset(np.flatnonzero(np.isfinite(openings)))
 
 
 def checked_candidates(
@@ -185,5 +208,5 @@ def checked_candidates(
             exclusive = target if settings.exclusive_target else None
             checker = model_checker(station, obs.depth_heightmap_m, clearance_m, exclusive)
         if checker is not None:
-            grasps, pushes = passing(checker, grasps, pushes, settings.openings_m)
+            grasps, pushes = passing(checker, grasps, pushes, settings.openings_m, settings.raises_m)
     return CheckedCandidates(grasps, pushes, generated, *proposed, checker, wall_s, target)

@@ -11,7 +11,7 @@ Pixel directions: a world direction (dx, dy) is the pixel direction (d_col, d_ro
 from __future__ import annotations
 
 import typing
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -57,20 +57,25 @@ class Candidates:
     angles_rad: np.ndarray
     valid: np.ndarray
     openings_m: np.ndarray | None = None  # grasps: the pre-grasp opening (N,); None: the full stroke
+    raises_m: np.ndarray | None = None  # grasps: T's height above the rule's (N,); None: the rule's
 
     def __len__(self) -> int:
         return len(self.pixels)
 
     def subset(self, index: np.ndarray) -> "Candidates":
         openings = None if self.openings_m is None else self.openings_m[index]
-        return Candidates(self.kind, self.pixels[index], self.angles_rad[index], self.valid[index], openings)
+        raises = None if self.raises_m is None else self.raises_m[index]
+        return Candidates(self.kind, self.pixels[index], self.angles_rad[index], self.valid[index], openings, raises)
 
     def opening_m(self, k: int) -> float | None:
         return None if self.openings_m is None else float(self.openings_m[k])
 
+    def raise_m(self, k: int) -> float:
+        return 0.0 if self.raises_m is None else float(self.raises_m[k])
+
     def concat(self, other: "Candidates") -> "Candidates":
         """These candidates, then `other`'s (of the same kind). Both or neither must carry
-        openings, unless one side is empty."""
+        openings, unless one side is empty; a side without raises grasps at the rule's height."""
         if not len(other):
             return self
         if not len(self):
@@ -86,16 +91,25 @@ class Candidates:
         )
         if both is not None and np.isnan(both).any():
             raise ValueError("Candidates.concat: one side has openings and the other not")
+        raises = (
+            None
+            if self.raises_m is None and other.raises_m is None
+            else np.array([c.raise_m(k) for c in (self, other) for k in range(len(c))])
+        )
         return Candidates(
             self.kind,
             np.vstack([self.pixels.reshape(-1, 2), other.pixels.reshape(-1, 2)]).astype(int),
             np.concatenate([self.angles_rad, other.angles_rad]),
             np.concatenate([self.valid, other.valid]),
             both,
+            raises,
         )
 
     def with_openings(self, openings_m: np.ndarray) -> "Candidates":
-        return Candidates(self.kind, self.pixels, self.angles_rad, self.valid, np.asarray(openings_m, float))
+        return replace(self, openings_m=np.asarray(openings_m, float))
+
+    def with_raises(self, raises_m: np.ndarray) -> "Candidates":
+        return replace(self, raises_m=np.asarray(raises_m, float))
 
 
 def roi_pixels(center: tuple[int, int], size_px: int, cells: int) -> np.ndarray:

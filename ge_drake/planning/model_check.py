@@ -116,19 +116,21 @@ class ExactChecker:
     def _descent_free(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray) -> bool:
         return not any(self.scene.hits(box, R, p) for box, p in self._swept_near(parts, R, p_WG))
 
-    def _grasp_pose(self, pixel, angle_rad: float, opening_m: float | None):
+    def _grasp_pose(self, pixel, angle_rad: float, opening_m: float | None, raise_m: float = 0.0):
         parts, closing = self._open_parts(self.rg2.opening_or_max(opening_m))
-        return parts, closing, *self._grasp_pose_G(pixel, angle_rad)
+        return parts, closing, *self._grasp_pose_G(pixel, angle_rad, raise_m)
 
-    def _grasp_pose_G(self, pixel, angle_rad: float) -> tuple[np.ndarray, np.ndarray]:
-        z_T = grasp_tool_height_m(float(self.depth[pixel]), self.primitives, self.workspace)
+    def _grasp_pose_G(self, pixel, angle_rad: float, raise_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        z_T = grasp_tool_height_m(float(self.depth[pixel]), self.primitives, self.workspace) + raise_m
         return self._pose_G(pixel, z_T, angle_rad)
 
-    def grasp(self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None) -> tuple[bool, bool]:
+    def grasp(
+        self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None, raise_m: float = 0.0
+    ) -> tuple[bool, bool]:
         """(the open gripper's descent touches nothing, the closing region meets a block it can
         hold: with a `target`, not the target beside another block), the fingers open to
-        `opening_m` (the full stroke by default)."""
-        parts, closing, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m)
+        `opening_m` (the full stroke by default), T `raise_m` above the rule's grasp height."""
+        parts, closing, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m, raise_m)
         free = self._descent_free(parts, R, p_WG)
         p_close = p_WG + R @ self._closing_offset_G
         closes = self.scene.hits(closing, R, p_close, blocks_only=True)
@@ -141,14 +143,18 @@ class ExactChecker:
         met = self.scene.owners_met(closing, R, p_close, blocks_only=True)
         return self.target in met and len(met) > 1
 
-    def closing_owners(self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None) -> set[int]:
+    def closing_owners(
+        self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None, raise_m: float = 0.0
+    ) -> set[int]:
         """The blocks (scene objects) in the grasp's closing region: what the pads would close on."""
-        _, closing, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m)
+        _, closing, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m, raise_m)
         return self.scene.owners_met(closing, R, p_WG + R @ self._closing_offset_G, blocks_only=True)
 
-    def descent_blockers(self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None) -> set[int]:
+    def descent_blockers(
+        self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None, raise_m: float = 0.0
+    ) -> set[int]:
         """What the open gripper's descent strikes: the blocks' scene objects, TABLE for the table."""
-        parts, _, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m)
+        parts, _, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m, raise_m)
         met: set[int] = set()
         for box, p in self._swept_near(parts, R, p_WG):
             met |= self.scene.owners_met(box, R, p)
@@ -156,18 +162,29 @@ class ExactChecker:
 
     def widest_safe_openings(self, candidates: Candidates, openings_m: tuple[float, ...]) -> np.ndarray:
         """(N,) the widest opening of `openings_m` (widest first), no wider than the candidate's
-        own, at which its grasp passes the exact check; NaN where none does. Each opening is
-        one batch of the candidates no wider one passed: each query asked of the whole batch at
-        once (a raster scene answers a batch in a few array passes)."""
-        out = np.full(len(candidates), np.nan)
+        own, at which its grasp passes the exact check at the rule's height; NaN where none does."""
+        return self.safe_grasp_forms(candidates, openings_m)[0]
+
+    def safe_grasp_forms(
+        self, candidates: Candidates, openings_m: tuple[float, ...], raises_m: tuple[float, ...] = (0.0,)
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """((N,) openings, (N,) raises): each grasp at the lowest raise of `raises_m` (lowest
+        first) above the rule's height at which it passes the exact check at some opening of
+        `openings_m` (widest first) no wider than its own, and the widest such opening; NaN
+        where none does. Each (raise, opening) is one batch of the candidates not yet passed:
+        each query asked of the whole batch at once (a raster scene answers a batch in a few
+        array passes)."""
+        openings, raises = np.full(len(candidates), np.nan), np.full(len(candidates), np.nan)
         own = np.array([candidates.opening_m(k) or self.rg2.max_opening_m for k in range(len(candidates))])
-        poses = self._grasp_poses(candidates.pixels, candidates.angles_rad)  # the same at every opening
+        R, p_WG = self._grasp_poses(candidates.pixels, candidates.angles_rad)  # the rule's height
         pending = np.ones(len(candidates), bool)
-        for opening in openings_m:
-            ask = np.flatnonzero(pending & (opening <= own + 1e-9))
-            passed = ask[self._grasps_pass_at(poses[0][ask], poses[1][ask], opening)]
-            out[passed], pending[passed] = opening, False
-        return out
+        for raise_m in raises_m:
+            p_raised = p_WG + np.array([0.0, 0.0, raise_m])  # the tool points straight down
+            for opening in openings_m:
+                ask = np.flatnonzero(pending & (opening <= own + 1e-9))
+                passed = ask[self._grasps_pass_at(R[ask], p_raised[ask], opening)]
+                openings[passed], raises[passed], pending[passed] = opening, raise_m, False
+        return openings, raises
 
     def _grasp_poses(self, pixels: np.ndarray, angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(R (N, 3, 3), p_WG (N, 3)): the grasps' gripper poses, each as `grasp` computes it."""
@@ -221,7 +238,7 @@ class ExactChecker:
 
     def check_grasps(self, candidates: Candidates) -> GraspVerdicts:
         out = [
-            self.grasp(tuple(p), a, candidates.opening_m(k))
+            self.grasp(tuple(p), a, candidates.opening_m(k), candidates.raise_m(k))
             for k, (p, a) in enumerate(zip(candidates.pixels, candidates.angles_rad))
         ]
         arr = np.array(out, dtype=bool).reshape(-1, 2)

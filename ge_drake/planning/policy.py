@@ -26,9 +26,11 @@ from ge_drake.planning.candidates import (
     CheckedCandidates,
     checked_candidates,
 )
+from ge_drake.planning.decision_log import DecisionLog, log_proposals
 from ge_drake.planning.evaluators import load_evaluator
 from ge_drake.planning.generators import Candidates, SCTConfig
 from ge_drake.planning.model_check import ExactChecker
+from ge_drake.planning.primitives import PrimitiveConfig
 
 
 @dataclass(frozen=True)
@@ -54,6 +56,10 @@ class GEConfig:
     # SCT runs at each opening and the model check takes the widest that is free. False: the
     # paper's grasps, always at the full stroke.
     adaptive_opening: bool = True
+    # A grasp stands only as high as the scene needs: at the rule's height where the check
+    # passes it, else at the lowest raise of PrimitiveConfig.grasp_raises_m that frees it
+    # (its descent, at any opening). False: always the rule's height, as the paper grasps.
+    adaptive_height: bool = True
     # The model check knows the scene's objects, not only its geometry. A grasp whose pads would
     # close on the target beside another block lifts both (a failure): removed like a strike.
     exclusive_target_grasps: bool = True
@@ -85,6 +91,10 @@ class GEConfig:
         return RG2.pregrasp_openings_m if self.adaptive_opening else None
 
     @property
+    def raises_m(self) -> tuple[float, ...] | None:
+        return PrimitiveConfig().grasp_raises_m if self.adaptive_height else None
+
+    @property
     def candidates(self) -> CandidateSettings:
         """How this policy's candidates are proposed and checked (`candidates.checked_candidates`)."""
         return CandidateSettings(
@@ -95,37 +105,11 @@ class GEConfig:
             model_checked=self.model_checked,
             clearance_m=self.clearance_m,
             openings_m=self.openings_m,
+            raises_m=self.raises_m,
             exclusive_target=self.exclusive_target_grasps,
             scene_source=self.scene_model,
             instances=self.instances,
         )
-
-
-@dataclass
-class StageCounts:
-    proposed: int = 0  # sampled by the generator (SCT-valid by construction, or the fallback push)
-    removed_by_exact: int = 0
-    probed: int = 0  # grasps: the target's own probes that passed the model check and were added
-    scored: int = 0
-
-
-@dataclass
-class DecisionLog:
-    """What one decision did, for episode.json."""
-
-    grasp: StageCounts = field(default_factory=StageCounts)
-    push: StageCounts = field(default_factory=StageCounts)
-    sct_valid_grasps: int = 0  # over the whole region of interest, before sampling
-    sct_valid_pushes: int = 0
-    fallback_push: bool = False
-    best_grasp_value: float | None = None
-    best_push_value: float | None = None
-    rule: str = ""
-    chosen: dict[str, Any] | None = None
-    wall_s: dict[str, float] = field(default_factory=dict)  # generate, check, evaluate
-
-    def to_json(self) -> dict[str, Any]:
-        return asdict(self)
 
 
 def choose(
@@ -235,6 +219,7 @@ class GEPolicy:
             "angle_rad": decision.angle_rad,
             "value": decision.score,
             "opening_m": decision.opening_m,
+            "raise_m": decision.raise_m,
         }
         return decision
 
@@ -307,6 +292,7 @@ class GEPolicy:
             score=float(values[k]),
             source="ge",
             opening_m=candidates.opening_m(k) if primitive == "grasp" else None,
+            raise_m=candidates.raise_m(k) if primitive == "grasp" else 0.0,
         )
         if primitive != "push":
             return decision
@@ -325,22 +311,12 @@ class PlanningContext:
     config: Config
 
 
-def log_proposals(log: DecisionLog, checked: CheckedCandidates, grasps: Candidates) -> None:
-    """The generate and check stages' counts and times, into the decision's log."""
-    generated = checked.generated
-    log.sct_valid_grasps, log.sct_valid_pushes = generated.n_grasp_valid, generated.n_push_valid
-    log.fallback_push = generated.used_fallback_push
-    log.grasp.proposed, log.push.proposed = checked.proposed_grasps, checked.proposed_pushes
-    log.grasp.removed_by_exact = log.grasp.proposed - len(grasps) + log.grasp.probed
-    log.push.removed_by_exact = log.push.proposed - len(checked.pushes)
-    log.wall_s.update(checked.wall_s)
-
-
 ABLATIONS = {  # --policy NAME: the GEConfig changes of the paper's comparison rows
     "ge": {},  # GE-Grasp as a real arm runs it: from the camera's frame alone (issue 28)
     # The oracle: the model check reads the simulator's true poses and identities and the
     # label image's target mask. What the camera costs, measured against it; never deployable.
-    "ge_oracle": {"scene_model": "truth"},
+    # Its grasps stand at the rule's height: the true geometry has no depth step to clear.
+    "ge_oracle": {"scene_model": "truth", "adaptive_height": False},
     # The camera's geometry and target mask, the label image's instances: what segmentation
     # costs (an oracle ablation; `--camera ideal` is the other, what the camera's noise costs).
     "ge_label_instances": {"instances": "labels"},
@@ -360,6 +336,7 @@ ABLATIONS = {  # --policy NAME: the GEConfig changes of the paper's comparison r
         "probe_target_grasps": False,
         "blocker_aware": False,
         "scene_model": "truth",
+        "adaptive_height": False,
     },
     # The object-aware check without its blocker rule: with no target grasp free, the evaluators'
     # choice stands. What the blocker grasps cost in motions and buy in success.

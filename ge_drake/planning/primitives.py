@@ -15,6 +15,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
 from ge_drake.core.config import Workspace
+from ge_drake.core.decisions import Decision
 from ge_drake.core.gripper import RG2, RG2Geometry
 
 
@@ -23,6 +24,12 @@ class PrimitiveConfig:
     approach_height_m: float = 0.15  # pregrasp above the grasp, and the lift
     grasp_depth_below_surface_m: float = 0.04
     grasp_min_height_m: float = 0.02  # T never below this above the table
+    # An adaptive grasp (GEConfig.adaptive_height) may stand T this much higher than the rule
+    # puts it, in these steps, where that frees the descent: the rule's depth puts the tips of a
+    # grasp on a 10 cm block level with the tops of 5 cm blocks, which a camera that reads
+    # heights in whole millimetres cannot tell clear (BENCHMARKS.md, "An adaptive grasp height").
+    grasp_raise_step_m: float = 0.002
+    max_grasp_raise_m: float = 0.004
     push_length_m: float = 0.10
     push_fingertip_above_surface_m: float = 0.01  # fingertips this far above the start cell
     descend_speed_m_s: float = 0.5
@@ -37,6 +44,12 @@ class PrimitiveConfig:
     edge_push_outside_m: float = 0.10
     edge_push_below_top_m: float = 0.02
     edge_push_min_fingertip_m: float = 0.005
+
+    @property
+    def grasp_raises_m(self) -> tuple[float, ...]:
+        """The adaptive grasp's raises above the rule's height, lowest (none) first."""
+        n = int(np.floor(self.max_grasp_raise_m / self.grasp_raise_step_m + 1e-9))
+        return tuple(round(k * self.grasp_raise_step_m, 6) for k in range(n + 1))
 
 
 @dataclass(frozen=True)
@@ -123,14 +136,17 @@ def plan_grasp(
     cfg: PrimitiveConfig = PrimitiveConfig(),
     rg2: RG2Geometry = RG2,
     opening_m: float | None = None,
+    raise_m: float = 0.0,
 ) -> PrimitivePlan:
-    """Approach 15 cm above, open (to `opening_m`, the full stroke by default), descend, close,
-    lift back 15 cm. The times of `grasp_closed` and `lift` assume the fingers close all the
-    way; execution moves them earlier when the RG2 detects a grip, as the real gripper's grip
-    command returns (`retime_after_grip`)."""
+    """Approach 15 cm above, open (to `opening_m`, the full stroke by default), descend (to
+    `raise_m` above the rule's grasp height), close, lift back 15 cm. The times of
+    `grasp_closed` and `lift` assume the fingers close all the way; execution moves them earlier
+    when the RG2 detects a grip, as the real gripper's grip command returns (`retime_after_grip`)."""
     opening = rg2.opening_or_max(opening_m)
+    if not 0.0 <= raise_m <= cfg.max_grasp_raise_m + 1e-9:
+        raise ValueError(f"grasp raise {raise_m!r} m: expected a value in [0, {cfg.max_grasp_raise_m}]")
     xy = pixel_to_world_xy(pixel, workspace)
-    z = grasp_tool_height_m(surface_height_m(depth_heightmap_m, pixel), cfg, workspace)
+    z = grasp_tool_height_m(surface_height_m(depth_heightmap_m, pixel), cfg, workspace) + raise_m
     R = R_WT_top_down(angle_rad)
     up = cfg.approach_height_m
     t_down = up / cfg.descend_speed_m_s
@@ -300,3 +316,14 @@ def planner_for(primitive: str):
     if primitive not in PLANNERS:
         raise ValueError(f"unknown primitive {primitive!r}; expected one of {sorted(PLANNERS)}")
     return PLANNERS[primitive]
+
+
+def plan_decision(
+    decision: Decision, depth_heightmap_m: np.ndarray, workspace: Workspace, cfg: PrimitiveConfig = PrimitiveConfig()
+) -> PrimitivePlan:
+    """The key poses and gripper events of what a policy decided: a grasp at its opening and
+    height, a push or edge push as its primitive plans it."""
+    grasp = {"opening_m": decision.opening_m, "raise_m": decision.raise_m} if decision.primitive == "grasp" else {}
+    return planner_for(decision.primitive)(
+        decision.pixel, decision.angle_rad, depth_heightmap_m, workspace, cfg, **grasp
+    )

@@ -29,7 +29,7 @@ from ge_drake.core.timing import Stopwatch
 from ge_drake.planning.primitives import (
     PrimitiveConfig,
     PrimitivePlan,
-    planner_for,
+    plan_decision,
     retime_after_grip,
 )
 from ge_drake.sim.controllers import GripperSchedule
@@ -144,10 +144,7 @@ def _gripper_schedule(plan: PrimitivePlan, t0: float) -> GripperSchedule:
 def make_plan(
     decision: Decision, depth_heightmap_m: np.ndarray, station: Station, cfg: ExecutionConfig
 ) -> PrimitivePlan:
-    extra = {"opening_m": decision.opening_m} if decision.primitive == "grasp" else {}
-    return planner_for(decision.primitive)(
-        decision.pixel, decision.angle_rad, depth_heightmap_m, station.config.workspace, cfg.primitives, **extra
-    )
+    return plan_decision(decision, depth_heightmap_m, station.config.workspace, cfg.primitives)
 
 
 def execute_plan(
