@@ -6,12 +6,14 @@ import pytest
 from scipy.ndimage import binary_opening
 
 from ge_drake.core.config import DEFAULT_CONFIG
+from ge_drake.core.gripper import RG2
 from ge_drake.core.scene import random_scene
 from ge_drake.perception.instances import OCCUPIED_MIN_M
 from ge_drake.planning.column_raster import ColumnScene
 from ge_drake.planning.fcl_scene import TABLE, SweptBox
 from ge_drake.planning.generators import Candidates
 from ge_drake.planning.model_check import ExactChecker
+from ge_drake.planning.primitives import PrimitiveConfig
 from ge_drake.planning.scene_model import _disc, disc_opening, perceived_scene
 from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.observe import observe
@@ -64,6 +66,16 @@ def test_the_raster_answers_every_query_as_fcl_on_the_same_perceived_columns(d41
     widest = [checker.widest_safe_openings(grasps, openings) for checker in checkers]
     np.testing.assert_array_equal(*widest)
     assert 0 < np.isfinite(widest[0]).sum() < len(pixels)
+    # With raised grasps too: the raster's heights of what a descent meets (ties asked exactly)
+    # give FCL's verdicts at each raise, and some grasps pass only raised.
+    ladder = PrimitiveConfig().grasp_raises_m
+    on_blocks = np.repeat(occupied[rng.integers(len(occupied), size=60)], 8, axis=0)
+    on_blocks = Candidates("grasp", on_blocks, np.tile(np.arange(8) * np.pi / 8, 60), np.ones(480, bool))
+    for batch, widths in ((grasps, openings), (on_blocks, RG2.pregrasp_openings_m)):
+        forms = [checker.safe_grasp_forms(batch, widths, ladder) for checker in checkers]
+        for raster_form, fcl_form in zip(*forms):
+            np.testing.assert_array_equal(raster_form, fcl_form)
+    assert (forms[0][1] > 0).sum() >= 2, forms[0][1]
     pushes = Candidates("push", pixels, grasps.angles_rad, np.ones(len(pixels), bool))
     np.testing.assert_array_equal(*(checker.check(pushes) for checker in checkers))
     # The FCL scene built only near a query (the arm's clearance check) answers it as the whole.

@@ -115,11 +115,30 @@ class ColumnScene:
         return bool(len(cells)) and bool(_overlaps(footprint, cells).any())
 
     def hits_many(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> np.ndarray:
-        """(N,) `hits` at each of the poses R (N, 3, 3), p (N, 3): every pose's window of cells
-        (one size, the largest) gathered at once, the footprint test on the cells its bottom
-        reaches."""
+        """(N,) `hits` at each of the poses R (N, 3, 3), p (N, 3)."""
+        on_table, k, _ = self._contacts_many(box, R, p, blocks_only)
+        hit = on_table.copy()
+        hit[k] = True
+        return hit
+
+    def tops_met_many(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> np.ndarray:
+        """(N,) the highest top (z in W) of what `box` touches at each of the poses R (N, 3, 3),
+        p (N, 3), -inf where it touches nothing: raised by less than that less its bottom, the
+        box still touches it."""
+        on_table, k, tops = self._contacts_many(box, R, p, blocks_only)
+        met = np.where(on_table, self._table_top_z_m, -np.inf)
+        np.maximum.at(met, k, tops)
+        return met
+
+    def _contacts_many(
+        self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(whether each pose's box touches the table (N,) (never, with `blocks_only`), and the
+        pose index and top of each column cell it touches: one pair per cell). Every pose's
+        window of cells (one size, the largest) gathered at once, the footprint test on the
+        cells its bottom reaches."""
         if not len(p):
-            return np.zeros(0, bool)
+            return np.zeros(0, bool), np.zeros(0, np.int64), np.zeros(0)
         if np.any(R[:, 2, :2] != 0.0):
             raise ValueError("the column raster answers only boxes with a vertical axis (a top-down tool)")
         a, b, c = box.half_m.tolist()
@@ -127,16 +146,15 @@ class ColumnScene:
         axes = np.concatenate([np.broadcast_to(np.eye(2), (len(p), 2, 2)), R[:, :2, :2].transpose(0, 2, 1)], axis=1)
         reach = np.concatenate([extent, np.broadcast_to([a, b], extent.shape)], axis=1) + CONTACT_EPS_M
         center, bottom = p[:, :2], p[:, 2] - c
-        hit = np.zeros(len(p), bool)
+        on_table = np.zeros(len(p), bool)
         if not blocks_only:
             table = np.broadcast_to(self._table_cell, (len(p), 4))
-            hit |= (bottom <= self._table_top_z_m + CONTACT_EPS_M) & _overlaps_each(center, axes, reach, table)
+            on_table = (bottom <= self._table_top_z_m + CONTACT_EPS_M) & _overlaps_each(center, axes, reach, table)
         rows, cols = self._windows(center, extent)
         tops = self._tops[rows[:, :, None], cols[:, None, :]]
         k, i, j = np.nonzero(tops >= (bottom - CONTACT_EPS_M)[:, None, None])
-        cells = self._cells[rows[k, i], cols[k, j]]
-        hit[k[_overlaps_each(center[k], axes[k], reach[k], cells)]] = True
-        return hit
+        touched = _overlaps_each(center[k], axes[k], reach[k], self._cells[rows[k, i], cols[k, j]])
+        return on_table, k[touched], tops[k[touched], i[touched], j[touched]]
 
     def _windows(self, center: np.ndarray, extent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(rows (N, h), cols (N, w)): each footprint's window of cells, all as large as the

@@ -58,6 +58,11 @@ class FclScene:
         """(N,) `hits` at each of the poses R (N, 3, 3), p (N, 3)."""
         return np.array([self.hits(box, R_k, p_k, blocks_only) for R_k, p_k in zip(R, p)], bool)
 
+    def tops_met_many(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> None:
+        """FCL's queries say whether a box touches, not how high what it touches stands: None
+        (the checker asks each height it needs with `hits_many`)."""
+        return None
+
     def owners_met(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> set[int]:
         """The scene objects (owners) that `box` at (R, p) touches (`owners_touched`)."""
         if not self.hits(box, R, p, blocks_only):
@@ -88,6 +93,10 @@ class SceneQueries(Protocol):
     def hits(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> bool: ...
 
     def hits_many(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> np.ndarray: ...
+
+    def tops_met_many(
+        self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False
+    ) -> np.ndarray | None: ...
 
     def owners_met(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> set[int]: ...
 

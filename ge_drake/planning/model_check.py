@@ -31,6 +31,10 @@ from ge_drake.planning.primitives import (
     push_tool_height_m,
 )
 
+# Within this of a raise, a descent's need (`ExactChecker._descent_needs`) is a tie that the exact
+# query decides: far above the float error of the need's sum, far below any raise step.
+NEED_TIE_M = 1e-9
+
 
 @dataclass(frozen=True)
 class GraspVerdicts:
@@ -40,6 +44,15 @@ class GraspVerdicts:
     @property
     def valid(self) -> np.ndarray:
         return self.descent_free & self.closes_on_block
+
+
+def _touches_raised(reach: np.ndarray, raise_m: float, exact) -> np.ndarray:
+    """(N,) whether boxes that reach `reach` below the top of what they meet (-inf: nothing; NaN:
+    unknown, counted as touching) still touch it `raise_m` higher; at a tie, `exact(indices)`."""
+    touches = ~(reach < raise_m - NEED_TIE_M)
+    tie = np.flatnonzero(np.abs(reach - raise_m) <= NEED_TIE_M)
+    touches[tie] = exact(tie)
+    return touches
 
 
 class _SweptParts:
@@ -173,16 +186,18 @@ class ExactChecker:
         `openings_m` (widest first) no wider than its own, and the widest such opening; NaN
         where none does. Each (raise, opening) is one batch of the candidates not yet passed:
         each query asked of the whole batch at once (a raster scene answers a batch in a few
-        array passes)."""
+        array passes, and says at once how high each descent must stand: `_descent_needs`)."""
         openings, raises = np.full(len(candidates), np.nan), np.full(len(candidates), np.nan)
         own = np.array([candidates.opening_m(k) or self.rg2.max_opening_m for k in range(len(candidates))])
         R, p_WG = self._grasp_poses(candidates.pixels, candidates.angles_rad)  # the rule's height
         pending = np.ones(len(candidates), bool)
+        reaches: dict[float, tuple[np.ndarray, np.ndarray] | None] = {}
         for raise_m in raises_m:
-            p_raised = p_WG + np.array([0.0, 0.0, raise_m])  # the tool points straight down
             for opening in openings_m:
                 ask = np.flatnonzero(pending & (opening <= own + 1e-9))
-                passed = ask[self._grasps_pass_at(R[ask], p_raised[ask], opening)]
+                if opening not in reaches:  # first asked at the lowest raise: later asks are fewer
+                    reaches[opening] = self._grasp_reaches(opening, R, p_WG, ask, max(raises_m))
+                passed = ask[self._grasps_pass_raised(opening, R[ask], p_WG[ask], raise_m, reaches[opening], ask)]
                 openings[passed], raises[passed], pending[passed] = opening, raise_m, False
         return openings, raises
 
@@ -191,13 +206,64 @@ class ExactChecker:
         poses = [self._grasp_pose_G(tuple(px), float(a)) for px, a in zip(pixels, angles_rad)]
         return np.array([R for R, _ in poses]).reshape(-1, 3, 3), np.array([p for _, p in poses]).reshape(-1, 3)
 
-    def _grasps_pass_at(self, R: np.ndarray, p_WG: np.ndarray, opening_m: float) -> np.ndarray:
+    def _descent_needs(
+        self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray, ask: np.ndarray, up_to_m: float
+    ) -> np.ndarray | None:
+        """(N,) for the poses `ask`, how much higher each descent must end to touch nothing: the
+        most by which a part's sweep reaches below the top of what it meets (at most 0: free;
+        NaN: not asked). A pose found to need more than `up_to_m` is not asked of its other parts
+        (its figure is then a lower bound). None: the scene cannot say how high what it meets
+        stands (FCL's boxes say only whether they touch)."""
+        need = np.full(len(p_WG), np.nan)
+        need[ask] = -np.inf
+        for box, offset, bottom in zip(parts.boxes, parts.offsets_G, parts.bottoms_G):
+            near = (p_WG[:, 2] - bottom <= self.scene.top_z_m + TOUCH_TOLERANCE_M) & (need <= up_to_m + NEED_TIE_M)
+            k = np.flatnonzero(near)
+            p = p_WG[k] + R[k] @ offset
+            met = self.scene.tops_met_many(box, R[k], p)
+            if met is None:
+                return None
+            need[k] = np.maximum(need[k], met - (p[:, 2] - box.half_m[2]))
+        return need
+
+    def _grasp_reaches(
+        self, opening_m: float, R: np.ndarray, p_WG: np.ndarray, ask: np.ndarray, up_to_m: float
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """(N,) for the grasps `ask` at the rule's height: (how much higher the descent must end
+        to touch nothing, `_descent_needs`; how far the closing region reaches below the top of
+        the highest block it meets, for those the first may free), -inf where nothing is met,
+        NaN where not asked. None where the scene cannot say (FCL)."""
         parts, closing = self._open_parts(self.rg2.opening_or_max(opening_m))
-        ok = self._descents_free(parts, R, p_WG)
-        ask = np.flatnonzero(ok)
-        ok[ask] = self.scene.hits_many(closing, R[ask], p_WG[ask] + R[ask] @ self._closing_offset_G, blocks_only=True)
+        need = self._descent_needs(parts, R, p_WG, ask, up_to_m)
+        if need is None:
+            return None
+        may = np.flatnonzero(need <= up_to_m + NEED_TIE_M)
+        p_close = p_WG[may] + R[may] @ self._closing_offset_G
+        reach = np.full(len(p_WG), np.nan)
+        met = self.scene.tops_met_many(closing, R[may], p_close, blocks_only=True)
+        reach[may] = met - (p_close[:, 2] - closing.half_m[2])
+        return need, reach
+
+    def _grasps_pass_raised(
+        self, opening_m: float, R: np.ndarray, p_WG: np.ndarray, raise_m: float, reaches, ask: np.ndarray
+    ) -> np.ndarray:
+        """(N,) whether each grasp at (R, p_WG), `raise_m` higher, passes: its descent touches
+        nothing and its closing region meets a block it can hold (with a `target`, not the target
+        beside another block). From the `reaches` where they are clear either way, by the exact
+        query at a tie and where there are none, so that every verdict is the exact query's."""
+        parts, closing = self._open_parts(self.rg2.opening_or_max(opening_m))
+        p_raised = p_WG + np.array([0.0, 0.0, raise_m])  # the tool points straight down
+        p_close = p_raised + R @ self._closing_offset_G
+        if reaches is None:
+            ok = self._descents_free(parts, R, p_raised)
+            k = np.flatnonzero(ok)
+            ok[k] = self.scene.hits_many(closing, R[k], p_close[k], blocks_only=True)
+        else:
+            need, reach = reaches[0][ask], reaches[1][ask]
+            ok = ~_touches_raised(need, raise_m, lambda k: ~self._descents_free(parts, R[k], p_raised[k]))
+            ok &= _touches_raised(reach, raise_m, lambda k: self.scene.hits_many(closing, R[k], p_close[k], True))
         for k in np.flatnonzero(ok) if self.target is not None else ():
-            ok[k] = not self._takes_the_target_with_another(closing, R[k], p_WG[k] + R[k] @ self._closing_offset_G)
+            ok[k] = not self._takes_the_target_with_another(closing, R[k], p_close[k])
         return ok
 
     def _descents_free(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray) -> np.ndarray:
