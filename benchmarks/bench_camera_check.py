@@ -18,7 +18,7 @@ others read the depth as continuous), and `+raised` (today's scene model and the
 height: each grasp at the lowest raise of the ladder that the camera's check passes, judged by
 the truth at that height; `--raise-step-mm` and `--max-raise-mm` set the ladder, by default
 the planner's, `PrimitiveConfig.grasp_raises_m`).
-`--clearance-mm`: the camera check's sideways clearance (default: the planner's,
+`--clearance-mm`: the camera check's sideways clearance (default: the planner's on stepped depth,
 `CAMERA_CLEARANCE_M`); the truth's verdict keeps the oracle's 3 mm.
 """
 

@@ -148,7 +148,7 @@ def test_model_checked_mode_scores_only_candidates_drakes_geometry_passes(
     log = policy.last_log
     assert isinstance(decision, Decision) and log.rule
     assert log.grasp.removed_by_exact + log.push.removed_by_exact > 0, "a scene where the check removes some"
-    clearance, rng = cfg.candidates.check_clearance_m, np.random.default_rng(seed)
+    clearance, rng = cfg.candidates.check_clearance_m(obs.camera.depth_unit_m), np.random.default_rng(seed)
     for kind in ("grasp", "push"):
         offered, kept = getattr(proposed[0], {"grasp": "grasps", "push": "pushes"}[kind]), policy.last_checked[kind]
         assert len(policy.last_scored[kind][2]) == len(kept)
@@ -291,7 +291,7 @@ def ringed_target(walls: tuple[int, ...]):
     for (sx, sy, sz), (bx, by, bz) in boxes:
         hm = np.where((np.abs(x - bx) <= sx / 2) & (np.abs(y - by) <= sy / 2), np.maximum(hm, bz + sz / 2), hm)
     mask = (np.abs(x - cx) <= 0.025) & (np.abs(y - cy) <= 0.025)
-    clearance = GEConfig().candidates.check_clearance_m
+    clearance = GEConfig().candidates.check_clearance_m(0.001)
     checker = ExactChecker(scene_from_boxes(boxes, ws), hm, workspace=ws, clearance_m=clearance, target=0)
     return checker, hm, mask
 

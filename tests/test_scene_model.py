@@ -274,3 +274,27 @@ def test_fingertips_level_with_a_neighbours_top_pass_on_a_whole_millimetre_camer
     continuous = replace(obs, camera=replace(obs.camera, depth_unit_m=0.0))
     assert camera_verdict(obs)
     assert not camera_verdict(continuous)
+
+
+def test_the_camera_check_asks_the_oracles_clearance_of_continuous_depth(d415):
+    """On the d415's whole millimetres the camera's check asks 1.5 mm of sideways clearance (its
+    columns keep each cell's highest point); the same frame read as continuous depth, where the
+    columns hug the blocks, gets the oracle's 3 mm, as the oracle's check does on either."""
+    from ge_drake.perception.perceive import camera_view
+    from ge_drake.planning.candidates import CAMERA_CLEARANCE_M, MODEL_CHECK_CLEARANCE_M, checked_candidates
+    from ge_drake.planning.policy import ABLATIONS, GEConfig
+
+    spec = shadowed_scene()
+    station = d415.for_scene(spec)
+    prepare_scene(station, spec)
+    stepped = observe(station, spec)
+    continuous = replace(stepped, camera=replace(stepped.camera, depth_unit_m=0.0))
+    camera, oracle = GEConfig().candidates, GEConfig(**ABLATIONS["ge_oracle"]).candidates
+
+    def clearance(obs, settings) -> float:
+        seen = camera_view(obs) if settings.scene_source == "camera" else obs
+        return checked_candidates(seen, station, np.random.default_rng(0), settings, 0).checker.clearance_m
+
+    assert clearance(stepped, camera) == CAMERA_CLEARANCE_M < MODEL_CHECK_CLEARANCE_M
+    assert clearance(continuous, camera) == MODEL_CHECK_CLEARANCE_M
+    assert clearance(stepped, oracle) == clearance(continuous, oracle) == MODEL_CHECK_CLEARANCE_M

@@ -24,11 +24,13 @@ from ge_drake.sim.truth import scene_from_station
 # Sideways clearance the model check demands of the fingers' descent: the simulated arm tracks
 # its key poses within a few millimetres, so a zero-clearance pass can still graze a block.
 MODEL_CHECK_CLEARANCE_M = 0.003
-# The camera's check asks half of it: its columns already stand for all the space its rays leave
-# unexplained and round heights up to whole millimetres, and the full 3 mm on top of them refused
-# target grasps the truth passes, so the camera planner pushed three times as often as the
-# oracle at 20 objects (BENCHMARKS.md, "The sideways clearance"); at 1.5 mm it pushed at most
-# twice as often. The strikes are the price: measured in Table I and II.
+# The camera's check asks half of it of depth that comes in steps (a d415's whole millimetres):
+# its columns already stand for all the space its rays leave unexplained and keep each cell's
+# highest point, and the full 3 mm on top of them refused target grasps the truth passes, so the
+# camera planner pushed three times as often as the oracle at 20 objects (BENCHMARKS.md, "The
+# sideways clearance"); at 1.5 mm it pushed at most twice as often. On continuous depth (the
+# ideal render) the columns hug the blocks and 1.5 mm is less than the arm's tracking error: it
+# struck 5 times in 126 grasps of Table I, so there the check asks the oracle's 3 mm.
 CAMERA_CLEARANCE_M = 0.0015
 
 
@@ -60,12 +62,19 @@ class CandidateSettings:
     # the render's label image (an oracle ablation: what segmentation costs).
     instances: Literal["camera", "labels"] = "camera"
 
-    @property
-    def check_clearance_m(self) -> float:
-        """The sideways clearance the check asks: the one given, else its scene source's own."""
+    def check_clearance_m(self, depth_unit_m: float) -> float:
+        """The sideways clearance the check asks of a frame whose depth comes in steps of
+        `depth_unit_m` (0: continuous): the one given, else its scene source's own (the camera's
+        on stepped depth only)."""
         if self.clearance_m is not None:
             return self.clearance_m
-        return CAMERA_CLEARANCE_M if self.scene_source == "camera" else MODEL_CHECK_CLEARANCE_M
+        stepped = self.scene_source == "camera" and depth_unit_m > 0
+        return CAMERA_CLEARANCE_M if stepped else MODEL_CHECK_CLEARANCE_M
+
+    @property
+    def clearances_m(self) -> dict[str, float]:
+        """`check_clearance_m` on stepped and on continuous depth, as a run's record keeps them."""
+        return {"stepped_depth": self.check_clearance_m(0.001), "continuous_depth": self.check_clearance_m(0.0)}
 
 
 COLLECTOR_SETTINGS = CandidateSettings()
@@ -198,15 +207,15 @@ def checked_candidates(
         grasps, pushes = proposed_candidates(obs, generated, center, workspace, settings, rng)
     proposed = len(grasps), len(pushes)
     checker = None
-    clearance_m = settings.check_clearance_m
     with timed(wall_s, "check"):
         if settings.model_checked and settings.scene_source == "camera":
+            clearance_m = settings.check_clearance_m(obs.camera.depth_unit_m)
             checker, target = camera_checker(
                 obs, workspace, clearance_m, settings.exclusive_target, settings.instances == "labels"
             )
-        elif settings.model_checked:
+        elif settings.model_checked:  # the truth's geometry is exact, whatever the camera's depth
             exclusive = target if settings.exclusive_target else None
-            checker = model_checker(station, obs.depth_heightmap_m, clearance_m, exclusive)
+            checker = model_checker(station, obs.depth_heightmap_m, settings.check_clearance_m(0.0), exclusive)
         if checker is not None:
             grasps, pushes = passing(checker, grasps, pushes, settings.openings_m, settings.raises_m)
     return CheckedCandidates(grasps, pushes, generated, *proposed, checker, wall_s, target)

@@ -96,7 +96,7 @@ class ExactChecker:
         self.rg2 = rg2
         self.workspace = workspace
         self.primitives = primitives
-        self._lift_m, self._clearance_m = primitives.approach_height_m, clearance_m
+        self._lift_m, self.clearance_m = primitives.approach_height_m, clearance_m
         self._open_at: dict[float, tuple[_SweptParts, SweptBox]] = {}  # per pre-grasp opening
         self._closed = _SweptParts(rg2, 0.0, self._lift_m, clearance_m)
         self._closing_offset_G = np.array([0.0, 0.0, rg2.finger_box(+1, rg2.max_opening_m).p_GBo[2]])
@@ -109,7 +109,7 @@ class ExactChecker:
         if key not in self._open_at:
             rg2 = self.rg2
             closing = SweptBox.of_size((opening_m, rg2.finger_width_m, rg2.finger_length_m))
-            self._open_at[key] = (_SweptParts(rg2, opening_m, self._lift_m, self._clearance_m), closing)
+            self._open_at[key] = (_SweptParts(rg2, opening_m, self._lift_m, self.clearance_m), closing)
         return self._open_at[key]
 
     def _pose_G(self, pixel, z_T: float, angle_rad: float) -> tuple[np.ndarray, np.ndarray]:

@@ -362,7 +362,7 @@ def policy_settings(name: str, rule: str = "paper") -> dict[str, Any]:
     if name in ("baseline", "sct"):
         return {"policy": name, "model_checked": name == "sct", "clearance_m": MODEL_CHECK_CLEARANCE_M}
     cfg = GEConfig(rule=rule, **ABLATIONS[name])
-    return {"policy": name, **asdict(cfg), "clearance_m": cfg.candidates.check_clearance_m}
+    return {"policy": name, **asdict(cfg), "clearance_m": cfg.candidates.clearances_m}
 
 
 def make_policy(name: str, weights: Path, rule: str = "paper", seed: int = 0):
