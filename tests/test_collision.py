@@ -234,6 +234,15 @@ def test_the_exact_check_raises_a_grasp_only_as_far_as_it_must_to_clear_a_neighb
     openings, raises = checker.safe_grasp_forms(grasp_x, (RG2.max_opening_m,), PrimitiveConfig().grasp_raises_m)
     assert (openings[0], raises[0]) == (pytest.approx(RG2.max_opening_m), pytest.approx(0.004))
     assert np.isnan(checker.safe_grasp_forms(grasp_x, (RG2.max_opening_m,), (0.0, 0.002))[1][0])
+    # The camera's check asks a raised descent to be free a depth step lower (the box's 3 mm
+    # above the tips is then a tie, refused), and never raises a finger off the target's flank.
+    ladder = PrimitiveConfig().grasp_raises_m
+    for margin, target in ((0.001, 0), (0.0, 1)):
+        strict = ExactChecker(
+            scene_from_boxes([block, neighbour], ws), depth, workspace=ws, target=target, raise_margin_m=margin
+        )
+        assert np.isnan(strict.safe_grasp_forms(grasp_x, (RG2.max_opening_m,), ladder)[1][0])
+        assert strict.grasp((112, 112), 0.0, raise_m=0.004)[0] is False
     # A batch that never needed a height grasps at the rule's beside one that did.
     both = grasp_x.concat(grasp_x.with_raises(raises))
     assert [both.raise_m(k) for k in range(2)] == [0.0, pytest.approx(0.004)]

@@ -43,7 +43,9 @@ def test_the_raster_answers_every_query_as_fcl_on_the_same_perceived_columns(d41
     raster = perceived.scene
     assert isinstance(raster, ColumnScene)
     checkers = [
-        ExactChecker(scene, obs.depth_heightmap_m, workspace=ws, clearance_m=0.003, target=perceived.target)
+        ExactChecker(
+            scene, obs.depth_heightmap_m, workspace=ws, clearance_m=0.003, target=perceived.target, raise_margin_m=0.001
+        )
         for scene in (raster, raster.fcl)
     ]
     rng = np.random.default_rng(seed)

@@ -118,6 +118,7 @@ def camera_checker(
         workspace=workspace,
         clearance_m=clearance_m,
         target=perceived.target if exclusive else None,
+        raise_margin_m=obs.camera.depth_unit_m,
     )
     return checker, perceived.target
 

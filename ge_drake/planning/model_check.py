@@ -77,7 +77,9 @@ class ExactChecker:
     swept parts sideways by that much: a safety margin for the arm's tracking error (the
     crosscheck uses 0, the exact geometry). `target`: the scene object a grasp must hold alone;
     a grasp whose closing region meets it and another block fails (the pads would lift both).
-    None: any block in the closing region will do."""
+    None: any block in the closing region will do. `raise_margin_m`: a grasp raised above the
+    rule's height must descend free this much lower than it goes (the camera's check: its depth
+    step, since a top reads up to a step off and the raise is chosen to just clear one)."""
 
     def __init__(
         self,
@@ -89,9 +91,11 @@ class ExactChecker:
         primitives: PrimitiveConfig = PrimitiveConfig(),
         clearance_m: float = 0.0,
         target: int | None = None,
+        raise_margin_m: float = 0.0,
     ) -> None:
         self.scene = scene
         self.target = target
+        self.raise_margin_m = raise_margin_m
         self.depth = depth_heightmap_m
         self.rg2 = rg2
         self.workspace = workspace
@@ -144,12 +148,18 @@ class ExactChecker:
         hold: with a `target`, not the target beside another block), the fingers open to
         `opening_m` (the full stroke by default), T `raise_m` above the rule's grasp height."""
         parts, closing, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m, raise_m)
-        free = self._descent_free(parts, R, p_WG)
+        free = self._descent_free(parts, R, p_WG - [0.0, 0.0, self._descent_margin_m(raise_m)])
+        if free and raise_m > 0 and self.target is not None:
+            free = self.target not in self._descent_owners(parts, R, p_WG - [0.0, 0.0, raise_m])
         p_close = p_WG + R @ self._closing_offset_G
         closes = self.scene.hits(closing, R, p_close, blocks_only=True)
         if closes and free and self.target is not None:
             closes = not self._takes_the_target_with_another(closing, R, p_close)
         return free, closes
+
+    def _descent_margin_m(self, raise_m: float) -> float:
+        """How much lower than a grasp at `raise_m` its descent must be free (`raise_margin_m`)."""
+        return min(self.raise_margin_m, raise_m) if raise_m > 0 else 0.0
 
     def _takes_the_target_with_another(self, closing: SweptBox, R: np.ndarray, p_close: np.ndarray) -> bool:
         """Whether the closing region at (R, p_close) meets the target and another block."""
@@ -168,6 +178,9 @@ class ExactChecker:
     ) -> set[int]:
         """What the open gripper's descent strikes: the blocks' scene objects, TABLE for the table."""
         parts, _, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m, raise_m)
+        return self._descent_owners(parts, R, p_WG)
+
+    def _descent_owners(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray) -> set[int]:
         met: set[int] = set()
         for box, p in self._swept_near(parts, R, p_WG):
             met |= self.scene.owners_met(box, R, p)
@@ -250,20 +263,28 @@ class ExactChecker:
         """(N,) whether each grasp at (R, p_WG), `raise_m` higher, passes: its descent touches
         nothing and its closing region meets a block it can hold (with a `target`, not the target
         beside another block). From the `reaches` where they are clear either way, by the exact
-        query at a tie and where there are none, so that every verdict is the exact query's."""
+        query at a tie and where there are none, so that every verdict is the exact query's.
+        A raised grasp's descent must be free `raise_margin_m` lower than it goes; with a
+        `target`, one whose descent at the rule's height meets the target itself is not raised:
+        the raise clears a neighbour level with the fingertips, and a finger on the target's own
+        flank (a slope or an edge the camera reads low) only lands higher on it. (Table I v6, with
+        neither rule, struck twice with raised grasps, both fingers on the target.)"""
         parts, closing = self._open_parts(self.rg2.opening_or_max(opening_m))
-        p_raised = p_WG + np.array([0.0, 0.0, raise_m])  # the tool points straight down
-        p_close = p_raised + R @ self._closing_offset_G
+        p_close = p_WG + R @ self._closing_offset_G + np.array([0.0, 0.0, raise_m])  # the tool points down
+        free_at = raise_m - self._descent_margin_m(raise_m)
+        p_free = p_WG + np.array([0.0, 0.0, free_at])
         if reaches is None:
-            ok = self._descents_free(parts, R, p_raised)
+            ok = self._descents_free(parts, R, p_free)
             k = np.flatnonzero(ok)
             ok[k] = self.scene.hits_many(closing, R[k], p_close[k], blocks_only=True)
         else:
             need, reach = reaches[0][ask], reaches[1][ask]
-            ok = ~_touches_raised(need, raise_m, lambda k: ~self._descents_free(parts, R[k], p_raised[k]))
+            ok = ~_touches_raised(need, free_at, lambda k: ~self._descents_free(parts, R[k], p_free[k]))
             ok &= _touches_raised(reach, raise_m, lambda k: self.scene.hits_many(closing, R[k], p_close[k], True))
         for k in np.flatnonzero(ok) if self.target is not None else ():
             ok[k] = not self._takes_the_target_with_another(closing, R[k], p_close[k])
+            if ok[k] and raise_m > 0:
+                ok[k] = self.target not in self._descent_owners(parts, R[k], p_WG[k])
         return ok
 
     def _descents_free(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray) -> np.ndarray:
