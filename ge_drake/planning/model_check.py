@@ -1,16 +1,17 @@
 """Exact collision checks of grasp and push candidates with python-fcl, on the RG2's geometry.
 
 The gripper's FCL model comes from `gripper.RG2` (the same definition as the Drake model); the
-candidate's tool pose from `primitives` (the same mapping the execution uses). The scene is
-either the blocks at their true poses (from the plant) with the table, or geometry rebuilt from
-the heightmap (one box per occupied cell column), which separates the heuristic's error from
-the camera's.
+candidate's tool pose from `primitives` (the same mapping the execution uses). The scene
+(`SceneQueries`) is either the blocks at their true poses with the table (`fcl_scene`, the
+truth's), or the camera's perceived columns (`column_raster.ColumnScene`).
 
 Checks, for a candidate:
 - grasp: the open gripper's vertical descent from the approach height to the grasp depth touches
   nothing (the swept volume of each part is its box stretched along the descent), and the closing
   region between the open pads intersects a block (a force closure is possible);
 - push: the closed gripper's descent to the push height at the start touches nothing.
+A grasp may stand higher than the rule puts it (`safe_grasp_forms`' raises): the same checks at
+that height.
 """
 
 from __future__ import annotations
