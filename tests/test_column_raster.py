@@ -78,6 +78,13 @@ def test_the_raster_answers_every_query_as_fcl_on_the_same_perceived_columns(d41
         for raster_form, fcl_form in zip(*forms):
             np.testing.assert_array_equal(raster_form, fcl_form)
     assert (forms[0][1] > 0).sum() >= 2, forms[0][1]
+    # What each grasp's pads would close on, asked as one batch, is each single query's answer.
+    one_by_one = [
+        checkers[0].closing_owners(tuple(px), float(a), grasps.opening_m(k))
+        for k, (px, a) in enumerate(zip(grasps.pixels, grasps.angles_rad))
+    ]
+    assert checkers[0].closing_owners_of(grasps) == checkers[1].closing_owners_of(grasps) == one_by_one
+    assert sum(len(met) > 1 for met in one_by_one) >= 3
     pushes = Candidates("push", pixels, grasps.angles_rad, np.ones(len(pixels), bool))
     np.testing.assert_array_equal(*(checker.check(pushes) for checker in checkers))
     # The FCL scene built only near a query (the arm's clearance check) answers it as the whole.

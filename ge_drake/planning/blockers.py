@@ -47,14 +47,7 @@ def target_probe_grasps(
         probes = safe_grasps(checker, probes, cfg.openings_m, cfg.raises_m)
     else:
         probes = probes.subset(np.flatnonzero(checker.check(probes)))
-    keep = [
-        k
-        for k in range(len(probes))
-        if target
-        in checker.closing_owners(
-            tuple(int(v) for v in probes.pixels[k]), float(probes.angles_rad[k]), probes.opening_m(k), probes.raise_m(k)
-        )
-    ]
+    keep = [k for k, met in enumerate(checker.closing_owners_of(probes)) if target in met]
     return probes.subset(np.asarray(keep, int))
 
 
@@ -96,10 +89,7 @@ def blocker_grasp(
     """The index of the checked grasp that lifts the target's heaviest blocker (its value at
     least `cfg.blocker_min_value`; the best value among equals), or None: when some checked
     grasp would close on the target, when nothing blocks it, or when no grasp lifts a blocker."""
-    owners = [
-        checker.closing_owners(tuple(int(v) for v in p), float(a), grasps.opening_m(k), grasps.raise_m(k))
-        for k, (p, a) in enumerate(zip(grasps.pixels, grasps.angles_rad))
-    ]
+    owners = checker.closing_owners_of(grasps)
     if any(target in met for met in owners):
         return None
     weights = blocker_weights(checker, target_mask, center, target, cfg)

@@ -116,7 +116,7 @@ class ColumnScene:
 
     def hits_many(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> np.ndarray:
         """(N,) `hits` at each of the poses R (N, 3, 3), p (N, 3)."""
-        on_table, k, _ = self._contacts_many(box, R, p, blocks_only)
+        on_table, k, _, _ = self._contacts_many(box, R, p, blocks_only)
         hit = on_table.copy()
         hit[k] = True
         return hit
@@ -125,20 +125,20 @@ class ColumnScene:
         """(N,) the highest top (z in W) of what `box` touches at each of the poses R (N, 3, 3),
         p (N, 3), -inf where it touches nothing: raised by less than that less its bottom, the
         box still touches it."""
-        on_table, k, tops = self._contacts_many(box, R, p, blocks_only)
+        on_table, k, tops, _ = self._contacts_many(box, R, p, blocks_only)
         met = np.where(on_table, self._table_top_z_m, -np.inf)
         np.maximum.at(met, k, tops)
         return met
 
     def _contacts_many(
         self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(whether each pose's box touches the table (N,) (never, with `blocks_only`), and the
-        pose index and top of each column cell it touches: one pair per cell). Every pose's
+        pose index, top and owner of each column cell it touches: one entry per cell). Every pose's
         window of cells (one size, the largest) gathered at once, the footprint test on the
         cells its bottom reaches."""
         if not len(p):
-            return np.zeros(0, bool), np.zeros(0, np.int64), np.zeros(0)
+            return np.zeros(0, bool), np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64)
         if np.any(R[:, 2, :2] != 0.0):
             raise ValueError("the column raster answers only boxes with a vertical axis (a top-down tool)")
         a, b, c = box.half_m.tolist()
@@ -154,7 +154,8 @@ class ColumnScene:
         tops = self._tops[rows[:, :, None], cols[:, None, :]]
         k, i, j = np.nonzero(tops >= (bottom - CONTACT_EPS_M)[:, None, None])
         touched = _overlaps_each(center[k], axes[k], reach[k], self._cells[rows[k, i], cols[k, j]])
-        return on_table, k[touched], tops[k[touched], i[touched], j[touched]]
+        k, i, j = k[touched], i[touched], j[touched]
+        return on_table, k, tops[k, i, j], self._owners[rows[k, i], cols[k, j]]
 
     def _windows(self, center: np.ndarray, extent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(rows (N, h), cols (N, w)): each footprint's window of cells, all as large as the
@@ -167,6 +168,20 @@ class ColumnScene:
         cols = np.clip(lo[:, :1] + np.arange(size[0]), 0, n_cols - 1)
         rows = np.clip(lo[:, 1:] + np.arange(size[1]), 0, n_rows - 1)
         return rows, cols
+
+    def owners_met_many(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> list[set[int]]:
+        """`owners_met` at each of the poses R (N, 3, 3), p (N, 3), in one pass."""
+        on_table, k, _, owners = self._contacts_many(box, R, p, blocks_only)
+        met: list[set[int]] = [set() for _ in range(len(p))]
+        if len(k):  # each (pose, owner) pair once: one integer each, sorted (np.unique by rows is slow)
+            low = int(owners.min())
+            span = int(owners.max()) - low + 1
+            pairs = np.unique(k * span + (owners - low))
+            for pose, owner in zip((pairs // span).tolist(), (pairs % span + low).tolist()):
+                met[pose].add(owner)
+        for pose in np.flatnonzero(on_table).tolist():
+            met[pose].add(TABLE)
+        return met
 
     def owners_met(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> set[int]:
         """The owners of the columns `box` at (R, p) touches, and TABLE for the table unless

@@ -63,6 +63,10 @@ class FclScene:
         (the checker asks each height it needs with `hits_many`)."""
         return None
 
+    def owners_met_many(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> list[set[int]]:
+        """`owners_met` at each of the poses R (N, 3, 3), p (N, 3)."""
+        return [self.owners_met(box, R_k, p_k, blocks_only) for R_k, p_k in zip(R, p)]
+
     def owners_met(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> set[int]:
         """The scene objects (owners) that `box` at (R, p) touches (`owners_touched`)."""
         if not self.hits(box, R, p, blocks_only):
@@ -99,6 +103,10 @@ class SceneQueries(Protocol):
     ) -> np.ndarray | None: ...
 
     def owners_met(self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False) -> set[int]: ...
+
+    def owners_met_many(
+        self, box: SweptBox, R: np.ndarray, p: np.ndarray, blocks_only: bool = False
+    ) -> list[set[int]]: ...
 
 
 def _fcl_transform(X: RigidTransform) -> fcl.Transform:

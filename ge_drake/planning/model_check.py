@@ -174,6 +174,23 @@ class ExactChecker:
         _, closing, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m, raise_m)
         return self.scene.owners_met(closing, R, p_WG + R @ self._closing_offset_G, blocks_only=True)
 
+    def closing_owners_of(self, candidates: Candidates) -> list[set[int]]:
+        """`closing_owners` of each grasp candidate (at its opening and raise), a batch per opening."""
+        poses = [
+            self._grasp_pose_G(tuple(px), float(a), candidates.raise_m(k))
+            for k, (px, a) in enumerate(zip(candidates.pixels, candidates.angles_rad))
+        ]
+        R = np.array([R for R, _ in poses]).reshape(-1, 3, 3)
+        p_close = np.array([p + R @ self._closing_offset_G for R, p in poses]).reshape(-1, 3)
+        widths = np.array([self.rg2.opening_or_max(candidates.opening_m(k)) for k in range(len(candidates))])
+        out: list[set[int]] = [set() for _ in range(len(candidates))]
+        for width in np.unique(widths):
+            k = np.flatnonzero(widths == width)
+            met = self.scene.owners_met_many(self._open_parts(float(width))[1], R[k], p_close[k], blocks_only=True)
+            for i, m in zip(k.tolist(), met):
+                out[i] = m
+        return out
+
     def descent_blockers(
         self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None, raise_m: float = 0.0
     ) -> set[int]:
@@ -282,10 +299,13 @@ class ExactChecker:
             need, reach = reaches[0][ask], reaches[1][ask]
             ok = ~_touches_raised(need, free_at, lambda k: ~self._descents_free(parts, R[k], p_free[k]))
             ok &= _touches_raised(reach, raise_m, lambda k: self.scene.hits_many(closing, R[k], p_close[k], True))
-        for k in np.flatnonzero(ok) if self.target is not None else ():
-            ok[k] = not self._takes_the_target_with_another(closing, R[k], p_close[k])
-            if ok[k] and raise_m > 0:
-                ok[k] = self.target not in self._descent_owners(parts, R[k], p_WG[k])
+        if self.target is None:
+            return ok
+        k = np.flatnonzero(ok)
+        met = self.scene.owners_met_many(closing, R[k], p_close[k], blocks_only=True)
+        ok[k] = [not (self.target in m and len(m) > 1) for m in met]
+        for k in np.flatnonzero(ok) if raise_m > 0 else ():
+            ok[k] = self.target not in self._descent_owners(parts, R[k], p_WG[k])
         return ok
 
     def _descents_free(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray) -> np.ndarray:
