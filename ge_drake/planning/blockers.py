@@ -43,10 +43,7 @@ def target_probe_grasps(
     """The probes that pass the model check and close on `target` (alone, when the checker
     knows the target), each at its widest free opening and lowest free height."""
     probes = probe_grasps(target_mask, center, cfg)
-    if cfg.openings_m is not None or cfg.raises_m is not None:
-        probes = safe_grasps(checker, probes, cfg.openings_m, cfg.raises_m)
-    else:
-        probes = probes.subset(np.flatnonzero(checker.check(probes)))
+    probes = safe_grasps(checker, probes, cfg.openings_m, cfg.raises_m)
     keep = [k for k, met in enumerate(checker.closing_owners_of(probes)) if target in met]
     return probes.subset(np.asarray(keep, int))
 
@@ -57,8 +54,8 @@ def blocker_weights(
     """What keeps the target's grasps from passing the model check: for each probe (a target
     pixel x an angle, at the narrowest opening and the highest raise) whose pads would close on
     the target, the blocks its descent strikes and the other blocks between its pads (they would
-    be lifted with the target) each get 1/(their number). Probes that land on the target itself or strike the
-    table say nothing about blockers."""
+    be lifted with the target) each get 1/(their number). Probes that land on the target itself
+    or strike the table say nothing about blockers."""
     opening = cfg.openings_m[-1] if cfg.openings_m else None
     raise_m = cfg.raises_m[-1] if cfg.raises_m else 0.0
     weights: dict[int, float] = {}

@@ -167,10 +167,7 @@ def passing(
 ) -> tuple[Candidates, Candidates]:
     """The candidates the exact check passes; with `openings_m`, each grasp at its widest free
     opening; with `raises_m`, at its lowest free height."""
-    if (openings_m is not None or raises_m is not None) and len(grasps):
-        grasps = safe_grasps(checker, grasps, openings_m, raises_m)
-    elif len(grasps):
-        grasps = grasps.subset(np.flatnonzero(checker.check(grasps)))
+    grasps = safe_grasps(checker, grasps, openings_m, raises_m) if len(grasps) else grasps
     pushes = pushes.subset(np.flatnonzero(checker.check(pushes))) if len(pushes) else pushes
     return grasps, pushes
 
@@ -182,7 +179,10 @@ def safe_grasps(
     raises_m: tuple[float, ...] | None,
 ) -> Candidates:
     """The grasps that pass the exact check at one of `openings_m` (None: their own) and
-    `raises_m` (None: the rule's height), each at the widest opening of its lowest free height."""
+    `raises_m` (None: the rule's height), each at the widest opening of its lowest free height;
+    with neither, each as it is."""
+    if openings_m is None and raises_m is None:
+        return grasps.subset(np.flatnonzero(checker.check(grasps)))
     own = (checker.rg2.max_opening_m,) if openings_m is None else openings_m
     openings, raises = checker.safe_grasp_forms(grasps, own, (0.0,) if raises_m is None else raises_m)
     if openings_m is not None:
