@@ -164,7 +164,10 @@ class ExactChecker:
 
     def _takes_the_target_with_another(self, closing: SweptBox, R: np.ndarray, p_close: np.ndarray) -> bool:
         """Whether the closing region at (R, p_close) meets the target and another block."""
-        met = self.scene.owners_met(closing, R, p_close, blocks_only=True)
+        return self._with_another(self.scene.owners_met(closing, R, p_close, blocks_only=True))
+
+    def _with_another(self, met: set[int]) -> bool:
+        """Whether the blocks `met` are the target and another."""
         return self.target in met and len(met) > 1
 
     def closing_owners(
@@ -176,12 +179,9 @@ class ExactChecker:
 
     def closing_owners_of(self, candidates: Candidates) -> list[set[int]]:
         """`closing_owners` of each grasp candidate (at its opening and raise), a batch per opening."""
-        poses = [
-            self._grasp_pose_G(tuple(px), float(a), candidates.raise_m(k))
-            for k, (px, a) in enumerate(zip(candidates.pixels, candidates.angles_rad))
-        ]
-        R = np.array([R for R, _ in poses]).reshape(-1, 3, 3)
-        p_close = np.array([p + R @ self._closing_offset_G for R, p in poses]).reshape(-1, 3)
+        raises = [candidates.raise_m(k) for k in range(len(candidates))]
+        R, p_WG = self._grasp_poses(candidates.pixels, candidates.angles_rad, raises)
+        p_close = p_WG + R @ self._closing_offset_G
         widths = np.array([self.rg2.opening_or_max(candidates.opening_m(k)) for k in range(len(candidates))])
         out: list[set[int]] = [set() for _ in range(len(candidates))]
         for width in np.unique(widths):
@@ -232,9 +232,11 @@ class ExactChecker:
                 openings[passed], raises[passed], pending[passed] = opening, raise_m, False
         return openings, raises
 
-    def _grasp_poses(self, pixels: np.ndarray, angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(R (N, 3, 3), p_WG (N, 3)): the grasps' gripper poses, each as `grasp` computes it."""
-        poses = [self._grasp_pose_G(tuple(px), float(a)) for px, a in zip(pixels, angles_rad)]
+    def _grasp_poses(self, pixels: np.ndarray, angles_rad: np.ndarray, raises_m=None) -> tuple[np.ndarray, np.ndarray]:
+        """(R (N, 3, 3), p_WG (N, 3)): the grasps' gripper poses, each as `grasp` computes it, at
+        the rule's height or `raises_m` (N,) above it."""
+        raises_m = [0.0] * len(pixels) if raises_m is None else raises_m
+        poses = [self._grasp_pose_G(tuple(px), float(a), r) for px, a, r in zip(pixels, angles_rad, raises_m)]
         return np.array([R for R, _ in poses]).reshape(-1, 3, 3), np.array([p for _, p in poses]).reshape(-1, 3)
 
     def _descent_needs(
@@ -303,7 +305,7 @@ class ExactChecker:
             return ok
         k = np.flatnonzero(ok)
         met = self.scene.owners_met_many(closing, R[k], p_close[k], blocks_only=True)
-        ok[k] = [not (self.target in m and len(m) > 1) for m in met]
+        ok[k] = [not self._with_another(m) for m in met]
         for k in np.flatnonzero(ok) if raise_m > 0 else ():
             ok[k] = self.target not in self._descent_owners(parts, R[k], p_WG[k])
         return ok
