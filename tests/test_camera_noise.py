@@ -71,3 +71,24 @@ def test_the_hole_filling_takes_the_farther_side_as_the_realsense_filter_does():
     filled = fill_depth_holes(noisy)
     assert np.array_equal(filled, depth)  # the band was background: the farther neighbour's depth
     assert fill_depth_holes(depth) is depth  # nothing to fill, nothing copied
+
+
+def test_the_flying_pixel_filter_drops_the_mixed_pixels_of_an_edge_and_keeps_flat_noise():
+    from ge_drake.perception.heightmaps import FLYING_PIXEL_JUMP_M, fill_depth_holes, flying_pixels
+
+    # Every pixel beside the edge mixed across it, nothing else disturbed.
+    noise = DepthCameraNoise(
+        axial_sigma_m=0.0, hole_fraction=0.0, baseline_m=0.0, depth_unit_m=1e-6, flying_pixel_probability=1.0
+    )
+    depth = plane(0.5)
+    depth[:, 200:] = 0.45
+    out = noisy_depth(depth, FX, noise, np.random.default_rng(2))
+    mixed = np.abs(out - depth) > 1e-5
+    middling = mixed & (out - 0.45 > FLYING_PIXEL_JUMP_M + 1e-5) & (0.5 - out > FLYING_PIXEL_JUMP_M + 1e-5)
+    assert middling.sum() > 300  # of the 400 beside the edge
+    flagged = flying_pixels(out)
+    assert flagged[middling].all()
+    assert not flagged[~mixed].any()  # neither side of the edge
+    # The d415 camera's noise on a flat table at 0.5 m: under 0.5% of its pixels dropped.
+    flat = fill_depth_holes(noisy_depth(plane(0.5), FX, D415, np.random.default_rng(0)))
+    assert flying_pixels(flat).mean() < 0.005

@@ -71,8 +71,8 @@ def test_the_raster_answers_every_query_as_fcl_on_the_same_perceived_columns(d41
     # With raised grasps too: the raster's heights of what a descent meets (ties asked exactly)
     # give FCL's verdicts at each raise, and some grasps pass only raised.
     ladder = PrimitiveConfig().grasp_raises_m
-    on_blocks = np.repeat(occupied[rng.integers(len(occupied), size=60)], 8, axis=0)
-    on_blocks = Candidates("grasp", on_blocks, np.tile(np.arange(8) * np.pi / 8, 60), np.ones(480, bool))
+    on_blocks = np.repeat(occupied[rng.integers(len(occupied), size=100)], 8, axis=0)
+    on_blocks = Candidates("grasp", on_blocks, np.tile(np.arange(8) * np.pi / 8, 100), np.ones(800, bool))
     for batch, widths in ((grasps, openings), (on_blocks, RG2.pregrasp_openings_m)):
         forms = [checker.safe_grasp_forms(batch, widths, ladder) for checker in checkers]
         for raster_form, fcl_form in zip(*forms):

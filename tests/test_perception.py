@@ -211,3 +211,34 @@ def test_the_segmenter_keeps_a_targets_top_and_a_sliver_whole_and_removes_speckl
     rim = top.copy()
     rim[10, 6] = rim[3, 6] = rim[6, 10] = True  # one-cell bumps: a rim no 3 x 3 square fits in
     assert np.array_equal(cleaned_mask(rim | speckle), top)
+
+
+def test_a_d415_frame_keeps_no_flying_pixels_in_the_gap_beside_a_block(cache):
+    """A stepped (sensor's) depth passes the flying-pixel filter: the mixed pixels of a cube's
+    edges no longer float in the cells beside it, where fingers come down. The cube stands far
+    off the camera's axis, so its mixed pixels' rays land cells away from its footprint."""
+    from dataclasses import replace
+
+    from scipy.ndimage import binary_dilation
+
+    from ge_drake.perception.heightmaps import make_heightmaps
+    from ge_drake.sim.camera_noise import D415, noisy_depth
+    from ge_drake.sim.station import render
+
+    spec = scene_of(cube(-0.62, 0.12))
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    images, ws = render(station), station.config.workspace
+    footprint = make_heightmaps(images.rgb, images.depth_m, None, station.camera_model, ws).depth_heightmap_m > 0.001
+    beside = binary_dilation(footprint, iterations=4) & ~binary_dilation(footprint, iterations=1)
+    sensor = replace(station.camera_model, depth_unit_m=D415.depth_unit_m)
+    floating = {"filtered": 0, "raw": 0}
+    for seed in range(3):
+        depth = noisy_depth(images.depth_m, sensor.fx, D415, np.random.default_rng(seed))
+        for name, camera in (("filtered", sensor), ("raw", replace(sensor, depth_unit_m=0.0))):
+            heights = make_heightmaps(
+                images.rgb, depth, None, camera, ws
+            ).depth_heightmap_m  # raw: continuous depth, unfiltered
+            floating[name] += int((heights[beside] > 0.008).sum())
+    assert floating["raw"] >= 30  # the camera model's flying pixels are there to be caught
+    assert floating["filtered"] <= floating["raw"] / 4

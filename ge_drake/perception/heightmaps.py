@@ -4,7 +4,9 @@ The depth image is back-projected to world points through the camera's pinhole m
 2 mm cell of the workspace keeps its highest point (its color and label come from that point).
 Using raw depth as height instead would be off by about 2 cm at the image edge. Cells no ray
 reaches (the table in a tall block's perspective shadow) are empty: height 0, color black,
-label -1, as in the reference implementation.
+label -1, as in the reference implementation. A sensor's depth (stepped:
+`CameraModel.depth_unit_m` > 0) has its holes filled and its flying pixels dropped first, as a
+real depth pipeline does; the ideal render's continuous depth has neither.
 """
 
 from __future__ import annotations
@@ -72,6 +74,33 @@ def fill_depth_holes(depth_m: np.ndarray) -> np.ndarray:
     return np.where(hole & np.isfinite(farther), farther, depth_m).astype(depth_m.dtype)
 
 
+# A pixel that lies this far beyond one of two opposite neighbours and this far short of the
+# other is a flying pixel (`flying_pixels`). A 50 mm edge's mixed pixels, on 12 settled d415
+# scenes: 82% of those more than 8 mm off their true depth caught at 4 mm, 1.4% of the other
+# pixels dropped with them (mostly a block's walls, whose cells keep the top's points); 74%
+# and 0.5% at 6 mm.
+FLYING_PIXEL_JUMP_M = 0.004
+
+
+def flying_pixels(depth_m: np.ndarray, jump_m: float = FLYING_PIXEL_JUMP_M) -> np.ndarray:
+    """(h, w) bool: the pixels whose depth lies between their two opposite neighbours' (along a
+    row or a column) and at least `jump_m` from each: a stereo camera's flying pixels, whose
+    matching window straddled an edge. Back-projected, they float in the gap beside an object,
+    a few millimetres outside it at half its height, where a finger comes down (a real depth
+    pipeline drops them, as its jump-edge or shadow-point filter does). A surface seen edge-on
+    (a wall) is caught too; its cells keep the points of its top edge."""
+    d = np.where(np.isfinite(depth_m) & (depth_m > 0), depth_m, np.nan).astype(float)
+    out = np.zeros(d.shape, bool)
+    for before, here, after in (
+        ((slice(None), slice(0, -2)), (slice(None), slice(1, -1)), (slice(None), slice(2, None))),
+        ((slice(0, -2), slice(None)), (slice(1, -1), slice(None)), (slice(2, None), slice(None))),
+    ):
+        near, far = np.fmin(d[before], d[after]), np.fmax(d[before], d[after])
+        with np.errstate(invalid="ignore"):  # NaN (no depth) compares false: no verdict
+            out[here] |= (d[here] - near >= jump_m) & (far - d[here] >= jump_m)
+    return out
+
+
 # A point this far above the table is an object's, not the table's (the model check's columns
 # start at the same height: planning.columns).
 FOOTPRINT_MIN_M = 0.002
@@ -102,7 +131,10 @@ def make_heightmaps(
     """rgb (h, w, 3|4) uint8, depth_m (h, w) float32 z-depth, label (h, w) int render labels
     (None: a real camera has none)."""
     n = workspace.cells
-    p_W, flat = back_project(fill_depth_holes(depth_m), camera)
+    depth_m = fill_depth_holes(depth_m)
+    if camera.depth_unit_m > 0:  # a sensor's stepped depth; the ideal render's has no flying pixels
+        depth_m = np.where(flying_pixels(depth_m), np.nan, depth_m).astype(np.float32)
+    p_W, flat = back_project(depth_m, camera)
     row, col = workspace.cells_of_xy(p_W[:, 0], p_W[:, 1])
     inside = (col >= 0) & (col < n) & (row >= 0) & (row < n)
     cell = row[inside] * n + col[inside]
