@@ -214,9 +214,10 @@ def test_the_segmenter_keeps_a_targets_top_and_a_sliver_whole_and_removes_speckl
 
 
 def test_a_d415_frame_keeps_no_flying_pixels_in_the_gap_beside_a_block(cache):
-    """A stepped (sensor's) depth passes the flying-pixel filter: the mixed pixels of a cube's
-    edges no longer float in the cells beside it, where fingers come down. The cube stands far
-    off the camera's axis, so its mixed pixels' rays land cells away from its footprint."""
+    """A stepped (sensor's) depth's flying pixels are dropped from the model check's geometry:
+    the mixed pixels of a cube's edges no longer float in the cells beside it, where fingers
+    come down, while the evaluators' heightmap keeps every point (as they were trained). The
+    cube stands far off the camera's axis, so its mixed pixels' rays land cells away from it."""
     from dataclasses import replace
 
     from scipy.ndimage import binary_dilation
@@ -229,16 +230,17 @@ def test_a_d415_frame_keeps_no_flying_pixels_in_the_gap_beside_a_block(cache):
     station = cache.for_scene(spec)
     prepare_scene(station, spec)
     images, ws = render(station), station.config.workspace
-    footprint = make_heightmaps(images.rgb, images.depth_m, None, station.camera_model, ws).depth_heightmap_m > 0.001
-    beside = binary_dilation(footprint, iterations=4) & ~binary_dilation(footprint, iterations=1)
+    ideal = make_heightmaps(images.rgb, images.depth_m, None, station.camera_model, ws)
+    assert ideal.surface_heightmap_m is None  # continuous depth: nothing to drop
+    beside = binary_dilation(ideal.depth_heightmap_m > 0.001, iterations=4)
+    beside &= ~binary_dilation(ideal.depth_heightmap_m > 0.001, iterations=1)
     sensor = replace(station.camera_model, depth_unit_m=D415.depth_unit_m)
-    floating = {"filtered": 0, "raw": 0}
+    floating = {"surface": 0, "every point": 0}
     for seed in range(3):
         depth = noisy_depth(images.depth_m, sensor.fx, D415, np.random.default_rng(seed))
-        for name, camera in (("filtered", sensor), ("raw", replace(sensor, depth_unit_m=0.0))):
-            heights = make_heightmaps(
-                images.rgb, depth, None, camera, ws
-            ).depth_heightmap_m  # raw: continuous depth, unfiltered
-            floating[name] += int((heights[beside] > 0.008).sum())
-    assert floating["raw"] >= 30  # the camera model's flying pixels are there to be caught
-    assert floating["filtered"] <= floating["raw"] / 4
+        hm = make_heightmaps(images.rgb, depth, None, sensor, ws)
+        floating["surface"] += int((hm.surface_heightmap_m[beside] > 0.008).sum())
+        floating["every point"] += int((hm.depth_heightmap_m[beside] > 0.008).sum())
+        assert (hm.surface_heightmap_m <= hm.depth_heightmap_m).all()
+    assert floating["every point"] >= 30  # the camera model's flying pixels are there to be caught
+    assert floating["surface"] <= floating["every point"] / 4

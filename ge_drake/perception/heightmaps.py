@@ -5,8 +5,9 @@ The depth image is back-projected to world points through the camera's pinhole m
 Using raw depth as height instead would be off by about 2 cm at the image edge. Cells no ray
 reaches (the table in a tall block's perspective shadow) are empty: height 0, color black,
 label -1, as in the reference implementation. A sensor's depth (stepped:
-`CameraModel.depth_unit_m` > 0) has its holes filled and its flying pixels dropped first, as a
-real depth pipeline does; the ideal render's continuous depth has neither.
+`CameraModel.depth_unit_m` > 0) has its holes filled, and its flying pixels are dropped from the
+geometry the model check reads, as a real depth pipeline does; the ideal render's continuous
+depth has neither.
 """
 
 from __future__ import annotations
@@ -26,14 +27,18 @@ class Heightmaps:
     table, 0 where empty; label_heightmap: (H, W) int32 render label of the top point, -1 none
     (None for a frame without a label image: a real camera's); seen: (H, W) bool, the cells a
     camera ray reached; footprint_m: (H, W, 4) float32, the (x_min, x_max, y_min, y_max) world
-    extent of the cell's points above the table (`cell_footprints`), NaN where it has none. Row
-    index grows with world y, column index with world x."""
+    extent of the cell's points above the table (`cell_footprints`), NaN where it has none;
+    surface_heightmap_m: (H, W) float32, the cells' heights from the measured surface alone (a
+    sensor's flying pixels dropped), None where that is depth_heightmap_m (continuous depth).
+    seen, footprint_m and surface_heightmap_m are the model check's geometry: of the measured
+    points only. Row index grows with world y, column index with world x."""
 
     color_heightmap: np.ndarray
     depth_heightmap_m: np.ndarray
     label_heightmap: np.ndarray | None
     seen: np.ndarray | None = None
     footprint_m: np.ndarray | None = None
+    surface_heightmap_m: np.ndarray | None = None
 
 
 def back_project(depth_m: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray]:
@@ -106,23 +111,38 @@ def flying_pixels(depth_m: np.ndarray, jump_m: float = FLYING_PIXEL_JUMP_M) -> n
 FOOTPRINT_MIN_M = 0.002
 
 
-def cell_footprints(cell: np.ndarray, p_W: np.ndarray, height: np.ndarray, n: int) -> np.ndarray:
-    """(n, n, 4): per cell, the world x and y extent of its points higher than FOOTPRINT_MIN_M
-    (NaN where none); the points come sorted by cell (as `make_heightmaps` sorts them). A cell
-    is 2 mm and the pixels land about 1.4 mm apart on the table, so a block's edge cells are
-    partly empty: the model check's columns shrink to what was seen there instead of covering
-    the whole cell (up to a cell's width per side)."""
+def cell_footprints(
+    cell: np.ndarray, p_W: np.ndarray, height: np.ndarray, workspace: Workspace, spread_m: np.ndarray
+) -> np.ndarray:
+    """(n, n, 4): per cell, the world x and y extent its surface above FOOTPRINT_MIN_M may have
+    (NaN where it has no such point): its points' extent, each point grown by `spread_m` (N,),
+    the spacing of the pixels about it, within the cell's edges. The points come sorted by cell
+    (as `make_heightmaps` sorts them). A cell is 2 mm and the pixels land about 1.4 mm apart on
+    the table, so a block's edge cells are partly empty: the model check's columns shrink to
+    what was seen there instead of covering the whole cell. An edge lies between a pixel that
+    saw the block and the next that did not, so each point stands for its pixel's spacing."""
+    n, res = workspace.cells, workspace.resolution_m
     out = np.full((n * n, 4), np.nan, np.float32)
     above = height > FOOTPRINT_MIN_M
-    cell, x, y = cell[above], p_W[above, 0], p_W[above, 1]
+    cell, x, y, spread = cell[above], p_W[above, 0], p_W[above, 1], spread_m[above]
     if len(cell):
         start = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1]])
         owner = cell[start]
-        out[owner, 0] = np.minimum.reduceat(x, start)
-        out[owner, 1] = np.maximum.reduceat(x, start)
-        out[owner, 2] = np.minimum.reduceat(y, start)
-        out[owner, 3] = np.maximum.reduceat(y, start)
+        x0, y0 = workspace.x_min_m + (owner % n) * res, workspace.y_min_m + (owner // n) * res
+        out[owner, 0] = np.maximum(np.minimum.reduceat(x - spread, start), x0)
+        out[owner, 1] = np.minimum(np.maximum.reduceat(x + spread, start), x0 + res)
+        out[owner, 2] = np.maximum(np.minimum.reduceat(y - spread, start), y0)
+        out[owner, 3] = np.minimum(np.maximum.reduceat(y + spread, start), y0 + res)
     return out.reshape(n, n, 4)
+
+
+def pixel_spread_m(p_W: np.ndarray, camera) -> np.ndarray:
+    """(N,) how far apart the pixels land about each point on a level surface there: a pixel
+    subtends 1/fx, and a ray meeting the level obliquely spreads its pixel by 1/cos: the
+    distance squared over fx times the camera's height above the point."""
+    p_C = camera.X_WC.translation()
+    distance_sq = ((p_W - p_C) ** 2).sum(axis=1)
+    return distance_sq / (camera.fx * np.maximum(p_C[2] - p_W[:, 2], 1e-6))
 
 
 def make_heightmaps(
@@ -132,8 +152,6 @@ def make_heightmaps(
     (None: a real camera has none)."""
     n = workspace.cells
     depth_m = fill_depth_holes(depth_m)
-    if camera.depth_unit_m > 0:  # a sensor's stepped depth; the ideal render's has no flying pixels
-        depth_m = np.where(flying_pixels(depth_m), np.nan, depth_m).astype(np.float32)
     p_W, flat = back_project(depth_m, camera)
     row, col = workspace.cells_of_xy(p_W[:, 0], p_W[:, 1])
     inside = (col >= 0) & (col < n) & (row >= 0) & (row < n)
@@ -142,8 +160,16 @@ def make_heightmaps(
     pixel = flat[inside]
     # Highest point per cell: sort by (cell, height); the last of each cell's run wins.
     order = np.lexsort((height, cell))
-    cell, height, pixel = cell[order], height[order], pixel[order]
-    footprint = cell_footprints(cell, p_W[inside][order], height, n)
+    cell, height, pixel, points = cell[order], height[order], pixel[order], p_W[inside][order]
+    # The geometry's points: a sensor's stepped depth less its flying pixels (the ideal render's
+    # continuous depth has none). The evaluators' heightmaps keep every point, as they were
+    # trained; the model check's (seen, footprint, surface) take the measured surface only.
+    measured = ~flying_pixels(depth_m).reshape(-1)[pixel] if camera.depth_unit_m > 0 else None
+    geometry = slice(None) if measured is None else measured
+    footprint = cell_footprints(
+        cell[geometry], points[geometry], height[geometry], workspace, pixel_spread_m(points[geometry], camera)
+    )
+    surface_cell, surface_height = _highest(cell[geometry], height[geometry])
     last = np.r_[cell[1:] != cell[:-1], True]
     cell, height, pixel = cell[last], height[last], pixel[last]
 
@@ -152,10 +178,23 @@ def make_heightmaps(
     color_hm = np.zeros((n * n, 3), np.uint8)
     color_hm[cell] = rgb.reshape(-1, rgb.shape[-1])[pixel, :3]
     seen = np.zeros(n * n, bool)
-    seen[cell] = True
+    seen[surface_cell] = True
+    surface = None
+    if measured is not None:
+        surface = np.zeros(n * n, np.float32)
+        surface[surface_cell] = surface_height
+        surface = surface.reshape(n, n)
     label_hm = None
     if label is not None:
         label_hm = np.full(n * n, NO_LABEL, np.int32)
         label_hm[cell] = label.reshape(-1)[pixel]
         label_hm = label_hm.reshape(n, n)
-    return Heightmaps(color_hm.reshape(n, n, 3), depth_hm.reshape(n, n), label_hm, seen.reshape(n, n), footprint)
+    return Heightmaps(
+        color_hm.reshape(n, n, 3), depth_hm.reshape(n, n), label_hm, seen.reshape(n, n), footprint, surface
+    )
+
+
+def _highest(cell: np.ndarray, height: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(cells, their highest point) of points sorted by (cell, height)."""
+    last = np.r_[cell[1:] != cell[:-1], True] if len(cell) else np.zeros(0, bool)
+    return cell[last], height[last]

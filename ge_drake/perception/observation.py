@@ -28,6 +28,13 @@ class Observation:
     seen: np.ndarray | None = None
     camera: CameraModel | None = None
     footprint_m: np.ndarray | None = None  # (224, 224, 4): what each cell's points cover (heightmaps)
+    surface_heightmap_m: np.ndarray | None = None  # the measured surface's heights (None: depth's)
+
+    @property
+    def surface_m(self) -> np.ndarray:
+        """The heights the model check's geometry reads: the measured surface (a sensor's flying
+        pixels dropped), which is the depth heightmap for continuous depth."""
+        return self.depth_heightmap_m if self.surface_heightmap_m is None else self.surface_heightmap_m
 
     @property
     def segmentation_iou(self) -> float | None:

@@ -24,7 +24,15 @@ def observation_from_frame(
     hm = make_heightmaps(frame.rgb, frame.depth_m, None, frame.camera, workspace)
     mask = segment_target(hm.color_heightmap, hm.depth_heightmap_m, target, perception)
     return Observation(
-        hm.color_heightmap, hm.depth_heightmap_m, mask, mask, None, hm.seen, frame.camera, hm.footprint_m
+        hm.color_heightmap,
+        hm.depth_heightmap_m,
+        mask,
+        mask,
+        None,
+        hm.seen,
+        frame.camera,
+        hm.footprint_m,
+        hm.surface_heightmap_m,
     )
 
 

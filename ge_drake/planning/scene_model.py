@@ -83,8 +83,9 @@ def perceived_scene(
 ) -> PerceivedScene:
     """The FCL scene of what the camera saw and could not see, with the planner's instances
     (with `label_instances`, the render's label image's: the oracle ablation
-    `ge_label_instances`, what segmentation costs)."""
-    depth, seen = obs.depth_heightmap_m, obs.seen
+    `ge_label_instances`, what segmentation costs). Its geometry is the measured surface
+    (`Observation.surface_m`: a sensor's flying pixels dropped)."""
+    depth, seen = obs.surface_m, obs.seen
     if label_instances:
         instances = np.where((depth > OCCUPIED_MIN_M) & seen, obs.label_heightmap, NO_INSTANCE).astype(np.int32)
     else:

@@ -76,6 +76,7 @@ def observed_frame(
         hm.seen,
         station.camera_model,
         hm.footprint_m,
+        hm.surface_heightmap_m,
     )
     return obs, CameraFrame(images.rgb, images.depth_m, station.camera_model)
 
