@@ -111,12 +111,10 @@ def flying_pixels(depth_m: np.ndarray, jump_m: float = FLYING_PIXEL_JUMP_M) -> n
 FOOTPRINT_MIN_M = 0.002
 
 
-def cell_footprints(
-    cell: np.ndarray, p_W: np.ndarray, height: np.ndarray, workspace: Workspace, spread_m: np.ndarray
-) -> np.ndarray:
+def cell_footprints(cell: np.ndarray, p_W: np.ndarray, height: np.ndarray, workspace: Workspace, camera) -> np.ndarray:
     """(n, n, 4): per cell, the world x and y extent its surface above FOOTPRINT_MIN_M may have
-    (NaN where it has no such point): its points' extent, each point grown by `spread_m` (N,),
-    the spacing of the pixels about it, within the cell's edges. The points come sorted by cell
+    (NaN where it has no such point): its points' extent, each point grown by the spacing of
+    the pixels about it (`pixel_spread_m`, of the `camera`), within the cell's edges. The points come sorted by cell
     (as `make_heightmaps` sorts them). A cell is 2 mm and the pixels land about 1.4 mm apart on
     the table, so a block's edge cells are partly empty: the model check's columns shrink to
     what was seen there instead of covering the whole cell. An edge lies between a pixel that
@@ -124,8 +122,9 @@ def cell_footprints(
     n, res = workspace.cells, workspace.resolution_m
     out = np.full((n * n, 4), np.nan, np.float32)
     above = height > FOOTPRINT_MIN_M
-    cell, x, y, spread = cell[above], p_W[above, 0], p_W[above, 1], spread_m[above]
+    cell, x, y = cell[above], p_W[above, 0], p_W[above, 1]
     if len(cell):
+        spread = pixel_spread_m(p_W[above], camera)
         start = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1]])
         owner = cell[start]
         x0, y0 = workspace.x_min_m + (owner % n) * res, workspace.y_min_m + (owner // n) * res
@@ -166,11 +165,11 @@ def make_heightmaps(
     # trained; the model check's (seen, footprint, surface) take the measured surface only.
     measured = ~flying_pixels(depth_m).reshape(-1)[pixel] if camera.depth_unit_m > 0 else None
     geometry = slice(None) if measured is None else measured
-    footprint = cell_footprints(
-        cell[geometry], points[geometry], height[geometry], workspace, pixel_spread_m(points[geometry], camera)
-    )
-    surface_cell, surface_height = _highest(cell[geometry], height[geometry])
-    last = np.r_[cell[1:] != cell[:-1], True]
+    footprint = cell_footprints(cell[geometry], points[geometry], height[geometry], workspace, camera)
+    surface_cell, surface_height = cell[geometry], height[geometry]
+    top = _last_of_each_cell(surface_cell)
+    surface_cell, surface_height = surface_cell[top], surface_height[top]
+    last = _last_of_each_cell(cell)
     cell, height, pixel = cell[last], height[last], pixel[last]
 
     depth_hm = np.zeros(n * n, np.float32)
@@ -194,7 +193,6 @@ def make_heightmaps(
     )
 
 
-def _highest(cell: np.ndarray, height: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(cells, their highest point) of points sorted by (cell, height)."""
-    last = np.r_[cell[1:] != cell[:-1], True] if len(cell) else np.zeros(0, bool)
-    return cell[last], height[last]
+def _last_of_each_cell(cell: np.ndarray) -> np.ndarray:
+    """(N,) bool: the last of each cell's run of points sorted by (cell, height), its highest."""
+    return np.r_[cell[1:] != cell[:-1], True] if len(cell) else np.zeros(0, bool)
