@@ -44,7 +44,7 @@ def scene_rows(cache: StationCache, n: int, k: int) -> list[dict]:
         obs = observe(station, spec)
         truth = object_heightmap(station, obs.label_heightmap, len(spec.objects))
         instances = segment_instances(obs.color_heightmap, obs.depth_heightmap_m, obs.seen)
-        ceiling = unseen_ceiling_m(obs.depth_heightmap_m, obs.seen, obs.camera, station.config.workspace, 0.1)
+        ceiling = unseen_ceiling_m(obs.surface_m, obs.seen, obs.camera, station.config.workspace, 0.1)
         unseen = ~obs.seen
         rows.append(
             {

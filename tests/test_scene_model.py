@@ -298,3 +298,20 @@ def test_the_camera_check_asks_the_oracles_clearance_of_continuous_depth(d415):
     assert clearance(stepped, camera) == CAMERA_CLEARANCE_M < MODEL_CHECK_CLEARANCE_M
     assert clearance(continuous, camera) == MODEL_CHECK_CLEARANCE_M
     assert clearance(stepped, oracle) == clearance(continuous, oracle) == MODEL_CHECK_CLEARANCE_M
+
+
+def test_an_instance_larger_than_any_block_is_several_merged():
+    """A lying slab is one block; a 3 x 3 grid of cubes less its middle one (one instance on a
+    camera: same color, same height, packed) covers more than any block can, leaning or not."""
+    from ge_drake.core.config import Config
+    from ge_drake.planning.scene_model import MOST_BLOCK_AREA_M2, merged_instances
+
+    ws = Config().workspace
+    cells = MOST_BLOCK_AREA_M2 / ws.resolution_m**2
+    assert 1250 < cells < 5000  # above a slab's 10 x 5 cm face, below eight cubes' 5 x 5 cm
+    instances = np.full((ws.cells, ws.cells), -1)
+    instances[10:35, 10:60] = 0  # the slab, 5 x 10 cm
+    instances[100:175, 100:175] = 1  # the grid, 15 x 15 cm
+    instances[125:150, 125:150] = 2  # its middle cube, the target
+    assert merged_instances(instances, instances >= 0, ws) == {1}
+    assert merged_instances(instances, np.zeros_like(instances, bool), ws) == frozenset()

@@ -85,13 +85,17 @@ def blocker_grasp(
 ) -> int | None:
     """The index of the checked grasp that lifts the target's heaviest blocker (its value at
     least `cfg.blocker_min_value`; the best value among equals), or None: when some checked
-    grasp would close on the target, when nothing blocks it, or when no grasp lifts a blocker."""
+    grasp would close on the target, when nothing blocks it, or when no grasp lifts a blocker.
+    A merged instance (`checker.merged`: several blocks the camera cannot tell apart) is no
+    blocker to lift: a grasp on it lifts whichever block its pads close on, not the one in the
+    way, one motion each (Table II v9's grid of cubes, coordination-04, spent its budget so);
+    the policy's own choice, a push that separates them, is left to act."""
     owners = checker.closing_owners_of(grasps)
     if any(target in met for met in owners):
         return None
     weights = blocker_weights(checker, target_mask, center, target, cfg)
     scored = [
-        (max((weights.get(b, 0.0) for b in met), default=0.0), float(values[k]), k)
+        (max((weights.get(b, 0.0) for b in met - checker.merged), default=0.0), float(values[k]), k)
         for k, met in enumerate(owners)
         if values[k] >= cfg.blocker_min_value
     ]

@@ -119,6 +119,7 @@ def camera_checker(
         clearance_m=clearance_m,
         target=perceived.target if exclusive else None,
         raise_margin_m=obs.camera.depth_unit_m,
+        merged=perceived.merged,
     )
     return checker, perceived.target
 

@@ -80,7 +80,8 @@ class ExactChecker:
     a grasp whose closing region meets it and another block fails (the pads would lift both).
     None: any block in the closing region will do. `raise_margin_m`: a grasp raised above the
     rule's height must descend free this much lower than it goes (the camera's check: its depth
-    step, since a top reads up to a step off and the raise is chosen to just clear one)."""
+    step, since a top reads up to a step off and the raise is chosen to just clear one).
+    `merged`: scene objects that are several blocks the scene cannot tell apart (a camera's)."""
 
     def __init__(
         self,
@@ -93,10 +94,12 @@ class ExactChecker:
         clearance_m: float = 0.0,
         target: int | None = None,
         raise_margin_m: float = 0.0,
+        merged: frozenset[int] = frozenset(),
     ) -> None:
         self.scene = scene
         self.target = target
         self.raise_margin_m = raise_margin_m
+        self.merged = merged
         self.depth = depth_heightmap_m
         self.rg2 = rg2
         self.workspace = workspace

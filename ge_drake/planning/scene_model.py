@@ -63,6 +63,7 @@ class PerceivedScene:
     instances: np.ndarray  # (H, W) int: the object each cell's column belongs to
     heights_m: np.ndarray  # (H, W): the columns' heights (seen surface or unseen ceiling)
     target: int  # the target's instance
+    merged: frozenset[int] = frozenset()  # instances too large for one block (`merged_instances`)
 
 
 def target_instances(instances: np.ndarray, target_mask: np.ndarray) -> tuple[np.ndarray, int]:
@@ -84,12 +85,14 @@ def perceived_scene(
     """The FCL scene of what the camera saw and could not see, with the planner's instances
     (with `label_instances`, the render's label image's: the oracle ablation
     `ge_label_instances`, what segmentation costs). Its geometry is the measured surface
-    (`Observation.surface_m`: a sensor's flying pixels dropped)."""
+    (`Observation.surface_m`: a sensor's flying pixels dropped); the segmentation reads every
+    point, since a flying pixel marks the depth edge between two blocks packed side by side
+    (without them the d415's 3 x 3 grid of cubes, coordination-04, merged into one instance)."""
     depth, seen = obs.surface_m, obs.seen
     if label_instances:
         instances = np.where((depth > OCCUPIED_MIN_M) & seen, obs.label_heightmap, NO_INSTANCE).astype(np.int32)
     else:
-        instances = segment_instances(obs.color_heightmap, depth, seen, workspace.resolution_m)
+        instances = segment_instances(obs.color_heightmap, obs.depth_heightmap_m, seen, workspace.resolution_m)
     instances, target = target_instances(instances, target_mask)
     occupied = (depth > OCCUPIED_MIN_M) & seen
     heights = unseen_ceiling_m(depth, seen, obs.camera, workspace, UNSEEN_CAP_M)
@@ -108,7 +111,23 @@ def perceived_scene(
     # Continuous depth (the ideal render) is not lowered: there 0.5 mm let 55 of 7322 strike.
     unit = obs.camera.depth_unit_m if obs.camera is not None else 0.0
     scene = ColumnScene(heights - unit, owners, workspace, OCCUPIED_MIN_M - unit, obs.footprint_m)
-    return PerceivedScene(scene, owners, heights, target)
+    return PerceivedScene(scene, owners, heights, target, merged_instances(instances, occupied, workspace) - {target})
+
+
+# The most of the table one block can cover seen from above: its bounding box's largest
+# silhouette, the root of its faces' squared areas (a leaning box shows three of its faces).
+MOST_BLOCK_AREA_M2 = max(
+    float(np.sqrt(sum((a * b) ** 2 for a, b in ((e[0], e[1]), (e[0], e[2]), (e[1], e[2])))))
+    for e in (SHAPES[n].extent_m for n in BLOCK_SHAPES)
+)
+
+
+def merged_instances(instances: np.ndarray, occupied: np.ndarray, workspace: Workspace) -> frozenset[int]:
+    """The instances whose seen cells cover more than one block can: several blocks the camera
+    cannot tell apart (same color, same height, packed side by side, as coordination-04's grid of
+    cubes). A grasp on one lifts whichever of its blocks the pads close on."""
+    ids, counts = np.unique(instances[occupied & (instances >= 0)], return_counts=True)
+    return frozenset(ids[counts * workspace.resolution_m**2 > MOST_BLOCK_AREA_M2].tolist())
 
 
 def hiding_poses(shapes=BLOCK_SHAPES) -> list[tuple[float, float]]:
