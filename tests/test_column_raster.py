@@ -85,6 +85,14 @@ def test_the_raster_answers_every_query_as_fcl_on_the_same_perceived_columns(d41
     ]
     assert checkers[0].closing_owners_of(grasps) == checkers[1].closing_owners_of(grasps) == one_by_one
     assert sum(len(met) > 1 for met in one_by_one) >= 3
+    # So is what each grasp's descent strikes (the blocker rule's probes), raised too.
+    raised = grasps.with_raises(rng.choice(ladder, len(pixels)))
+    struck = [
+        checkers[0].descent_blockers(tuple(px), float(a), raised.opening_m(k), raised.raise_m(k))
+        for k, (px, a) in enumerate(zip(raised.pixels, raised.angles_rad))
+    ]
+    assert checkers[0].descent_blockers_of(raised) == checkers[1].descent_blockers_of(raised) == struck
+    assert sum(len(met - {TABLE}) > 1 for met in struck) >= 3
     pushes = Candidates("push", pixels, grasps.angles_rad, np.ones(len(pixels), bool))
     np.testing.assert_array_equal(*(checker.check(pushes) for checker in checkers))
     # The FCL scene built only near a query (the arm's clearance check) answers it as the whole.

@@ -56,21 +56,18 @@ def blocker_weights(
     the target, the blocks its descent strikes and the other blocks between its pads (they would
     be lifted with the target) each get 1/(their number). Probes that land on the target itself
     or strike the table say nothing about blockers."""
-    opening = cfg.openings_m[-1] if cfg.openings_m else None
-    raise_m = cfg.raises_m[-1] if cfg.raises_m else 0.0
+    probes = probe_grasps(target_mask, center, cfg)
+    if cfg.openings_m:
+        probes = probes.with_openings(np.full(len(probes), cfg.openings_m[-1]))
+    if cfg.raises_m:
+        probes = probes.with_raises(np.full(len(probes), cfg.raises_m[-1]))
     weights: dict[int, float] = {}
-    for pixel in probe_pixels(target_mask, center, cfg.blocker_probes):
-        pixel = (int(pixel[0]), int(pixel[1]))
-        for angle in np.arange(cfg.blocker_angles) * np.pi / cfg.blocker_angles:
-            struck = checker.descent_blockers(pixel, float(angle), opening, raise_m)
-            if target in struck or TABLE in struck:
-                continue
-            between = checker.closing_owners(pixel, float(angle), opening, raise_m)
-            if target not in between:
-                continue
-            blockers = struck | (between - {target})
-            for block in blockers:
-                weights[block] = weights.get(block, 0.0) + 1.0 / len(blockers)
+    for struck, between in zip(checker.descent_blockers_of(probes), checker.closing_owners_of(probes)):
+        if target in struck or TABLE in struck or target not in between:
+            continue
+        blockers = struck | (between - {target})
+        for block in blockers:
+            weights[block] = weights.get(block, 0.0) + 1.0 / len(blockers)
     return weights
 
 

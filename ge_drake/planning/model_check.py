@@ -201,6 +201,22 @@ class ExactChecker:
         parts, _, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m, raise_m)
         return self._descent_owners(parts, R, p_WG)
 
+    def descent_blockers_of(self, candidates: Candidates) -> list[set[int]]:
+        """`descent_blockers` of each grasp candidate (at its opening and raise), each part's
+        sweep asked as one batch per opening (the blocker rule probes 72 grasps a decision)."""
+        raises = [candidates.raise_m(k) for k in range(len(candidates))]
+        R, p_WG = self._grasp_poses(candidates.pixels, candidates.angles_rad, raises)
+        widths = np.array([self.rg2.opening_or_max(candidates.opening_m(k)) for k in range(len(candidates))])
+        out: list[set[int]] = [set() for _ in range(len(candidates))]
+        for width in np.unique(widths):
+            parts = self._open_parts(float(width))[0]
+            for box, offset, bottom in zip(parts.boxes, parts.offsets_G, parts.bottoms_G):
+                k = np.flatnonzero(widths == width)
+                k = k[p_WG[k, 2] - bottom <= self.scene.top_z_m + TOUCH_TOLERANCE_M]  # as `_swept_near`
+                for i, met in zip(k.tolist(), self.scene.owners_met_many(box, R[k], p_WG[k] + R[k] @ offset)):
+                    out[i] |= met
+        return out
+
     def _descent_owners(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray) -> set[int]:
         met: set[int] = set()
         for box, p in self._swept_near(parts, R, p_WG):
