@@ -26,7 +26,7 @@ class Heightmaps:
     """color_heightmap: (H, W, 3) uint8 RGB; depth_heightmap_m: (H, W) float32, metres above the
     table, 0 where empty; label_heightmap: (H, W) int32 render label of the top point, -1 none
     (None for a frame without a label image: a real camera's); seen: (H, W) bool, the cells a
-    camera ray reached; footprint_m: (H, W, 4) float32, the (x_min, x_max, y_min, y_max) world
+    measured point reached; footprint_m: (H, W, 4) float32, the (x_min, x_max, y_min, y_max) world
     extent of the cell's points above the table (`cell_footprints`), NaN where it has none;
     surface_heightmap_m: (H, W) float32, the cells' heights from the measured surface alone (a
     sensor's flying pixels dropped), None where that is depth_heightmap_m (continuous depth).
@@ -114,11 +114,12 @@ FOOTPRINT_MIN_M = 0.002
 def cell_footprints(cell: np.ndarray, p_W: np.ndarray, height: np.ndarray, workspace: Workspace, camera) -> np.ndarray:
     """(n, n, 4): per cell, the world x and y extent its surface above FOOTPRINT_MIN_M may have
     (NaN where it has no such point): its points' extent, each point grown by the spacing of
-    the pixels about it (`pixel_spread_m`, of the `camera`), within the cell's edges. The points come sorted by cell
-    (as `make_heightmaps` sorts them). A cell is 2 mm and the pixels land about 1.4 mm apart on
-    the table, so a block's edge cells are partly empty: the model check's columns shrink to
-    what was seen there instead of covering the whole cell. An edge lies between a pixel that
-    saw the block and the next that did not, so each point stands for its pixel's spacing."""
+    the pixels about it (`pixel_spread_m`, of the `camera`), within the cell's edges. The points
+    come sorted by cell (as `make_heightmaps` sorts them). A cell is 2 mm and the pixels land
+    about 1.4 mm apart on the table, so a block's edge cells are partly empty: the model check's
+    columns shrink to what was seen there instead of covering the whole cell. An edge lies
+    between a pixel that saw the block and the next that did not, so each point stands for its
+    pixel's spacing."""
     n, res = workspace.cells, workspace.resolution_m
     out = np.full((n * n, 4), np.nan, np.float32)
     above = height > FOOTPRINT_MIN_M
