@@ -287,10 +287,13 @@ def convex_continuation(
     asked = np.flatnonzero(keep)  # the segments only where the length allows the cell at all
     q = q[asked]
     t = np.linspace(0.0, 1.0, SEGMENT_SAMPLES)
-    points = q[:, None, None] + t[None, None, :, None] * (ends[None, :, None] - q[:, None, None])  # (N, 8, T, 2)
     length = np.linalg.norm(ends[None] - q[:, None], axis=-1)[..., None]  # (N, 8, 1) cells
     inner = (t * length >= SEGMENT_END_CELLS) & ((1 - t) * length >= SEGMENT_END_CELLS)
-    cells = np.rint(points).astype(np.intp)
-    bare = (seen & ~occupied & ~block).ravel()[cells[..., 0] * seen.shape[1] + cells[..., 1]]
+    # The segments' samples (N, 8, T), a row and a column array apart: half the time of one
+    # (N, 8, T, 2) array on a crowded decision, the same arithmetic.
+    start_rows, start_cols = q[:, 0, None, None], q[:, 1, None, None]  # the cells asked
+    rows = np.rint(start_rows + t * (ends[None, :, 0, None] - start_rows)).astype(np.intp)
+    cols = np.rint(start_cols + t * (ends[None, :, 1, None] - start_cols)).astype(np.intp)
+    bare = (seen & ~occupied & ~block).ravel()[rows * seen.shape[1] + cols]
     keep[asked] = ~(bare & inner).any(axis=(1, 2))
     return keep
