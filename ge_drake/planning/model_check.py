@@ -182,17 +182,23 @@ class ExactChecker:
 
     def closing_owners_of(self, candidates: Candidates) -> list[set[int]]:
         """`closing_owners` of each grasp candidate (at its opening and raise), a batch per opening."""
-        raises = [candidates.raise_m(k) for k in range(len(candidates))]
-        R, p_WG = self._grasp_poses(candidates.pixels, candidates.angles_rad, raises)
-        p_close = p_WG + R @ self._closing_offset_G
-        widths = np.array([self.rg2.opening_or_max(candidates.opening_m(k)) for k in range(len(candidates))])
         out: list[set[int]] = [set() for _ in range(len(candidates))]
-        for width in np.unique(widths):
-            k = np.flatnonzero(widths == width)
-            met = self.scene.owners_met_many(self._open_parts(float(width))[1], R[k], p_close[k], blocks_only=True)
+        for width, k, R, p_WG in self._batches_by_opening(candidates):
+            closing = self._open_parts(width)[1]
+            met = self.scene.owners_met_many(closing, R, p_WG + R @ self._closing_offset_G, blocks_only=True)
             for i, m in zip(k.tolist(), met):
                 out[i] = m
         return out
+
+    def _batches_by_opening(self, candidates: Candidates):
+        """(opening, indices, R, p_WG) for each opening the grasp candidates take: their gripper
+        poses at their raises, one batch per opening."""
+        raises = [candidates.raise_m(k) for k in range(len(candidates))]
+        R, p_WG = self._grasp_poses(candidates.pixels, candidates.angles_rad, raises)
+        widths = np.array([self.rg2.opening_or_max(candidates.opening_m(k)) for k in range(len(candidates))])
+        for width in np.unique(widths):
+            k = np.flatnonzero(widths == width)
+            yield float(width), k, R[k], p_WG[k]
 
     def descent_blockers(
         self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None, raise_m: float = 0.0
@@ -204,17 +210,10 @@ class ExactChecker:
     def descent_blockers_of(self, candidates: Candidates) -> list[set[int]]:
         """`descent_blockers` of each grasp candidate (at its opening and raise), each part's
         sweep asked as one batch per opening (the blocker rule probes 72 grasps a decision)."""
-        raises = [candidates.raise_m(k) for k in range(len(candidates))]
-        R, p_WG = self._grasp_poses(candidates.pixels, candidates.angles_rad, raises)
-        widths = np.array([self.rg2.opening_or_max(candidates.opening_m(k)) for k in range(len(candidates))])
         out: list[set[int]] = [set() for _ in range(len(candidates))]
-        for width in np.unique(widths):
-            parts = self._open_parts(float(width))[0]
-            for box, offset, bottom in zip(parts.boxes, parts.offsets_G, parts.bottoms_G):
-                k = np.flatnonzero(widths == width)
-                k = k[p_WG[k, 2] - bottom <= self.scene.top_z_m + TOUCH_TOLERANCE_M]  # as `_swept_near`
-                for i, met in zip(k.tolist(), self.scene.owners_met_many(box, R[k], p_WG[k] + R[k] @ offset)):
-                    out[i] |= met
+        for width, k, R, p_WG in self._batches_by_opening(candidates):
+            for i, met in zip(k.tolist(), self._descent_owners_many(self._open_parts(width)[0], R, p_WG)):
+                out[i] = met
         return out
 
     def _descent_owners(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray) -> set[int]:
@@ -222,6 +221,16 @@ class ExactChecker:
         for box, p in self._swept_near(parts, R, p_WG):
             met |= self.scene.owners_met(box, R, p)
         return met
+
+    def _descent_owners_many(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray) -> list[set[int]]:
+        """(N,) `_descent_owners` of each pose, each part's sweep one batch over the poses it
+        reaches down from (as `_swept_near`)."""
+        out: list[set[int]] = [set() for _ in range(len(p_WG))]
+        for box, offset, bottom in zip(parts.boxes, parts.offsets_G, parts.bottoms_G):
+            k = np.flatnonzero(p_WG[:, 2] - bottom <= self.scene.top_z_m + TOUCH_TOLERANCE_M)
+            for i, met in zip(k.tolist(), self.scene.owners_met_many(box, R[k], p_WG[k] + R[k] @ offset)):
+                out[i] |= met
+        return out
 
     def widest_safe_openings(self, candidates: Candidates, openings_m: tuple[float, ...]) -> np.ndarray:
         """(N,) the widest opening of `openings_m` (widest first), no wider than the candidate's
@@ -325,8 +334,9 @@ class ExactChecker:
         k = np.flatnonzero(ok)
         met = self.scene.owners_met_many(closing, R[k], p_close[k], blocks_only=True)
         ok[k] = [not self._with_another(m) for m in met]
-        for k in np.flatnonzero(ok) if raise_m > 0 else ():
-            ok[k] = self.target not in self._descent_owners(parts, R[k], p_WG[k])
+        if raise_m > 0:
+            k = np.flatnonzero(ok)
+            ok[k] = [self.target not in met for met in self._descent_owners_many(parts, R[k], p_WG[k])]
         return ok
 
     def _descents_free(self, parts: _SweptParts, R: np.ndarray, p_WG: np.ndarray) -> np.ndarray:
