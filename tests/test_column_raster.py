@@ -121,3 +121,24 @@ def test_the_disc_opening_is_scipys(diameter):
     for density in (0.5, 0.8, 0.95, 0.99):
         mask = rng.random((60, 70)) < density
         assert np.array_equal(disc_opening(mask, diameter), binary_opening(mask, structure=_disc(diameter)))
+
+
+def test_a_column_on_the_maps_edge_runs_on_beyond_it():
+    """The heightmap ends at the workspace's edge; a block standing on it need not. With
+    `beyond_edge_m`, a box beyond the edge beside an edge column meets it (raster and FCL
+    alike); without, and beside a column short of the edge, it does not."""
+    ws = DEFAULT_CONFIG.workspace
+    n, res = ws.cells, ws.resolution_m
+    heights = np.zeros((n, n))
+    owners = np.full((n, n), -1)
+    heights[100:110, n - 6 :], owners[100:110, n - 6 :] = 0.04, 3  # a block on the +x edge
+    heights[140:150, n - 12 : n - 2], owners[140:150, n - 12 : n - 2] = 0.04, 4  # one 4 mm short of it
+    box = SweptBox.of_size((0.01, 0.01, 0.02))
+    x_out = ws.x_min_m + n * res + 0.02  # 2 cm beyond the edge
+    R = np.eye(3)
+    for beyond, met_edge in ((0.05, {3}), (0.0, set())):
+        scene = ColumnScene(heights, owners, ws, 0.002, beyond_edge_m=beyond)
+        for row, met in ((105, met_edge), (145, set())):
+            p = np.array([x_out, ws.y_min_m + (row + 0.5) * res, 0.04])  # across the tops (FCL asks faces)
+            assert scene.owners_met(box, R, p, blocks_only=True) == met
+            assert scene.fcl.owners_met(box, R, p, blocks_only=True) == met

@@ -32,11 +32,23 @@ from ge_drake.planning.fcl_scene import TABLE, TOUCH_TOLERANCE_M, FclScene, Swep
 CONTACT_EPS_M = 1e-12
 
 
+def _run_on_beyond_the_map(boxes: ColumnBoxes, shape: tuple[int, int], beyond_m: float) -> None:
+    """The boxes standing on the map's edge made `beyond_m` longer outward: the heightmap ends
+    there, the block need not."""
+    if beyond_m <= 0:
+        return
+    boxes.x[0, boxes.col0 == 0] -= beyond_m
+    boxes.x[1, boxes.col1 == shape[1]] += beyond_m
+    boxes.y[0, boxes.row0 == 0] -= beyond_m
+    boxes.y[1, boxes.row1 == shape[0]] += beyond_m
+
+
 class ColumnScene:
     """Columns of `heights_m` owned by `owners` (as `scene_from_columns` takes them, merged),
-    and the table, for `ExactChecker`. `fcl` is the same scene as FCL objects, built on demand
-    (the test's reference), and `fcl_near` the part of it near given places (the arm's clearance
-    check poses cylinders, which the raster does not answer)."""
+    and the table, for `ExactChecker`; with `beyond_edge_m`, the columns on the map's edge run
+    on that far beyond it. `fcl` is the same scene as FCL objects, built on demand (the test's
+    reference), and `fcl_near` the part of it near given places (the arm's clearance check poses
+    cylinders, which the raster does not answer)."""
 
     def __init__(
         self,
@@ -45,10 +57,13 @@ class ColumnScene:
         workspace: Workspace,
         min_height_m: float,
         footprint_m: np.ndarray | None = None,
+        beyond_edge_m: float = 0.0,
     ) -> None:
         self.workspace = workspace
         self.top_z_m = columns_top_z_m(heights_m, workspace)
         self._boxes = column_boxes(heights_m, owners, workspace, min_height_m, footprint_m)
+        for boxes in self._boxes:
+            _run_on_beyond_the_map(boxes, heights_m.shape, beyond_edge_m)
         self._tops = np.full(heights_m.shape, -np.inf)  # a cell's column top in W; -inf: no column
         self._owners = np.full(heights_m.shape, TABLE, dtype=np.int64)
         self._cells = np.zeros((*heights_m.shape, 4))  # (center x, center y, half x, half y) of its column
@@ -205,7 +220,11 @@ class ColumnScene:
         ex, ey = ex + CONTACT_EPS_M, ey + CONTACT_EPS_M
         c0, c1 = math.floor((cx - ex - ws.x_min_m) / res), math.floor((cx + ex - ws.x_min_m) / res)
         r0, r1 = math.floor((cy - ey - ws.y_min_m) / res), math.floor((cy + ey - ws.y_min_m) / res)
-        window = (slice(max(r0, 0), min(r1, n_rows - 1) + 1), slice(max(c0, 0), min(c1, n_cols - 1) + 1))
+        # Clipped to the grid, a footprint beyond the map asks the edge cells (which may run on).
+        window = (
+            slice(min(max(r0, 0), n_rows - 1), max(min(r1, n_rows - 1), 0) + 1),
+            slice(min(max(c0, 0), n_cols - 1), max(min(c1, n_cols - 1), 0) + 1),
+        )
         reach = self._tops[window] >= bottom_z_m - CONTACT_EPS_M
         if not reach.any():
             return _NO_CELLS, _NO_OWNERS

@@ -110,7 +110,9 @@ def perceived_scene(
     # 799 -> 946 of 1467 target grasps the truth passes kept, none of 7349 striking ones passed.
     # Continuous depth (the ideal render) is not lowered: there 0.5 mm let 55 of 7322 strike.
     unit = obs.camera.depth_unit_m if obs.camera is not None else 0.0
-    scene = ColumnScene(heights - unit, owners, workspace, OCCUPIED_MIN_M - unit, obs.footprint_m)
+    # A block on the map's edge may run on beyond it, as one seen beside the unseen may (Table I
+    # v10: a finger came down beside a lying cylinder's end outside the map).
+    scene = ColumnScene(heights - unit, owners, workspace, OCCUPIED_MIN_M - unit, obs.footprint_m, CONTINUATION_REACH_M)
     return PerceivedScene(scene, owners, heights, target, merged_instances(instances, occupied, workspace) - {target})
 
 
