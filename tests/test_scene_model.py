@@ -10,6 +10,8 @@ from pydrake.math import RotationMatrix
 from ge_drake.core.blocks import LABEL_COLORS
 from ge_drake.core.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
 from ge_drake.perception.instances import matched_quality, segment_instances
+from ge_drake.perception.perceive import camera_view
+from ge_drake.planning.candidates import CandidateSettings, camera_checker
 from ge_drake.planning.columns import scene_from_heightmap
 from ge_drake.planning.fcl_scene import TABLE
 from ge_drake.planning.generators import Candidates
@@ -315,3 +317,55 @@ def test_an_instance_larger_than_any_block_is_several_merged():
     instances[125:150, 125:150] = 2  # its middle cube, the target
     assert merged_instances(instances, instances >= 0, ws) == {1}
     assert merged_instances(instances, np.zeros_like(instances, bool), ws) == frozenset()
+
+
+def lying_cylinder_scene(x: float) -> SceneSpec:
+    """A red cylinder lying on its side at (x, 0), its axis along y: its flank toward +x faces
+    away from the camera's nadir (x = -0.5) and hides its widest part."""
+    R_WO = RotationMatrix.MakeXRotation(np.pi / 2)
+    cylinder = ObjectSpec(
+        "cylinder", "red", LABEL_COLORS["red"], (x, 0.0, resting_z_m("cylinder", R_WO)), (np.pi / 2, 0, 0)
+    )
+    return SceneSpec("case", "lying-cylinder", (cylinder,), 0)
+
+
+def test_a_finger_descending_beside_a_round_flanks_hidden_bulge_is_refused(cache, monkeypatch):
+    """The ray grazing a lying cylinder's far flank touches it above its widest part: the camera
+    sees the table up to there, and a finger coming down in that last sliver strikes the flank
+    (the ideal camera, grasps whose far finger comes down beside the flank). The check's band
+    of the hidden bulge (`hidden_flanks`) refuses them; without it, some pass. The grasps the
+    truth passes with room to spare mostly stay."""
+    from ge_drake.planning import scene_model
+
+    spec = lying_cylinder_scene(-0.33)
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    ws = station.config.workspace
+    touching = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws, clearance_m=0.0)
+    center = ws.pixel_of_xy(-0.33, 0.0)
+    rows, cols = np.mgrid[-16:17, -16:-10]  # grasp centers whose far finger comes down near the far flank
+    pixels = np.column_stack([rows.ravel() + center[0], cols.ravel() + center[1]])
+    angles = np.arange(8) * np.pi / 8
+    candidates = Candidates(
+        "grasp", np.repeat(pixels, 8, axis=0), np.tile(angles, len(pixels)), np.ones(8 * len(pixels), bool)
+    )
+    blockers = touching.descent_blockers_of(candidates)
+    striking = [k for k, met in enumerate(blockers) if met == {0}]
+    free = [k for k, met in enumerate(blockers) if not met]
+    assert len(striking) >= 50 and len(free) >= 500
+
+    def descents_passed(which: list[int]) -> np.ndarray:
+        # The planner's own check of this camera's frame (its clearance, the target exclusive).
+        view = camera_view(obs)
+        settings = CandidateSettings(scene_source="camera")
+        camera, _ = camera_checker(view, ws, settings.check_clearance_m(view.camera.depth_unit_m), True)
+        return np.array([camera.grasp(tuple(candidates.pixels[k]), float(candidates.angles_rad[k]))[0] for k in which])
+
+    banded = descents_passed(striking)
+    kept = descents_passed(free).mean()
+    no_band = np.zeros(obs.seen.shape, bool), np.full((*obs.seen.shape, 4), np.nan, np.float32)
+    monkeypatch.setattr(scene_model, "hidden_flanks", lambda *args: no_band)
+    assert not banded.any()
+    assert descents_passed(striking).sum() >= 3  # the band is what refuses them
+    assert kept >= 0.9 * descents_passed(free).mean()

@@ -11,7 +11,8 @@ From one observation (heightmaps, the cells the camera's rays reached, the camer
   block seen beside the unseen region may run on into it (within `CONTINUATION_REACH_M` of
   where its visible part borders it, and only under rays passing above the height it shows
   there). Elsewhere the unseen sliver cannot hide a block and is
-  free: behind every block lies its own shadow, and a finger beside the block descends into it;
+  free: behind every block lies its own shadow, and a finger beside the block descends into it,
+  but for the band a block's round flank may bulge on beyond its last seen point (`hidden_flanks`);
 - identities: instances segmented from color and depth (`perception.instances`), the target
   the color segmenter's mask (the target the user named); an unseen cell belongs to the object
   whose shadow it is, or to `UNSEEN` when no object casts it.
@@ -32,6 +33,7 @@ from ge_drake.perception.instances import NO_INSTANCE, OCCUPIED_MIN_M, segment_i
 from ge_drake.perception.observation import Observation
 from ge_drake.perception.visibility import shadow_casters, unseen_ceiling_m
 from ge_drake.planning.column_raster import ColumnScene
+from ge_drake.planning.flanks import hidden_flanks, round_flank_cells
 
 UNSEEN = -2  # the owner of unseen space no seen object casts
 # What an unseen cell with no ray over it may hold: the tallest block standing on end.
@@ -99,7 +101,14 @@ def perceived_scene(
     heights = np.where(seen, denoised_tops_m(depth, seen), heights)
     owners = shadow_casters(instances, seen, occupied, obs.camera, workspace)
     owners = np.where(owners == NO_INSTANCE, UNSEEN, owners)
-    heights = np.where(seen | could_hide_a_block(seen, heights, owners, occupied, workspace), heights, 0.0)
+    hidden = could_hide_a_block(seen, heights, owners, occupied, workspace)
+    cast = ~seen & ~hidden & (owners >= 0)  # a cell that may hide a block stays whole
+    flank = round_flank_cells(np.where(seen & occupied, heights, 0.0), np.where(seen & occupied, owners, -1))
+    band, band_footprint = hidden_flanks(flank, cast, owners, obs.footprint_m, obs.camera, workspace)
+    heights = np.where(seen | hidden | band, heights, 0.0)
+    footprint = obs.footprint_m
+    if footprint is not None:
+        footprint = np.where(band[..., None], band_footprint, footprint)
     # Columns from the height at which a cell holds something (a d415 table cell reads +-2 mm:
     # a lower bound would raise thousands of phantom columns); nothing the primitives move goes
     # lower than that (fingertips at least 5 mm above the table).
@@ -112,7 +121,7 @@ def perceived_scene(
     unit = obs.camera.depth_unit_m if obs.camera is not None else 0.0
     # A block on the map's edge may run on beyond it, as one seen beside the unseen may (Table I
     # v10: a finger came down beside a lying cylinder's end outside the map).
-    scene = ColumnScene(heights - unit, owners, workspace, OCCUPIED_MIN_M - unit, obs.footprint_m, CONTINUATION_REACH_M)
+    scene = ColumnScene(heights - unit, owners, workspace, OCCUPIED_MIN_M - unit, footprint, CONTINUATION_REACH_M)
     return PerceivedScene(scene, owners, heights, target, merged_instances(instances, occupied, workspace) - {target})
 
 
