@@ -17,7 +17,8 @@ step lower, the camera's `depth_unit_m`: 1 mm on the d415 camera, none on the id
 others read the depth as continuous), and `+raised` (today's scene model and the adaptive grasp
 height: each grasp at the lowest raise of the ladder that the camera's check passes, judged by
 the truth at that height; `--raise-step-mm` and `--max-raise-mm` set the ladder, by default
-the planner's, `PrimitiveConfig.grasp_raises_m`).
+the planner's, `PrimitiveConfig.grasp_raises_m`), and `+raised-flanks` (the same without the band
+of a round flank's hidden bulge, `planning.flanks`).
 `--clearance-mm`: the camera check's sideways clearance (default: the planner's on stepped depth,
 `CAMERA_CLEARANCE_M`); the truth's verdict keeps the oracle's 3 mm.
 """
@@ -44,8 +45,17 @@ from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.observe import observe, visible_target
 from ge_drake.sim.station import StationCache
 
-VARIANTS = ("cells", "footprint", "cells+convex", "footprint+convex", "footprint+convex+denoised", "+step", "+raised")
-CONVEX, DENOISED = scene_model.convex_continuation, scene_model.denoised_tops_m
+VARIANTS = (
+    "cells",
+    "footprint",
+    "cells+convex",
+    "footprint+convex",
+    "footprint+convex+denoised",
+    "+step",
+    "+raised",
+    "+raised-flanks",
+)
+CONVEX, DENOISED, FLANKS = scene_model.convex_continuation, scene_model.denoised_tops_m, scene_model.hidden_flanks
 
 
 def any_continuation(q_rows, *args, **kwargs) -> np.ndarray:
@@ -54,6 +64,10 @@ def any_continuation(q_rows, *args, **kwargs) -> np.ndarray:
 
 def raw_tops(depth_m: np.ndarray, seen: np.ndarray) -> np.ndarray:
     return depth_m
+
+
+def no_flanks(round_flank: np.ndarray, *args) -> tuple[np.ndarray, np.ndarray]:
+    return np.zeros(round_flank.shape, bool), np.full((*round_flank.shape, 4), np.nan, np.float32)
 
 
 def target_grasps(mask: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -90,19 +104,20 @@ def scene_row(cache: StationCache, config: Config, k: int, clearance_m: float, r
     row = {"scene": k, "objects": len(spec.objects), "grasps": len(grasps)}
     row["truth"] = {"passes": int(passes.sum()), "strikes": int(strikes.sum())}
     for variant in VARIANTS:
-        full = variant in ("+step", "+raised")  # today's scene model, all of it
+        full = variant.startswith(("+step", "+raised"))  # today's scene model, all of it
         scene_model.convex_continuation = CONVEX if "convex" in variant or full else any_continuation
         scene_model.denoised_tops_m = DENOISED if "denoised" in variant or full else raw_tops
+        scene_model.hidden_flanks = FLANKS if full and not variant.endswith("-flanks") else no_flanks
         seen = view if "footprint" in variant or full else replace(view, footprint_m=None)
         if not full:
             seen = replace(seen, camera=replace(seen.camera, depth_unit_m=0.0))
         checker, _ = camera_checker(seen, config.workspace, clearance_m, True)
-        if variant == "+raised":
+        if variant.startswith("+raised"):
             row[variant] = raised_row(checker, truth, touching, pixels, angles, raises_m)
             continue
         ok = np.array([all(checker.grasp(*g)) for g in grasps])
         row[variant] = {"kept": int((ok & passes).sum()), "strikes_passed": int((ok & strikes).sum())}
-    scene_model.convex_continuation, scene_model.denoised_tops_m = CONVEX, DENOISED
+    scene_model.convex_continuation, scene_model.denoised_tops_m, scene_model.hidden_flanks = CONVEX, DENOISED, FLANKS
     return row
 
 
