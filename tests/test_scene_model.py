@@ -16,7 +16,7 @@ from ge_drake.planning.columns import scene_from_heightmap
 from ge_drake.planning.fcl_scene import TABLE
 from ge_drake.planning.generators import Candidates
 from ge_drake.planning.model_check import ExactChecker
-from ge_drake.planning.scene_model import UNSEEN, perceived_scene
+from ge_drake.planning.scene_model import BEYOND, UNSEEN, perceived_scene
 from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.observe import object_heightmap, observe
 from ge_drake.sim.truth import scene_from_station
@@ -369,3 +369,30 @@ def test_a_finger_descending_beside_a_round_flanks_hidden_bulge_is_refused(cache
     assert not banded.any()
     assert descents_passed(striking).sum() >= 3  # the band is what refuses them
     assert kept >= 0.9 * descents_passed(free).mean()
+
+
+def test_a_grasp_whose_finger_comes_down_on_a_block_beyond_the_workspace_is_refused(cache):
+    """A block pushed out of the workspace is out of the heightmap but in the camera's view:
+    the check's map takes in the ring beyond the workspace (`with_the_ring`), so the outer
+    finger of a grasp on a cube at the edge, coming down on the block beyond, is refused; the
+    grasp across the other way passes, and the block beyond is nobody's the check knows."""
+    upright = (0.0, 0.0, 0.0)
+    z = resting_z_m("cube", RotationMatrix())
+    target = ObjectSpec("cube", "red", LABEL_COLORS["red"], (-0.305, 0.0, z), upright)
+    beyond = ObjectSpec("cube", "block", LABEL_COLORS["block"], (-0.24, 0.0, z), upright)  # wholly past x = -0.276
+    spec = SceneSpec("case", "beyond", (target, beyond), 0)
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    ws = station.config.workspace
+    truth = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws, clearance_m=0.0)
+    view = camera_view(obs)
+    camera, _ = camera_checker(view, ws, CandidateSettings(scene_source="camera").check_clearance_m(0.0), True)
+    pixel = ws.pixel_of_xy(-0.305, 0.0)
+    across_x, across_y = (pixel, 0.0), (pixel, np.pi / 2)  # the jaw closing along x, along y
+    assert truth.descent_blockers(*across_x) == {1} and not truth.descent_blockers(*across_y)
+    assert not camera.grasp(*across_x)[0]
+    assert all(camera.grasp(*across_y))
+    assert camera.descent_blockers(*across_x) == {BEYOND}
+    blind = camera_checker(replace(view, beyond_heightmap_m=None), ws, camera.clearance_m, True)[0]
+    assert blind.grasp(*across_x)[0]  # the workspace's heightmap alone sees nothing there

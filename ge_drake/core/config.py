@@ -67,6 +67,19 @@ class Workspace:
         """Side of the square table top, centered on the workspace."""
         return self.size_m + 2 * self.table_margin_m
 
+    def grown(self, margin_m: float) -> Workspace:
+        """This square grown by `margin_m` all round, on the same grid and the same table (its
+        margin less `margin_m`): the model check's map with the ring beyond the workspace."""
+        cells = round(margin_m / self.resolution_m)
+        margin = cells * self.resolution_m
+        return replace(
+            self,
+            x_min_m=self.x_min_m - margin,
+            y_min_m=self.y_min_m - margin,
+            size_m=self.size_m + 2 * margin,
+            table_margin_m=self.table_margin_m - margin,
+        )
+
     def table_holds_xy(self, x: float, y: float, radius_m: float = 0.0) -> bool:
         """Whether a disc of radius_m at (x, y) lies on the table top."""
         return self.contains_xy(x, y, margin_m=self.table_margin_m - radius_m)

@@ -31,7 +31,9 @@ class Heightmaps:
     surface_heightmap_m: (H, W) float32, the cells' heights from the measured surface alone (a
     sensor's flying pixels dropped), None where that is depth_heightmap_m (continuous depth).
     seen, footprint_m and surface_heightmap_m are the model check's geometry: of the measured
-    points only. Row index grows with world y, column index with world x."""
+    points only; so is beyond_heightmap_m, the highest measured point above the table in each
+    cell of the ring `BEYOND_MAP_M` wide around the workspace (`Workspace.grown`; 0 over the
+    workspace itself and where none is). Row index grows with world y, column index with x."""
 
     color_heightmap: np.ndarray
     depth_heightmap_m: np.ndarray
@@ -39,6 +41,12 @@ class Heightmaps:
     seen: np.ndarray | None = None
     footprint_m: np.ndarray | None = None
     surface_heightmap_m: np.ndarray | None = None
+    beyond_heightmap_m: np.ndarray | None = None
+
+
+# The ring around the workspace whose objects the model check sees: a finger of a grasp on the
+# workspace's edge comes down up to 6 cm beyond it, and the camera sees 6 cm beyond the edge.
+BEYOND_MAP_M = 0.06
 
 
 def back_project(depth_m: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray]:
@@ -164,7 +172,9 @@ def make_heightmaps(
     # The geometry's points: a sensor's stepped depth less its flying pixels (the ideal render's
     # continuous depth has none). The evaluators' heightmaps keep every point, as they were
     # trained; the model check's (seen, footprint, surface) take the measured surface only.
-    measured = ~flying_pixels(depth_m).reshape(-1)[pixel] if camera.depth_unit_m > 0 else None
+    flying = flying_pixels(depth_m).reshape(-1)[flat] if camera.depth_unit_m > 0 else None
+    beyond = beyond_heightmap(p_W if flying is None else p_W[~flying], workspace)
+    measured = ~flying[inside][order] if flying is not None else None
     geometry = slice(None) if measured is None else measured
     footprint = cell_footprints(cell[geometry], points[geometry], height[geometry], workspace, camera)
     surface_cell, surface_height = cell[geometry], height[geometry]
@@ -190,8 +200,23 @@ def make_heightmaps(
         label_hm[cell] = label.reshape(-1)[pixel]
         label_hm = label_hm.reshape(n, n)
     return Heightmaps(
-        color_hm.reshape(n, n, 3), depth_hm.reshape(n, n), label_hm, seen.reshape(n, n), footprint, surface
+        color_hm.reshape(n, n, 3), depth_hm.reshape(n, n), label_hm, seen.reshape(n, n), footprint, surface, beyond
     )
+
+
+def beyond_heightmap(p_W: np.ndarray, workspace: Workspace) -> np.ndarray:
+    """(N, N) float32 over `workspace.grown(BEYOND_MAP_M)`: the highest of the points `p_W`
+    above FOOTPRINT_MIN_M in each cell of the ring around the workspace, 0 elsewhere."""
+    grown = workspace.grown(BEYOND_MAP_M)
+    n, ring = grown.cells, (grown.cells - workspace.cells) // 2
+    height = p_W[:, 2] - workspace.table_top_z_m
+    row, col = grown.cells_of_xy(p_W[:, 0], p_W[:, 1])
+    in_grown = (row >= 0) & (row < n) & (col >= 0) & (col < n)
+    in_map = (row >= ring) & (row < n - ring) & (col >= ring) & (col < n - ring)
+    keep = in_grown & ~in_map & (height > FOOTPRINT_MIN_M)
+    out = np.zeros(n * n, np.float32)
+    np.maximum.at(out, row[keep] * n + col[keep], height[keep])
+    return out.reshape(n, n)
 
 
 def _last_of_each_cell(cell: np.ndarray) -> np.ndarray:

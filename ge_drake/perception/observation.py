@@ -29,6 +29,7 @@ class Observation:
     camera: CameraModel | None = None
     footprint_m: np.ndarray | None = None  # (224, 224, 4): what each cell's points cover (heightmaps)
     surface_heightmap_m: np.ndarray | None = None  # the measured surface's heights (None: depth's)
+    beyond_heightmap_m: np.ndarray | None = None  # the ring around the workspace (heightmaps)
 
     @property
     def surface_m(self) -> np.ndarray:

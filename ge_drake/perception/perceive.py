@@ -33,6 +33,7 @@ def observation_from_frame(
         frame.camera,
         hm.footprint_m,
         hm.surface_heightmap_m,
+        hm.beyond_heightmap_m,
     )
 
 

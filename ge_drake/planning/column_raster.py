@@ -46,7 +46,8 @@ def _run_on_beyond_the_map(boxes: ColumnBoxes, shape: tuple[int, int], beyond_m:
 class ColumnScene:
     """Columns of `heights_m` owned by `owners` (as `scene_from_columns` takes them, merged),
     and the table, for `ExactChecker`; with `beyond_edge_m`, the columns on the map's edge run
-    on that far beyond it. `fcl` is the same scene as FCL objects, built on demand (the test's
+    on that far beyond it. The map may be larger than the workspace (`Workspace.grown`) whose
+    table it stands on (`table_workspace`). `fcl` is the same scene as FCL objects, built on demand (the test's
     reference), and `fcl_near` the part of it near given places (the arm's clearance check poses
     cylinders, which the raster does not answer)."""
 
@@ -58,8 +59,10 @@ class ColumnScene:
         min_height_m: float,
         footprint_m: np.ndarray | None = None,
         beyond_edge_m: float = 0.0,
+        table_workspace: Workspace | None = None,
     ) -> None:
         self.workspace = workspace
+        table_workspace = workspace if table_workspace is None else table_workspace
         self.top_z_m = columns_top_z_m(heights_m, workspace)
         self._boxes = column_boxes(heights_m, owners, workspace, min_height_m, footprint_m)
         for boxes in self._boxes:
@@ -69,10 +72,11 @@ class ColumnScene:
         self._cells = np.zeros((*heights_m.shape, 4))  # (center x, center y, half x, half y) of its column
         for boxes in self._boxes:
             self._paint(boxes)
-        size, (cx, cy) = workspace.table_size_m, workspace.center_xy_m
+        self._table_workspace = table_workspace
+        size, (cx, cy) = table_workspace.table_size_m, table_workspace.center_xy_m
         self._table_cell = np.array([[cx, cy, size / 2, size / 2]])
         # The FCL table's top face is sunk by the touch tolerance (model_check.table_part).
-        self._table_top_z_m = workspace.table_top_z_m - TOUCH_TOLERANCE_M
+        self._table_top_z_m = table_workspace.table_top_z_m - TOUCH_TOLERANCE_M
 
     def _paint(self, boxes: ColumnBoxes) -> None:
         """Every cell of every box: its top, owner and its share of the box."""
@@ -95,7 +99,7 @@ class ColumnScene:
 
     @cached_property
     def fcl(self) -> FclScene:
-        parts = [table_part(self.workspace)]
+        parts = [table_part(self._table_workspace)]
         parts += [(b.mesh(self.workspace), fcl.Transform(), b.owner) for b in self._boxes]
         return make_scene(parts, self.top_z_m)
 
@@ -112,7 +116,7 @@ class ColumnScene:
             near[r0 : r1 + 1, c0 : c1 + 1] = True
         table = np.zeros((n_rows + 1, n_cols + 1), np.int64)
         table[1:, 1:] = near.cumsum(0).cumsum(1)
-        parts = [table_part(self.workspace)]
+        parts = [table_part(self._table_workspace)]
         for b in self._boxes:
             inside = table[b.row1, b.col1] - table[b.row0, b.col1] - table[b.row1, b.col0] + table[b.row0, b.col0]
             keep = np.flatnonzero(inside > 0)

@@ -25,10 +25,11 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.ndimage import binary_dilation, distance_transform_edt, find_objects
+from scipy.ndimage import binary_dilation, distance_transform_edt, find_objects, label
 
 from ge_drake.core.blocks import BLOCK_SHAPES, SHAPES
 from ge_drake.core.config import Workspace
+from ge_drake.perception.heightmaps import BEYOND_MAP_M
 from ge_drake.perception.instances import NO_INSTANCE, OCCUPIED_MIN_M, segment_instances
 from ge_drake.perception.observation import Observation
 from ge_drake.perception.visibility import shadow_casters, unseen_ceiling_m
@@ -36,6 +37,7 @@ from ge_drake.planning.column_raster import ColumnScene
 from ge_drake.planning.flanks import hidden_flanks, round_flank_cells
 
 UNSEEN = -2  # the owner of unseen space no seen object casts
+BEYOND = -3  # the owner of an object seen beyond the workspace that runs on from none in it
 # What an unseen cell with no ray over it may hold: the tallest block standing on end.
 UNSEEN_CAP_M = 0.1
 # The size prior of the unseen space comes from the blocks (`hiding_poses`); a scene of other
@@ -119,10 +121,64 @@ def perceived_scene(
     # 799 -> 946 of 1467 target grasps the truth passes kept, none of 7349 striking ones passed.
     # Continuous depth (the ideal render) is not lowered: there 0.5 mm let 55 of 7322 strike.
     unit = obs.camera.depth_unit_m if obs.camera is not None else 0.0
-    # A block on the map's edge may run on beyond it, as one seen beside the unseen may (Table I
-    # v10: a finger came down beside a lying cylinder's end outside the map).
-    scene = ColumnScene(heights - unit, owners, workspace, OCCUPIED_MIN_M - unit, footprint, CONTINUATION_REACH_M)
+    # The map grown by the ring the camera sees beyond it (Table I v11: a finger came down on a
+    # block pushed out of the workspace), and beyond that a block on the map's edge may run on,
+    # as one seen beside the unseen may (v10: beside a lying cylinder's end outside the map).
+    grid = with_the_ring(heights, owners, footprint, obs.beyond_heightmap_m, workspace)
+    scene = ColumnScene(
+        grid.heights_m - unit,
+        grid.owners,
+        grid.workspace,
+        OCCUPIED_MIN_M - unit,
+        grid.footprint_m,
+        CONTINUATION_REACH_M,
+        table_workspace=workspace,
+    )
     return PerceivedScene(scene, owners, heights, target, merged_instances(instances, occupied, workspace) - {target})
+
+
+@dataclass
+class CheckGrid:
+    """The columns' map: the workspace's cells, and the ring beyond it where the camera saw it."""
+
+    heights_m: np.ndarray
+    owners: np.ndarray
+    footprint_m: np.ndarray | None
+    workspace: Workspace
+
+
+def with_the_ring(
+    heights_m: np.ndarray,
+    owners: np.ndarray,
+    footprint_m: np.ndarray | None,
+    beyond_m: np.ndarray | None,
+    workspace: Workspace,
+) -> CheckGrid:
+    """The workspace's columns set in the ring beyond it (`heightmaps.beyond_heightmap`): each
+    object seen there owned by the instance it runs on from on the workspace's edge, else
+    `BEYOND`. Unseen space in the ring is not modelled (a block pushed out of the workspace is
+    the rare case the ring is for). Without a ring (`beyond_m` None), the workspace alone."""
+    if beyond_m is None:
+        return CheckGrid(heights_m, owners, footprint_m, workspace)
+    grown = workspace.grown(BEYOND_MAP_M)
+    ring = (grown.cells - workspace.cells) // 2
+    inner = (slice(ring, ring + workspace.cells),) * 2
+    heights = beyond_m.astype(heights_m.dtype)
+    heights[inner] = heights_m
+    out_owners = np.full(heights.shape, BEYOND, owners.dtype)
+    out_owners[inner] = owners
+    objects, _ = label(beyond_m > OCCUPIED_MIN_M, np.ones((3, 3), bool))
+    for k, window in enumerate(find_objects(objects), start=1):
+        near = tuple(slice(max(0, side.start - 1), side.stop + 1) for side in window)
+        edge = binary_dilation(objects[near] == k, np.ones((3, 3), bool)) & (objects[near] == 0)
+        met = out_owners[near][edge]
+        met = met[met >= 0]
+        out_owners[near][objects[near] == k] = np.bincount(met).argmax() if len(met) else BEYOND
+    footprint = None
+    if footprint_m is not None:
+        footprint = np.full((*heights.shape, 4), np.nan, np.float32)
+        footprint[inner] = footprint_m
+    return CheckGrid(heights, out_owners, footprint, grown)
 
 
 # The most of the table one block can cover seen from above: its bounding box's largest

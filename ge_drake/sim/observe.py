@@ -77,6 +77,7 @@ def observed_frame(
         station.camera_model,
         hm.footprint_m,
         hm.surface_heightmap_m,
+        hm.beyond_heightmap_m,
     )
     return obs, CameraFrame(images.rgb, images.depth_m, station.camera_model)
 
