@@ -205,8 +205,8 @@ def make_heightmaps(
 
 
 def beyond_heightmap(p_W: np.ndarray, workspace: Workspace) -> np.ndarray:
-    """(N, N) float32 over `workspace.grown(BEYOND_MAP_M)`: the highest of the points `p_W`
-    above FOOTPRINT_MIN_M in each cell of the ring around the workspace, 0 elsewhere."""
+    """(N, N) float32 over `workspace.grown(BEYOND_MAP_M)`: the height of the highest of the
+    points `p_W` above FOOTPRINT_MIN_M in each cell of the ring around the workspace, 0 elsewhere."""
     grown = workspace.grown(BEYOND_MAP_M)
     n, ring = grown.cells, (grown.cells - workspace.cells) // 2
     height = p_W[:, 2] - workspace.table_top_z_m

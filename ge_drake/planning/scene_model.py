@@ -38,6 +38,10 @@ from ge_drake.planning.flanks import hidden_flanks, round_flank_cells
 
 UNSEEN = -2  # the owner of unseen space no seen object casts
 BEYOND = -3  # the owner of an object seen beyond the workspace that runs on from none in it
+# An object beyond the workspace stands at least this high: the ring is farther from the camera
+# and its table reads up to 8 mm on the d415 (a few hundred cells over 6 mm, none over 9 mm in a
+# scene), which the workspace's denoising and its columns' 5 mm start would not all take out.
+BEYOND_MIN_M = 0.01
 # What an unseen cell with no ray over it may hold: the tallest block standing on end.
 UNSEEN_CAP_M = 0.1
 # The size prior of the unseen space comes from the blocks (`hiding_poses`); a scene of other
@@ -163,11 +167,12 @@ def with_the_ring(
     grown = workspace.grown(BEYOND_MAP_M)
     ring = (grown.cells - workspace.cells) // 2
     inner = (slice(ring, ring + workspace.cells),) * 2
+    beyond_m = np.where(beyond_m >= BEYOND_MIN_M, beyond_m, 0.0)
     heights = beyond_m.astype(heights_m.dtype)
     heights[inner] = heights_m
     out_owners = np.full(heights.shape, BEYOND, owners.dtype)
     out_owners[inner] = owners
-    objects, _ = label(beyond_m > OCCUPIED_MIN_M, np.ones((3, 3), bool))
+    objects, _ = label(beyond_m > 0, np.ones((3, 3), bool))
     for k, window in enumerate(find_objects(objects), start=1):
         near = tuple(slice(max(0, side.start - 1), side.stop + 1) for side in window)
         edge = binary_dilation(objects[near] == k, np.ones((3, 3), bool)) & (objects[near] == 0)
