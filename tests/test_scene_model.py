@@ -329,14 +329,17 @@ def lying_cylinder_scene(x: float) -> SceneSpec:
     return SceneSpec("case", "lying-cylinder", (cylinder,), 0)
 
 
-def test_a_finger_descending_beside_a_round_flanks_hidden_bulge_is_refused(cache, monkeypatch):
+@pytest.mark.parametrize("camera", ["cache", "d415"])
+def test_a_finger_descending_beside_a_round_flanks_hidden_bulge_is_refused(camera, request, monkeypatch):
     """The ray grazing a lying cylinder's far flank touches it above its widest part: the camera
     sees the table up to there, and a finger coming down in that last sliver strikes the flank
-    (the ideal camera, grasps whose far finger comes down beside the flank). The check's band
-    of the hidden bulge (`hidden_flanks`) refuses them; without it, some pass. The grasps the
-    truth passes with room to spare mostly stay."""
+    (grasps whose far finger comes down beside the flank; on the d415 the flank's last pixel is
+    often a flying one, dropped). The check's band of the hidden bulge (`hidden_flanks`)
+    refuses them; without it, some pass. The grasps the truth passes with room to spare mostly
+    stay."""
     from ge_drake.planning import scene_model
 
+    cache = request.getfixturevalue(camera)  # the ideal camera's station, or the d415's
     spec = lying_cylinder_scene(-0.33)
     station = cache.for_scene(spec)
     prepare_scene(station, spec)
