@@ -173,7 +173,8 @@ def make_heightmaps(
     # continuous depth has none). The evaluators' heightmaps keep every point, as they were
     # trained; the model check's (seen, footprint, surface) take the measured surface only.
     flying = flying_pixels(depth_m).reshape(-1)[flat] if camera.depth_unit_m > 0 else None
-    beyond = beyond_heightmap(p_W if flying is None else p_W[~flying], workspace)
+    kept = slice(None) if flying is None else ~flying
+    beyond = beyond_heightmap(row[kept], col[kept], p_W[kept, 2] - workspace.table_top_z_m, workspace)
     measured = ~flying[inside][order] if flying is not None else None
     geometry = slice(None) if measured is None else measured
     footprint = cell_footprints(cell[geometry], points[geometry], height[geometry], workspace, camera)
@@ -204,19 +205,21 @@ def make_heightmaps(
     )
 
 
-def beyond_heightmap(p_W: np.ndarray, workspace: Workspace) -> np.ndarray:
-    """(N, N) float32 over `workspace.grown(BEYOND_MAP_M)`: the height of the highest of the
-    points `p_W` above FOOTPRINT_MIN_M in each cell of the ring around the workspace, 0 elsewhere."""
-    grown = workspace.grown(BEYOND_MAP_M)
-    n, ring = grown.cells, (grown.cells - workspace.cells) // 2
-    height = p_W[:, 2] - workspace.table_top_z_m
-    row, col = grown.cells_of_xy(p_W[:, 0], p_W[:, 1])
-    in_grown = (row >= 0) & (row < n) & (col >= 0) & (col < n)
-    in_map = (row >= ring) & (row < n - ring) & (col >= ring) & (col < n - ring)
+def beyond_heightmap(row: np.ndarray, col: np.ndarray, height: np.ndarray, workspace: Workspace) -> np.ndarray:
+    """(N, N) float32 over `workspace.grown(BEYOND_MAP_M)`: the highest of the points in each cell
+    of the ring around the workspace, 0 elsewhere. The points come as the workspace's cells
+    (row, col; unclipped: the ring's lie outside it) and their `height` above the table; only
+    those above FOOTPRINT_MIN_M count."""
+    n = workspace.cells
+    ring = (workspace.grown(BEYOND_MAP_M).cells - n) // 2
+    size = n + 2 * ring
+    r, c = row + ring, col + ring  # the grown grid is the workspace's, shifted by the ring
+    in_grown = (r >= 0) & (r < size) & (c >= 0) & (c < size)
+    in_map = (row >= 0) & (row < n) & (col >= 0) & (col < n)
     keep = in_grown & ~in_map & (height > FOOTPRINT_MIN_M)
-    out = np.zeros(n * n, np.float32)
-    np.maximum.at(out, row[keep] * n + col[keep], height[keep])
-    return out.reshape(n, n)
+    out = np.zeros(size * size, np.float32)
+    np.maximum.at(out, r[keep] * size + c[keep], height[keep])
+    return out.reshape(size, size)
 
 
 def _last_of_each_cell(cell: np.ndarray) -> np.ndarray:
