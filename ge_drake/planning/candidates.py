@@ -120,6 +120,7 @@ def camera_checker(
         target=perceived.target if exclusive else None,
         raise_margin_m=obs.camera.depth_unit_m,
         merged=perceived.merged,
+        beneath=perceived.beneath,
     )
     return checker, perceived.target
 

@@ -81,7 +81,9 @@ class ExactChecker:
     None: any block in the closing region will do. `raise_margin_m`: a grasp raised above the
     rule's height must descend free this much lower than it goes (the camera's check: its depth
     step, since a top reads up to a step off and the raise is chosen to just clear one).
-    `merged`: scene objects that are several blocks the scene cannot tell apart (a camera's)."""
+    `merged`: scene objects that are several blocks the scene cannot tell apart (a camera's);
+    `beneath`: where the target may lie hidden under another object (a camera's): a closing
+    region that meets it meets the target."""
 
     def __init__(
         self,
@@ -95,8 +97,9 @@ class ExactChecker:
         target: int | None = None,
         raise_margin_m: float = 0.0,
         merged: frozenset[int] = frozenset(),
+        beneath: SceneQueries | None = None,
     ) -> None:
-        self.scene = scene
+        self.scene, self.beneath = scene, beneath
         self.target = target
         self.raise_margin_m = raise_margin_m
         self.merged = merged
@@ -167,25 +170,37 @@ class ExactChecker:
 
     def _takes_the_target_with_another(self, closing: SweptBox, R: np.ndarray, p_close: np.ndarray) -> bool:
         """Whether the closing region at (R, p_close) meets the target and another block."""
-        return self._with_another(self.scene.owners_met(closing, R, p_close, blocks_only=True))
+        return self._with_another(self._closing_met(closing, R, p_close))
 
     def _with_another(self, met: set[int]) -> bool:
         """Whether the blocks `met` are the target and another."""
         return self.target in met and len(met) > 1
+
+    def _closing_met(self, closing: SweptBox, R: np.ndarray, p_close: np.ndarray) -> set[int]:
+        """`_closing_met_many` at one pose (the raster's single-pose path)."""
+        met = self.scene.owners_met(closing, R, p_close, blocks_only=True)
+        return met | self.beneath.owners_met(closing, R, p_close, blocks_only=True) if self.beneath else met
+
+    def _closing_met_many(self, closing: SweptBox, R: np.ndarray, p_close: np.ndarray) -> list[set[int]]:
+        """The blocks the closing region at each pose (R, p_close) meets, and the target where it
+        meets the space the target may lie hidden in (`beneath`)."""
+        met = self.scene.owners_met_many(closing, R, p_close, blocks_only=True)
+        under = self.beneath.owners_met_many(closing, R, p_close, True) if self.beneath and len(p_close) else []
+        return [m | u for m, u in zip(met, under)] if under else met
 
     def closing_owners(
         self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None, raise_m: float = 0.0
     ) -> set[int]:
         """The blocks (scene objects) in the grasp's closing region: what the pads would close on."""
         _, closing, R, p_WG = self._grasp_pose(pixel, angle_rad, opening_m, raise_m)
-        return self.scene.owners_met(closing, R, p_WG + R @ self._closing_offset_G, blocks_only=True)
+        return self._closing_met(closing, R, p_WG + R @ self._closing_offset_G)
 
     def closing_owners_of(self, candidates: Candidates) -> list[set[int]]:
         """`closing_owners` of each grasp candidate (at its opening and raise), a batch per opening."""
         out: list[set[int]] = [set() for _ in range(len(candidates))]
         for width, k, R, p_WG in self._batches_by_opening(candidates):
             closing = self._open_parts(width)[1]
-            met = self.scene.owners_met_many(closing, R, p_WG + R @ self._closing_offset_G, blocks_only=True)
+            met = self._closing_met_many(closing, R, p_WG + R @ self._closing_offset_G)
             for i, m in zip(k.tolist(), met):
                 out[i] = m
         return out
@@ -332,7 +347,7 @@ class ExactChecker:
         if self.target is None:
             return ok
         k = np.flatnonzero(ok)
-        met = self.scene.owners_met_many(closing, R[k], p_close[k], blocks_only=True)
+        met = self._closing_met_many(closing, R[k], p_close[k])
         ok[k] = [not self._with_another(m) for m in met]
         if raise_m > 0:
             k = np.flatnonzero(ok)

@@ -33,6 +33,7 @@ from ge_drake.perception.heightmaps import BEYOND_MAP_M
 from ge_drake.perception.instances import NO_INSTANCE, OCCUPIED_MIN_M, segment_instances
 from ge_drake.perception.observation import Observation
 from ge_drake.perception.visibility import shadow_casters, unseen_ceiling_m
+from ge_drake.planning.beneath import target_beneath_m
 from ge_drake.planning.column_raster import ColumnScene
 from ge_drake.planning.flanks import hidden_flanks, round_flank_cells
 
@@ -72,6 +73,7 @@ class PerceivedScene:
     heights_m: np.ndarray  # (H, W): the columns' heights (seen surface or unseen ceiling)
     target: int  # the target's instance
     merged: frozenset[int] = frozenset()  # instances too large for one block (`merged_instances`)
+    beneath: ColumnScene | None = None  # where the target may lie hidden under another (`target_beneath_m`)
 
 
 def target_instances(instances: np.ndarray, target_mask: np.ndarray) -> tuple[np.ndarray, int]:
@@ -138,7 +140,12 @@ def perceived_scene(
         CONTINUATION_REACH_M,
         table_workspace=workspace,
     )
-    return PerceivedScene(scene, owners, heights, target, merged_instances(instances, occupied, workspace) - {target})
+    merged = merged_instances(instances, occupied, workspace) - {target}
+    beneath = target_beneath_m(heights, owners, target, occupied, workspace.resolution_m)
+    under = None
+    if beneath.any():
+        under = ColumnScene(beneath - unit, np.full(beneath.shape, target), workspace, OCCUPIED_MIN_M - unit)
+    return PerceivedScene(scene, owners, heights, target, merged, under)
 
 
 @dataclass
