@@ -3,7 +3,7 @@ grasp on seeded clutter: how many grasps near the target whose pads would close 
 and another block (the truth's verdict) the check lets through with and without it, and how
 many grasps that close on a block other than the target alone it keeps.
 
-    python benchmarks/bench_target_beneath.py --camera d415 --scenes 30 \
+    python benchmarks/bench_target_beneath.py --camera d415 --scenes 30 --hull-grow-mm 0 2 4 10 16 \
         --out benchmarks/results/target-beneath-d415.json
 
 Scenes: seeded random clutter of 10, 15 and 20 objects in turn (seeds 530000 + k, as
@@ -14,7 +14,9 @@ Verdicts: the truth's (no clearance): the descent free, and the closing region m
 target and another block ("with the target") or blocks other than the target ("clean"); the
 planner's own check of the camera's frame (`camera_checker`, its clearance), with the space
 beneath (today's) and without (`target_beneath_m` emptied): passed when its descent is free and
-its pads close on something other than the target beside another.
+its pads close on something other than the target beside another. `--hull-grow-mm` adds a
+variant per value of `beneath.HULL_GROW_M` (how far beyond the hull of the target's seen parts
+it may lie beneath another).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from ge_drake.core.files import atomic_write_json
 from ge_drake.core.scene import random_scene
 from ge_drake.perception.instances import OCCUPIED_MIN_M
 from ge_drake.perception.perceive import camera_view
-from ge_drake.planning import scene_model
+from ge_drake.planning import beneath, scene_model
 from ge_drake.planning.candidates import CandidateSettings, camera_checker
 from ge_drake.planning.generators import Candidates
 from ge_drake.planning.model_check import ExactChecker
@@ -59,20 +61,24 @@ def grasps_near_target(labels: np.ndarray, obs, target: int, resolution_m: float
     return Candidates("grasp", pixels.astype(int), angles, np.ones(len(angles), bool))
 
 
-def camera_passes(view, config: Config, candidates: Candidates, which: list[int], beneath: bool) -> int:
-    original = scene_model.target_beneath_m
-    if not beneath:
+def camera_passes(view, config: Config, candidates: Candidates, which: list[int], grow_m: float | None) -> int:
+    """How many of the grasps `which` the planner's check passes: with the space beneath at the
+    hull grown by `grow_m` (today's: `beneath.HULL_GROW_M`), or none (None)."""
+    original, original_grow = scene_model.target_beneath_m, beneath.HULL_GROW_M
+    if grow_m is None:
         scene_model.target_beneath_m = lambda heights, *args: np.zeros(heights.shape, np.float32)
+    else:
+        beneath.HULL_GROW_M = grow_m
     try:
         clearance = CandidateSettings(scene_source="camera").check_clearance_m(view.camera.depth_unit_m)
         checker, _ = camera_checker(view, config.workspace, clearance, True)
         verdicts = [checker.grasp(tuple(candidates.pixels[k]), float(candidates.angles_rad[k])) for k in which]
     finally:
-        scene_model.target_beneath_m = original
+        scene_model.target_beneath_m, beneath.HULL_GROW_M = original, original_grow
     return int(sum(all(v) for v in verdicts))
 
 
-def scene_row(cache: StationCache, config: Config, k: int) -> dict:
+def scene_row(cache: StationCache, config: Config, k: int, variants: dict[str, float | None]) -> dict:
     n_objects = (10, 15, 20)[k % 3]
     spec = random_scene(n_objects, 530_000 + k, workspace=config.workspace, scene=config.scene)
     station = cache.for_scene(spec)
@@ -91,10 +97,10 @@ def scene_row(cache: StationCache, config: Config, k: int) -> dict:
     view = camera_view(obs)
     row = {"scene": k, "objects": n_objects, "grasps": len(candidates)}
     row["truth"] = {"with_target": len(with_target), "clean": len(clean)}
-    for label, beneath in (("beneath", True), ("no_beneath", False)):
+    for label, grow_m in variants.items():
         row[label] = {
-            "with_target_passed": camera_passes(view, config, candidates, with_target, beneath),
-            "clean_kept": camera_passes(view, config, candidates, clean, beneath),
+            "with_target_passed": camera_passes(view, config, candidates, with_target, grow_m),
+            "clean_kept": camera_passes(view, config, candidates, clean, grow_m),
         }
     return row
 
@@ -103,19 +109,23 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--camera", choices=("ideal", "d415"), default="d415")
     parser.add_argument("--scenes", type=int, default=30)
+    parser.add_argument("--hull-grow-mm", type=float, nargs="*", default=[])
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
+    variants = {"beneath": beneath.HULL_GROW_M, "no_beneath": None}
+    variants.update({f"grow_{mm:g}mm": mm / 1000 for mm in args.hull_grow_mm})
     config = Config()
     config = replace(config, camera=replace(config.camera, model=args.camera))
     cache = StationCache(config)
     rows = []
     for k in tqdm(range(args.scenes), desc="scenes"):
-        rows.append(scene_row(cache, config, k))
+        rows.append(scene_row(cache, config, k, variants))
         print(json.dumps(rows[-1]), flush=True)
     totals = {"truth": {key: sum(r["truth"][key] for r in rows) for key in ("with_target", "clean")}}
-    for label in ("beneath", "no_beneath"):
+    for label in variants:
         totals[label] = {key: sum(r[label][key] for r in rows) for key in ("with_target_passed", "clean_kept")}
-    atomic_write_json(args.out, {"camera": args.camera, "scenes": len(rows), "totals": totals, "rows": rows})
+    out = {"camera": args.camera, "scenes": len(rows), "hull_grow_mm": beneath.HULL_GROW_M * 1000}
+    atomic_write_json(args.out, {**out, "totals": totals, "rows": rows})
     print(json.dumps(totals))
 
 
