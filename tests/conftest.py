@@ -102,6 +102,23 @@ def d415():
     return StationCache(with_camera(Config(), "d415"))
 
 
+def seen_scene(cache, spec):
+    """`spec` loaded in `cache`'s station, settled and seen: (the station, its observation, the
+    truth's exact checker with no clearance, the camera-only planner's view of the frame)."""
+    from ge_drake.perception.perceive import camera_view
+    from ge_drake.planning.model_check import ExactChecker
+    from ge_drake.sim.episode import prepare_scene
+    from ge_drake.sim.observe import observe
+    from ge_drake.sim.truth import scene_from_station
+
+    station = cache.for_scene(spec)
+    prepare_scene(station, spec)
+    obs = observe(station, spec)
+    ws = station.config.workspace
+    truth = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws, clearance_m=0.0)
+    return station, obs, truth, camera_view(obs)
+
+
 # ------------------------------------------------------------------ command-line entry points
 @dataclass(frozen=True)
 class CliResult:

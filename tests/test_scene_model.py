@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from pydrake.math import RotationMatrix
 
+from conftest import seen_scene
 from ge_drake.core.blocks import LABEL_COLORS
 from ge_drake.core.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
 from ge_drake.perception.instances import matched_quality, segment_instances
@@ -383,13 +384,8 @@ def test_a_grasp_whose_finger_comes_down_on_a_block_beyond_the_workspace_is_refu
     z = resting_z_m("cube", RotationMatrix())
     target = ObjectSpec("cube", "red", LABEL_COLORS["red"], (-0.305, 0.0, z), upright)
     beyond = ObjectSpec("cube", "block", LABEL_COLORS["block"], (-0.24, 0.0, z), upright)  # wholly past x = -0.276
-    spec = SceneSpec("case", "beyond", (target, beyond), 0)
-    station = cache.for_scene(spec)
-    prepare_scene(station, spec)
-    obs = observe(station, spec)
+    station, _, truth, view = seen_scene(cache, SceneSpec("case", "beyond", (target, beyond), 0))
     ws = station.config.workspace
-    truth = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws, clearance_m=0.0)
-    view = camera_view(obs)
     camera, _ = camera_checker(view, ws, CandidateSettings(scene_source="camera").check_clearance_m(0.0), True)
     pixel = ws.pixel_of_xy(-0.305, 0.0)
     across_x, across_y = (pixel, 0.0), (pixel, np.pi / 2)  # the jaw closing along x, along y

@@ -6,15 +6,11 @@ import numpy as np
 import pytest
 from pydrake.math import RotationMatrix
 
+from conftest import seen_scene
 from ge_drake.core.blocks import LABEL_COLORS, SHAPES
 from ge_drake.core.scene import ObjectSpec, SceneSpec, resting_z_m
-from ge_drake.perception.perceive import camera_view
 from ge_drake.planning import scene_model
 from ge_drake.planning.candidates import CandidateSettings, camera_checker
-from ge_drake.planning.model_check import ExactChecker
-from ge_drake.sim.episode import prepare_scene
-from ge_drake.sim.observe import observe
-from ge_drake.sim.truth import scene_from_station
 
 X_M = -0.45  # the pile's center, near the camera's nadir (x = -0.5)
 
@@ -34,13 +30,8 @@ def test_a_grasp_on_a_block_lying_across_the_target_is_refused_where_its_pads_re
     camera, request, monkeypatch
 ):
     cache = request.getfixturevalue(camera)  # the ideal camera's station, or the d415's
-    spec = bridged_scene()
-    station = cache.for_scene(spec)
-    prepare_scene(station, spec)
-    obs = observe(station, spec)
+    station, _, truth, view = seen_scene(cache, bridged_scene())
     ws = station.config.workspace
-    truth = ExactChecker(scene_from_station(station), obs.depth_heightmap_m, workspace=ws, clearance_m=0.0)
-    view = camera_view(obs)
     clearance = CandidateSettings(scene_source="camera").check_clearance_m(view.camera.depth_unit_m)
     # Grasps on the grey slab's middle closing along its length (y): the pads come down over
     # the red slab, 4 cm below the grey one's top, beside the red one's hidden middle.
