@@ -49,3 +49,21 @@ def test_a_grasp_on_a_block_lying_across_the_target_is_refused_where_its_pads_re
     blind, _ = camera_checker(view, ws, clearance, True)
     assert all(blind.grasp(*g)[1] for g in across)
     assert blind.grasp(*end) == camera_check.grasp(*end)
+
+
+def test_the_target_lies_beneath_a_higher_block_inside_its_hull_and_not_beside_it():
+    """On a 2 mm map: the target's two seen ends with a block 3 cm higher lying across between
+    them (inside the hull of its seen parts), a block as high standing 2 cm beside it (beyond the
+    hull's 6 mm), and a block level with it at its far end."""
+    heights = np.zeros((60, 60), np.float32)
+    owners = np.full((60, 60), -1)
+    heights[20:30, 5:15] = heights[20:30, 25:35] = 0.025  # the target's seen ends
+    owners[20:30, 5:15] = owners[20:30, 25:35] = 7
+    heights[12:36, 15:25], owners[12:36, 15:25] = 0.055, 1  # lying across its middle
+    heights[40:50, 5:35], owners[40:50, 5:35] = 0.055, 2  # standing beside it, 2 cm away
+    heights[20:30, 35:45], owners[20:30, 35:45] = 0.027, 3  # level with it
+    beneath = scene_model.target_beneath_m(heights, owners, 7, heights > 0, 0.002)
+    assert np.allclose(beneath[17:33, 15:25], 0.025)  # the middle and 6 mm on, up to the target's top
+    assert not beneath[:17].any() and not beneath[33:].any()  # farther from the hull, and the block beside
+    assert not beneath[:, 35:].any()  # the level block
+    assert not beneath[owners == 7].any()  # the target's own cells are its columns already
