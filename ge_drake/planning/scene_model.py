@@ -15,7 +15,9 @@ From one observation (heightmaps, the cells the camera's rays reached, the camer
   but for the band a block's round flank may bulge on beyond its last seen point (`hidden_flanks`);
 - identities: instances segmented from color and depth (`perception.instances`), the target
   the color segmenter's mask (the target the user named); an unseen cell belongs to the object
-  whose shadow it is, or to `UNSEEN` when no object casts it.
+  whose shadow it is, or to `UNSEEN` when no object casts it;
+- the target beneath: where a higher object lies within the hull of the target's seen parts,
+  the target may run on under it (`planning.beneath`), for the closing region's queries only.
 Blocks, instances and the target are the planner's own: nothing here reads the simulator.
 """
 
