@@ -58,19 +58,24 @@ def grasps_about(center: tuple[int, int], cells: int) -> Candidates:
     return Candidates("grasp", pixels, angles, np.ones(len(angles), bool))
 
 
-def passed(view, config: Config, which: list[int], candidates: Candidates, banded: bool, everything: bool) -> int:
-    """How many of the grasps `which` the planner's check passes: the descent only, or (with
-    `everything`) the descent and the closing."""
+def camera_check(view, config: Config, banded: bool):
+    """The planner's check of the camera's frame (its clearance for this camera, the target
+    exclusive), with the band (today's) or without (`hidden_flanks` emptied)."""
     original = scene_model.hidden_flanks
     if not banded:
         n = config.workspace.cells
         scene_model.hidden_flanks = lambda *args: (np.zeros((n, n), bool), np.full((n, n, 4), np.nan, np.float32))
     try:
         clearance = CandidateSettings(scene_source="camera").check_clearance_m(view.camera.depth_unit_m)
-        checker, _ = camera_checker(view, config.workspace, clearance, True)
-        verdicts = [checker.grasp(tuple(candidates.pixels[k]), float(candidates.angles_rad[k])) for k in which]
+        return camera_checker(view, config.workspace, clearance, True)[0]
     finally:
         scene_model.hidden_flanks = original
+
+
+def passed(checker, which: list[int], candidates: Candidates, everything: bool) -> int:
+    """How many of the grasps `which` `checker` passes: the descent only, or (with `everything`)
+    the descent and the closing."""
+    verdicts = [checker.grasp(tuple(candidates.pixels[k]), float(candidates.angles_rad[k])) for k in which]
     return int(sum(all(v) if everything else v[0] for v in verdicts))
 
 
@@ -91,9 +96,10 @@ def scene_row(cache: StationCache, config: Config, shape: str, rpy, place) -> di
     view = camera_view(obs)
     row = {"scene": name, "grasps": len(candidates), "striking": len(striking), "free": len(free)}
     for label, banded in (("band", True), ("no_band", False)):
+        checker = camera_check(view, config, banded)
         row[label] = {
-            "striking_passed": passed(view, config, striking, candidates, banded, everything=False),
-            "free_kept": passed(view, config, free, candidates, banded, everything=True),
+            "striking_passed": passed(checker, striking, candidates, everything=False),
+            "free_kept": passed(checker, free, candidates, everything=True),
         }
     return row
 

@@ -61,9 +61,12 @@ def grasps_near_target(labels: np.ndarray, obs, target: int, resolution_m: float
     return Candidates("grasp", pixels.astype(int), angles, np.ones(len(angles), bool))
 
 
-def camera_passes(view, config: Config, candidates: Candidates, which: list[int], grow_m: float | None) -> int:
-    """How many of the grasps `which` the planner's check passes: with the space beneath at the
-    hull grown by `grow_m` (today's: `beneath.HULL_GROW_M`), or none (None)."""
+def camera_passes(
+    view, config: Config, candidates: Candidates, groups: list[list[int]], grow_m: float | None
+) -> list[int]:
+    """How many of each group of grasps the planner's check passes (one check of the frame for
+    all): with the space beneath at the hull grown by `grow_m` (today's: `beneath.HULL_GROW_M`),
+    or none (None)."""
     original, original_grow = scene_model.target_beneath_m, beneath.HULL_GROW_M
     if grow_m is None:
         scene_model.target_beneath_m = lambda heights, *args: np.zeros(heights.shape, np.float32)
@@ -72,10 +75,10 @@ def camera_passes(view, config: Config, candidates: Candidates, which: list[int]
     try:
         clearance = CandidateSettings(scene_source="camera").check_clearance_m(view.camera.depth_unit_m)
         checker, _ = camera_checker(view, config.workspace, clearance, True)
-        verdicts = [checker.grasp(tuple(candidates.pixels[k]), float(candidates.angles_rad[k])) for k in which]
+        grasps = [(tuple(candidates.pixels[k]), float(candidates.angles_rad[k])) for k in range(len(candidates))]
+        return [sum(all(checker.grasp(*grasps[k])) for k in which) for which in groups]
     finally:
         scene_model.target_beneath_m, beneath.HULL_GROW_M = original, original_grow
-    return int(sum(all(v) for v in verdicts))
 
 
 def scene_row(cache: StationCache, config: Config, k: int, variants: dict[str, float | None]) -> dict:
@@ -98,10 +101,8 @@ def scene_row(cache: StationCache, config: Config, k: int, variants: dict[str, f
     row = {"scene": k, "objects": n_objects, "grasps": len(candidates)}
     row["truth"] = {"with_target": len(with_target), "clean": len(clean)}
     for label, grow_m in variants.items():
-        row[label] = {
-            "with_target_passed": camera_passes(view, config, candidates, with_target, grow_m),
-            "clean_kept": camera_passes(view, config, candidates, clean, grow_m),
-        }
+        passed, kept = camera_passes(view, config, candidates, [with_target, clean], grow_m)
+        row[label] = {"with_target_passed": passed, "clean_kept": kept}
     return row
 
 

@@ -179,14 +179,15 @@ class ExactChecker:
     def _closing_met(self, closing: SweptBox, R: np.ndarray, p_close: np.ndarray) -> set[int]:
         """`_closing_met_many` at one pose (the raster's single-pose path)."""
         met = self.scene.owners_met(closing, R, p_close, blocks_only=True)
-        return met | self.beneath.owners_met(closing, R, p_close, blocks_only=True) if self.beneath else met
+        return met if self.beneath is None else met | self.beneath.owners_met(closing, R, p_close, blocks_only=True)
 
     def _closing_met_many(self, closing: SweptBox, R: np.ndarray, p_close: np.ndarray) -> list[set[int]]:
         """The blocks the closing region at each pose (R, p_close) meets, and the target where it
         meets the space the target may lie hidden in (`beneath`)."""
         met = self.scene.owners_met_many(closing, R, p_close, blocks_only=True)
-        under = self.beneath.owners_met_many(closing, R, p_close, True) if self.beneath and len(p_close) else []
-        return [m | u for m, u in zip(met, under)] if under else met
+        if self.beneath is None or not len(p_close):
+            return met
+        return [m | u for m, u in zip(met, self.beneath.owners_met_many(closing, R, p_close, blocks_only=True))]
 
     def closing_owners(
         self, pixel: tuple[int, int], angle_rad: float, opening_m: float | None = None, raise_m: float = 0.0
