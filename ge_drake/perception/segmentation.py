@@ -81,15 +81,21 @@ def segment_rgb(
     shows it, after an opening (`cleaned_mask`); with the depth heightmap, only cells standing above the
     table (a dimmed light color can be the table's own: the station's grey-violet table is
     0.43 of a light violet)."""
+    mask = shows_rgb(color_heightmap, rgb)
+    if depth_heightmap_m is not None:
+        mask &= depth_heightmap_m > OCCUPIED_MIN_M
+    return cleaned_mask(mask, perception)
+
+
+def shows_rgb(color_heightmap: np.ndarray, rgb) -> np.ndarray:
+    """(H, W) bool: the cells whose color is `rgb` (0-255) at some shading in SHADING_RANGE,
+    within the tolerance (no opening: a block's thin edges and side faces too)."""
     c = np.asarray(rgb, float)
     p = color_heightmap[..., :3].astype(float)
     dimming = np.clip((p @ c) / max(float(c @ c), 1.0), *SHADING_RANGE)
     residual = np.linalg.norm(p - dimming[..., None] * c, axis=-1)
     tolerance = min(RGB_TOLERANCE, RGB_TOLERANCE_SHARE * float(np.linalg.norm(c)))
-    mask = residual <= tolerance
-    if depth_heightmap_m is not None:
-        mask &= depth_heightmap_m > OCCUPIED_MIN_M
-    return cleaned_mask(mask, perception)
+    return residual <= tolerance
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ farther points pass higher, so the nearest seen cells beyond give the bound.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from ge_drake.core.config import Workspace
@@ -83,4 +84,35 @@ def shadow_casters(
     first = np.argmax(hit, axis=1)
     found = hit[np.arange(len(rows)), first]
     out[rows, cols] = np.where(found, instances[r[np.arange(len(rows)), first], c[np.arange(len(rows)), first]], -1)
+    return out
+
+
+# An unseen region this small with seen cells all round is a hole in the frame (a depth pixel
+# lost, a flying pixel dropped at a depth edge), not a shadow.
+HOLE_MAX_CELLS = 4
+
+
+def hole_owners(owners: np.ndarray, seen: np.ndarray, occupied: np.ndarray, heights_m: np.ndarray) -> np.ndarray:
+    """`owners` with each hole (an unseen region of at most `HOLE_MAX_CELLS` cells, every cell
+    around it seen) cell by cell given to the highest object around it that fits under the
+    cell's ceiling (`heights_m`: seen cells' heights, unseen cells' ceilings, `unseen_ceiling_m`). A cell keeps
+    the highest point that falls in it, and at a depth edge that is the taller object's (Table
+    I's 515029: a hole in a leaning block's edge beside the target slab went to the slab as its
+    "shadow", and every grasp on the block closed on the target); an object standing higher
+    than the rays over the hole is not in it (a block lying across the target, over the
+    target's edge). No object fits: the shadow's caster, as before."""
+    out = owners.copy()
+    count, parts, stats, _ = cv2.connectedComponentsWithStats((~seen).astype(np.uint8), connectivity=8)
+    for part in np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] <= HOLE_MAX_CELLS) + 1:
+        x, y, w, h = stats[part, :4]
+        window = (slice(max(y - 1, 0), y + h + 1), slice(max(x - 1, 0), x + w + 1))
+        hole = parts[window] == part
+        ring = cv2.dilate(hole.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & ~hole
+        if not seen[window][ring].all():
+            continue
+        tops, around = heights_m[window], ring & occupied[window] & (owners[window] >= 0)
+        for r, c in zip(*np.nonzero(hole)):  # each cell under its own ceiling
+            fits = around & (tops <= tops[r, c])
+            if fits.any():
+                out[window][r, c] = owners[window].flat[np.argmax(np.where(fits, tops, -np.inf))]
     return out

@@ -19,12 +19,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-# The target's top: a high percentile of its seen cells' heights, not their highest (its cells
-# beside a higher object mix in that object's points: seed 520020's read 2.6 cm above its top).
-TARGET_TOP_PERCENTILE = 90
-# An object stands on the target only if its top is at least this much above the target's
-# (the thinnest block lying flat is 2.5 cm; a neighbour level with the target is beside it).
-STACKED_MIN_M = 0.01
+from ge_drake.perception.target_instance import STACKED_MIN_M, target_top_m
+
 # The hull grown by this much: the target's seen parts may stop short of its edges (a sliver
 # under the covering block's rim). Chosen on bench_target_beneath (d415, 30 scenes, BENCHMARKS.md
 # "The target beneath a block lying on it"): 0, 2, 4, 6, 10 and 16 mm let through 15, 9, 6, 5, 5
@@ -47,12 +43,12 @@ def target_beneath_m(
     """(H, W): the height up to which the target may lie hidden in each cell (0: nowhere): the
     cells of other objects within the convex hull of the target's seen cells, grown by
     `HULL_GROW_M` (`resolution_m`: the map's), standing at least `STACKED_MIN_M` higher than
-    the target's top (`TARGET_TOP_PERCENTILE`). The target's height there is its top's: a block
+    the target's top (`target_top_m`). The target's height there is its top's: a block
     lying on it rests there."""
     is_target = occupied & (owners == target)
     if not is_target.any():
         return np.zeros(heights_m.shape, np.float32)
-    top = float(np.percentile(heights_m[is_target], TARGET_TOP_PERCENTILE))
+    top = target_top_m(heights_m, is_target)
     over = occupied & (owners >= 0) & (owners != target) & (heights_m >= top + STACKED_MIN_M)
     grow = int(round(HULL_GROW_M / resolution_m))
     hull = cv2.dilate(convex_hull_cells(is_target).astype(np.uint8), np.ones((2 * grow + 1,) * 2, np.uint8))

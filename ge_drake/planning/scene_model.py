@@ -14,8 +14,9 @@ From one observation (heightmaps, the cells the camera's rays reached, the camer
   free: behind every block lies its own shadow, and a finger beside the block descends into it,
   but for the band a block's round flank may bulge on beyond its last seen point (`hidden_flanks`);
 - identities: instances segmented from color and depth (`perception.instances`), the target
-  the color segmenter's mask (the target the user named); an unseen cell belongs to the object
-  whose shadow it is, or to `UNSEEN` when no object casts it;
+  the color segmenter's mask (the target the user named) and the cells in its color of the
+  instances mostly inside it (`perception.target_instance`); an unseen cell belongs to the
+  object whose shadow it is, or to `UNSEEN` when no object casts it;
 - the target beneath: where a higher object lies within the hull of the target's seen parts,
   the target may run on under it (`planning.beneath`), for the closing region's queries only.
 Blocks, instances and the target are the planner's own: nothing here reads the simulator.
@@ -34,7 +35,8 @@ from ge_drake.core.config import Workspace
 from ge_drake.perception.heightmaps import BEYOND_MAP_M
 from ge_drake.perception.instances import NO_INSTANCE, OCCUPIED_MIN_M, segment_instances
 from ge_drake.perception.observation import Observation
-from ge_drake.perception.visibility import shadow_casters, unseen_ceiling_m
+from ge_drake.perception.target_instance import target_instances
+from ge_drake.perception.visibility import hole_owners, shadow_casters, unseen_ceiling_m
 from ge_drake.planning.beneath import target_beneath_m
 from ge_drake.planning.column_raster import ColumnScene
 from ge_drake.planning.flanks import hidden_flanks, round_flank_cells
@@ -51,8 +53,6 @@ UNSEEN_CAP_M = 0.1
 # objects (user meshes) smaller than the blocks needs its own.
 CONTINUATION_REACH_M = 0.05  # how far a block seen beside the unseen may run on, hidden
 CONTINUATION_SLACK_M = 0.005  # a top sloping down into the unseen (a cylinder lying, a prism)
-# A target instance: one whose cells are at least this much the target mask's.
-TARGET_SHARE = 0.5
 # How far above a flat top a D415-class camera's cells read (each keeps its highest point: the
 # noise's upper tail, sigma near 2 mm at the table's distance, and its 1 mm step): fingers
 # descending beside a neighbour level with their tips "struck" its noise (BENCHMARKS.md).
@@ -78,19 +78,6 @@ class PerceivedScene:
     beneath: ColumnScene | None = None  # where the target may lie hidden under another (`target_beneath_m`)
 
 
-def target_instances(instances: np.ndarray, target_mask: np.ndarray) -> tuple[np.ndarray, int]:
-    """The instances with the target's as one id (the mask's cells and every instance mostly
-    inside the mask), and that id."""
-    target = int(instances.max(initial=-1)) + 1
-    out = instances.copy()
-    for k in np.unique(instances[target_mask & (instances >= 0)]):
-        cells = instances == k
-        if (cells & target_mask).sum() >= TARGET_SHARE * cells.sum():
-            out[cells] = target
-    out[target_mask] = target
-    return out, target
-
-
 def perceived_scene(
     obs: Observation, target_mask: np.ndarray, workspace: Workspace, label_instances: bool = False
 ) -> PerceivedScene:
@@ -105,11 +92,13 @@ def perceived_scene(
         instances = np.where((depth > OCCUPIED_MIN_M) & seen, obs.label_heightmap, NO_INSTANCE).astype(np.int32)
     else:
         instances = segment_instances(obs.color_heightmap, obs.depth_heightmap_m, seen, workspace.resolution_m)
-    instances, target = target_instances(instances, target_mask)
+    instances, target = target_instances(
+        instances, target_mask, None if label_instances else obs.color_heightmap, depth
+    )
     occupied = (depth > OCCUPIED_MIN_M) & seen
     heights = unseen_ceiling_m(depth, seen, obs.camera, workspace, UNSEEN_CAP_M)
     heights = np.where(seen, denoised_tops_m(depth, seen), heights)
-    owners = shadow_casters(instances, seen, occupied, obs.camera, workspace)
+    owners = hole_owners(shadow_casters(instances, seen, occupied, obs.camera, workspace), seen, occupied, heights)
     owners = np.where(owners == NO_INSTANCE, UNSEEN, owners)
     hidden = could_hide_a_block(seen, heights, owners, occupied, workspace)
     cast = ~seen & ~hidden & (owners >= 0)  # a cell that may hide a block stays whole
