@@ -8,10 +8,12 @@ import pytest
 from pydrake.math import RotationMatrix
 
 from conftest import seen_scene
-from ge_drake.core.blocks import LABEL_COLORS
+from ge_drake.core.blocks import LABEL_COLORS, TARGET_COLORS
 from ge_drake.core.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
-from ge_drake.perception.instances import matched_quality, segment_instances
+from ge_drake.perception.instances import MIN_CELLS, OCCUPIED_MIN_M, matched_quality, segment_instances
 from ge_drake.perception.perceive import camera_view
+from ge_drake.perception.segmentation import TargetColor, segment_target
+from ge_drake.perception.target_instance import target_instances
 from ge_drake.planning.candidates import CandidateSettings, camera_checker
 from ge_drake.planning.columns import scene_from_heightmap
 from ge_drake.planning.fcl_scene import TABLE
@@ -123,21 +125,46 @@ def test_the_label_instances_ablation_reads_the_label_images_objects(shadowed):
 # (benchmarks/bench_instances.py, BENCHMARKS.md): the bound sits below the spread seen there.
 SCENES = [(10, 1), (15, 2), (20, 3)]
 MIN_MEAN_IOU, MAX_OVER, MAX_UNDER = 0.7, 0.2, 0.3
+# The target's instance, every colored object seen a target in turn, pooled over the three
+# scenes: benchmarks/bench_target_instance.py (ideal, 60 scenes) puts three scenes' pooled
+# precision at 0.960 or more in 99% of draws and recall at 0.972 or more; on these three,
+# 0.991 and 0.994 (whole instances mostly inside the mask: precision 0.948).
+MIN_TARGET_PRECISION, MIN_TARGET_RECALL = 0.96, 0.97
 
 
 @pytest.mark.slow
 def test_the_segmenter_keeps_its_measured_quality_on_seeded_scenes(cache):
-    results = []
+    results, target_cells = [], np.zeros(3, int)  # the target instances' cells, the target's among them, its own
     for n, seed in SCENES:
         spec = random_scene(n, 710_000 + seed)
         station = cache.for_scene(spec)
         prepare_scene(station, spec)
         obs = observe(station, spec)
         truth = object_heightmap(station, obs.label_heightmap, len(spec.objects))
-        results.append(matched_quality(segment_instances(obs.color_heightmap, obs.depth_heightmap_m, obs.seen), truth))
+        instances = segment_instances(obs.color_heightmap, obs.depth_heightmap_m, obs.seen)
+        results.append(matched_quality(instances, truth))
+        target_cells += target_instance_cells(obs, spec, instances, truth, station.config.perception)
     assert np.mean([r["mean_iou"] for r in results]) >= MIN_MEAN_IOU, results
     assert np.mean([r["over_segmented"] for r in results]) <= MAX_OVER, results
     assert np.mean([r["under_segmented"] for r in results]) <= MAX_UNDER, results
+    cells, true, own = target_cells
+    assert true / cells >= MIN_TARGET_PRECISION and true / own >= MIN_TARGET_RECALL, target_cells
+
+
+def target_instance_cells(obs, spec, instances, truth, perception) -> np.ndarray:
+    """(the target instance's seen occupied cells, the target's among them, the target's seen
+    occupied cells), summed over the scene's colored objects in view, each the target in turn."""
+    occupied = (obs.surface_m > OCCUPIED_MIN_M) & obs.seen
+    out = np.zeros(3, int)
+    for k, obj in enumerate(spec.objects):
+        own = (truth == k) & occupied
+        if obj.label not in TARGET_COLORS or own.sum() < MIN_CELLS:
+            continue
+        mask = segment_target(obs.color_heightmap, obs.depth_heightmap_m, TargetColor(obj.label, obj.rgb), perception)
+        ids, target = target_instances(instances, mask, obs.color_heightmap, obs.surface_m)
+        cells = (ids == target) & occupied
+        out += [cells.sum(), (cells & own).sum(), own.sum()]
+    return out
 
 
 def test_merged_columns_cover_exactly_the_cells_at_their_heights():
