@@ -93,26 +93,47 @@ HOLE_MAX_CELLS = 4
 
 
 def hole_owners(owners: np.ndarray, seen: np.ndarray, occupied: np.ndarray, heights_m: np.ndarray) -> np.ndarray:
-    """`owners` with each hole (an unseen region of at most `HOLE_MAX_CELLS` cells, every cell
-    around it seen) cell by cell given to the highest object around it that fits under the
-    cell's ceiling (`heights_m`: seen cells' heights, unseen cells' ceilings, `unseen_ceiling_m`). A cell keeps
-    the highest point that falls in it, and at a depth edge that is the taller object's (Table
-    I's 515029: a hole in a leaning block's edge beside the target slab went to the slab as its
-    "shadow", and every grasp on the block closed on the target); an object standing higher
-    than the rays over the hole is not in it (a block lying across the target, over the
-    target's edge). No object fits: the shadow's caster, as before."""
+    """`owners` with each hole (an unseen region of at most `HOLE_MAX_CELLS` cells; the cells
+    around it are seen, or they would be of it) cell by cell given to the highest object around
+    it that fits under the cell's ceiling (`heights_m`: seen cells' heights, unseen cells'
+    ceilings, `unseen_ceiling_m`). A cell keeps the highest point that falls in it, and at a
+    depth edge that is the taller object's (Table I's 515029: a hole in a leaning block's edge
+    beside the target slab went to the slab as its "shadow", and every grasp on the block closed
+    on the target); an object standing higher than the rays over the cell is not in it (a block
+    lying across the target, over the target's edge). No object fits: the shadow's caster."""
     out = owners.copy()
     count, parts, stats, _ = cv2.connectedComponentsWithStats((~seen).astype(np.uint8), connectivity=8)
-    for part in np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] <= HOLE_MAX_CELLS) + 1:
+    area = stats[:, cv2.CC_STAT_AREA]
+    area[0] = 0  # the seen cells
+    # A lone cell (most holes: a lost pixel) asks its eight neighbours, all at once.
+    rows, cols = np.nonzero(area[parts] == 1)
+    out[rows, cols] = _highest_fitting(owners, occupied, heights_m, rows, cols)
+    for part in np.flatnonzero((area > 1) & (area <= HOLE_MAX_CELLS)):
         x, y, w, h = stats[part, :4]
         window = (slice(max(y - 1, 0), y + h + 1), slice(max(x - 1, 0), x + w + 1))
         hole = parts[window] == part
         ring = cv2.dilate(hole.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & ~hole
-        if not seen[window][ring].all():
-            continue
         tops, around = heights_m[window], ring & occupied[window] & (owners[window] >= 0)
         for r, c in zip(*np.nonzero(hole)):  # each cell under its own ceiling
             fits = around & (tops <= tops[r, c])
             if fits.any():
                 out[window][r, c] = owners[window].flat[np.argmax(np.where(fits, tops, -np.inf))]
     return out
+
+
+def _highest_fitting(
+    owners: np.ndarray, occupied: np.ndarray, heights_m: np.ndarray, rows: np.ndarray, cols: np.ndarray
+) -> np.ndarray:
+    """For each cell (rows, cols), the owner of its highest occupied neighbour (of eight, the
+    first in row order among equals) no higher than its own height, else its own owner."""
+    best_h, best = np.full(len(rows), -np.inf), owners[rows, cols].copy()
+    ceiling = heights_m[rows, cols]
+    n_rows, n_cols = owners.shape
+    for dr, dc in ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)):
+        r, c = rows + dr, cols + dc
+        inside = (r >= 0) & (r < n_rows) & (c >= 0) & (c < n_cols)
+        r, c = np.clip(r, 0, n_rows - 1), np.clip(c, 0, n_cols - 1)
+        h = heights_m[r, c]
+        ok = inside & occupied[r, c] & (owners[r, c] >= 0) & (h <= ceiling) & (h > best_h)
+        best_h, best = np.where(ok, h, best_h), np.where(ok, owners[r, c], best)
+    return best
