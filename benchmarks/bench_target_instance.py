@@ -18,53 +18,21 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
 from tqdm import tqdm
 
-from ge_drake.core.blocks import TARGET_COLORS
 from ge_drake.core.config import Config, with_camera
 from ge_drake.core.files import atomic_write_json
 from ge_drake.core.scene import random_scene
-from ge_drake.perception.instances import MIN_CELLS, OCCUPIED_MIN_M, segment_instances
-from ge_drake.perception.segmentation import TargetColor, segment_target
-from ge_drake.perception.target_instance import target_instances
+from ge_drake.perception.instances import segment_instances
+from ge_drake.perception.segmentation import TargetColor
+from ge_drake.perception.target_instance import judged_target_cells
 from ge_drake.sim.episode import prepare_scene
 from ge_drake.sim.observe import object_heightmap, observe
 from ge_drake.sim.station import StationCache
 from ge_drake.study.stats import summary
 
 SEED_BASE = 700_000  # bench_instances' scenes
-RULES = ("whole", "color")  # instances mostly inside the mask whole; their target-colored cells
-
-
-def target_rows(obs, truth: np.ndarray, spec, n: int, k: int, perception) -> list[dict]:
-    """One row per colored object in view and rule."""
-    instances = segment_instances(obs.color_heightmap, obs.depth_heightmap_m, obs.seen)
-    occupied = (obs.surface_m > OCCUPIED_MIN_M) & obs.seen
-    rows = []
-    for index, obj in enumerate(spec.objects):
-        own = (truth == index) & occupied
-        if obj.label not in TARGET_COLORS and obj.label != "custom" or own.sum() < MIN_CELLS:
-            continue
-        mask = segment_target(obs.color_heightmap, obs.depth_heightmap_m, TargetColor(obj.label, obj.rgb), perception)
-        if not mask.any():
-            continue
-        for rule in RULES:
-            out, target = target_instances(instances, mask, obs.color_heightmap if rule == "color" else None)
-            cells = (out == target) & occupied
-            rows.append(
-                {
-                    "objects": n,
-                    "k": k,
-                    "target": index,
-                    "rule": rule,
-                    "cells": int(cells.sum()),
-                    "true": int((cells & own).sum()),
-                    "seen": int(own.sum()),
-                    "foreign": int((cells & (truth >= 0) & (truth != index)).sum()),
-                }
-            )
-    return rows
+RULES = ("whole", "color")  # instances mostly inside the mask whole; the planner's rule
 
 
 def scene_rows(cache: StationCache, config: Config, n: int, k: int) -> list[dict]:
@@ -74,7 +42,10 @@ def scene_rows(cache: StationCache, config: Config, n: int, k: int) -> list[dict
     station.config = replace(station.config, camera=config.camera)
     obs = observe(station, spec)
     truth = object_heightmap(station, obs.label_heightmap, len(spec.objects))
-    return target_rows(obs, truth, spec, n, k, station.config.perception)
+    instances = segment_instances(obs.color_heightmap, obs.depth_heightmap_m, obs.seen)
+    targets = [(index, TargetColor(o.label, o.rgb)) for index, o in enumerate(spec.objects) if o.label != "block"]
+    rows = judged_target_cells(obs, instances, truth, targets, station.config.perception)
+    return [{"objects": n, "k": k, **row} for row in rows]
 
 
 def figures(rows: list[dict]) -> dict:

@@ -8,12 +8,12 @@ import pytest
 from pydrake.math import RotationMatrix
 
 from conftest import seen_scene
-from ge_drake.core.blocks import LABEL_COLORS, TARGET_COLORS
+from ge_drake.core.blocks import LABEL_COLORS
 from ge_drake.core.scene import ObjectSpec, SceneSpec, random_scene, resting_z_m
-from ge_drake.perception.instances import MIN_CELLS, OCCUPIED_MIN_M, matched_quality, segment_instances
+from ge_drake.perception.instances import matched_quality, segment_instances
 from ge_drake.perception.perceive import camera_view
-from ge_drake.perception.segmentation import TargetColor, segment_target
-from ge_drake.perception.target_instance import target_instances
+from ge_drake.perception.segmentation import TargetColor
+from ge_drake.perception.target_instance import judged_target_cells
 from ge_drake.planning.candidates import CandidateSettings, camera_checker
 from ge_drake.planning.columns import scene_from_heightmap
 from ge_drake.planning.fcl_scene import TABLE
@@ -143,28 +143,15 @@ def test_the_segmenter_keeps_its_measured_quality_on_seeded_scenes(cache):
         truth = object_heightmap(station, obs.label_heightmap, len(spec.objects))
         instances = segment_instances(obs.color_heightmap, obs.depth_heightmap_m, obs.seen)
         results.append(matched_quality(instances, truth))
-        target_cells += target_instance_cells(obs, spec, instances, truth, station.config.perception)
+        targets = [(k, TargetColor(o.label, o.rgb)) for k, o in enumerate(spec.objects) if o.label != "block"]
+        for row in judged_target_cells(obs, instances, truth, targets, station.config.perception):
+            if row["rule"] == "color":  # the planner's
+                target_cells += (row["cells"], row["true"], row["seen"])
     assert np.mean([r["mean_iou"] for r in results]) >= MIN_MEAN_IOU, results
     assert np.mean([r["over_segmented"] for r in results]) <= MAX_OVER, results
     assert np.mean([r["under_segmented"] for r in results]) <= MAX_UNDER, results
     cells, true, own = target_cells
     assert true / cells >= MIN_TARGET_PRECISION and true / own >= MIN_TARGET_RECALL, target_cells
-
-
-def target_instance_cells(obs, spec, instances, truth, perception) -> np.ndarray:
-    """(the target instance's seen occupied cells, the target's among them, the target's seen
-    occupied cells), summed over the scene's colored objects in view, each the target in turn."""
-    occupied = (obs.surface_m > OCCUPIED_MIN_M) & obs.seen
-    out = np.zeros(3, int)
-    for k, obj in enumerate(spec.objects):
-        own = (truth == k) & occupied
-        if obj.label not in TARGET_COLORS or own.sum() < MIN_CELLS:
-            continue
-        mask = segment_target(obs.color_heightmap, obs.depth_heightmap_m, TargetColor(obj.label, obj.rgb), perception)
-        ids, target = target_instances(instances, mask, obs.color_heightmap, obs.surface_m)
-        cells = (ids == target) & occupied
-        out += [cells.sum(), (cells & own).sum(), own.sum()]
-    return out
 
 
 def test_merged_columns_cover_exactly_the_cells_at_their_heights():

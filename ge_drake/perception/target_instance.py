@@ -15,7 +15,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ge_drake.perception.segmentation import shows_rgb
+from ge_drake.perception.instances import MIN_CELLS, OCCUPIED_MIN_M
+from ge_drake.perception.segmentation import segment_target, shows_rgb
 
 # A target instance: one whose cells are at least this much the target mask's.
 TARGET_SHARE = 0.5
@@ -92,3 +93,30 @@ def _rejoin(out: np.ndarray, pieces: np.ndarray, target: int) -> None:
         border = border[(border >= 0) & (border != target)]
         if len(border):
             out[piece] = np.bincount(border).argmax()
+
+
+def judged_target_cells(obs, instances: np.ndarray, truth: np.ndarray, targets, perception=None) -> list[dict]:
+    """The target instance against the truth (`truth`: the object each cell's top is, -1 none;
+    for judging, as `instances.matched_quality`), each of `targets` ((object index,
+    `TargetColor`): the objects a user could name) the target in turn, where the camera sees it
+    in at least `MIN_CELLS` cells and its color segmenter finds it. Per target and rule ("whole":
+    instances mostly inside the mask whole; "color": the planner's): over the seen occupied
+    cells, the target instance's `cells`, the target's among them (`true`), the target's own
+    (`seen`), other objects' (`foreign`)."""
+    occupied = (obs.surface_m > OCCUPIED_MIN_M) & obs.seen
+    rows = []
+    for index, color in targets:
+        own = (truth == index) & occupied
+        if own.sum() < MIN_CELLS:
+            continue
+        mask = segment_target(obs.color_heightmap, obs.depth_heightmap_m, color, perception)
+        if not mask.any():
+            continue
+        for rule, rgb in (("whole", None), ("color", obs.color_heightmap)):
+            ids, target = target_instances(instances, mask, rgb, obs.surface_m)
+            cells = (ids == target) & occupied
+            counts = cells.sum(), (cells & own).sum(), own.sum(), (cells & (truth >= 0) & (truth != index)).sum()
+            rows.append(
+                {"target": index, "rule": rule, **dict(zip(("cells", "true", "seen", "foreign"), map(int, counts)))}
+            )
+    return rows
