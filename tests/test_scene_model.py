@@ -127,7 +127,7 @@ SCENES = [(10, 1), (15, 2), (20, 3)]
 MIN_MEAN_IOU, MAX_OVER, MAX_UNDER = 0.7, 0.2, 0.3
 # The target's instance, every colored object seen a target in turn, pooled over the three
 # scenes: benchmarks/bench_target_instance.py (ideal, 60 scenes) puts three scenes' pooled
-# precision at 0.960 or more in 99% of draws and recall at 0.972 or more; on these three,
+# precision at 0.966 or more in 99% of draws and recall at 0.972 or more; on these three,
 # 0.991 and 0.994 (whole instances mostly inside the mask: precision 0.948).
 MIN_TARGET_PRECISION, MIN_TARGET_RECALL = 0.96, 0.97
 
