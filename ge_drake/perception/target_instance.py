@@ -41,14 +41,16 @@ def target_instances(
     the mask whole."""
     target = int(instances.max(initial=-1)) + 1
     out = instances.copy()
-    colored = None
+    colored = high = None
     if color_heightmap is not None and target_mask.any():
         colored = shows_rgb(color_heightmap, target_rgb(color_heightmap, target_mask))
+        if heights_m is not None:  # another color's cells this high are no rim of the target's
+            high = ~colored & ~target_mask & (heights_m >= target_top_m(heights_m, target_mask) + STACKED_MIN_M)
     for k in np.unique(instances[target_mask & (instances >= 0)]):
         cells = instances == k
         if (cells & target_mask).sum() < TARGET_SHARE * cells.sum():
             continue
-        other = np.zeros_like(cells) if colored is None else _not_the_targets(cells, colored, target_mask, heights_m)
+        other = np.zeros_like(cells) if colored is None else _not_the_targets(cells, colored, target_mask, high)
         out[cells & ~other] = target
         _rejoin(out, other, target)
     out[target_mask] = target
@@ -56,15 +58,12 @@ def target_instances(
 
 
 def _not_the_targets(
-    cells: np.ndarray, colored: np.ndarray, target_mask: np.ndarray, heights_m: np.ndarray | None
+    cells: np.ndarray, colored: np.ndarray, target_mask: np.ndarray, high: np.ndarray | None
 ) -> np.ndarray:
     """The cells of an instance mostly inside the mask that are not the target's: of another
-    color and not beside its color, or (with the heights) a rim cell higher than the target."""
+    color and not beside its color, or (`high`) a rim cell higher than the target."""
     other = cells & ~_grown((cells & colored) | target_mask)
-    if heights_m is not None:
-        high = heights_m >= target_top_m(heights_m, target_mask) + STACKED_MIN_M
-        other |= cells & ~colored & ~target_mask & high
-    return other
+    return other if high is None else other | (cells & high)
 
 
 def target_rgb(color_heightmap: np.ndarray, target_mask: np.ndarray) -> np.ndarray:
